@@ -1,0 +1,13 @@
+//! The decentralised logic of one search drone, deterministic and free of I/O.
+//!
+//! Everything here takes inputs (weights, positions, messages, time) and returns decisions; nothing reads a
+//! socket or a clock. The trainer's simulator and the `swarm-node` process both build on it.
+
+pub mod action;
+pub mod battery;
+pub mod grid;
+pub mod heatmap;
+pub mod observation;
+pub mod poi;
+pub mod policy;
+pub mod qtable;

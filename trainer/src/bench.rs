@@ -1,0 +1,142 @@
+//! `swarm-train bench`: training throughput and the cost of one decision with a loaded policy.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use coordinator_free::action::valid_mask;
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::observation::observe;
+use coordinator_free::poi;
+use coordinator_free::policy::best_action;
+use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+
+use crate::SimRng;
+use crate::train::{TrainConfig, TrainingMap, train};
+
+/// What the benchmark measured.
+#[derive(Debug, Serialize)]
+pub struct BenchReport {
+    /// Training throughput on one core, drone-moves per second.
+    pub moves_per_second: f64,
+    /// Training episodes per second (4 drones, 900 moves each, on the bundled 30x30 map).
+    pub episodes_per_second: f64,
+    /// Mean time to observe and choose one move with a loaded table, in nanoseconds.
+    pub decide_ns: f64,
+    /// Time to parse the trained table from its file bytes, in milliseconds.
+    pub table_load_ms: f64,
+    /// Observations in the trained table.
+    pub table_entries: usize,
+    /// Size of the table file in bytes.
+    pub table_bytes: usize,
+}
+
+impl std::fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "training:  {:>12.0} drone-moves/s ({:.0} episodes/s)",
+            self.moves_per_second, self.episodes_per_second
+        )?;
+        writeln!(
+            f,
+            "decision:  {:>12.1} ns (observe + choose, loaded table)",
+            self.decide_ns
+        )?;
+        write!(
+            f,
+            "table:     {:>12} entries, {} bytes, loads in {:.2} ms",
+            self.table_entries, self.table_bytes, self.table_load_ms
+        )
+    }
+}
+
+/// Runs both measurements on `grid` (single-threaded).
+pub fn run(grid: &Grid, episodes: u64, decisions: u64) -> BenchReport {
+    let maps = [TrainingMap::new(
+        "bench".into(),
+        grid.clone(),
+        poi::DEFAULT_COUNT,
+    )];
+    let cfg = TrainConfig {
+        episodes: episodes.max(1),
+        ..TrainConfig::default()
+    };
+    let mut table = QTable::new();
+    let started = Instant::now();
+    let history = train(&maps, &cfg, &mut table, |_, _| {});
+    let seconds = started.elapsed().as_secs_f64();
+    let moves: u64 = history.iter().map(|s| s.moves).sum();
+
+    let meta = QTableMeta {
+        encoding: coordinator_free::observation::ENCODING.into(),
+        hyperparameters: Hyperparameters {
+            alpha: 0.1,
+            gamma: 0.9,
+            beta: 0.6,
+        },
+        training: TrainingInfo {
+            episodes: cfg.episodes,
+            agents: cfg.agents,
+            seed: cfg.seed,
+            heatmaps: vec!["bench".into()],
+            guidance: "seed-pois".into(),
+            spawn: cfg.spawn.to_string(),
+            writer: "swarm-train bench".into(),
+            notes: serde_json::Value::Null,
+        },
+    };
+    let bytes = table.to_bytes(&meta);
+    let load_started = Instant::now();
+    let loaded = QTable::from_bytes("bench", &bytes)
+        .map(|(t, _)| t)
+        .unwrap_or_default();
+    let table_load_ms = load_started.elapsed().as_secs_f64() * 1e3;
+
+    // Decisions on a half-searched map from many positions, with three other drones around.
+    let mut rng = SimRng::seed_from_u64(99);
+    let mut values = grid.weights().to_vec();
+    for v in values.iter_mut() {
+        if rng.random_bool(0.5) {
+            *v = -2.0;
+        }
+    }
+    let pois = &maps[0].pois;
+    let positions: Vec<[Cell; 4]> = (0..1024)
+        .map(|_| {
+            let c = grid.cell(rng.random_range(0..grid.len()));
+            let near = |rng: &mut SimRng| {
+                let n = Cell::new(
+                    c.x + rng.random_range(-2..=2),
+                    c.y + rng.random_range(-2..=2),
+                );
+                if grid.contains(n) { n } else { c }
+            };
+            [c, near(&mut rng), near(&mut rng), near(&mut rng)]
+        })
+        .collect();
+    let decisions = decisions.max(1);
+    let started = Instant::now();
+    for i in 0..decisions {
+        let p = &positions[(i as usize) & 1023];
+        let pos = p[0];
+        let guide = poi::nearest(pos, pois.iter().copied());
+        let key = observe(grid, &values, pos, guide, p[1..].iter().copied()).key();
+        black_box(best_action(
+            &loaded.get(key),
+            valid_mask(grid, pos),
+            &mut rng,
+        ));
+    }
+    let decide_ns = started.elapsed().as_secs_f64() * 1e9 / decisions as f64;
+
+    BenchReport {
+        moves_per_second: moves as f64 / seconds,
+        episodes_per_second: cfg.episodes as f64 / seconds,
+        decide_ns,
+        table_load_ms,
+        table_entries: loaded.len(),
+        table_bytes: bytes.len(),
+    }
+}

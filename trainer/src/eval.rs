@@ -1,0 +1,418 @@
+//! Evaluation: run a planner over seeded episodes and summarise MODEL.md's metrics.
+
+use coordinator_free::action::Action;
+use coordinator_free::battery::BatteryConfig;
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::poi;
+use rand::SeedableRng;
+use serde::Serialize;
+
+use crate::SimRng;
+use crate::bounds;
+use crate::planner::Planner;
+use crate::world::{Rules, Spawn, TurnOrder, World};
+
+/// Evaluation parameters.
+#[derive(Clone, Debug)]
+pub struct EvalConfig {
+    /// Drones.
+    pub agents: usize,
+    /// Episodes.
+    pub episodes: u32,
+    /// Base seed: episode `e` of every planner starts from the same spawn.
+    pub seed: u64,
+    /// Found share that ends an episode as a success (0.8).
+    pub target: f64,
+    /// Round cap; `None` = W*H rounds (the thesis text's step limit).
+    pub cap_rounds: Option<u32>,
+    /// Where drones start.
+    pub spawn: Spawn,
+    /// POIs placed.
+    pub pois: usize,
+    /// Battery model, if any.
+    pub battery: Option<BatteryConfig>,
+    /// MODEL.md's rules or the thesis code's.
+    pub rules: Rules,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            agents: 4,
+            episodes: 100,
+            seed: 7,
+            target: 0.8,
+            cap_rounds: None,
+            spawn: Spawn::Together,
+            pois: poi::DEFAULT_COUNT,
+            battery: None,
+            rules: Rules::default(),
+        }
+    }
+}
+
+impl EvalConfig {
+    /// The round cap on `grid`.
+    pub fn cap_on(&self, grid: &Grid) -> u32 {
+        self.cap_rounds.unwrap_or(grid.len() as u32)
+    }
+}
+
+/// The outcome of one episode.
+#[derive(Clone, Debug)]
+pub struct EpisodeResult {
+    /// First round after which found >= target, if reached.
+    pub rounds_to_target: Option<u32>,
+    /// Found share after each round (index 0 = at spawn).
+    pub found_curve: Vec<f32>,
+    /// Found share when the episode ended.
+    pub found_at_end: f64,
+    /// Moves onto already searched cells.
+    pub revisits: u64,
+    /// Cells searched by more than one drone.
+    pub overlap: u64,
+    /// Drones that ran out of charge away from home.
+    pub battery_deaths: u32,
+    /// Reach bound for this episode's spawns.
+    pub reach_bound: u32,
+    /// Every drone's path, when recorded.
+    pub paths: Option<Vec<Vec<Cell>>>,
+}
+
+/// Seeds of episode `e`: the spawn generator (shared by all planners) and the planner's own generator.
+pub fn episode_rngs(seed: u64, e: u32) -> (SimRng, SimRng) {
+    let base = seed ^ (e as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    (
+        SimRng::seed_from_u64(base),
+        SimRng::seed_from_u64(base ^ 0xD1B5_4A32_D192_ED03),
+    )
+}
+
+/// Runs episode `e` of `planner` on `grid`.
+pub fn run_episode(
+    grid: &Grid,
+    pois: &[Cell],
+    planner: &mut dyn Planner,
+    cfg: &EvalConfig,
+    e: u32,
+    record_paths: bool,
+) -> EpisodeResult {
+    let (mut spawn_rng, mut rng) = episode_rngs(cfg.seed, e);
+    let spawns = cfg.spawn.cells(grid, cfg.agents, &mut spawn_rng);
+    let mut world = World::new(grid, &spawns, pois, cfg.battery, cfg.rules);
+    planner.reset(&world, &mut rng);
+    let cap = cfg.cap_on(grid);
+    let mut proposed: Vec<Option<Action>> = vec![None; cfg.agents];
+    let mut curve = vec![world.found() as f32];
+    let mut paths: Option<Vec<Vec<Cell>>> =
+        record_paths.then(|| spawns.iter().map(|&s| vec![s]).collect());
+    let mut reached = (world.found() >= cfg.target).then_some(0);
+    while reached.is_none() && world.round < cap {
+        planner.begin_round(&world);
+        match cfg.rules.turns {
+            TurnOrder::Simultaneous => {
+                for (id, p) in proposed.iter_mut().enumerate() {
+                    *p = planner.choose(&world, id, &mut rng);
+                }
+                for (id, &p) in proposed.iter().enumerate() {
+                    world.play_turn(id, p);
+                }
+            }
+            TurnOrder::Sequential => {
+                for id in 0..cfg.agents {
+                    let p = planner.choose(&world, id, &mut rng);
+                    world.play_turn(id, p);
+                }
+            }
+        }
+        world.round += 1;
+        curve.push(world.found() as f32);
+        if let Some(p) = paths.as_mut() {
+            for (path, d) in p.iter_mut().zip(&world.drones) {
+                if path.last() != Some(&d.pos) {
+                    path.push(d.pos);
+                }
+            }
+        }
+        if world.found() >= cfg.target {
+            reached = Some(world.round);
+        }
+    }
+    EpisodeResult {
+        rounds_to_target: reached,
+        found_curve: curve,
+        found_at_end: world.found(),
+        revisits: world.revisits(),
+        overlap: world.overlap(),
+        battery_deaths: world.battery_deaths,
+        reach_bound: bounds::reach_rounds(grid, cfg.target, &spawns),
+        paths,
+    }
+}
+
+/// Median, mean, 90th percentile and maximum of rounds to the target over successful episodes.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct RoundStats {
+    /// Median (the mean of the two middle values for an even count).
+    pub median: f64,
+    /// Mean.
+    pub mean: f64,
+    /// 90th percentile (nearest rank).
+    pub p90: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// Median of a slice (mean of the middle two for even lengths); `None` when empty.
+pub fn median(values: &[f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+/// Nearest-rank percentile `p` in 0..=100 of a non-empty slice.
+pub fn percentile(values: &[f64], p: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let rank = ((p / 100.0) * v.len() as f64).ceil().max(1.0) as usize;
+    Some(v[rank.min(v.len()) - 1])
+}
+
+impl RoundStats {
+    /// Statistics of `rounds`; `None` when no episode succeeded.
+    pub fn of(rounds: &[f64]) -> Option<Self> {
+        Some(RoundStats {
+            median: median(rounds)?,
+            mean: rounds.iter().sum::<f64>() / rounds.len() as f64,
+            p90: percentile(rounds, 90.0)?,
+            max: rounds.iter().copied().fold(f64::MIN, f64::max),
+        })
+    }
+}
+
+/// The JSON summary of one planner's evaluation (the fields `swarm-train eval --json` writes).
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalSummary {
+    /// Planner name.
+    pub planner: String,
+    /// Heatmap file.
+    pub heatmap: String,
+    /// [width, height].
+    pub grid: [usize; 2],
+    /// Drones.
+    pub agents: usize,
+    /// Episodes run.
+    pub episodes: u32,
+    /// Base seed.
+    pub seed: u64,
+    /// Spawn rule.
+    pub spawn: String,
+    /// Found share counted as success.
+    pub target: f64,
+    /// Round cap.
+    pub cap_rounds: u32,
+    /// Share of episodes reaching the target within the cap.
+    pub success_rate: f64,
+    /// Rounds to the target over successful episodes (null if none succeeded).
+    pub rounds_to_target: Option<RoundStats>,
+    /// ceil(k80 / N).
+    pub oracle_rounds: u32,
+    /// Median rounds / oracle bound.
+    pub median_over_oracle: Option<f64>,
+    /// Median over episodes of the reach bound.
+    pub reach_bound_rounds: f64,
+    /// Median rounds / median reach bound.
+    pub median_over_reach_bound: Option<f64>,
+    /// Mean found share when episodes ended (at the target or at the cap).
+    pub found_at_cap_mean: f64,
+    /// Mean revisits per episode.
+    pub revisits_mean: f64,
+    /// Mean overlapping cells per episode.
+    pub overlap_mean: f64,
+    /// Drones that ran out of charge away from home, summed over episodes.
+    pub battery_deaths: u64,
+    /// Battery settings, if modelled.
+    pub battery: Option<String>,
+    /// `model` (MODEL.md) or `thesis-code`.
+    pub rules: String,
+}
+
+/// Summarises episode results.
+pub fn summarize(
+    planner: &str,
+    heatmap: &str,
+    grid: &Grid,
+    cfg: &EvalConfig,
+    results: &[EpisodeResult],
+) -> EvalSummary {
+    let n = results.len().max(1) as f64;
+    let rounds: Vec<f64> = results
+        .iter()
+        .filter_map(|r| r.rounds_to_target.map(f64::from))
+        .collect();
+    let stats = RoundStats::of(&rounds);
+    let oracle = bounds::oracle_rounds(grid, cfg.target, cfg.agents);
+    let reach: Vec<f64> = results.iter().map(|r| r.reach_bound as f64).collect();
+    let reach_median = median(&reach).unwrap_or(0.0);
+    let ratio = |bound: f64| {
+        stats
+            .as_ref()
+            .and_then(|s| (bound > 0.0).then(|| s.median / bound))
+    };
+    EvalSummary {
+        planner: planner.into(),
+        heatmap: heatmap.into(),
+        grid: [grid.width(), grid.height()],
+        agents: cfg.agents,
+        episodes: results.len() as u32,
+        seed: cfg.seed,
+        spawn: cfg.spawn.to_string(),
+        target: cfg.target,
+        cap_rounds: cfg.cap_on(grid),
+        success_rate: rounds.len() as f64 / n,
+        median_over_oracle: ratio(oracle as f64),
+        median_over_reach_bound: ratio(reach_median),
+        rounds_to_target: stats,
+        oracle_rounds: oracle,
+        reach_bound_rounds: reach_median,
+        found_at_cap_mean: results.iter().map(|r| r.found_at_end).sum::<f64>() / n,
+        revisits_mean: results.iter().map(|r| r.revisits as f64).sum::<f64>() / n,
+        overlap_mean: results.iter().map(|r| r.overlap as f64).sum::<f64>() / n,
+        battery_deaths: results.iter().map(|r| r.battery_deaths as u64).sum(),
+        rules: cfg.rules.to_string(),
+        battery: cfg.battery.map(|b| {
+            format!(
+                "capacity {} moves, recharge {} rounds, rule {}",
+                b.capacity, b.recharge_rounds, b.rule
+            )
+        }),
+    }
+}
+
+/// Per-round median and 10th/90th percentiles of the found share across episodes.
+///
+/// Episodes that stopped early hold their last value, which is what a finished search has found.
+pub fn found_bands(results: &[EpisodeResult]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let len = results
+        .iter()
+        .map(|r| r.found_curve.len())
+        .max()
+        .unwrap_or(0);
+    let (mut med, mut low, mut high) = (
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+    );
+    let mut column = Vec::with_capacity(results.len());
+    for t in 0..len {
+        column.clear();
+        column.extend(results.iter().filter_map(|r| {
+            r.found_curve
+                .get(t)
+                .or(r.found_curve.last())
+                .map(|&v| v as f64)
+        }));
+        med.push(median(&column).unwrap_or(0.0));
+        low.push(percentile(&column, 10.0).unwrap_or(0.0));
+        high.push(percentile(&column, 90.0).unwrap_or(0.0));
+    }
+    (med, low, high)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner;
+
+    #[test]
+    fn statistics() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
+        let v: Vec<f64> = (1..=10).map(f64::from).collect();
+        assert_eq!(percentile(&v, 90.0), Some(9.0));
+        assert_eq!(percentile(&v, 100.0), Some(10.0));
+        assert_eq!(percentile(&v, 0.0), Some(1.0));
+    }
+
+    fn map() -> Grid {
+        let w: Vec<f32> = (0..400).map(|i| ((i * 7919) % 11) as f32).collect();
+        Grid::new(20, 20, w).unwrap()
+    }
+
+    #[test]
+    fn planners_see_the_same_spawns_and_replay_exactly() {
+        let g = map();
+        let cfg = EvalConfig {
+            episodes: 3,
+            ..EvalConfig::default()
+        };
+        let pois = poi::place(&g, g.weights(), cfg.pois);
+        for name in ["sweep", "sweep-split", "greedy", "claim-greedy", "random"] {
+            let mut p = planner::by_name(name, None).unwrap();
+            let a = run_episode(&g, &pois, p.as_mut(), &cfg, 1, true);
+            let mut q = planner::by_name(name, None).unwrap();
+            let b = run_episode(&g, &pois, q.as_mut(), &cfg, 1, true);
+            assert_eq!(a.found_curve, b.found_curve, "{name} replays");
+            assert_eq!(
+                a.paths.as_ref().unwrap()[0][0],
+                b.paths.as_ref().unwrap()[0][0]
+            );
+            // Found never decreases.
+            assert!(a.found_curve.windows(2).all(|w| w[1] >= w[0]), "{name}");
+        }
+        let spawn_of = |name: &str| {
+            let mut p = planner::by_name(name, None).unwrap();
+            run_episode(&g, &pois, p.as_mut(), &cfg, 2, true)
+                .paths
+                .unwrap()[0][0]
+        };
+        assert_eq!(spawn_of("greedy"), spawn_of("random"));
+    }
+
+    #[test]
+    fn informed_planners_beat_the_random_walk_and_respect_bounds() {
+        let g = map();
+        let cfg = EvalConfig {
+            episodes: 5,
+            ..EvalConfig::default()
+        };
+        let pois = poi::place(&g, g.weights(), cfg.pois);
+        let mut medians = std::collections::BTreeMap::new();
+        for name in ["sweep-split", "greedy", "claim-greedy", "random"] {
+            let mut p = planner::by_name(name, None).unwrap();
+            let results: Vec<_> = (0..cfg.episodes)
+                .map(|e| run_episode(&g, &pois, p.as_mut(), &cfg, e, false))
+                .collect();
+            let s = summarize(name, "m", &g, &cfg, &results);
+            for r in &results {
+                if let Some(t) = r.rounds_to_target {
+                    assert!(
+                        t >= s.oracle_rounds && t >= r.reach_bound,
+                        "{name} beat a lower bound"
+                    );
+                }
+            }
+            medians.insert(
+                name,
+                s.rounds_to_target
+                    .map(|r| r.median)
+                    .unwrap_or(f64::INFINITY),
+            );
+        }
+        assert!(medians["claim-greedy"] < medians["random"], "{medians:?}");
+        assert!(medians["greedy"] < medians["random"], "{medians:?}");
+        assert!(medians["sweep-split"] < medians["random"], "{medians:?}");
+    }
+}

@@ -1,0 +1,13 @@
+//! Simulator, Q-learning trainer, evaluator and baseline planners for the drone swarm.
+
+pub mod bench;
+pub mod bounds;
+pub mod commands;
+pub mod eval;
+pub mod planner;
+pub mod plot;
+pub mod train;
+pub mod world;
+
+/// The seeded generator every simulation uses: portable and fast, so a seed replays on any machine.
+pub type SimRng = rand_xoshiro::Xoshiro256PlusPlus;

@@ -1,0 +1,442 @@
+//! The simulated search world of MODEL.md: cell values, visits, POIs, drones and the round loop.
+
+use coordinator_free::action::{Action, step, valid_mask};
+use coordinator_free::battery::{Battery, BatteryConfig, Decision};
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::observation::{Observation, observe};
+use coordinator_free::poi;
+use rand::Rng;
+
+/// Where the drones start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Spawn {
+    /// All drones on one uniformly random cell (the thesis).
+    Together,
+    /// Each drone on its own uniformly random cell.
+    Random,
+    /// All drones on this cell.
+    At(Cell),
+}
+
+impl std::str::FromStr for Spawn {
+    type Err = String;
+
+    /// Parses `together`, `random` or `X,Y`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "together" | "uniform" => Ok(Spawn::Together),
+            "random" => Ok(Spawn::Random),
+            _ => {
+                let (x, y) = s
+                    .split_once(',')
+                    .ok_or_else(|| format!("spawn must be together, random or X,Y (got {s:?})"))?;
+                let parse = |v: &str| {
+                    v.trim()
+                        .parse::<i32>()
+                        .map_err(|_| format!("spawn cell {s:?}: {v:?} is not a whole number"))
+                };
+                Ok(Spawn::At(Cell::new(parse(x)?, parse(y)?)))
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for Spawn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Spawn::Together => write!(f, "together"),
+            Spawn::Random => write!(f, "random"),
+            Spawn::At(c) => write!(f, "{},{}", c.x, c.y),
+        }
+    }
+}
+
+impl Spawn {
+    /// Draws the spawn cells of `n` drones.
+    pub fn cells(&self, grid: &Grid, n: usize, rng: &mut impl Rng) -> Vec<Cell> {
+        let mut random_cell = || grid.cell(rng.random_range(0..grid.len()));
+        match *self {
+            Spawn::Together => vec![random_cell(); n],
+            Spawn::Random => (0..n).map(|_| random_cell()).collect(),
+            Spawn::At(c) => vec![c; n],
+        }
+    }
+}
+
+/// Whether drones observe together at the round's start or each just before its own move.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TurnOrder {
+    /// MODEL.md: every drone observes, then every drone moves in id order.
+    #[default]
+    Simultaneous,
+    /// The thesis code: each drone observes and moves in turn, seeing the moves of those before it.
+    Sequential,
+}
+
+/// Whether a POI stays active once a drone reaches it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PoiRule {
+    /// The thesis's intent: a reached POI stops guiding.
+    #[default]
+    Reached,
+    /// The thesis code: POIs are never removed.
+    Persist,
+}
+
+/// The rules an episode is played by where the thesis text and its code differ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Rules {
+    /// Observation timing.
+    pub turns: TurnOrder,
+    /// POI removal.
+    pub pois: PoiRule,
+}
+
+impl Rules {
+    /// The rules of the thesis code, which reproduce its measured results ("seed mode").
+    pub const THESIS_CODE: Rules = Rules {
+        turns: TurnOrder::Sequential,
+        pois: PoiRule::Persist,
+    };
+}
+
+impl std::str::FromStr for Rules {
+    type Err = String;
+
+    /// Parses `model` (MODEL.md) or `thesis-code`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "model" => Ok(Rules::default()),
+            "thesis-code" | "seed" => Ok(Rules::THESIS_CODE),
+            _ => Err(format!("rules must be model or thesis-code (got {s:?})")),
+        }
+    }
+}
+
+impl std::fmt::Display for Rules {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            r if r == Rules::THESIS_CODE => write!(f, "thesis-code"),
+            r if r == Rules::default() => write!(f, "model"),
+            r => write!(f, "{:?}/{:?}", r.turns, r.pois),
+        }
+    }
+}
+
+/// One simulated drone.
+#[derive(Clone, Debug)]
+pub struct Drone {
+    /// Current cell.
+    pub pos: Cell,
+    /// Spawn cell, where it recharges.
+    pub home: Cell,
+    /// Battery, when the mission models one.
+    pub battery: Option<Battery>,
+}
+
+/// The state of one episode.
+#[derive(Clone, Debug)]
+pub struct World<'g> {
+    /// The map.
+    pub grid: &'g Grid,
+    /// Current value of each cell: its weight until first searched, then -2, -4, ... (the reward rule).
+    pub values: Vec<f32>,
+    /// Times each cell was landed on (the spawn counts once).
+    pub visits: Vec<u32>,
+    /// First drone to visit each cell plus one (0 = never), for the overlap metric.
+    first_visitor: Vec<u16>,
+    /// Whether a second, different drone visited the cell.
+    shared: Vec<bool>,
+    /// Weight found so far.
+    found_weight: f64,
+    /// POIs and whether each is still active.
+    pub pois: Vec<(Cell, bool)>,
+    /// The drones, in id order.
+    pub drones: Vec<Drone>,
+    /// Battery parameters, if modelled.
+    pub battery: Option<BatteryConfig>,
+    /// Where the text and code of the thesis differ, which to follow.
+    pub rules: Rules,
+    /// Drones that ran out of charge away from home.
+    pub battery_deaths: u32,
+    /// Rounds played.
+    pub round: u32,
+}
+
+impl<'g> World<'g> {
+    /// A fresh episode with drones at `spawns` and the given POIs.
+    pub fn new(
+        grid: &'g Grid,
+        spawns: &[Cell],
+        pois: &[Cell],
+        battery: Option<BatteryConfig>,
+        rules: Rules,
+    ) -> Self {
+        let mut w = World {
+            grid,
+            values: grid.weights().to_vec(),
+            visits: vec![0; grid.len()],
+            first_visitor: vec![0; grid.len()],
+            shared: vec![false; grid.len()],
+            found_weight: 0.0,
+            pois: pois.iter().map(|&p| (p, true)).collect(),
+            drones: Vec::with_capacity(spawns.len()),
+            battery,
+            rules,
+            battery_deaths: 0,
+            round: 0,
+        };
+        for (id, &s) in spawns.iter().enumerate() {
+            assert!(grid.contains(s), "spawn {s} is off the grid");
+            w.drones.push(Drone {
+                pos: s,
+                home: s,
+                battery: battery.as_ref().map(Battery::full),
+            });
+            // The spawn cell counts as searched, once, whoever else spawned there.
+            if w.visits[grid.index(s)] == 0 {
+                w.land(id, s);
+            }
+        }
+        w
+    }
+
+    /// Share of the total weight found so far (MODEL.md eq. 1).
+    pub fn found(&self) -> f64 {
+        self.found_weight / self.grid.total_weight()
+    }
+
+    /// Whether a cell has been searched.
+    pub fn is_visited(&self, c: Cell) -> bool {
+        self.visits[self.grid.index(c)] > 0
+    }
+
+    /// Active POI cells.
+    pub fn active_pois(&self) -> impl Iterator<Item = Cell> + '_ {
+        self.pois.iter().filter(|p| p.1).map(|p| p.0)
+    }
+
+    /// Positions of every drone but `id`.
+    pub fn others(&self, id: usize) -> impl Iterator<Item = Cell> + '_ {
+        self.drones
+            .iter()
+            .enumerate()
+            .filter(move |&(j, _)| j != id)
+            .map(|(_, d)| d.pos)
+    }
+
+    /// What drone `id` observes now (seed guidance: the nearest active POI).
+    pub fn observe(&self, id: usize) -> Observation {
+        let pos = self.drones[id].pos;
+        let guide = poi::nearest(pos, self.active_pois());
+        observe(self.grid, &self.values, pos, guide, self.others(id))
+    }
+
+    /// Valid-move mask of drone `id`.
+    pub fn mask(&self, id: usize) -> u8 {
+        valid_mask(self.grid, self.drones[id].pos)
+    }
+
+    /// Whether drone `id` still follows its planner (battery allowing).
+    pub fn is_searching(&self, id: usize) -> bool {
+        self.drones[id].battery.is_none_or(|b| b.is_searching())
+    }
+
+    /// Lands drone `id` on `c`: returns the reward and applies the reward rule.
+    fn land(&mut self, id: usize, c: Cell) -> f32 {
+        let i = self.grid.index(c);
+        let r = self.values[i];
+        self.values[i] = if r > 0.0 { -2.0 } else { r - 2.0 };
+        self.visits[i] += 1;
+        let tag = id as u16 + 1;
+        if self.first_visitor[i] == 0 {
+            self.first_visitor[i] = tag;
+            self.found_weight += self.grid.weights()[i] as f64;
+        } else if self.first_visitor[i] != tag {
+            self.shared[i] = true;
+        }
+        if self.rules.pois == PoiRule::Reached {
+            for p in self.pois.iter_mut() {
+                if p.1 && p.0 == c {
+                    p.1 = false;
+                }
+            }
+        }
+        r
+    }
+
+    /// Moves drone `id` by `action` (must be valid) and returns the reward it receives.
+    pub fn move_drone(&mut self, id: usize, action: Action) -> f32 {
+        let to = step(self.drones[id].pos, action);
+        debug_assert!(self.grid.contains(to), "masked moves never leave the grid");
+        self.drones[id].pos = to;
+        self.land(id, to)
+    }
+
+    /// Plays drone `id`'s turn: its proposed move, overridden by its battery. Returns its reward
+    /// (0 when it did not move).
+    pub fn play_turn(&mut self, id: usize, proposed: Option<Action>) -> f32 {
+        let decision = match (self.battery, self.drones[id].battery) {
+            (Some(cfg), Some(mut b)) => {
+                let d = &self.drones[id];
+                let (values, grid) = (&self.values, self.grid);
+                let decision = b.decide(&cfg, d.pos, d.home, proposed, |c| {
+                    if grid.contains(c) {
+                        values[grid.index(c)]
+                    } else {
+                        f32::MIN
+                    }
+                });
+                self.drones[id].battery = Some(b);
+                decision
+            }
+            _ => proposed.map_or(Decision::Stay, Decision::Move),
+        };
+        let Decision::Move(a) = decision else {
+            return 0.0;
+        };
+        let reward = self.move_drone(id, a);
+        let d = &mut self.drones[id];
+        if let (Some(cfg), Some(b)) = (self.battery, d.battery.as_mut())
+            && b.after_move(&cfg, d.pos, d.home)
+        {
+            self.battery_deaths += 1;
+        }
+        reward
+    }
+
+    /// Plays one round from moves proposed at its start, each drone in id order.
+    pub fn play_round(&mut self, proposed: &[Option<Action>], rewards: &mut Vec<f32>) {
+        rewards.clear();
+        for (id, &p) in proposed.iter().enumerate() {
+            let r = self.play_turn(id, p);
+            rewards.push(r);
+        }
+        self.round += 1;
+    }
+
+    /// Sum over cells of (visits - 1): moves spent on already searched cells.
+    pub fn revisits(&self) -> u64 {
+        self.visits
+            .iter()
+            .map(|&v| v.saturating_sub(1) as u64)
+            .sum()
+    }
+
+    /// Cells searched by more than one drone.
+    pub fn overlap(&self) -> u64 {
+        self.shared.iter().filter(|&&s| s).count() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::{prop_assert, prop_assume, proptest};
+    use rand::SeedableRng;
+
+    fn grid() -> Grid {
+        // 3x2, south row [10, 0, 4], north row [1, 2, 3].
+        Grid::new(3, 2, vec![10.0, 0.0, 4.0, 1.0, 2.0, 3.0]).unwrap()
+    }
+
+    #[test]
+    fn reward_rule_and_found_fraction() {
+        let g = grid();
+        let mut w = World::new(&g, &[Cell::new(1, 0)], &[], None, Rules::default());
+        // The zero-weight spawn cell is searched: value 0 -> -2.
+        assert_eq!(w.values[1], -2.0);
+        assert_eq!(w.found(), 0.0);
+        assert_eq!(w.move_drone(0, 2), 10.0); // left onto the 10
+        assert_eq!(w.values[0], -2.0);
+        assert!((w.found() - 0.5).abs() < 1e-9);
+        assert_eq!(w.move_drone(0, 0), -2.0); // back right onto the spawn
+        assert_eq!(w.values[1], -4.0);
+        assert_eq!(w.move_drone(0, 2), -2.0);
+        assert_eq!(
+            w.values[0], -4.0,
+            "a searched cell drops by 2 more on each landing"
+        );
+        assert_eq!(w.revisits(), 2);
+    }
+
+    #[test]
+    fn spawn_cell_counts_as_found_once() {
+        let g = grid();
+        let w = World::new(&g, &[Cell::new(0, 0); 4], &[], None, Rules::default());
+        assert!((w.found() - 0.5).abs() < 1e-9);
+        assert_eq!(w.visits[0], 1);
+        assert_eq!(w.overlap(), 0);
+    }
+
+    #[test]
+    fn overlap_counts_cells_shared_by_drones() {
+        let g = grid();
+        let mut w = World::new(
+            &g,
+            &[Cell::new(0, 0), Cell::new(2, 0)],
+            &[],
+            None,
+            Rules::default(),
+        );
+        w.move_drone(0, 0); // drone 0 to (1,0)
+        w.move_drone(1, 2); // drone 1 to (1,0)
+        assert_eq!(w.overlap(), 1);
+        assert_eq!(w.revisits(), 1);
+    }
+
+    #[test]
+    fn pois_deactivate_when_reached() {
+        let g = grid();
+        let mut w = World::new(
+            &g,
+            &[Cell::new(0, 0)],
+            &[Cell::new(1, 1), Cell::new(2, 1)],
+            None,
+            Rules::default(),
+        );
+        assert_eq!(w.active_pois().count(), 2);
+        w.move_drone(0, 4);
+        assert_eq!(w.active_pois().collect::<Vec<_>>(), vec![Cell::new(2, 1)]);
+    }
+
+    #[test]
+    fn spawn_parsing() {
+        assert_eq!("together".parse(), Ok(Spawn::Together));
+        assert_eq!("random".parse(), Ok(Spawn::Random));
+        assert_eq!("3, 4".parse(), Ok(Spawn::At(Cell::new(3, 4))));
+        assert!("3".parse::<Spawn>().is_err());
+        assert!("a,b".parse::<Spawn>().is_err());
+    }
+
+    proptest! {
+        /// Found never decreases, never exceeds 1, and masked random moves never leave the grid.
+        #[test]
+        fn found_is_monotone_and_moves_stay_on_grid(seed: u64, w in 1usize..9, h in 1usize..9, n in 1usize..5) {
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let weights: Vec<f32> = (0..w * h).map(|_| rng.random_range(0..4) as f32).collect();
+            prop_assume!(weights.iter().any(|&v| v > 0.0));
+            let g = Grid::new(w, h, weights).unwrap();
+            let spawns = Spawn::Random.cells(&g, n, &mut rng);
+            let mut world = World::new(&g, &spawns, &[], None, Rules::default());
+            let mut last = world.found();
+            let mut rewards = Vec::new();
+            for _ in 0..60 {
+                let proposed: Vec<Option<Action>> = (0..n)
+                    .map(|id| {
+                        let mask = world.mask(id);
+                        let valid: Vec<u8> = (0..8).filter(|a| mask & (1 << a) != 0).collect();
+                        (!valid.is_empty()).then(|| valid[rng.random_range(0..valid.len())])
+                    })
+                    .collect();
+                world.play_round(&proposed, &mut rewards);
+                for d in &world.drones {
+                    prop_assert!(g.contains(d.pos));
+                }
+                let f = world.found();
+                prop_assert!(f >= last && f <= 1.0 + 1e-12);
+                last = f;
+            }
+        }
+    }
+}
