@@ -6,6 +6,7 @@
 pub mod action;
 pub mod battery;
 pub mod grid;
+pub mod guidance;
 pub mod heatmap;
 pub mod observation;
 pub mod poi;

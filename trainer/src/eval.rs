@@ -108,6 +108,7 @@ pub fn run_episode(
         record_paths.then(|| spawns.iter().map(|&s| vec![s]).collect());
     let mut reached = (world.found() >= cfg.target).then_some(0);
     while reached.is_none() && world.round < cap {
+        world.begin_round();
         planner.begin_round(&world);
         match cfg.rules.turns {
             TurnOrder::Simultaneous => {

@@ -105,6 +105,9 @@ struct TrainArgs {
     /// sequential turns, POIs never removed).
     #[arg(long, default_value = "model")]
     rules: Rules,
+    /// Reward shaping: bonus per step toward the guidance point (0 = the thesis's reward).
+    #[arg(long, default_value_t = 0.0)]
+    shaping: f32,
     /// Output Q-table.
     #[arg(long, default_value = "policy.qtable")]
     out: PathBuf,
@@ -327,6 +330,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 seed: a.seed,
                 cap_moves: a.cap_moves,
                 rules: a.rules,
+                shaping: a.shaping,
             };
             check_spawn(&a.spawn, maps.iter().map(|(n, g)| (n.as_str(), g)))?;
             let plot = a

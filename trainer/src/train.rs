@@ -35,6 +35,9 @@ pub struct TrainConfig {
     pub cap_moves: Option<u64>,
     /// MODEL.md's rules or the thesis code's.
     pub rules: Rules,
+    /// Reward shaping: this much per step that brings a drone closer to its guidance point (0 = the
+    /// thesis's reward). Potential-based, so it speeds learning without changing what is optimal.
+    pub shaping: f32,
 }
 
 impl Default for TrainConfig {
@@ -50,6 +53,7 @@ impl Default for TrainConfig {
             seed: 1,
             cap_moves: None,
             rules: Rules::default(),
+            shaping: 0.0,
         }
     }
 }
@@ -125,6 +129,20 @@ fn max_valid(q: &QRow, mask: u8) -> f32 {
     if m.is_finite() { m } else { 0.0 }
 }
 
+/// Plays drone `id`'s move and returns its reward plus the shaping bonus for approaching its guide.
+fn shaped_turn(cfg: &TrainConfig, world: &mut World, id: usize, proposed: Option<Action>) -> f32 {
+    let guide = (cfg.shaping != 0.0).then(|| world.guide(id)).flatten();
+    let before = world.drones[id].pos;
+    let r = world.play_turn(id, proposed);
+    match guide {
+        Some(g) => {
+            let closer = before.chebyshev(g) - world.drones[id].pos.chebyshev(g);
+            r + cfg.shaping * closer as f32
+        }
+        None => r,
+    }
+}
+
 /// One training turn of drone `id`: observe, learn from its previous move, pick the next by Boltzmann.
 fn act(
     cfg: &TrainConfig,
@@ -170,13 +188,14 @@ pub fn train(
         let mut stats = EpisodeStats::default();
         pending.fill(None);
         for _ in 0..cap_rounds {
+            world.begin_round();
             match cfg.rules.turns {
                 TurnOrder::Simultaneous => {
                     for (id, (key, p)) in keys.iter_mut().zip(proposed.iter_mut()).enumerate() {
                         (*key, *p) = act(cfg, &world, id, &mut pending[id], table, &mut rng);
                     }
                     for (id, slot) in pending.iter_mut().enumerate() {
-                        let r = world.play_turn(id, proposed[id]);
+                        let r = shaped_turn(cfg, &mut world, id, proposed[id]);
                         if let Some(a) = proposed[id] {
                             *slot = Some((keys[id], a, r));
                             stats.moves += 1;
@@ -187,7 +206,7 @@ pub fn train(
                 TurnOrder::Sequential => {
                     for (id, slot) in pending.iter_mut().enumerate() {
                         let (key, p) = act(cfg, &world, id, slot, table, &mut rng);
-                        let r = world.play_turn(id, p);
+                        let r = shaped_turn(cfg, &mut world, id, p);
                         if let Some(a) = p {
                             *slot = Some((key, a, r));
                             stats.moves += 1;
@@ -199,6 +218,7 @@ pub fn train(
             world.round += 1;
         }
         // The cap is a time limit, not a terminal state: bootstrap the last moves from where they led.
+        world.begin_round();
         for (id, p) in pending.iter_mut().enumerate() {
             act(cfg, &world, id, p, table, &mut rng);
         }

@@ -3,6 +3,7 @@
 use coordinator_free::action::{Action, step, valid_mask};
 use coordinator_free::battery::{Battery, BatteryConfig, Decision};
 use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::guidance::{Guidance, TargetScorer};
 use coordinator_free::observation::{Observation, observe};
 use coordinator_free::poi;
 use rand::Rng;
@@ -83,13 +84,15 @@ pub enum PoiRule {
     Persist,
 }
 
-/// The rules an episode is played by where the thesis text and its code differ.
+/// The rules an episode is played by: where the thesis text and its code differ, and the guidance.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Rules {
     /// Observation timing.
     pub turns: TurnOrder,
     /// POI removal.
     pub pois: PoiRule,
+    /// What the POI-direction observation points to.
+    pub guidance: Guidance,
 }
 
 impl Rules {
@@ -97,18 +100,26 @@ impl Rules {
     pub const THESIS_CODE: Rules = Rules {
         turns: TurnOrder::Sequential,
         pois: PoiRule::Persist,
+        guidance: Guidance::SeedPois,
+    };
+    /// The project's rules: MODEL.md's round, guided by claimed targets.
+    pub const CLAIMS: Rules = Rules {
+        turns: TurnOrder::Simultaneous,
+        pois: PoiRule::Reached,
+        guidance: Guidance::Claims,
     };
 }
 
 impl std::str::FromStr for Rules {
     type Err = String;
 
-    /// Parses `model` (MODEL.md) or `thesis-code`.
+    /// Parses `model` (MODEL.md), `thesis-code` (seed mode) or `claims` (MODEL.md's round, claim guidance).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "model" => Ok(Rules::default()),
             "thesis-code" | "seed" => Ok(Rules::THESIS_CODE),
-            _ => Err(format!("rules must be model or thesis-code (got {s:?})")),
+            "claims" => Ok(Rules::CLAIMS),
+            _ => Err(format!("rules must be model, thesis-code or claims (got {s:?})")),
         }
     }
 }
@@ -118,7 +129,8 @@ impl std::fmt::Display for Rules {
         match *self {
             r if r == Rules::THESIS_CODE => write!(f, "thesis-code"),
             r if r == Rules::default() => write!(f, "model"),
-            r => write!(f, "{:?}/{:?}", r.turns, r.pois),
+            r if r == Rules::CLAIMS => write!(f, "claims"),
+            r => write!(f, "{:?}/{:?}/{}", r.turns, r.pois, r.guidance),
         }
     }
 }
@@ -161,6 +173,10 @@ pub struct World<'g> {
     pub battery_deaths: u32,
     /// Rounds played.
     pub round: u32,
+    /// Claim guidance: unsearched positive cells (compacted each round), the scorer, each drone's target.
+    candidates: Vec<u32>,
+    scorer: Option<TargetScorer>,
+    targets: Vec<Option<Cell>>,
 }
 
 impl<'g> World<'g> {
@@ -185,7 +201,16 @@ impl<'g> World<'g> {
             rules,
             battery_deaths: 0,
             round: 0,
+            candidates: Vec::new(),
+            scorer: None,
+            targets: vec![None; spawns.len()],
         };
+        if rules.guidance == Guidance::Claims {
+            w.scorer = Some(TargetScorer::new(grid));
+            w.candidates = (0..grid.len() as u32)
+                .filter(|&i| grid.weights()[i as usize] > 0.0)
+                .collect();
+        }
         for (id, &s) in spawns.iter().enumerate() {
             assert!(grid.contains(s), "spawn {s} is off the grid");
             w.drones.push(Drone {
@@ -225,11 +250,32 @@ impl<'g> World<'g> {
             .map(|(_, d)| d.pos)
     }
 
-    /// What drone `id` observes now (seed guidance: the nearest active POI).
+    /// Starts a round: under claim guidance, every drone in id order claims its target.
+    pub fn begin_round(&mut self) {
+        let Some(scorer) = &self.scorer else {
+            return;
+        };
+        let visits = &self.visits;
+        self.candidates.retain(|&i| visits[i as usize] == 0);
+        let mut taken: Vec<Cell> = Vec::with_capacity(self.drones.len());
+        for (id, d) in self.drones.iter().enumerate() {
+            let t = scorer.best(self.grid, &self.candidates, d.pos, &taken);
+            taken.extend(t);
+            self.targets[id] = t;
+        }
+    }
+
+    /// The point drone `id`'s POI-direction observation points to.
+    pub fn guide(&self, id: usize) -> Option<Cell> {
+        match self.rules.guidance {
+            Guidance::SeedPois => poi::nearest(self.drones[id].pos, self.active_pois()),
+            Guidance::Claims => self.targets[id],
+        }
+    }
+
+    /// What drone `id` observes now.
     pub fn observe(&self, id: usize) -> Observation {
-        let pos = self.drones[id].pos;
-        let guide = poi::nearest(pos, self.active_pois());
-        observe(self.grid, &self.values, pos, guide, self.others(id))
+        observe(self.grid, &self.values, self.drones[id].pos, self.guide(id), self.others(id))
     }
 
     /// Valid-move mask of drone `id`.

@@ -5,6 +5,7 @@
 
 use coordinator_free::action::Action;
 use coordinator_free::grid::Cell;
+use coordinator_free::guidance::TargetScorer;
 
 use super::{Planner, step_toward, toward_nearest_unvisited};
 use crate::SimRng;
@@ -13,30 +14,10 @@ use crate::world::World;
 /// The claim-greedy reference.
 #[derive(Default)]
 pub struct ClaimGreedy {
-    /// Cells with positive weight (the only ones worth targeting by score).
-    positive: Vec<usize>,
-    /// `(d + 1)^-1.5` for every Chebyshev distance d on the grid.
-    falloff: Vec<f32>,
-    taken: Vec<usize>,
-}
-
-impl ClaimGreedy {
-    /// Best-scoring unsearched positive cell not in `taken`, from `pos`.
-    fn best_target(&self, world: &World, pos: Cell) -> Option<Cell> {
-        let grid = world.grid;
-        let mut best: Option<(f32, usize)> = None;
-        for &i in &self.positive {
-            if world.visits[i] > 0 || self.taken.contains(&i) {
-                continue;
-            }
-            let d = grid.cell(i).chebyshev(pos) as usize;
-            let score = grid.weights()[i] * self.falloff[d];
-            if best.is_none_or(|(bs, _)| score > bs) {
-                best = Some((score, i));
-            }
-        }
-        best.map(|(_, i)| grid.cell(i))
-    }
+    /// Unsearched cells with positive weight (the only ones worth targeting by score).
+    candidates: Vec<u32>,
+    scorer: Option<TargetScorer>,
+    taken: Vec<Cell>,
 }
 
 impl Planner for ClaimGreedy {
@@ -46,24 +27,25 @@ impl Planner for ClaimGreedy {
 
     fn reset(&mut self, world: &World, _rng: &mut SimRng) {
         let grid = world.grid;
-        self.positive = (0..grid.len())
-            .filter(|&i| grid.weights()[i] > 0.0)
-            .collect();
-        let span = grid.width().max(grid.height());
-        self.falloff = (0..=span).map(|d| (d as f32 + 1.0).powf(-1.5)).collect();
+        self.candidates = (0..grid.len() as u32).filter(|&i| grid.weights()[i as usize] > 0.0).collect();
+        self.scorer = Some(TargetScorer::new(grid));
     }
 
     fn begin_round(&mut self, world: &World) {
         self.taken.clear();
         // Drop searched cells once per round so later scans stay short.
-        self.positive.retain(|&i| world.visits[i] == 0);
+        self.candidates.retain(|&i| world.visits[i as usize] == 0);
     }
 
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action> {
         let pos = world.drones[id].pos;
-        match self.best_target(world, pos) {
+        let target = self
+            .scorer
+            .as_ref()
+            .and_then(|s| s.best(world.grid, &self.candidates, pos, &self.taken));
+        match target {
             Some(t) => {
-                self.taken.push(world.grid.index(t));
+                self.taken.push(t);
                 step_toward(world, pos, t)
             }
             None => toward_nearest_unvisited(world, id, rng),
