@@ -5,9 +5,13 @@
 
 pub mod action;
 pub mod battery;
+pub mod claims;
+pub mod drone;
 pub mod grid;
 pub mod guidance;
 pub mod heatmap;
+pub mod membership;
+pub mod merged_map;
 pub mod observation;
 pub mod poi;
 pub mod policy;

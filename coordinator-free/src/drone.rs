@@ -1,0 +1,976 @@
+//! One drone of the distributed swarm, free of I/O: messages and time in, messages and moves out.
+//!
+//! [`DroneCore`] is what a `swarm-node` process runs between its socket and its clock. Each tick it plays
+//! the simulator's claims round (`trainer`'s `World::begin_round`, `guide`, `observe`) from its own merged
+//! map: it picks the best unclaimed unsearched target (drones with a lower id pick first and win
+//! conflicts), observes, takes the Q-table's best valid move, applies the battery rule and publishes what
+//! it did. Every input from the network is validated here; anything bad is dropped and counted, and never
+//! changes the merged map.
+
+use std::sync::Arc;
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use swarm_proto::{
+    Body, ClaimMsg, DecodeError, Digest, DroneId, Envelope, Header, Mode, PROTOCOL_VERSION,
+    Searched, Snapshot, State, Visit,
+};
+
+use crate::action::{Action, step, valid_mask};
+use crate::battery::{Battery, BatteryConfig, Decision, Mode as BatteryMode};
+use crate::claims::{ClaimEntry, ClaimKind, Claims};
+use crate::grid::{Cell, Grid};
+use crate::guidance::TargetScorer;
+use crate::membership::{Membership, Refusal};
+use crate::merged_map::MergedMap;
+use crate::observation::observe;
+use crate::policy::best_action;
+use crate::qtable::QTable;
+
+/// Parameters every drone of a mission shares, plus this drone's identity.
+#[derive(Clone, Debug)]
+pub struct DroneConfig {
+    /// This drone's id.
+    pub id: DroneId,
+    /// Unique per process start; later starts compare greater.
+    pub incarnation: u64,
+    /// The mission fingerprint (see [`mission_fingerprint`]).
+    pub mission: u64,
+    /// Where every drone starts (and recharges).
+    pub spawn: Cell,
+    /// Found share that ends the mission (0.8 in the thesis).
+    pub target_found: f64,
+    /// Rounds after which a drone stops even short of the target.
+    pub cap_rounds: u32,
+    /// A peer not heard for this long (ms) is no longer live; its claims lapse.
+    pub lease_ms: u64,
+    /// Publish a digest every this many rounds (0: never, except once when done).
+    pub digest_every: u32,
+    /// Battery parameters, if the mission models one.
+    pub battery: Option<BatteryConfig>,
+}
+
+/// Why an input was dropped; every variant is counted in [`Dropped`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum DropReason {
+    /// Not a message (see [`DecodeError`]).
+    Undecodable(String),
+    /// Another protocol version.
+    Version(u16),
+    /// Another mission.
+    Mission(u64),
+    /// A cell off the grid, or a bitset of the wrong length.
+    OffGrid,
+    /// A claim of a cell that is no target: off the grid or of zero weight.
+    UnknownPoi,
+    /// One drone id at two positions (or two live incarnations) at once, or a message sent as this drone.
+    Conflict,
+    /// From a dead or superseded incarnation.
+    Stale,
+}
+
+impl DropReason {
+    /// A short stable name, for counters and logs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DropReason::Undecodable(_) => "undecodable",
+            DropReason::Version(_) => "version",
+            DropReason::Mission(_) => "mission",
+            DropReason::OffGrid => "off_grid",
+            DropReason::UnknownPoi => "unknown_poi",
+            DropReason::Conflict => "conflict",
+            DropReason::Stale => "stale",
+        }
+    }
+}
+
+impl std::fmt::Display for DropReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DropReason::Undecodable(e) => write!(f, "undecodable: {e}"),
+            DropReason::Version(v) => write!(f, "protocol version {v}"),
+            DropReason::Mission(m) => write!(f, "mission {m:016x}"),
+            r => f.write_str(r.name()),
+        }
+    }
+}
+
+/// Counts of dropped inputs, by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Dropped {
+    /// Undecodable bytes.
+    pub undecodable: u64,
+    /// Another protocol version.
+    pub version: u64,
+    /// Another mission's fingerprint.
+    pub mission: u64,
+    /// Cells off the grid.
+    pub off_grid: u64,
+    /// Claims of cells that are no target.
+    pub unknown_poi: u64,
+    /// One id at two positions at once.
+    pub conflict: u64,
+    /// Dead or superseded incarnations.
+    pub stale: u64,
+}
+
+impl Dropped {
+    /// Total dropped.
+    pub fn total(&self) -> u64 {
+        self.undecodable
+            + self.version
+            + self.mission
+            + self.off_grid
+            + self.unknown_poi
+            + self.conflict
+            + self.stale
+    }
+
+    fn count(&mut self, r: &DropReason) {
+        let c = match r {
+            DropReason::Undecodable(_) => &mut self.undecodable,
+            DropReason::Version(_) => &mut self.version,
+            DropReason::Mission(_) => &mut self.mission,
+            DropReason::OffGrid => &mut self.off_grid,
+            DropReason::UnknownPoi => &mut self.unknown_poi,
+            DropReason::Conflict => &mut self.conflict,
+            DropReason::Stale => &mut self.stale,
+        };
+        *c += 1;
+    }
+}
+
+/// The fingerprint of a mission: the grid (size and every weight), the policy file, and the parameters
+/// every drone must share. Drones of different missions never merge each other's messages.
+pub fn mission_fingerprint(grid: &Grid, policy: &[u8], params: &str) -> u64 {
+    let mut weights = Vec::with_capacity(grid.len() * 4 + 16);
+    weights.extend_from_slice(&(grid.width() as u64).to_le_bytes());
+    weights.extend_from_slice(&(grid.height() as u64).to_le_bytes());
+    for w in grid.weights() {
+        weights.extend_from_slice(&w.to_bits().to_le_bytes());
+    }
+    swarm_proto::Fingerprint::default()
+        .field("grid", &weights)
+        .field("policy", policy)
+        .field("params", params.as_bytes())
+        .finish()
+}
+
+/// What one tick decided.
+#[derive(Clone, Debug, Default)]
+pub struct Tick {
+    /// The move taken, if any.
+    pub action: Option<Action>,
+    /// Messages to publish, in order.
+    pub out: Vec<Envelope>,
+}
+
+/// One drone's decision logic and merged knowledge.
+#[derive(Clone, Debug)]
+pub struct DroneCore {
+    cfg: DroneConfig,
+    grid: Arc<Grid>,
+    table: Arc<QTable>,
+    scorer: TargetScorer,
+    map: MergedMap,
+    claims: Claims,
+    members: Membership,
+    pos: Cell,
+    battery: Option<Battery>,
+    round: u32,
+    seq: u32,
+    target: Option<Cell>,
+    rng: Xoshiro256PlusPlus,
+    done: bool,
+    reached_round: Option<u32>,
+    dropped: Dropped,
+    moves: u32,
+    dead: bool,
+}
+
+impl DroneCore {
+    /// A drone at the mission's spawn, which counts as searched.
+    pub fn new(cfg: DroneConfig, grid: Arc<Grid>, table: Arc<QTable>) -> Self {
+        let mut map = MergedMap::new(grid.len());
+        let spawn = if grid.contains(cfg.spawn) {
+            cfg.spawn
+        } else {
+            Cell::new(0, 0)
+        };
+        // Every drone knows the spawn, so every drone marks it searched itself (no message needed).
+        map.mark(grid.index(spawn));
+        let seed = cfg.mission ^ (cfg.id as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        DroneCore {
+            scorer: TargetScorer::new(&grid),
+            members: Membership::new(cfg.lease_ms),
+            battery: cfg.battery.as_ref().map(Battery::full),
+            cfg: DroneConfig { spawn, ..cfg },
+            grid,
+            table,
+            map,
+            claims: Claims::default(),
+            pos: spawn,
+            round: 0,
+            seq: 0,
+            target: None,
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+            done: false,
+            reached_round: None,
+            dropped: Dropped::default(),
+            moves: 0,
+            dead: false,
+        }
+    }
+
+    fn header(&self) -> Header {
+        Header {
+            version: PROTOCOL_VERSION,
+            mission: self.cfg.mission,
+            sender: self.cfg.id,
+            incarnation: self.cfg.incarnation,
+        }
+    }
+
+    fn envelope(&self, body: Body) -> Envelope {
+        Envelope {
+            header: self.header(),
+            body,
+        }
+    }
+
+    /// Decodes and handles bytes from the network; a drop is counted and returned.
+    pub fn handle_bytes(&mut self, bytes: &[u8], now: u64) -> Result<(), DropReason> {
+        let env = Envelope::decode(bytes, self.cfg.mission).map_err(|e| {
+            let r = match e {
+                DecodeError::Version(v) => DropReason::Version(v),
+                DecodeError::Mission { got, .. } => DropReason::Mission(got),
+                e => DropReason::Undecodable(e.to_string()),
+            };
+            self.dropped.count(&r);
+            r
+        })?;
+        self.handle(env, now)
+    }
+
+    /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.
+    pub fn handle(&mut self, env: Envelope, now: u64) -> Result<(), DropReason> {
+        let r = self.try_handle(env, now);
+        if let Err(e) = &r {
+            self.dropped.count(e);
+        }
+        r
+    }
+
+    fn refusal(r: Refusal) -> DropReason {
+        match r {
+            Refusal::Conflict => DropReason::Conflict,
+            Refusal::Stale => DropReason::Stale,
+        }
+    }
+
+    fn try_handle(&mut self, env: Envelope, now: u64) -> Result<(), DropReason> {
+        let h = env.header;
+        if h.version != PROTOCOL_VERSION {
+            return Err(DropReason::Version(h.version));
+        }
+        if h.mission != self.cfg.mission {
+            return Err(DropReason::Mission(h.mission));
+        }
+        if h.sender == self.cfg.id {
+            // Our own echo is harmless; another process using our id is a conflict.
+            return if h.incarnation == self.cfg.incarnation {
+                Ok(())
+            } else {
+                Err(DropReason::Conflict)
+            };
+        }
+        // Validate everything before touching any state, so a bad message changes nothing.
+        let n = self.grid.len();
+        let on_grid = |c: u32| (c as usize) < n;
+        let bits_ok = |b: &[u8]| b.len() == n.div_ceil(8);
+        match &env.body {
+            Body::State(s) => {
+                let c = Cell::new(s.x as i32, s.y as i32);
+                if !self.grid.contains(c) || s.target.is_some_and(|t| !on_grid(t)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+            Body::Searched(s) => {
+                if !s.visits.iter().all(|v| on_grid(v.cell)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+            Body::Claim(c) | Body::Release(c) | Body::Reached(c) => {
+                if !on_grid(c.cell) || self.grid.weights()[c.cell as usize] <= 0.0 {
+                    return Err(DropReason::UnknownPoi);
+                }
+            }
+            Body::Digest(d) => {
+                if !bits_ok(&d.bits) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+            Body::Snapshot(s) => {
+                let cells_ok = s
+                    .counts
+                    .iter()
+                    .all(|d| d.visits.iter().all(|v| on_grid(v.cell)));
+                if !bits_ok(&s.bits) || !cells_ok || !s.claims.iter().all(|c| on_grid(c.3)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+        }
+        // A snapshot relays others' knowledge; it does not speak for its sender's liveness.
+        if !matches!(env.body, Body::Snapshot(_)) {
+            self.members
+                .accept(h.sender, h.incarnation, now)
+                .map_err(Self::refusal)?;
+        }
+        match env.body {
+            Body::State(s) => {
+                self.members
+                    .set_state(h.sender, s)
+                    .map_err(Self::refusal)?;
+                // The state renews the claim's lease; it also carries the claim, for a drone that
+                // missed the claim message itself.
+                if let Some(t) = s.target
+                    && self.grid.weights()[t as usize] > 0.0
+                {
+                    self.claims.apply(
+                        h.sender,
+                        ClaimEntry {
+                            incarnation: h.incarnation,
+                            // The state of round r comes from the tick that played round r - 1, where
+                            // the claim was decided (and where a Release or new Claim would carry r - 1).
+                            round: s.round.saturating_sub(1),
+                            kind: ClaimKind::Claim,
+                            cell: t,
+                        },
+                    );
+                }
+            }
+            Body::Searched(s) => {
+                for v in s.visits {
+                    self.map.merge_visit(h.sender, v);
+                }
+            }
+            Body::Claim(c) => self.apply_claim(h, ClaimKind::Claim, c),
+            Body::Release(c) => self.apply_claim(h, ClaimKind::Release, c),
+            Body::Reached(c) => {
+                self.apply_claim(h, ClaimKind::Reached, c);
+                self.map.mark(c.cell as usize);
+            }
+            Body::Digest(d) => {
+                self.map.merge_bits(&d.bits);
+            }
+            Body::Snapshot(s) => {
+                self.map.merge_bits(&s.bits);
+                for d in s.counts {
+                    for v in d.visits {
+                        self.map.merge_visit(d.drone, v);
+                    }
+                }
+                for (holder, incarnation, round, cell) in s.claims {
+                    if holder != self.cfg.id && self.grid.weights()[cell as usize] > 0.0 {
+                        self.claims.apply(
+                            holder,
+                            ClaimEntry {
+                                incarnation,
+                                round,
+                                kind: ClaimKind::Claim,
+                                cell,
+                            },
+                        );
+                    }
+                }
+            }
+        }
+        self.check_done();
+        Ok(())
+    }
+
+    fn apply_claim(&mut self, h: Header, kind: ClaimKind, c: ClaimMsg) {
+        self.claims.apply(
+            h.sender,
+            ClaimEntry {
+                incarnation: h.incarnation,
+                round: c.round,
+                kind,
+                cell: c.cell,
+            },
+        );
+    }
+
+    /// A peer's liveliness token appeared.
+    pub fn peer_alive(&mut self, id: DroneId, incarnation: u64, now: u64) -> Result<(), DropReason> {
+        if id == self.cfg.id {
+            return if incarnation == self.cfg.incarnation {
+                Ok(())
+            } else {
+                self.dropped.conflict += 1;
+                Err(DropReason::Conflict)
+            };
+        }
+        self.members.accept(id, incarnation, now).map_err(|r| {
+            let r = Self::refusal(r);
+            self.dropped.count(&r);
+            r
+        })
+    }
+
+    /// A peer's liveliness token was withdrawn: it is gone and its claims lapse at once.
+    pub fn peer_gone(&mut self, id: DroneId, incarnation: u64) {
+        self.members.gone(id, incarnation);
+    }
+
+    fn check_done(&mut self) {
+        if !self.done && self.map.found(&self.grid) >= self.cfg.target_found {
+            self.done = true;
+            self.reached_round = Some(self.round);
+        }
+    }
+
+    fn mode(&self) -> Mode {
+        if self.done {
+            return Mode::Done;
+        }
+        if self.dead {
+            return Mode::Dead;
+        }
+        match self.battery.map(|b| b.mode) {
+            Some(BatteryMode::Returning) => Mode::Returning,
+            Some(BatteryMode::Charging(_)) => Mode::Charging,
+            Some(BatteryMode::Dead) => Mode::Dead,
+            _ => Mode::Searching,
+        }
+    }
+
+    /// This drone's state message.
+    pub fn state(&self) -> Envelope {
+        self.envelope(Body::State(State {
+            round: self.round,
+            x: self.pos.x as u16,
+            y: self.pos.y as u16,
+            battery: self.battery.map(|b| b.level),
+            mode: self.mode(),
+            target: self.target.map(|t| self.grid.index(t) as u32),
+        }))
+    }
+
+    /// A digest of the merged searched set.
+    pub fn digest(&self) -> Envelope {
+        self.envelope(Body::Digest(Digest {
+            round: self.round,
+            searched: self.map.searched_count(),
+            bits: self.map.bits(),
+        }))
+    }
+
+    /// The whole merged map and the live claims, for a late joiner.
+    pub fn snapshot(&self, now: u64) -> Envelope {
+        let mut claims: Vec<_> = self
+            .claims
+            .entries()
+            .filter(|&(h, e)| e.claimed().is_some() && self.members.is_live(h, now))
+            .map(|(h, e)| (h, e.incarnation, e.round, e.cell))
+            .collect();
+        if let Some(t) = self.target {
+            claims.push((
+                self.cfg.id,
+                self.cfg.incarnation,
+                self.round.saturating_sub(1),
+                self.grid.index(t) as u32,
+            ));
+        }
+        self.envelope(Body::Snapshot(Snapshot {
+            round: self.round,
+            bits: self.map.bits(),
+            counts: self.map.drone_counts(),
+            claims,
+        }))
+    }
+
+    /// Plays one round: returns the move taken (if any) and the messages to publish.
+    pub fn tick(&mut self, now: u64) -> Tick {
+        let mut out = Vec::new();
+        self.check_done();
+        if !self.done && self.round >= self.cfg.cap_rounds {
+            // The cap ends the mission for this drone, short of the target.
+            self.done = true;
+        }
+        if self.done {
+            if let Some(t) = self.target.take() {
+                out.push(self.release(t));
+                out.push(self.digest());
+            }
+            out.push(self.state());
+            return Tick { action: None, out };
+        }
+        let me = self.cfg.id;
+        let grid = Arc::clone(&self.grid);
+        // (1)-(2): candidates and the claims of lower-id live drones, then this drone's target.
+        let candidates: Vec<u32> = (0..grid.len() as u32)
+            .filter(|&i| !self.map.is_searched(i as usize) && grid.weights()[i as usize] > 0.0)
+            .collect();
+        let taken = self.taken(&candidates, now);
+        let target = self.scorer.best(&grid, &candidates, self.pos, &taken);
+        if target != self.target {
+            if let Some(old) = self.target {
+                out.push(self.release(old));
+            }
+            if let Some(t) = target {
+                out.push(self.envelope(Body::Claim(ClaimMsg {
+                    round: self.round,
+                    cell: grid.index(t) as u32,
+                })));
+            }
+            self.target = target;
+        }
+        // (3)-(4): observe from the merged map and the live peers' positions, take the best valid move.
+        let values = self.map.values(&grid);
+        let others: Vec<Cell> = self
+            .members
+            .live(now)
+            .filter_map(|(_, p)| p.state)
+            .map(|s| Cell::new(s.x as i32, s.y as i32))
+            .collect();
+        let obs = observe(&grid, &values, self.pos, self.target, others);
+        let mask = valid_mask(&grid, self.pos);
+        let proposed = best_action(&self.table.get(obs.key()), mask, &mut self.rng);
+        // (5): the battery may override the move.
+        let decision = match (self.cfg.battery, self.battery.as_mut()) {
+            (Some(cfg), Some(b)) => b.decide(&cfg, self.pos, self.cfg.spawn, proposed, |c| {
+                if grid.contains(c) {
+                    values[grid.index(c)]
+                } else {
+                    f32::MIN
+                }
+            }),
+            _ => proposed.map_or(Decision::Stay, Decision::Move),
+        };
+        let mut action = None;
+        if let Decision::Move(a) = decision
+            && grid.contains(step(self.pos, a))
+        {
+            action = Some(a);
+            self.pos = step(self.pos, a);
+            self.moves += 1;
+            let i = grid.index(self.pos);
+            let count = self.map.land(me, i);
+            self.seq += 1;
+            out.push(self.envelope(Body::Searched(Searched {
+                seq: self.seq,
+                round: self.round,
+                visits: vec![Visit {
+                    cell: i as u32,
+                    count,
+                }],
+            })));
+            if let (Some(cfg), Some(b)) = (self.cfg.battery, self.battery.as_mut())
+                && b.after_move(&cfg, self.pos, self.cfg.spawn)
+            {
+                self.dead = true;
+            }
+            if self.target == Some(self.pos) {
+                self.target = None;
+                let reached = ClaimMsg {
+                    round: self.round,
+                    cell: i as u32,
+                };
+                self.claims.apply(
+                    me,
+                    ClaimEntry {
+                        incarnation: self.cfg.incarnation,
+                        round: self.round,
+                        kind: ClaimKind::Reached,
+                        cell: i as u32,
+                    },
+                );
+                out.push(self.envelope(Body::Reached(reached)));
+            }
+        }
+        self.round += 1;
+        self.check_done();
+        out.push(self.state());
+        if self.cfg.digest_every > 0 && self.round.is_multiple_of(self.cfg.digest_every) {
+            out.push(self.digest());
+        }
+        Tick { action, out }
+    }
+
+    /// The targets of the live lower-id drones this round, which this drone must leave to them.
+    ///
+    /// The simulator's round lets drones claim in id order, each seeing the claims made before it in the
+    /// same round. A claim message arrives one tick late, so instead each drone replays that order itself:
+    /// for every live lower-id drone whose position it knows, it computes the pick that drone makes from
+    /// the same merged map (the same deterministic rule, so the same answer wherever maps agree). A lower-id
+    /// drone whose position is unknown yet is represented by the claim it announced.
+    fn taken(&self, candidates: &[u32], now: u64) -> Vec<Cell> {
+        let me = self.cfg.id;
+        let mut taken: Vec<Cell> = Vec::new();
+        for (id, peer) in self.members.live(now) {
+            if id >= me {
+                break;
+            }
+            let pick = match peer.state {
+                Some(s) if s.mode == Mode::Done => None,
+                Some(s) => {
+                    let pos = Cell::new(s.x as i32, s.y as i32);
+                    self.scorer.best(&self.grid, candidates, pos, &taken)
+                }
+                None => self
+                    .claims
+                    .claim_of(id)
+                    .map(|c| self.grid.cell(c as usize)),
+            };
+            taken.extend(pick);
+        }
+        taken
+    }
+
+    fn release(&self, t: Cell) -> Envelope {
+        self.envelope(Body::Release(ClaimMsg {
+            round: self.round,
+            cell: self.grid.index(t) as u32,
+        }))
+    }
+
+    /// The merged map.
+    pub fn map(&self) -> &MergedMap {
+        &self.map
+    }
+
+    /// The claims heard.
+    pub fn claims(&self) -> &Claims {
+        &self.claims
+    }
+
+    /// Membership as known here.
+    pub fn members(&self) -> &Membership {
+        &self.members
+    }
+
+    /// Found share of the merged map.
+    pub fn found(&self) -> f64 {
+        self.map.found(&self.grid)
+    }
+
+    /// Whether this drone stopped (target reached or cap).
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// The round at which the merged map first showed the target, if it did.
+    pub fn reached_round(&self) -> Option<u32> {
+        self.reached_round
+    }
+
+    /// Rounds played.
+    pub fn round(&self) -> u32 {
+        self.round
+    }
+
+    /// Moves made.
+    pub fn moves(&self) -> u32 {
+        self.moves
+    }
+
+    /// Current cell.
+    pub fn pos(&self) -> Cell {
+        self.pos
+    }
+
+    /// Current claimed target.
+    pub fn target(&self) -> Option<Cell> {
+        self.target
+    }
+
+    /// Dropped inputs.
+    pub fn dropped(&self) -> Dropped {
+        self.dropped
+    }
+
+    /// Live peers at `now`.
+    pub fn live_peers(&self, now: u64) -> usize {
+        self.members.live(now).count()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DroneConfig {
+        &self.cfg
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use swarm_proto::DroneCounts;
+
+    const MISSION: u64 = 0xfeed;
+
+    fn grid() -> Arc<Grid> {
+        let w: Vec<f32> = (0..100).map(|i| ((i * 7) % 11) as f32).collect();
+        Arc::new(Grid::new(10, 10, w).expect("grid"))
+    }
+
+    fn cfg(id: DroneId) -> DroneConfig {
+        DroneConfig {
+            id,
+            incarnation: 100 + id as u64,
+            mission: MISSION,
+            spawn: Cell::new(5, 5),
+            target_found: 0.8,
+            cap_rounds: 100,
+            lease_ms: 1000,
+            digest_every: 5,
+            battery: None,
+        }
+    }
+
+    fn swarm(n: u16) -> Vec<DroneCore> {
+        let (g, t) = (grid(), Arc::new(QTable::new()));
+        (0..n)
+            .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
+            .collect()
+    }
+
+    /// Plays rounds in-process: every drone ticks, then every message reaches every other drone.
+    fn play(drones: &mut [DroneCore], rounds: u32) {
+        for r in 0..rounds {
+            let now = r as u64 * 100;
+            let mut sent = Vec::new();
+            for d in drones.iter_mut() {
+                sent.extend(d.tick(now).out);
+            }
+            for d in drones.iter_mut() {
+                for m in &sent {
+                    // Through the wire format, as the node does.
+                    let _ = d.handle_bytes(&m.encode(), now);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn in_process_swarm_completes_with_identical_maps() {
+        let mut drones = swarm(4);
+        play(&mut drones, 100);
+        let h = drones[0].map().hash();
+        for d in &drones {
+            assert!(d.is_done(), "drone {} found {}", d.config().id, d.found());
+            assert!(d.found() >= 0.8);
+            assert_eq!(d.map().hash(), h);
+            assert_eq!(d.dropped().total(), 0);
+        }
+        // Each drone searched something: the work was shared.
+        assert!(drones.iter().all(|d| d.moves() > 0));
+    }
+
+    #[test]
+    fn claims_resolve_to_the_lower_id() {
+        // All the weight lies in the east column, far from the spawn: no target is reached within 2 rounds.
+        let w: Vec<f32> = (0..100).map(|i| if i % 10 == 9 { 5.0 } else { 0.0 }).collect();
+        let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
+        let t = Arc::new(QTable::new());
+        let mut drones: Vec<DroneCore> = (0..2)
+            .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
+            .collect();
+        play(&mut drones, 1);
+        // Both spawned on the same cell and picked the same target; drone 1 then heard drone 0's claim,
+        // lost the conflict and re-picked.
+        play(&mut drones, 1);
+        let (a, b) = (drones[0].target(), drones[1].target());
+        assert!(a.is_some() && b.is_some());
+        assert_ne!(a, b);
+    }
+
+    fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
+        let h = |sender, incarnation| Header {
+            version: PROTOCOL_VERSION,
+            mission: MISSION,
+            sender,
+            incarnation,
+        };
+        let env = |body| Envelope {
+            header: h(7, 1),
+            body,
+        };
+        let state = |round, x| State {
+            round,
+            x,
+            y: 0,
+            battery: None,
+            mode: Mode::Searching,
+            target: None,
+        };
+        let mut other_version = env(Body::State(state(0, 0)));
+        other_version.header.version = 2;
+        let mut other_mission = env(Body::State(state(0, 0)));
+        other_mission.header.mission = 1;
+        let zero_weight = (0..100u32)
+            .find(|&i| d.grid.weights()[i as usize] == 0.0)
+            .expect("a zero-weight cell");
+        vec![
+            (vec![0xff, 0xff, 0xff], "undecodable"),
+            (Vec::new(), "undecodable"),
+            (other_version.encode(), "version"),
+            (other_mission.encode(), "mission"),
+            (
+                env(Body::Searched(Searched {
+                    seq: 1,
+                    round: 0,
+                    visits: vec![Visit { cell: 0, count: 1 }, Visit { cell: 100, count: 1 }],
+                }))
+                .encode(),
+                "off_grid",
+            ),
+            (env(Body::State(state(1, 10))).encode(), "off_grid"),
+            (
+                env(Body::Digest(Digest {
+                    round: 0,
+                    searched: 0,
+                    bits: vec![0xff; 3],
+                }))
+                .encode(),
+                "off_grid",
+            ),
+            (
+                env(Body::Snapshot(Snapshot {
+                    round: 0,
+                    bits: vec![0; 13],
+                    counts: vec![DroneCounts {
+                        drone: 2,
+                        visits: vec![Visit { cell: 500, count: 1 }],
+                    }],
+                    claims: vec![],
+                }))
+                .encode(),
+                "off_grid",
+            ),
+            (env(Body::Claim(ClaimMsg { round: 0, cell: 100 })).encode(), "unknown_poi"),
+            (
+                env(Body::Claim(ClaimMsg {
+                    round: 0,
+                    cell: zero_weight,
+                }))
+                .encode(),
+                "unknown_poi",
+            ),
+            // Drone 7 announces itself at (1,0) in round 3, then at (2,0) in round 3: the second is dropped.
+            (env(Body::State(state(3, 1))).encode(), "ok"),
+            (env(Body::State(state(3, 2))).encode(), "conflict"),
+            // A second live incarnation of drone 7.
+            (
+                Envelope {
+                    header: h(7, 2),
+                    body: Body::Searched(Searched {
+                        seq: 1,
+                        round: 0,
+                        visits: vec![Visit { cell: 1, count: 1 }],
+                    }),
+                }
+                .encode(),
+                "conflict",
+            ),
+            // Someone else sending as this drone.
+            (
+                Envelope {
+                    header: h(d.config().id, 999),
+                    body: Body::Reached(ClaimMsg { round: 0, cell: 1 }),
+                }
+                .encode(),
+                "conflict",
+            ),
+        ]
+    }
+
+    #[test]
+    fn every_bad_input_is_dropped_counted_and_harmless() {
+        let mut d = swarm(1).remove(0);
+        d.tick(0);
+        let before = d.map().clone();
+        let claims_before = d.claims().clone();
+        let inputs = bad_inputs(&d);
+        let mut expected = 0;
+        for (bytes, what) in &inputs {
+            let r = d.handle_bytes(bytes, 10);
+            match r {
+                Ok(()) => assert_eq!(*what, "ok"),
+                Err(e) => {
+                    assert_eq!(e.name(), *what, "{e}");
+                    expected += 1;
+                }
+            }
+        }
+        assert_eq!(d.map(), &before, "a bad message never changes the merged map");
+        assert_eq!(d.claims(), &claims_before);
+        let dr = d.dropped();
+        assert_eq!(dr.total(), expected);
+        assert_eq!(
+            (dr.undecodable, dr.version, dr.mission, dr.off_grid, dr.unknown_poi, dr.conflict),
+            (2, 1, 1, 4, 2, 3)
+        );
+    }
+
+    #[test]
+    fn a_late_joiner_catches_up_from_a_snapshot() {
+        let mut drones = swarm(2);
+        play(&mut drones, 10);
+        let (g, t) = (grid(), Arc::new(QTable::new()));
+        let mut late = DroneCore::new(cfg(9), g, t);
+        late.handle(drones[0].snapshot(1000), 1000).expect("snapshot");
+        assert_eq!(late.map().searched_hash(), drones[0].map().searched_hash());
+        assert_eq!(late.map(), drones[0].map());
+    }
+
+    #[test]
+    fn a_dead_holders_claim_lapses() {
+        let mut drones = swarm(2);
+        play(&mut drones, 1);
+        let holder_target = drones[0].target().expect("target");
+        let live_now = |d: &DroneCore, now| {
+            let m = d.members();
+            d.claims()
+                .winner(d.grid.index(holder_target) as u32, |h| m.is_live(h, now))
+        };
+        assert_eq!(live_now(&drones[1], 0), Some(0));
+        drones[1].peer_gone(0, 100);
+        assert_eq!(live_now(&drones[1], 0), None);
+    }
+
+    proptest! {
+        /// Two drones that received the same messages in any order hold the same map and claims.
+        #[test]
+        fn same_messages_any_order_same_state(seed: u64, rounds in 1u32..25) {
+            let mut drones = swarm(3);
+            let mut all = Vec::new();
+            for r in 0..rounds {
+                for d in drones.iter_mut() {
+                    all.extend(d.tick(r as u64 * 100).out);
+                }
+            }
+            let (g, t) = (grid(), Arc::new(QTable::new()));
+            let mut a = DroneCore::new(cfg(8), Arc::clone(&g), Arc::clone(&t));
+            let mut b = DroneCore::new(cfg(9), g, t);
+            for m in &all {
+                a.handle(m.clone(), 0).expect("valid");
+            }
+            let mut order = all.clone();
+            let mut s = seed | 1;
+            for i in (1..order.len()).rev() {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                order.swap(i, (s % (i as u64 + 1)) as usize);
+            }
+            for m in order {
+                // Out of order, an older state is ignored rather than refused.
+                b.handle(m, 0).expect("valid");
+            }
+            prop_assert_eq!(a.map(), b.map());
+            prop_assert_eq!(a.claims(), b.claims());
+            for cell in 0..100u32 {
+                prop_assert_eq!(a.claims().winner(cell, |_| true), b.claims().winner(cell, |_| true));
+            }
+        }
+    }
+}

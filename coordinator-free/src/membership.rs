@@ -1,0 +1,181 @@
+//! Who is in the swarm: liveliness events, leases renewed by messages, and one incarnation per drone id.
+//!
+//! A peer is live while its liveliness token has not been withdrawn and it was heard within the lease. A
+//! drone id has one live incarnation at a time: messages from a second, different incarnation while the
+//! first is still live are a conflict (one drone claiming two positions at once) and are dropped. Once the
+//! first is gone, a later incarnation takes the id over (a restart).
+
+use std::collections::BTreeMap;
+
+use swarm_proto::{DroneId, State};
+
+/// Why a peer's message was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    /// Another incarnation of the id is live, or the same round came with another position.
+    Conflict,
+    /// From an incarnation already gone or superseded.
+    Stale,
+}
+
+/// What is known about one peer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Peer {
+    /// Its current incarnation.
+    pub incarnation: u64,
+    /// Local time (ms) it was last heard.
+    pub last_heard: u64,
+    /// Its liveliness token was withdrawn.
+    pub gone: bool,
+    /// Its latest state.
+    pub state: Option<State>,
+}
+
+/// Every peer heard of, by id.
+#[derive(Clone, Debug)]
+pub struct Membership {
+    peers: BTreeMap<DroneId, Peer>,
+    lease_ms: u64,
+}
+
+impl Membership {
+    /// Peers expire `lease_ms` after they were last heard.
+    pub fn new(lease_ms: u64) -> Self {
+        Membership {
+            peers: BTreeMap::new(),
+            lease_ms,
+        }
+    }
+
+    /// Registers a message or liveliness token from `(id, incarnation)` at `now`.
+    pub fn accept(&mut self, id: DroneId, incarnation: u64, now: u64) -> Result<(), Refusal> {
+        let lease = self.lease_ms;
+        match self.peers.get_mut(&id) {
+            None => {
+                self.peers.insert(
+                    id,
+                    Peer {
+                        incarnation,
+                        last_heard: now,
+                        gone: false,
+                        state: None,
+                    },
+                );
+                Ok(())
+            }
+            Some(p) if p.incarnation == incarnation => {
+                if p.gone {
+                    return Err(Refusal::Stale);
+                }
+                p.last_heard = p.last_heard.max(now);
+                Ok(())
+            }
+            Some(p) => {
+                let live = !p.gone && now.saturating_sub(p.last_heard) <= lease;
+                if live {
+                    Err(Refusal::Conflict)
+                } else if incarnation > p.incarnation {
+                    *p = Peer {
+                        incarnation,
+                        last_heard: now,
+                        gone: false,
+                        state: None,
+                    };
+                    Ok(())
+                } else {
+                    Err(Refusal::Stale)
+                }
+            }
+        }
+    }
+
+    /// The liveliness token of `(id, incarnation)` was withdrawn.
+    pub fn gone(&mut self, id: DroneId, incarnation: u64) {
+        if let Some(p) = self.peers.get_mut(&id)
+            && p.incarnation == incarnation
+        {
+            p.gone = true;
+        }
+    }
+
+    /// Records a state (call after [`Membership::accept`]). A state of an older round is ignored; the same
+    /// round at another position is a conflict.
+    pub fn set_state(&mut self, id: DroneId, s: State) -> Result<(), Refusal> {
+        let Some(p) = self.peers.get_mut(&id) else {
+            return Err(Refusal::Stale);
+        };
+        match p.state {
+            Some(old) if old.round == s.round && (old.x, old.y) != (s.x, s.y) => Err(Refusal::Conflict),
+            Some(old) if old.round > s.round => Ok(()),
+            _ => {
+                p.state = Some(s);
+                Ok(())
+            }
+        }
+    }
+
+    /// Whether `id` is live at `now`.
+    pub fn is_live(&self, id: DroneId, now: u64) -> bool {
+        self.peers
+            .get(&id)
+            .is_some_and(|p| !p.gone && now.saturating_sub(p.last_heard) <= self.lease_ms)
+    }
+
+    /// The live peers and what is known of them.
+    pub fn live(&self, now: u64) -> impl Iterator<Item = (DroneId, &Peer)> + '_ {
+        self.peers
+            .iter()
+            .filter(move |&(&id, _)| self.is_live(id, now))
+            .map(|(&id, p)| (id, p))
+    }
+
+    /// Every peer ever heard of.
+    pub fn all(&self) -> impl Iterator<Item = (DroneId, &Peer)> + '_ {
+        self.peers.iter().map(|(&id, p)| (id, p))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_proto::Mode;
+
+    fn st(round: u32, x: u16) -> State {
+        State {
+            round,
+            x,
+            y: 0,
+            battery: None,
+            mode: Mode::Searching,
+            target: None,
+        }
+    }
+
+    #[test]
+    fn lease_liveliness_and_incarnations() {
+        let mut m = Membership::new(1000);
+        assert_eq!(m.accept(1, 10, 0), Ok(()));
+        assert!(m.is_live(1, 1000));
+        assert!(!m.is_live(1, 1001), "the lease ran out");
+        // A second incarnation while the first is live: a conflict.
+        assert_eq!(m.accept(1, 11, 500), Err(Refusal::Conflict));
+        m.gone(1, 10);
+        assert!(!m.is_live(1, 600));
+        assert_eq!(m.accept(1, 10, 600), Err(Refusal::Stale));
+        // After the first is gone, a later incarnation takes over; an earlier one never does.
+        assert_eq!(m.accept(1, 9, 600), Err(Refusal::Stale));
+        assert_eq!(m.accept(1, 11, 600), Ok(()));
+        assert!(m.is_live(1, 700));
+    }
+
+    #[test]
+    fn two_positions_in_one_round_conflict() {
+        let mut m = Membership::new(1000);
+        m.accept(2, 1, 0).expect("accept");
+        assert_eq!(m.set_state(2, st(3, 4)), Ok(()));
+        assert_eq!(m.set_state(2, st(3, 4)), Ok(()), "a duplicate is fine");
+        assert_eq!(m.set_state(2, st(3, 5)), Err(Refusal::Conflict));
+        assert_eq!(m.set_state(2, st(2, 9)), Ok(()), "an old state is ignored");
+        assert_eq!(m.live(0).next().and_then(|(_, p)| p.state), Some(st(3, 4)));
+    }
+}

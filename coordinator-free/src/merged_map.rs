@@ -1,0 +1,321 @@
+//! The locally merged map: which cells the swarm has searched and how often each drone landed on each.
+//!
+//! It is a state-based CRDT, so drones converge without a coordinator whatever order (and however often)
+//! messages arrive: the searched set only grows and merges by union, and each drone's per-cell landing
+//! count is a grow-only counter merged by maximum (only its owner increments it). The merged visits of a
+//! cell are the sum of the drones' counters, and at least 1 once the cell is searched (a digest can mark
+//! a cell searched before the delta that says who searched it arrives).
+
+use std::collections::BTreeMap;
+
+use swarm_proto::{DroneCounts, DroneId, Visit};
+
+use crate::grid::Grid;
+
+/// The merged searched set and per-drone visit counters of one mission's grid.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MergedMap {
+    searched: Vec<bool>,
+    searched_count: u32,
+    counts: BTreeMap<DroneId, Vec<u32>>,
+}
+
+impl MergedMap {
+    /// An empty map of `cells` cells.
+    pub fn new(cells: usize) -> Self {
+        MergedMap {
+            searched: vec![false; cells],
+            searched_count: 0,
+            counts: BTreeMap::new(),
+        }
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.searched.len()
+    }
+
+    /// Whether the map has no cells.
+    pub fn is_empty(&self) -> bool {
+        self.searched.is_empty()
+    }
+
+    /// Whether cell `i` is searched (`false` off the map).
+    pub fn is_searched(&self, i: usize) -> bool {
+        self.searched.get(i).copied().unwrap_or(false)
+    }
+
+    /// Number of searched cells.
+    pub fn searched_count(&self) -> u32 {
+        self.searched_count
+    }
+
+    /// Marks cell `i` searched; returns whether it was new. Ignores cells off the map.
+    pub fn mark(&mut self, i: usize) -> bool {
+        match self.searched.get_mut(i) {
+            Some(s) if !*s => {
+                *s = true;
+                self.searched_count += 1;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Merges one drone's counter for one cell (max); returns whether anything changed.
+    pub fn merge_visit(&mut self, drone: DroneId, v: Visit) -> bool {
+        let i = v.cell as usize;
+        if i >= self.searched.len() || v.count == 0 {
+            return false;
+        }
+        let n = self.searched.len();
+        let c = &mut self.counts.entry(drone).or_insert_with(|| vec![0; n])[i];
+        let grew = v.count > *c;
+        *c = (*c).max(v.count);
+        self.mark(i) | grew
+    }
+
+    /// One landing of `drone` on cell `i`: increments its own counter and returns the new count.
+    pub fn land(&mut self, drone: DroneId, i: usize) -> u32 {
+        let count = self.count(drone, i) + 1;
+        self.merge_visit(
+            drone,
+            Visit {
+                cell: i as u32,
+                count,
+            },
+        );
+        count
+    }
+
+    /// `drone`'s counter for cell `i`.
+    pub fn count(&self, drone: DroneId, i: usize) -> u32 {
+        self.counts
+            .get(&drone)
+            .and_then(|c| c.get(i).copied())
+            .unwrap_or(0)
+    }
+
+    /// Merged visits of cell `i`: the sum of counters, at least 1 once searched.
+    pub fn visits(&self, i: usize) -> u32 {
+        let sum: u32 = self.counts.values().map(|c| c.get(i).copied().unwrap_or(0)).sum();
+        if self.is_searched(i) { sum.max(1) } else { 0 }
+    }
+
+    /// Unions a searched bitset (see [`swarm_proto::Digest::bits`]) in; returns how many cells were new.
+    /// The caller checks the length first.
+    pub fn merge_bits(&mut self, bits: &[u8]) -> u32 {
+        let mut new = 0;
+        for i in 0..self.searched.len() {
+            if bits.get(i / 8).is_some_and(|b| b & (1 << (i % 8)) != 0) && self.mark(i) {
+                new += 1;
+            }
+        }
+        new
+    }
+
+    /// Merges another map (same size) in: union and pointwise max.
+    pub fn merge(&mut self, other: &MergedMap) {
+        for (i, &s) in other.searched.iter().enumerate() {
+            if s {
+                self.mark(i);
+            }
+        }
+        for (&d, c) in &other.counts {
+            for (i, &count) in c.iter().enumerate() {
+                if count > 0 {
+                    self.merge_visit(
+                        d,
+                        Visit {
+                            cell: i as u32,
+                            count,
+                        },
+                    );
+                }
+            }
+        }
+    }
+
+    /// The searched set as a bitset.
+    pub fn bits(&self) -> Vec<u8> {
+        let mut bits = vec![0u8; self.searched.len().div_ceil(8)];
+        for (i, &s) in self.searched.iter().enumerate() {
+            if s {
+                bits[i / 8] |= 1 << (i % 8);
+            }
+        }
+        bits
+    }
+
+    /// Every drone's non-zero counters, for a snapshot.
+    pub fn drone_counts(&self) -> Vec<DroneCounts> {
+        self.counts
+            .iter()
+            .map(|(&drone, c)| DroneCounts {
+                drone,
+                visits: c
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, &n)| n > 0)
+                    .map(|(i, &count)| Visit {
+                        cell: i as u32,
+                        count,
+                    })
+                    .collect(),
+            })
+            .collect()
+    }
+
+    /// Cell values as the simulator's reward rule leaves them: the weight until searched, then -2 per visit.
+    pub fn values(&self, grid: &Grid) -> Vec<f32> {
+        let mut v = grid.weights().to_vec();
+        let mut sums = vec![0u32; self.searched.len()];
+        for c in self.counts.values() {
+            for (s, &n) in sums.iter_mut().zip(c) {
+                *s += n;
+            }
+        }
+        for (i, val) in v.iter_mut().enumerate() {
+            if self.searched[i] {
+                *val = -2.0 * sums[i].max(1) as f32;
+            }
+        }
+        v
+    }
+
+    /// Share of the total weight searched (MODEL.md eq. 1).
+    pub fn found(&self, grid: &Grid) -> f64 {
+        let w: f64 = grid
+            .weights()
+            .iter()
+            .zip(&self.searched)
+            .filter(|(_, s)| **s)
+            .map(|(&w, _)| w as f64)
+            .sum();
+        w / grid.total_weight()
+    }
+
+    /// A stable hash of the searched set alone.
+    pub fn searched_hash(&self) -> u64 {
+        swarm_proto::Fingerprint::default()
+            .field("searched", &self.bits())
+            .finish()
+    }
+
+    /// A stable hash of the whole map: searched set and every counter.
+    pub fn hash(&self) -> u64 {
+        let mut f = swarm_proto::Fingerprint::default().field("searched", &self.bits());
+        for (d, c) in &self.counts {
+            f = f.field("drone", &d.to_le_bytes());
+            for (i, &n) in c.iter().enumerate() {
+                if n > 0 {
+                    f = f.bytes(&(i as u32).to_le_bytes()).bytes(&n.to_le_bytes());
+                }
+            }
+        }
+        f.finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// An operation a message can carry.
+    #[derive(Clone, Debug)]
+    enum Op {
+        Visit(DroneId, u32, u32),
+        Mark(u32),
+    }
+
+    fn op() -> impl Strategy<Value = Op> {
+        prop_oneof![
+            (0u16..4, 0u32..20, 1u32..5).prop_map(|(d, c, n)| Op::Visit(d, c, n)),
+            (0u32..20).prop_map(Op::Mark),
+        ]
+    }
+
+    fn build(ops: &[Op]) -> MergedMap {
+        let mut m = MergedMap::new(20);
+        for o in ops {
+            match *o {
+                Op::Visit(d, cell, count) => {
+                    m.merge_visit(d, Visit { cell, count });
+                }
+                Op::Mark(c) => {
+                    m.mark(c as usize);
+                }
+            }
+        }
+        m
+    }
+
+    fn merged(a: &MergedMap, b: &MergedMap) -> MergedMap {
+        let mut m = a.clone();
+        m.merge(b);
+        m
+    }
+
+    #[test]
+    fn values_follow_the_reward_rule() {
+        let g = Grid::new(3, 1, vec![5.0, 0.0, 2.0]).expect("grid");
+        let mut m = MergedMap::new(3);
+        assert_eq!(m.land(1, 0), 1);
+        assert_eq!(m.land(1, 0), 2);
+        m.merge_visit(2, Visit { cell: 0, count: 1 });
+        m.mark(1);
+        assert_eq!(m.values(&g), vec![-6.0, -2.0, 2.0]);
+        assert!((m.found(&g) - 5.0 / 7.0).abs() < 1e-9);
+        assert_eq!(m.visits(0), 3);
+        // Off-grid cells are ignored, never a panic.
+        assert!(!m.merge_visit(1, Visit { cell: 99, count: 1 }));
+        assert!(!m.mark(99));
+    }
+
+    #[test]
+    fn bits_round_trip() {
+        let mut m = MergedMap::new(11);
+        m.mark(0);
+        m.mark(10);
+        let mut n = MergedMap::new(11);
+        assert_eq!(n.merge_bits(&m.bits()), 2);
+        assert_eq!(n.bits(), m.bits());
+        assert_eq!(n.merge_bits(&m.bits()), 0);
+    }
+
+    proptest! {
+        #[test]
+        fn merge_is_commutative(a in prop::collection::vec(op(), 0..30), b in prop::collection::vec(op(), 0..30)) {
+            let (a, b) = (build(&a), build(&b));
+            prop_assert_eq!(merged(&a, &b), merged(&b, &a));
+        }
+
+        #[test]
+        fn merge_is_associative(a in prop::collection::vec(op(), 0..20), b in prop::collection::vec(op(), 0..20), c in prop::collection::vec(op(), 0..20)) {
+            let (a, b, c) = (build(&a), build(&b), build(&c));
+            prop_assert_eq!(merged(&merged(&a, &b), &c), merged(&a, &merged(&b, &c)));
+        }
+
+        #[test]
+        fn merge_is_idempotent(a in prop::collection::vec(op(), 0..30)) {
+            let a = build(&a);
+            prop_assert_eq!(merged(&a, &a), a);
+        }
+
+        #[test]
+        fn any_delivery_order_gives_the_same_map(ops in prop::collection::vec(op(), 0..40), seed: u64) {
+            let mut shuffled = ops.clone();
+            // A deterministic shuffle, plus every message delivered twice.
+            let mut s = seed | 1;
+            for i in (1..shuffled.len()).rev() {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                shuffled.swap(i, (s % (i as u64 + 1)) as usize);
+            }
+            shuffled.extend(ops.iter().cloned());
+            let (x, y) = (build(&ops), build(&shuffled));
+            prop_assert_eq!(x.hash(), y.hash());
+            prop_assert_eq!(x, y);
+        }
+    }
+}

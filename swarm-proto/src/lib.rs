@@ -1,0 +1,369 @@
+//! Wire messages of the drone swarm runtime, their topic names, and the mission fingerprint.
+//!
+//! Every message is an [`Envelope`]: a fixed header (protocol version, mission fingerprint, sender id,
+//! sender incarnation) followed by one [`Body`]. The encoding is postcard (varints, no field names). The
+//! header is decoded first, so a drone can reject a message of another protocol version even when that
+//! version's body layout differs. This crate does no I/O and knows nothing about the network; the
+//! `swarm-node` binary moves the bytes, and `coordinator-free` validates and merges what they carry.
+//! `docs/protocol.md` describes every key expression, message and field.
+
+use serde::{Deserialize, Serialize};
+
+/// Version of the wire format below; drones of another version drop each other's messages.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+/// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
+pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
+
+/// Index of a grid cell: `y * width + x`, with y growing north (MODEL.md).
+pub type CellIndex = u32;
+
+/// Identity of a drone within a mission.
+pub type DroneId = u16;
+
+/// What every message starts with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Header {
+    /// [`PROTOCOL_VERSION`] of the sender.
+    pub version: u16,
+    /// The sender's mission fingerprint (see [`Fingerprint`]).
+    pub mission: u64,
+    /// The sender's drone id.
+    pub sender: DroneId,
+    /// Unique per process start of the sender (milliseconds since the epoch at start, mixed with the pid),
+    /// so a restarted drone is told apart from its dead predecessor. Later incarnations compare greater.
+    pub incarnation: u64,
+}
+
+/// One message: a header and a body.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// Version, mission, sender.
+    pub header: Header,
+    /// What the message says.
+    pub body: Body,
+}
+
+/// The message kinds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Body {
+    /// The sender's state, once per tick.
+    State(State),
+    /// Cells the sender searched since its last delta.
+    Searched(Searched),
+    /// The sender claims a target cell (a POI in the claims sense).
+    Claim(ClaimMsg),
+    /// The sender gives up a claim.
+    Release(ClaimMsg),
+    /// The sender reached its claimed cell: final, the cell is searched.
+    Reached(ClaimMsg),
+    /// A compact digest of the sender's whole merged searched set, for repair.
+    Digest(Digest),
+    /// The sender's whole merged map, answering a late joiner's query.
+    Snapshot(Snapshot),
+}
+
+impl Body {
+    /// The topic segment the message is published under (see [`topics::of`]).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Body::State(_) => "state",
+            Body::Searched(_) => "searched",
+            Body::Claim(_) | Body::Release(_) | Body::Reached(_) => "claim",
+            Body::Digest(_) => "digest",
+            Body::Snapshot(_) => "snapshot",
+        }
+    }
+}
+
+/// What a drone is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    /// Waiting for the expected peers before the first move.
+    Waiting,
+    /// Following its policy.
+    Searching,
+    /// Flying home to recharge.
+    Returning,
+    /// Recharging at home.
+    Charging,
+    /// Out of charge away from home.
+    Dead,
+    /// Its merged map reached the mission target (or the cap): it no longer moves.
+    Done,
+}
+
+/// A drone's state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct State {
+    /// Rounds (moves attempted) the sender has completed.
+    pub round: u32,
+    /// Column, 0 = west.
+    pub x: u16,
+    /// Row, 0 = south.
+    pub y: u16,
+    /// Moves left on the current charge; `None` when the mission models no battery.
+    pub battery: Option<u32>,
+    /// What it is doing.
+    pub mode: Mode,
+    /// Its current claim, repeated every tick as the claim's lease renewal.
+    pub target: Option<CellIndex>,
+}
+
+/// One drone's landings on one cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Visit {
+    /// The cell.
+    pub cell: CellIndex,
+    /// How many times the sender itself has landed there so far (a grow-only counter: receivers keep the max).
+    pub count: u32,
+}
+
+/// A searched-cells delta.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Searched {
+    /// Per sender incarnation, 1, 2, 3, ...: a gap tells a receiver it missed a delta (the digest repairs it).
+    pub seq: u32,
+    /// The sender's round when it landed.
+    pub round: u32,
+    /// The cells, with the sender's own counts.
+    pub visits: Vec<Visit>,
+}
+
+/// A claim, release or reached notice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ClaimMsg {
+    /// The sender's round; later rounds supersede earlier ones.
+    pub round: u32,
+    /// The claimed cell.
+    pub cell: CellIndex,
+}
+
+/// A compact digest of the whole searched set.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Digest {
+    /// The sender's round.
+    pub round: u32,
+    /// Number of searched cells in the bitset.
+    pub searched: u32,
+    /// Bit `i % 8` of byte `i / 8` set when cell `i` is searched; exactly `ceil(W*H / 8)` bytes.
+    pub bits: Vec<u8>,
+}
+
+/// The sender's whole merged map, for a late joiner.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// The sender's round.
+    pub round: u32,
+    /// The searched set, as in [`Digest::bits`].
+    pub bits: Vec<u8>,
+    /// Every drone's known per-cell counts.
+    pub counts: Vec<DroneCounts>,
+    /// Every live claim the sender knows: (holder, incarnation, round, cell).
+    pub claims: Vec<(DroneId, u64, u32, CellIndex)>,
+}
+
+/// One drone's visit counters.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DroneCounts {
+    /// The drone.
+    pub drone: DroneId,
+    /// Its non-zero counters.
+    pub visits: Vec<Visit>,
+}
+
+/// Why bytes from the network were not accepted.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum DecodeError {
+    /// Not a well-formed message of any version.
+    #[error("undecodable message: {0}")]
+    Malformed(String),
+    /// More bytes than [`MAX_MESSAGE_BYTES`].
+    #[error("message of {0} bytes exceeds the limit")]
+    TooLarge(usize),
+    /// A well-formed header of another protocol version.
+    #[error("protocol version {0}, expected {PROTOCOL_VERSION}")]
+    Version(u16),
+    /// A header of another mission.
+    #[error("mission fingerprint {got:016x}, expected {expected:016x}")]
+    Mission {
+        /// What the message carried.
+        got: u64,
+        /// Ours.
+        expected: u64,
+    },
+    /// Bytes left over after a complete message.
+    #[error("{0} trailing bytes after the message")]
+    Trailing(usize),
+}
+
+impl Envelope {
+    /// Encodes to postcard bytes.
+    pub fn encode(&self) -> Vec<u8> {
+        // Serialising plain structs into a Vec cannot fail (no maps with non-string keys, no I/O).
+        postcard::to_stdvec(self).unwrap_or_default()
+    }
+
+    /// Decodes and checks version and mission; the body's contents (cells on the grid, ...) are the
+    /// receiver's to check.
+    pub fn decode(bytes: &[u8], mission: u64) -> Result<Envelope, DecodeError> {
+        if bytes.len() > MAX_MESSAGE_BYTES {
+            return Err(DecodeError::TooLarge(bytes.len()));
+        }
+        let (header, _) = postcard::take_from_bytes::<Header>(bytes)
+            .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+        if header.version != PROTOCOL_VERSION {
+            return Err(DecodeError::Version(header.version));
+        }
+        if header.mission != mission {
+            return Err(DecodeError::Mission {
+                got: header.mission,
+                expected: mission,
+            });
+        }
+        let (env, rest) = postcard::take_from_bytes::<Envelope>(bytes)
+            .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+        if !rest.is_empty() {
+            return Err(DecodeError::Trailing(rest.len()));
+        }
+        Ok(env)
+    }
+}
+
+/// A stable 64-bit FNV-1a hash, the same on every platform and build (std's hasher is not).
+#[derive(Clone, Copy, Debug)]
+pub struct Fingerprint(u64);
+
+impl Default for Fingerprint {
+    fn default() -> Self {
+        Fingerprint(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fingerprint {
+    /// Mixes bytes in.
+    pub fn bytes(mut self, data: &[u8]) -> Self {
+        for &b in data {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self
+    }
+
+    /// Mixes a labelled, length-prefixed field in, so fields cannot run into each other.
+    pub fn field(self, label: &str, data: &[u8]) -> Self {
+        self.bytes(label.as_bytes())
+            .bytes(&(data.len() as u64).to_le_bytes())
+            .bytes(data)
+    }
+
+    /// The hash.
+    pub fn finish(self) -> u64 {
+        self.0
+    }
+}
+
+/// Key expressions. Everything of one mission lives under `swarm/v1/<mission as 16 hex digits>/`.
+pub mod topics {
+    use super::DroneId;
+
+    /// Root of one mission's key space.
+    pub fn root(mission: u64) -> String {
+        format!("swarm/v{}/{mission:016x}", super::PROTOCOL_VERSION)
+    }
+
+    /// Every data message of a mission (what a drone subscribes to).
+    pub fn all(mission: u64) -> String {
+        format!("{}/**", root(mission))
+    }
+
+    /// Where drone `id` publishes messages of `kind` (`state`, `searched`, `claim`, `digest`).
+    pub fn of(mission: u64, kind: &str, id: DroneId) -> String {
+        format!("{}/{kind}/{id}", root(mission))
+    }
+
+    /// The liveliness token of one drone incarnation.
+    pub fn alive(mission: u64, id: DroneId, incarnation: u64) -> String {
+        format!("{}/alive/{id}/{incarnation:016x}", root(mission))
+    }
+
+    /// Every liveliness token of a mission.
+    pub fn alive_all(mission: u64) -> String {
+        format!("{}/alive/**", root(mission))
+    }
+
+    /// Parses `(id, incarnation)` out of a liveliness key.
+    pub fn parse_alive(mission: u64, key: &str) -> Option<(DroneId, u64)> {
+        let rest = key.strip_prefix(&format!("{}/alive/", root(mission)))?;
+        let (id, inc) = rest.split_once('/')?;
+        Some((id.parse().ok()?, u64::from_str_radix(inc, 16).ok()?))
+    }
+
+    /// The queryable of drone `id` answering snapshot queries.
+    pub fn snapshot(mission: u64, id: DroneId) -> String {
+        format!("{}/snapshot/{id}", root(mission))
+    }
+
+    /// What a late joiner queries to reach every snapshot queryable.
+    pub fn snapshot_all(mission: u64) -> String {
+        format!("{}/snapshot/*", root(mission))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> Header {
+        Header {
+            version: PROTOCOL_VERSION,
+            mission: 42,
+            sender: 3,
+            incarnation: 7,
+        }
+    }
+
+    #[test]
+    fn round_trips_and_rejects() {
+        let env = Envelope {
+            header: header(),
+            body: Body::Claim(ClaimMsg { round: 5, cell: 99 }),
+        };
+        let bytes = env.encode();
+        assert_eq!(Envelope::decode(&bytes, 42), Ok(env.clone()));
+        assert!(matches!(
+            Envelope::decode(&bytes, 43),
+            Err(DecodeError::Mission { .. })
+        ));
+        assert!(matches!(
+            Envelope::decode(&bytes[..bytes.len() - 1], 42),
+            Err(DecodeError::Malformed(_))
+        ));
+        let mut long = bytes.clone();
+        long.push(0);
+        assert_eq!(Envelope::decode(&long, 42), Err(DecodeError::Trailing(1)));
+        let mut other = env;
+        other.header.version = 9;
+        assert_eq!(
+            Envelope::decode(&other.encode(), 42),
+            Err(DecodeError::Version(9))
+        );
+        assert!(Envelope::decode(&[], 42).is_err());
+    }
+
+    #[test]
+    fn topics_parse() {
+        assert_eq!(topics::of(1, "state", 3), "swarm/v1/0000000000000001/state/3");
+        let k = topics::alive(0xab, 12, 0xdead);
+        assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
+        assert_eq!(topics::parse_alive(0xac, &k), None);
+    }
+
+    #[test]
+    fn fingerprint_separates_fields() {
+        let a = Fingerprint::default().field("a", b"bc").finish();
+        let b = Fingerprint::default().field("ab", b"c").finish();
+        assert_ne!(a, b);
+        assert_eq!(a, Fingerprint::default().field("a", b"bc").finish());
+    }
+}

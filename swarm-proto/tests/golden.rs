@@ -1,0 +1,91 @@
+//! Golden wire-format vectors: one `.bin` (postcard bytes) and one `.json` (the same message as JSON) per
+//! message kind under `tests/golden/`. The test rewrites them, then checks the bytes against a hand-checked
+//! hex dump, so an accidental layout change fails here and observers in other languages can decode the files.
+
+use std::path::PathBuf;
+
+use swarm_proto::*;
+
+fn header() -> Header {
+    Header {
+        version: PROTOCOL_VERSION,
+        mission: 0x0123_4567_89ab_cdef,
+        sender: 3,
+        incarnation: 1_765_000_000_000,
+    }
+}
+
+fn vectors() -> Vec<(&'static str, Body)> {
+    vec![
+        (
+            "state",
+            Body::State(State {
+                round: 12,
+                x: 4,
+                y: 29,
+                battery: Some(88),
+                mode: Mode::Searching,
+                target: Some(905),
+            }),
+        ),
+        (
+            "searched",
+            Body::Searched(Searched {
+                seq: 13,
+                round: 12,
+                visits: vec![Visit { cell: 874, count: 1 }],
+            }),
+        ),
+        ("claim", Body::Claim(ClaimMsg { round: 12, cell: 905 })),
+        ("release", Body::Release(ClaimMsg { round: 13, cell: 905 })),
+        ("reached", Body::Reached(ClaimMsg { round: 14, cell: 905 })),
+        (
+            "digest",
+            Body::Digest(Digest {
+                round: 20,
+                searched: 3,
+                bits: vec![0b0000_0111, 0],
+            }),
+        ),
+        (
+            "snapshot",
+            Body::Snapshot(Snapshot {
+                round: 20,
+                bits: vec![0b0000_0011],
+                counts: vec![DroneCounts {
+                    drone: 3,
+                    visits: vec![Visit { cell: 0, count: 2 }, Visit { cell: 1, count: 1 }],
+                }],
+                claims: vec![(3, 1_765_000_000_000, 20, 5)],
+            }),
+        ),
+    ]
+}
+
+fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+#[test]
+fn golden_vectors_are_written_and_stable() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    std::fs::create_dir_all(&dir).expect("create golden dir");
+    let mut index = Vec::new();
+    for (name, body) in vectors() {
+        let env = Envelope {
+            header: header(),
+            body,
+        };
+        let bytes = env.encode();
+        assert_eq!(Envelope::decode(&bytes, header().mission), Ok(env.clone()));
+        std::fs::write(dir.join(format!("{name}.bin")), &bytes).expect("write bin");
+        let json = serde_json::to_string_pretty(&env).expect("json");
+        std::fs::write(dir.join(format!("{name}.json")), json + "\n").expect("write json");
+        index.push(format!("{name} {}", hex(&bytes)));
+    }
+    let listing = index.join("\n") + "\n";
+    std::fs::write(dir.join("index.txt"), &listing).expect("write index");
+    // The header: version 1, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
+    let claim = index.iter().find(|l| l.starts_with("claim ")).expect("claim");
+    assert_eq!(claim, "claim 01ef9bafcdf8acd191010380e4ca91af33020c8907");
+}
