@@ -240,7 +240,13 @@ impl DroneCore {
 
     /// Decodes and handles bytes from the network; a drop is counted and returned.
     pub fn handle_bytes(&mut self, bytes: &[u8], now: u64) -> Result<(), DropReason> {
-        let env = Envelope::decode(bytes, self.cfg.mission).map_err(|e| {
+        let env = self.decode(bytes)?;
+        self.handle(env, now)
+    }
+
+    /// Decodes bytes from the network without handling them; a failure is counted and returned.
+    pub fn decode(&mut self, bytes: &[u8]) -> Result<Envelope, DropReason> {
+        Envelope::decode(bytes, self.cfg.mission).map_err(|e| {
             let r = match e {
                 DecodeError::Version(v) => DropReason::Version(v),
                 DecodeError::Mission { got, .. } => DropReason::Mission(got),
@@ -248,8 +254,7 @@ impl DroneCore {
             };
             self.dropped.count(&r);
             r
-        })?;
-        self.handle(env, now)
+        })
     }
 
     /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.
@@ -328,9 +333,7 @@ impl DroneCore {
         }
         match env.body {
             Body::State(s) => {
-                self.members
-                    .set_state(h.sender, s)
-                    .map_err(Self::refusal)?;
+                self.members.set_state(h.sender, s).map_err(Self::refusal)?;
                 // The state renews the claim's lease; it also carries the claim, for a drone that
                 // missed the claim message itself.
                 if let Some(t) = s.target
@@ -402,7 +405,12 @@ impl DroneCore {
     }
 
     /// A peer's liveliness token appeared.
-    pub fn peer_alive(&mut self, id: DroneId, incarnation: u64, now: u64) -> Result<(), DropReason> {
+    pub fn peer_alive(
+        &mut self,
+        id: DroneId,
+        incarnation: u64,
+        now: u64,
+    ) -> Result<(), DropReason> {
         if id == self.cfg.id {
             return if incarnation == self.cfg.incarnation {
                 Ok(())
@@ -455,6 +463,15 @@ impl DroneCore {
             mode: self.mode(),
             target: self.target.map(|t| self.grid.index(t) as u32),
         }))
+    }
+
+    /// This drone's state while it waits for its peers before the first move.
+    pub fn waiting_state(&self) -> Envelope {
+        let mut env = self.state();
+        if let Body::State(s) = &mut env.body {
+            s.mode = Mode::Waiting;
+        }
+        env
     }
 
     /// A digest of the merged searched set.
@@ -618,10 +635,7 @@ impl DroneCore {
                     let pos = Cell::new(s.x as i32, s.y as i32);
                     self.scorer.best(&self.grid, candidates, pos, &taken)
                 }
-                None => self
-                    .claims
-                    .claim_of(id)
-                    .map(|c| self.grid.cell(c as usize)),
+                None => self.claims.claim_of(id).map(|c| self.grid.cell(c as usize)),
             };
             taken.extend(pick);
         }
@@ -770,7 +784,9 @@ mod tests {
     #[test]
     fn claims_resolve_to_the_lower_id() {
         // All the weight lies in the east column, far from the spawn: no target is reached within 2 rounds.
-        let w: Vec<f32> = (0..100).map(|i| if i % 10 == 9 { 5.0 } else { 0.0 }).collect();
+        let w: Vec<f32> = (0..100)
+            .map(|i| if i % 10 == 9 { 5.0 } else { 0.0 })
+            .collect();
         let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
         let t = Arc::new(QTable::new());
         let mut drones: Vec<DroneCore> = (0..2)
@@ -820,7 +836,13 @@ mod tests {
                 env(Body::Searched(Searched {
                     seq: 1,
                     round: 0,
-                    visits: vec![Visit { cell: 0, count: 1 }, Visit { cell: 100, count: 1 }],
+                    visits: vec![
+                        Visit { cell: 0, count: 1 },
+                        Visit {
+                            cell: 100,
+                            count: 1,
+                        },
+                    ],
                 }))
                 .encode(),
                 "off_grid",
@@ -841,14 +863,24 @@ mod tests {
                     bits: vec![0; 13],
                     counts: vec![DroneCounts {
                         drone: 2,
-                        visits: vec![Visit { cell: 500, count: 1 }],
+                        visits: vec![Visit {
+                            cell: 500,
+                            count: 1,
+                        }],
                     }],
                     claims: vec![],
                 }))
                 .encode(),
                 "off_grid",
             ),
-            (env(Body::Claim(ClaimMsg { round: 0, cell: 100 })).encode(), "unknown_poi"),
+            (
+                env(Body::Claim(ClaimMsg {
+                    round: 0,
+                    cell: 100,
+                }))
+                .encode(),
+                "unknown_poi",
+            ),
             (
                 env(Body::Claim(ClaimMsg {
                     round: 0,
@@ -903,12 +935,23 @@ mod tests {
                 }
             }
         }
-        assert_eq!(d.map(), &before, "a bad message never changes the merged map");
+        assert_eq!(
+            d.map(),
+            &before,
+            "a bad message never changes the merged map"
+        );
         assert_eq!(d.claims(), &claims_before);
         let dr = d.dropped();
         assert_eq!(dr.total(), expected);
         assert_eq!(
-            (dr.undecodable, dr.version, dr.mission, dr.off_grid, dr.unknown_poi, dr.conflict),
+            (
+                dr.undecodable,
+                dr.version,
+                dr.mission,
+                dr.off_grid,
+                dr.unknown_poi,
+                dr.conflict
+            ),
             (2, 1, 1, 4, 2, 3)
         );
     }
@@ -919,7 +962,8 @@ mod tests {
         play(&mut drones, 10);
         let (g, t) = (grid(), Arc::new(QTable::new()));
         let mut late = DroneCore::new(cfg(9), g, t);
-        late.handle(drones[0].snapshot(1000), 1000).expect("snapshot");
+        late.handle(drones[0].snapshot(1000), 1000)
+            .expect("snapshot");
         assert_eq!(late.map().searched_hash(), drones[0].map().searched_hash());
         assert_eq!(late.map(), drones[0].map());
     }

@@ -105,7 +105,9 @@ impl Membership {
             return Err(Refusal::Stale);
         };
         match p.state {
-            Some(old) if old.round == s.round && (old.x, old.y) != (s.x, s.y) => Err(Refusal::Conflict),
+            Some(old) if old.round == s.round && (old.x, old.y) != (s.x, s.y) => {
+                Err(Refusal::Conflict)
+            }
             Some(old) if old.round > s.round => Ok(()),
             _ => {
                 p.state = Some(s);

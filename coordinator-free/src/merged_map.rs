@@ -98,7 +98,11 @@ impl MergedMap {
 
     /// Merged visits of cell `i`: the sum of counters, at least 1 once searched.
     pub fn visits(&self, i: usize) -> u32 {
-        let sum: u32 = self.counts.values().map(|c| c.get(i).copied().unwrap_or(0)).sum();
+        let sum: u32 = self
+            .counts
+            .values()
+            .map(|c| c.get(i).copied().unwrap_or(0))
+            .sum();
         if self.is_searched(i) { sum.max(1) } else { 0 }
     }
 

@@ -353,7 +353,10 @@ mod tests {
 
     #[test]
     fn topics_parse() {
-        assert_eq!(topics::of(1, "state", 3), "swarm/v1/0000000000000001/state/3");
+        assert_eq!(
+            topics::of(1, "state", 3),
+            "swarm/v1/0000000000000001/state/3"
+        );
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
         assert_eq!(topics::parse_alive(0xac, &k), None);

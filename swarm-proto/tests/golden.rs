@@ -33,12 +33,33 @@ fn vectors() -> Vec<(&'static str, Body)> {
             Body::Searched(Searched {
                 seq: 13,
                 round: 12,
-                visits: vec![Visit { cell: 874, count: 1 }],
+                visits: vec![Visit {
+                    cell: 874,
+                    count: 1,
+                }],
             }),
         ),
-        ("claim", Body::Claim(ClaimMsg { round: 12, cell: 905 })),
-        ("release", Body::Release(ClaimMsg { round: 13, cell: 905 })),
-        ("reached", Body::Reached(ClaimMsg { round: 14, cell: 905 })),
+        (
+            "claim",
+            Body::Claim(ClaimMsg {
+                round: 12,
+                cell: 905,
+            }),
+        ),
+        (
+            "release",
+            Body::Release(ClaimMsg {
+                round: 13,
+                cell: 905,
+            }),
+        ),
+        (
+            "reached",
+            Body::Reached(ClaimMsg {
+                round: 14,
+                cell: 905,
+            }),
+        ),
         (
             "digest",
             Body::Digest(Digest {
@@ -86,6 +107,9 @@ fn golden_vectors_are_written_and_stable() {
     let listing = index.join("\n") + "\n";
     std::fs::write(dir.join("index.txt"), &listing).expect("write index");
     // The header: version 1, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
-    let claim = index.iter().find(|l| l.starts_with("claim ")).expect("claim");
+    let claim = index
+        .iter()
+        .find(|l| l.starts_with("claim "))
+        .expect("claim");
     assert_eq!(claim, "claim 01ef9bafcdf8acd191010380e4ca91af33020c8907");
 }

@@ -1,0 +1,125 @@
+//! `swarm-node bench`: the swarm runtime's measurements, printed as a Markdown section.
+
+use anyhow::Result;
+use clap::Args;
+
+use crate::launch::{LaunchArgs, launch};
+use crate::mission::MissionArgs;
+use crate::report::Summary;
+
+/// Options of `bench`.
+#[derive(Args, Clone, Debug)]
+pub struct BenchArgs {
+    /// The mission (its --seed is the first launch's; launch k uses seed + k).
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Launches of 4 drones for the parity median.
+    #[arg(long, default_value_t = 10)]
+    pub launches: u32,
+    /// Swarm sizes to run once each.
+    #[arg(long, value_delimiter = ',', default_value = "4,16,32")]
+    pub sizes: Vec<usize>,
+    /// Milliseconds per tick.
+    #[arg(long, default_value_t = 100)]
+    pub tick_ms: u64,
+    /// Write every summary as JSON lines here.
+    #[arg(long)]
+    pub json: Option<std::path::PathBuf>,
+}
+
+fn one(b: &BenchArgs, agents: usize, seed: u64) -> Result<Summary> {
+    let mut mission: MissionArgs = b.mission.clone();
+    mission.seed = seed;
+    let mut a = LaunchArgs::default_mission();
+    a.agents = agents;
+    a.mission = mission;
+    a.tick_ms = b.tick_ms;
+    a.timeout_s = 240;
+    launch(&a)
+}
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+/// Runs the measurements and prints them.
+pub fn bench(b: &BenchArgs) -> Result<()> {
+    let mut lines = Vec::new();
+    let mut rounds = Vec::new();
+    let mut rows = Vec::new();
+    for k in 0..b.launches {
+        let s = one(b, 4, b.mission.seed + k as u64)?;
+        eprintln!(
+            "parity launch {k}: success {} rounds {:?} identical {}",
+            s.success, s.rounds_to_target, s.maps_identical
+        );
+        if let Some(r) = s.rounds_to_target.filter(|_| s.success) {
+            rounds.push(r as f64);
+        }
+        rows.push(format!(
+            "| {} | {} | {} | {:.1}% | {} |",
+            b.mission.seed + k as u64,
+            s.success,
+            s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
+            s.found * 100.0,
+            s.maps_identical
+        ));
+        lines.push(serde_json::to_string(&strip(s))?);
+    }
+    println!("### Parity: {} launches of 4 drones", b.launches);
+    println!();
+    println!("| seed | success | rounds to target | found | maps identical |");
+    println!("| --- | --- | --- | --- | --- |");
+    for r in &rows {
+        println!("{r}");
+    }
+    let ok = rounds.len();
+    println!();
+    println!(
+        "median rounds to target: {} ({ok} of {} launches succeeded)",
+        median(&mut rounds).map_or("-".into(), |m| format!("{m:.1}")),
+        b.launches
+    );
+    println!();
+    println!("### Swarm sizes");
+    println!();
+    println!(
+        "| drones | success | rounds to target | bytes/drone/tick | latency p50 ms | latency p99 ms | CPU/drone (% core) | maps identical | wall s |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for &n in &b.sizes {
+        let s = one(b, n, b.mission.seed)?;
+        let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.2}"));
+        println!(
+            "| {n} | {} | {} | {:.1} | {} | {} | {} | {} | {:.1} |",
+            s.success,
+            s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
+            s.bytes_per_drone_per_tick,
+            f(s.latency_p50_ms),
+            f(s.latency_p99_ms),
+            f(s.cpu_per_drone.map(|c| c * 100.0)),
+            s.maps_identical,
+            s.wall_s
+        );
+        lines.push(serde_json::to_string(&strip(s))?);
+    }
+    if let Some(p) = &b.json {
+        std::fs::write(p, lines.join("\n") + "\n")?;
+    }
+    Ok(())
+}
+
+/// Drops the per-drone reports (their latency traces are large).
+fn strip(mut s: Summary) -> Summary {
+    s.drones.clear();
+    s
+}

@@ -1,0 +1,221 @@
+//! What every drone of one mission must agree on: map, policy, parameters, and the fingerprint over them.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use coordinator_free::battery::{BatteryConfig, ReturnRule};
+use coordinator_free::drone::mission_fingerprint;
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::heatmap::{self, GridSpec};
+use coordinator_free::qtable::QTable;
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Name of the bundled default heatmap (the thesis's default world).
+pub const DEFAULT_HEATMAP_NAME: &str = "bundled:seed-default-30x30.csv";
+/// The bundled default heatmap.
+pub const DEFAULT_HEATMAP: &str = include_str!("../../assets/heatmaps/seed-default-30x30.csv");
+/// Repository path of the bundled default policy; the one place to change when the default policy changes.
+pub const DEFAULT_POLICY_PATH: &str = "assets/policy/interim-claims.qtable";
+/// The bundled default policy (must be the file at [`DEFAULT_POLICY_PATH`]).
+pub const DEFAULT_POLICY: &[u8] = include_bytes!("../../assets/policy/interim-claims.qtable");
+
+/// Mission options shared by `run`, `launch` and `bench`; every drone of a mission must get the same.
+#[derive(Args, Clone, Debug)]
+pub struct MissionArgs {
+    /// Heatmap file (csv, npy or png); default: the bundled thesis map.
+    #[arg(long)]
+    pub heatmap: Option<PathBuf>,
+    /// Q-table policy file; default: the bundled policy.
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Mission name: drones of different missions never mix.
+    #[arg(long, default_value = "default")]
+    pub mission: String,
+    /// Seed of the mission: picks the common spawn cell unless --spawn is given.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Common spawn cell X,Y (x east, y north); default: drawn from --seed.
+    #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
+    pub spawn: Option<Cell>,
+    /// Found share that ends the mission.
+    #[arg(long, default_value_t = 0.8)]
+    pub target: f64,
+    /// Round cap; default: W*H rounds.
+    #[arg(long)]
+    pub cap: Option<u32>,
+    /// Battery model CAPACITY[:RECHARGE_ROUNDS[:RULE]], RULE = safe[:MARGIN] or threshold:PERCENT
+    /// (e.g. 200:10:safe); default: no battery.
+    #[arg(long, value_name = "SPEC", value_parser = parse_battery)]
+    pub battery: Option<BatteryConfig>,
+}
+
+fn parse_cell(s: &str) -> Result<Cell, String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("a cell is X,Y (got {s:?})"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<i32>()
+            .map_err(|_| format!("{v:?} is not a whole number"))
+    };
+    Ok(Cell::new(p(x)?, p(y)?))
+}
+
+fn parse_battery(s: &str) -> Result<BatteryConfig, String> {
+    let mut parts = s.splitn(3, ':');
+    let capacity = parts
+        .next()
+        .unwrap_or_default()
+        .parse::<u32>()
+        .map_err(|_| format!("battery capacity must be a whole number of moves (got {s:?})"))?;
+    let recharge_rounds = match parts.next() {
+        Some(r) => r
+            .parse::<u32>()
+            .map_err(|_| format!("recharge rounds must be a whole number (got {r:?})"))?,
+        None => 10,
+    };
+    let rule = match parts.next() {
+        Some(r) => r.parse::<ReturnRule>()?,
+        None => ReturnRule::Safe {
+            margin: coordinator_free::battery::DEFAULT_SAFE_MARGIN,
+        },
+    };
+    Ok(BatteryConfig {
+        capacity,
+        recharge_rounds,
+        rule,
+    })
+}
+
+/// A loaded mission.
+#[derive(Clone, Debug)]
+pub struct Mission {
+    /// The map.
+    pub grid: Arc<Grid>,
+    /// The policy.
+    pub table: Arc<QTable>,
+    /// The fingerprint every message carries.
+    pub fingerprint: u64,
+    /// Where every drone starts.
+    pub spawn: Cell,
+    /// Round cap.
+    pub cap: u32,
+    /// Found share that ends the mission.
+    pub target: f64,
+    /// Battery, if modelled.
+    pub battery: Option<BatteryConfig>,
+    /// Where the map came from.
+    pub heatmap_name: String,
+    /// Where the policy came from.
+    pub policy_name: String,
+}
+
+impl MissionArgs {
+    /// Loads map and policy, checks the parameters, and computes the fingerprint.
+    pub fn load(&self) -> Result<Mission> {
+        let (heatmap_name, grid) = match &self.heatmap {
+            Some(p) => (
+                p.display().to_string(),
+                heatmap::load_grid(p, &GridSpec::default())
+                    .with_context(|| format!("loading heatmap {}", p.display()))?,
+            ),
+            None => {
+                let raw = heatmap::parse_csv(DEFAULT_HEATMAP_NAME, DEFAULT_HEATMAP)?;
+                (
+                    DEFAULT_HEATMAP_NAME.to_string(),
+                    raw.to_grid(DEFAULT_HEATMAP_NAME, &GridSpec::default())?,
+                )
+            }
+        };
+        let (policy_name, bytes) = match &self.policy {
+            Some(p) => (
+                p.display().to_string(),
+                std::fs::read(p).with_context(|| format!("reading policy {}", p.display()))?,
+            ),
+            None => (
+                format!("bundled:{DEFAULT_POLICY_PATH}"),
+                DEFAULT_POLICY.to_vec(),
+            ),
+        };
+        let (table, meta) = QTable::from_bytes(&policy_name, &bytes)?;
+        if meta.encoding != coordinator_free::observation::ENCODING {
+            bail!(
+                "{policy_name}: the table uses observation encoding {:?}, this build observes {:?}",
+                meta.encoding,
+                coordinator_free::observation::ENCODING
+            );
+        }
+        if !(self.target > 0.0 && self.target <= 1.0) {
+            bail!("--target must be within (0, 1] (got {})", self.target);
+        }
+        if grid.total_weight() <= 0.0 {
+            bail!("{heatmap_name}: the map has no positive weight to search");
+        }
+        let spawn = match self.spawn {
+            Some(c) if grid.contains(c) => c,
+            Some(c) => bail!(
+                "--spawn {},{} is off the {}x{} grid",
+                c.x,
+                c.y,
+                grid.width(),
+                grid.height()
+            ),
+            None => {
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(self.seed);
+                grid.cell(rng.random_range(0..grid.len()))
+            }
+        };
+        let cap = self.cap.unwrap_or(grid.len() as u32);
+        let battery = self.battery;
+        let params = format!(
+            "mission={};spawn={},{};target={};cap={cap};battery={:?}",
+            self.mission, spawn.x, spawn.y, self.target, battery
+        );
+        let fingerprint = mission_fingerprint(&grid, &bytes, &params);
+        Ok(Mission {
+            grid: Arc::new(grid),
+            table: Arc::new(table),
+            fingerprint,
+            spawn,
+            cap,
+            target: self.target,
+            battery,
+            heatmap_name,
+            policy_name,
+        })
+    }
+
+    /// The same options as command-line arguments, to hand to child processes.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec![
+            "--mission".into(),
+            self.mission.clone(),
+            "--seed".into(),
+            self.seed.to_string(),
+            "--target".into(),
+            self.target.to_string(),
+        ];
+        if let Some(h) = &self.heatmap {
+            a.extend(["--heatmap".into(), h.display().to_string()]);
+        }
+        if let Some(p) = &self.policy {
+            a.extend(["--policy".into(), p.display().to_string()]);
+        }
+        if let Some(c) = self.spawn {
+            a.extend(["--spawn".into(), format!("{},{}", c.x, c.y)]);
+        }
+        if let Some(c) = self.cap {
+            a.extend(["--cap".into(), c.to_string()]);
+        }
+        if let Some(b) = self.battery {
+            a.extend([
+                "--battery".into(),
+                format!("{}:{}:{}", b.capacity, b.recharge_rounds, b.rule),
+            ]);
+        }
+        a
+    }
+}

@@ -1,0 +1,157 @@
+//! The JSON reports: one per drone (`run --report`) and the swarm summary (`launch --report`).
+
+use coordinator_free::drone::Dropped;
+use serde::{Deserialize, Serialize};
+
+/// Dropped-input counters as they appear in a report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DropCounts {
+    /// Undecodable bytes.
+    pub undecodable: u64,
+    /// Another protocol version.
+    pub version: u64,
+    /// Another mission's fingerprint.
+    pub mission: u64,
+    /// A cell off the grid.
+    pub off_grid: u64,
+    /// A claim of a cell that is no target.
+    pub unknown_poi: u64,
+    /// One drone id at two positions at once (or sending as us).
+    pub conflict: u64,
+    /// A dead or superseded incarnation.
+    pub stale: u64,
+    /// Messages dropped because the local queue was full.
+    pub overflow: u64,
+}
+
+impl DropCounts {
+    /// From the core's counters plus the node's own.
+    pub fn new(d: Dropped, overflow: u64) -> Self {
+        DropCounts {
+            undecodable: d.undecodable,
+            version: d.version,
+            mission: d.mission,
+            off_grid: d.off_grid,
+            unknown_poi: d.unknown_poi,
+            conflict: d.conflict,
+            stale: d.stale,
+            overflow,
+        }
+    }
+
+    /// Total dropped.
+    pub fn total(&self) -> u64 {
+        self.undecodable
+            + self.version
+            + self.mission
+            + self.off_grid
+            + self.unknown_poi
+            + self.conflict
+            + self.stale
+            + self.overflow
+    }
+
+    /// Adds another drone's counters.
+    pub fn add(&mut self, o: &DropCounts) {
+        self.undecodable += o.undecodable;
+        self.version += o.version;
+        self.mission += o.mission;
+        self.off_grid += o.off_grid;
+        self.unknown_poi += o.unknown_poi;
+        self.conflict += o.conflict;
+        self.stale += o.stale;
+        self.overflow += o.overflow;
+    }
+}
+
+/// What one drone reports when it stops.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DroneReport {
+    /// Drone id.
+    pub id: u16,
+    /// Incarnation.
+    pub incarnation: u64,
+    /// Mission fingerprint, hex.
+    pub mission: String,
+    /// Its merged map reached the target.
+    pub success: bool,
+    /// Found share of its merged map at the end.
+    pub found: f64,
+    /// Rounds played.
+    pub rounds: u32,
+    /// Round at which its merged map first showed the target.
+    pub rounds_to_target: Option<u32>,
+    /// Moves made.
+    pub moves: u32,
+    /// Searched cells in its merged map.
+    pub searched_cells: u32,
+    /// Hash of its merged searched set.
+    pub searched_hash: String,
+    /// Hash of its whole merged map (searched set and every drone's counters).
+    pub map_hash: String,
+    /// Messages published.
+    pub messages_sent: u64,
+    /// Payload bytes published.
+    pub bytes_sent: u64,
+    /// Messages received.
+    pub messages_received: u64,
+    /// Payload bytes received.
+    pub bytes_received: u64,
+    /// Dropped inputs.
+    pub dropped: DropCounts,
+    /// Distinct peers seen.
+    pub peers_seen: usize,
+    /// Peers live when it stopped.
+    pub peers_live_at_end: usize,
+    /// Milliseconds spent waiting for the expected peers.
+    pub wait_ms: u64,
+    /// Milliseconds from the first tick to the end.
+    pub mission_ms: u64,
+    /// CPU time (user + system) of the whole process, ms, when the platform tells.
+    pub cpu_ms: Option<u64>,
+    /// Its searched deltas: (seq, wall-clock microseconds when published).
+    pub sent_at: Vec<(u32, u64)>,
+    /// Deltas merged from others: (sender, seq, wall-clock microseconds when merged).
+    pub merged_at: Vec<(u16, u32, u64)>,
+}
+
+/// What `launch` prints and writes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Every drone reported and every merged map reached the target.
+    pub success: bool,
+    /// Lowest found share over the drones' merged maps at the end.
+    pub found: f64,
+    /// The first round at which a drone's merged map showed the target.
+    pub rounds_to_target: Option<u32>,
+    /// The last round at which a drone's merged map showed the target.
+    pub rounds_to_target_max: Option<u32>,
+    /// Drones started.
+    pub agents: usize,
+    /// Drones that exited cleanly with a report.
+    pub alive_at_end: usize,
+    /// Every drone's final merged map (searched set and counters) was identical.
+    pub maps_identical: bool,
+    /// Every drone's final searched set was identical.
+    pub searched_identical: bool,
+    /// Messages published, all drones.
+    pub messages: u64,
+    /// Payload bytes published, all drones.
+    pub bytes: u64,
+    /// Payload bytes per drone per round.
+    pub bytes_per_drone_per_tick: f64,
+    /// Moves per drone, by id.
+    pub moves: Vec<u32>,
+    /// Dropped inputs, all drones.
+    pub dropped: DropCounts,
+    /// Propagation latency (published at one drone -> merged at every other), ms: p50.
+    pub latency_p50_ms: Option<f64>,
+    /// Same, p99.
+    pub latency_p99_ms: Option<f64>,
+    /// Mean CPU per drone, as a share of one core over the mission.
+    pub cpu_per_drone: Option<f64>,
+    /// Wall-clock seconds from start to the last exit.
+    pub wall_s: f64,
+    /// The per-drone reports.
+    pub drones: Vec<DroneReport>,
+}

@@ -1,0 +1,482 @@
+//! `swarm-node run`: one drone, a thin tokio + zenoh shell around `coordinator_free::drone::DroneCore`.
+//!
+//! Zenoh callbacks only copy bytes into a bounded queue (they run on zenoh's threads and must stay short);
+//! one task owns the core and does everything else: ticks, merges, publishes, answers snapshot queries.
+
+use std::collections::{BTreeSet, HashMap};
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use coordinator_free::drone::{DroneConfig, DroneCore};
+use swarm_proto::{Body, topics};
+use tokio::sync::mpsc;
+use tracing::{debug, info, warn};
+use zenoh::query::{ConsolidationMode, Query, QueryTarget};
+use zenoh::sample::SampleKind;
+
+use crate::mission::MissionArgs;
+use crate::report::{DroneReport, DropCounts};
+
+/// Options of one drone process.
+#[derive(Args, Clone, Debug)]
+pub struct RunArgs {
+    /// This drone's id (unique within the mission).
+    #[arg(long)]
+    pub id: u16,
+    /// Zenoh endpoint to listen on, an explicit address such as tcp/127.0.0.1:7503.
+    #[arg(long)]
+    pub listen: String,
+    /// Seed peers to connect to (comma-separated or repeated), e.g. tcp/127.0.0.1:7500.
+    #[arg(long, value_delimiter = ',')]
+    pub connect: Vec<String>,
+    /// The mission.
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Milliseconds per tick (one move per tick).
+    #[arg(long, default_value_t = 100)]
+    pub tick_ms: u64,
+    /// Drones in the swarm, this one included: wait until the others are seen (or --wait-ms passes).
+    #[arg(long, default_value_t = 1)]
+    pub agents_expected: usize,
+    /// Longest wait for the expected peers before moving anyway, ms.
+    #[arg(long, default_value_t = 10_000)]
+    pub wait_ms: u64,
+    /// A peer not heard for this long is no longer live and its claim lapses, ms (also zenoh's lease).
+    #[arg(long, default_value_t = 1000)]
+    pub lease_ms: u64,
+    /// Publish a digest of the searched set every this many rounds.
+    #[arg(long, default_value_t = 10)]
+    pub digest_every: u32,
+    /// Ticks to keep listening (without moving) after the mission ends, so the last deltas merge.
+    #[arg(long, default_value_t = 10)]
+    pub linger_ticks: u32,
+    /// Stop after this many seconds whatever happens (a safety net for tests and launchers).
+    #[arg(long)]
+    pub max_seconds: Option<u64>,
+    /// Write this drone's JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// What the zenoh callbacks hand to the main task.
+enum Event {
+    Msg(Vec<u8>),
+    Alive(String),
+    Gone(String),
+    Query(Query),
+}
+
+/// Logs a warning at most once a second, counting what it held back.
+struct WarnLimiter {
+    last: Option<Instant>,
+    suppressed: u64,
+}
+
+impl WarnLimiter {
+    fn warn(&mut self, what: &str) {
+        if self
+            .last
+            .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
+        {
+            warn!(
+                suppressed = self.suppressed,
+                "dropped network input: {what}"
+            );
+            self.last = Some(Instant::now());
+            self.suppressed = 0;
+        } else {
+            self.suppressed += 1;
+        }
+    }
+}
+
+/// Microseconds since the Unix epoch (all drones on one machine share this clock).
+pub fn wall_us() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
+
+/// CPU time of this process (user + system), ms, from /proc; `None` elsewhere.
+pub fn cpu_ms() -> Option<u64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: u64 = f.get(11)?.parse().ok()?;
+    let stime: u64 = f.get(12)?.parse().ok()?;
+    // Linux reports clock ticks of 1/100 s on every mainstream configuration.
+    Some((utime + stime) * 10)
+}
+
+/// Refuses listen endpoints that would expose the drone on every interface.
+fn check_endpoint(e: &str) -> Result<()> {
+    let addr = e
+        .split_once('/')
+        .map(|(_, a)| a)
+        .ok_or_else(|| anyhow!("endpoint {e:?} must look like tcp/127.0.0.1:7500"))?;
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let sock: std::net::SocketAddr = addr.parse().with_context(|| {
+        format!("endpoint {e:?} needs an IP literal and a port (no host names)")
+    })?;
+    if sock.ip().is_unspecified() {
+        bail!(
+            "endpoint {e:?} listens on every interface; give an explicit address such as 127.0.0.1"
+        );
+    }
+    Ok(())
+}
+
+/// The zenoh configuration of the notes' working peer-to-peer setup: explicit listen address, seed
+/// peers, gossip, multicast scouting off.
+pub fn zenoh_config(listen: &[String], connect: &[String], lease_ms: u64) -> Result<zenoh::Config> {
+    for e in listen {
+        check_endpoint(e)?;
+    }
+    let cfg = serde_json::json!({
+        "mode": "peer",
+        "listen": { "endpoints": listen },
+        "connect": {
+            "endpoints": connect,
+            "retry": { "period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2 }
+        },
+        "scouting": {
+            "delay": 50,
+            "multicast": { "enabled": false },
+            "gossip": {
+                "enabled": true,
+                "multihop": false,
+                "autoconnect_strategy": { "peer": { "to_router": "always", "to_peer": "greater-zid" } }
+            }
+        },
+        "transport": { "link": { "tx": { "lease": lease_ms, "keep_alive": 4 } } }
+    });
+    zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| anyhow!("zenoh config: {e}"))
+}
+
+/// Runs one drone until its mission ends; writes its report.
+pub async fn run(args: RunArgs) -> Result<DroneReport> {
+    let started = Instant::now();
+    let deadline = args.max_seconds.map(|s| started + Duration::from_secs(s));
+    let mission = args.mission.load()?;
+    let fp = mission.fingerprint;
+    // Later starts get greater incarnations; the pid tells apart two starts in one millisecond.
+    let incarnation = (wall_us() / 1000) << 16 | (std::process::id() as u64 & 0xffff);
+    let cfg = DroneConfig {
+        id: args.id,
+        incarnation,
+        mission: fp,
+        spawn: mission.spawn,
+        target_found: mission.target,
+        cap_rounds: mission.cap,
+        lease_ms: args.lease_ms,
+        digest_every: args.digest_every,
+        battery: mission.battery,
+    };
+    let mut core = DroneCore::new(cfg, mission.grid.clone(), mission.table.clone());
+    info!(
+        id = args.id,
+        mission = %format!("{fp:016x}"),
+        heatmap = %mission.heatmap_name,
+        policy = %mission.policy_name,
+        spawn = %format!("{},{}", mission.spawn.x, mission.spawn.y),
+        "starting drone"
+    );
+
+    let connect: Vec<String> = args
+        .connect
+        .iter()
+        .filter(|c| **c != args.listen)
+        .cloned()
+        .collect();
+    let zcfg = zenoh_config(std::slice::from_ref(&args.listen), &connect, args.lease_ms)?;
+    let session = zenoh::open(zcfg)
+        .await
+        .map_err(|e| anyhow!("opening zenoh: {e}"))?;
+
+    let (tx, mut rx) = mpsc::channel::<Event>(8192);
+    let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let msg_tx = tx.clone();
+    let msg_overflow = overflow.clone();
+    let _sub = session
+        .declare_subscriber(topics::all(fp))
+        .callback(move |sample| {
+            let bytes = sample.payload().to_bytes().into_owned();
+            if msg_tx.try_send(Event::Msg(bytes)).is_err() {
+                msg_overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+        })
+        .await
+        .map_err(|e| anyhow!("subscribing: {e}"))?;
+    let live_tx = tx.clone();
+    let _live_sub = session
+        .liveliness()
+        .declare_subscriber(topics::alive_all(fp))
+        .history(true)
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str().to_string();
+            let ev = match sample.kind() {
+                SampleKind::Put => Event::Alive(key),
+                SampleKind::Delete => Event::Gone(key),
+            };
+            // Liveliness events are rare; a full queue here means the node is flooded anyway.
+            let _ = live_tx.try_send(ev);
+        })
+        .await
+        .map_err(|e| anyhow!("liveliness subscriber: {e}"))?;
+    let query_tx = tx.clone();
+    let _queryable = session
+        .declare_queryable(topics::snapshot(fp, args.id))
+        .callback(move |q| {
+            let _ = query_tx.try_send(Event::Query(q));
+        })
+        .await
+        .map_err(|e| anyhow!("queryable: {e}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(topics::alive(fp, args.id, incarnation))
+        .await
+        .map_err(|e| anyhow!("liveliness token: {e}"))?;
+    let mut publishers = HashMap::new();
+    for kind in ["state", "searched", "claim", "digest"] {
+        let p = session
+            .declare_publisher(topics::of(fp, kind, args.id))
+            .express(true)
+            .await
+            .map_err(|e| anyhow!("publisher: {e}"))?;
+        publishers.insert(kind, p);
+    }
+
+    let clock = Instant::now();
+    let now_ms = || clock.elapsed().as_millis() as u64;
+    let mut node = Node {
+        limiter: WarnLimiter {
+            last: None,
+            suppressed: 0,
+        },
+        seen: BTreeSet::new(),
+        messages_sent: 0,
+        bytes_sent: 0,
+        messages_received: 0,
+        bytes_received: 0,
+        sent_at: Vec::new(),
+        merged_at: Vec::new(),
+    };
+
+    // Wait for the expected peers, publishing a waiting state so they see this drone too.
+    let wait_until = Instant::now() + Duration::from_millis(args.wait_ms);
+    let mut beat = tokio::time::interval(Duration::from_millis(args.tick_ms));
+    while node.seen.len() + 1 < args.agents_expected && Instant::now() < wait_until {
+        tokio::select! {
+            _ = beat.tick() => {
+                let st = core.waiting_state();
+                node.publish(&publishers, &st).await;
+            }
+            Some(ev) = rx.recv() => node.event(&mut core, ev, now_ms()).await,
+        }
+    }
+    let wait_ms = started.elapsed().as_millis() as u64;
+    if node.seen.len() + 1 < args.agents_expected {
+        warn!(
+            seen = node.seen.len(),
+            expected = args.agents_expected - 1,
+            "peers missing after the wait; starting anyway"
+        );
+    }
+    info!(peers = node.seen.len(), wait_ms, "starting mission");
+
+    // A late joiner catches up from the others' snapshots.
+    if core
+        .members()
+        .live(now_ms())
+        .any(|(_, p)| p.state.is_some_and(|s| s.round > 0))
+    {
+        match session
+            .get(topics::snapshot_all(fp))
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(Duration::from_millis(500))
+            .await
+        {
+            Ok(replies) => {
+                while let Ok(reply) = replies.recv_async().await {
+                    if let Ok(sample) = reply.result() {
+                        let bytes = sample.payload().to_bytes();
+                        if let Err(e) = core.handle_bytes(&bytes, now_ms()) {
+                            node.limiter.warn(&e.to_string());
+                        }
+                    }
+                }
+                info!(searched = core.map().searched_count(), "merged snapshots");
+            }
+            Err(e) => warn!("snapshot query failed: {e}"),
+        }
+    }
+
+    let mission_start = Instant::now();
+    let mut ticker = tokio::time::interval(Duration::from_millis(args.tick_ms));
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut linger = 0u32;
+    loop {
+        tokio::select! {
+            _ = ticker.tick() => {
+                let t = core.tick(now_ms());
+                for m in &t.out {
+                    node.publish(&publishers, m).await;
+                }
+                debug!(round = core.round(), action = ?t.action, found = core.found(), "tick");
+                if core.is_done() {
+                    linger += 1;
+                    if linger > args.linger_ticks {
+                        break;
+                    }
+                }
+                if deadline.is_some_and(|d| Instant::now() >= d) {
+                    warn!("deadline reached; stopping");
+                    break;
+                }
+            }
+            Some(ev) = rx.recv() => node.event(&mut core, ev, now_ms()).await,
+        }
+    }
+    let mission_ms = mission_start.elapsed().as_millis() as u64;
+    let now = now_ms();
+    let report = DroneReport {
+        id: args.id,
+        incarnation,
+        mission: format!("{fp:016x}"),
+        success: core.found() >= mission.target,
+        found: core.found(),
+        rounds: core.round(),
+        rounds_to_target: core.reached_round(),
+        moves: core.moves(),
+        searched_cells: core.map().searched_count(),
+        searched_hash: format!("{:016x}", core.map().searched_hash()),
+        map_hash: format!("{:016x}", core.map().hash()),
+        messages_sent: node.messages_sent,
+        bytes_sent: node.bytes_sent,
+        messages_received: node.messages_received,
+        bytes_received: node.bytes_received,
+        dropped: DropCounts::new(
+            core.dropped(),
+            overflow.load(std::sync::atomic::Ordering::Relaxed),
+        ),
+        peers_seen: node.seen.len(),
+        peers_live_at_end: core.live_peers(now),
+        wait_ms,
+        mission_ms,
+        cpu_ms: cpu_ms(),
+        sent_at: node.sent_at,
+        merged_at: node.merged_at,
+    };
+    info!(
+        success = report.success,
+        found = report.found,
+        rounds = report.rounds,
+        rounds_to_target = ?report.rounds_to_target,
+        moves = report.moves,
+        dropped = report.dropped.total(),
+        "mission over"
+    );
+    if let Some(path) = &args.report {
+        write_json(path, &report)?;
+    }
+    drop(publishers);
+    let _ = session.close().await;
+    Ok(report)
+}
+
+/// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.
+pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(value)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// The node's own bookkeeping around the core.
+struct Node {
+    limiter: WarnLimiter,
+    seen: BTreeSet<u16>,
+    messages_sent: u64,
+    bytes_sent: u64,
+    messages_received: u64,
+    bytes_received: u64,
+    sent_at: Vec<(u32, u64)>,
+    merged_at: Vec<(u16, u32, u64)>,
+}
+
+impl Node {
+    async fn publish(
+        &mut self,
+        publishers: &HashMap<&'static str, zenoh::pubsub::Publisher<'static>>,
+        m: &swarm_proto::Envelope,
+    ) {
+        let Some(p) = publishers.get(m.body.kind()) else {
+            return;
+        };
+        let bytes = m.encode();
+        self.messages_sent += 1;
+        self.bytes_sent += bytes.len() as u64;
+        if let Body::Searched(s) = &m.body {
+            self.sent_at.push((s.seq, wall_us()));
+        }
+        if let Err(e) = p.put(bytes).await {
+            warn!("publish failed: {e}");
+        }
+    }
+
+    async fn event(&mut self, core: &mut DroneCore, ev: Event, now: u64) {
+        let fp = core.config().mission;
+        match ev {
+            Event::Msg(bytes) => {
+                self.messages_received += 1;
+                self.bytes_received += bytes.len() as u64;
+                let r = core.decode(&bytes).and_then(|env| {
+                    let delta = match &env.body {
+                        Body::Searched(s) => Some((env.header.sender, s.seq)),
+                        _ => None,
+                    };
+                    core.handle(env, now).map(|()| delta)
+                });
+                match r {
+                    Ok(Some((sender, seq))) if sender != core.config().id => {
+                        self.merged_at.push((sender, seq, wall_us()));
+                    }
+                    Ok(_) => {}
+                    Err(e) => self.limiter.warn(&e.to_string()),
+                }
+            }
+            Event::Alive(key) => match topics::parse_alive(fp, &key) {
+                Some((id, inc)) if id != core.config().id || inc != core.config().incarnation => {
+                    match core.peer_alive(id, inc, now) {
+                        Ok(()) => {
+                            if self.seen.insert(id) {
+                                info!(peer = id, "peer joined");
+                            }
+                        }
+                        Err(e) => self.limiter.warn(&format!("liveliness of drone {id}: {e}")),
+                    }
+                }
+                Some(_) => {}
+                None => self.limiter.warn(&format!("liveliness key {key:?}")),
+            },
+            Event::Gone(key) => {
+                if let Some((id, inc)) = topics::parse_alive(fp, &key) {
+                    info!(peer = id, "peer left");
+                    core.peer_gone(id, inc);
+                }
+            }
+            Event::Query(q) => {
+                let snap = core.snapshot(now).encode();
+                let key = q.key_expr().clone();
+                if let Err(e) = q.reply(key, snap).await {
+                    warn!("snapshot reply failed: {e}");
+                }
+            }
+        }
+    }
+}

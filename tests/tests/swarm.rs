@@ -1,0 +1,111 @@
+//! Real `swarm-node` processes on free loopback ports.
+
+use std::time::Duration;
+
+use swarm_tests::{Procs, drone_args, free_ports, read_json, scratch};
+
+#[test]
+fn four_drones_complete_a_mission_with_identical_maps() {
+    let dir = scratch("four");
+    let ports = free_ports(4);
+    let mut procs = Procs::default();
+    let reports: Vec<_> = (0..4)
+        .map(|i| dir.join(format!("drone-{i}.json")))
+        .collect();
+    for (i, r) in reports.iter().enumerate() {
+        procs.spawn(&drone_args(i, &ports, r, &[]));
+    }
+    for s in procs.wait_all(Duration::from_secs(50)) {
+        assert!(s.success(), "a drone failed: {s}");
+    }
+    let reports: Vec<_> = reports.iter().map(|p| read_json(p)).collect();
+    let hash = reports[0]["map_hash"].clone();
+    for r in &reports {
+        assert_eq!(r["success"], true, "{r}");
+        assert!(r["found"].as_f64().expect("found") >= 0.8);
+        assert_eq!(r["map_hash"], hash, "final maps differ");
+        assert_eq!(r["peers_seen"], 3);
+        assert!(r["moves"].as_u64().expect("moves") > 0);
+        assert_eq!(r["dropped"]["undecodable"], 0);
+    }
+}
+
+#[test]
+fn bad_network_input_is_dropped_counted_and_harmless() {
+    let dir = scratch("bad");
+    let ports = free_ports(3);
+    let drones = &ports[..2];
+    let mut procs = Procs::default();
+    let reports: Vec<_> = (0..2)
+        .map(|i| dir.join(format!("drone-{i}.json")))
+        .collect();
+    for (i, r) in reports.iter().enumerate() {
+        procs.spawn(&drone_args(i, drones, r, &[]));
+    }
+    procs.spawn(&[
+        "inject".into(),
+        "--listen".into(),
+        format!("tcp/127.0.0.1:{}", ports[2]),
+        "--connect".into(),
+        format!("tcp/127.0.0.1:{}", ports[0]),
+        "--victim".into(),
+        "1".into(),
+        "--rounds".into(),
+        "15".into(),
+    ]);
+    for s in procs.wait_all(Duration::from_secs(50)) {
+        assert!(s.success(), "a process failed: {s}");
+    }
+    let reports: Vec<_> = reports.iter().map(|p| read_json(p)).collect();
+    assert_eq!(
+        reports[0]["map_hash"], reports[1]["map_hash"],
+        "final maps differ"
+    );
+    for r in &reports {
+        assert_eq!(r["success"], true, "{r}");
+        let d = &r["dropped"];
+        for what in [
+            "undecodable",
+            "version",
+            "mission",
+            "off_grid",
+            "unknown_poi",
+            "conflict",
+        ] {
+            assert!(
+                d[what].as_u64().expect(what) > 0,
+                "no {what} drop counted: {d}"
+            );
+        }
+    }
+}
+
+#[test]
+fn launch_summarises_a_mission() {
+    let dir = scratch("launch");
+    let summary = dir.join("summary.json");
+    let mut procs = Procs::default();
+    procs.spawn(&[
+        "launch".into(),
+        "--agents".into(),
+        "3".into(),
+        "--tick-ms".into(),
+        "50".into(),
+        "--timeout-s".into(),
+        "40".into(),
+        "--report".into(),
+        summary.display().to_string(),
+    ]);
+    for s in procs.wait_all(Duration::from_secs(55)) {
+        assert!(s.success(), "launch failed: {s}");
+    }
+    let s = read_json(&summary);
+    assert_eq!(s["success"], true);
+    assert_eq!(s["agents"], 3);
+    assert_eq!(s["alive_at_end"], 3);
+    assert_eq!(s["maps_identical"], true);
+    assert!(s["found"].as_f64().expect("found") >= 0.8);
+    assert!(s["rounds_to_target"].as_u64().expect("rounds") > 0);
+    assert!(s["messages"].as_u64().expect("messages") > 0);
+    assert!(s["bytes"].as_u64().expect("bytes") > 0);
+}
