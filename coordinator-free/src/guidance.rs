@@ -49,8 +49,12 @@ impl std::fmt::Display for Guidance {
     }
 }
 
-/// Exponent of the distance falloff in the target score.
+/// Exponent of the distance falloff in the claim-greedy reference planner's score.
 pub const FALLOFF_EXPONENT: f32 = 1.5;
+
+/// Exponent of the distance falloff in claim guidance: nearer targets count more than in claim-greedy,
+/// which measured 1-2 rounds faster on the thesis map (docs/benchmarks.md, "Guidance choices").
+pub const CLAIM_EXPONENT: f32 = 2.0;
 
 /// Scores candidate targets: weight / (Chebyshev distance + 1)^1.5, with the falloff tabulated.
 #[derive(Clone, Debug)]
@@ -59,13 +63,16 @@ pub struct TargetScorer {
 }
 
 impl TargetScorer {
-    /// A scorer for distances up to the grid's span.
+    /// A scorer for distances up to the grid's span, with the claim-greedy exponent 1.5.
     pub fn new(grid: &Grid) -> Self {
+        Self::with_exponent(grid, FALLOFF_EXPONENT)
+    }
+
+    /// A scorer with score = mass / (distance + 1)^exponent.
+    pub fn with_exponent(grid: &Grid, exponent: f32) -> Self {
         let span = grid.width().max(grid.height());
         TargetScorer {
-            falloff: (0..=span)
-                .map(|d| (d as f32 + 1.0).powf(-FALLOFF_EXPONENT))
-                .collect(),
+            falloff: (0..=span).map(|d| (d as f32 + 1.0).powf(-exponent)).collect(),
         }
     }
 

@@ -16,3 +16,4 @@ pub mod observation;
 pub mod poi;
 pub mod policy;
 pub mod qtable;
+pub mod symmetry;

@@ -5,6 +5,7 @@
 
 use crate::action::{DELTAS, NUM_ACTIONS, direction_of};
 use crate::grid::{Cell, Grid};
+use crate::symmetry::{Symmetry, canonical};
 
 /// Number of distinct reward-nearby codes (`3^8`).
 pub const REWARD_CODES: u32 = 6561;
@@ -18,9 +19,59 @@ pub const KEY_SPACE: u32 = REWARD_CODES * POI_CODES * AGENT_CODES;
 /// Squared Euclidean radius within which another drone is "nearby" (distance 2).
 pub const NEARBY_RADIUS2: i32 = 4;
 
-/// Name of the observation encoding, written into every Q-table so a drone never loads a table keyed
-/// differently from what it observes.
+/// Name of the thesis's observation encoding (see [`Encoding`]).
 pub const ENCODING: &str = "seed-v1";
+
+/// How an observation becomes a Q-table key. Its name is written into every Q-table, so a drone never
+/// loads a table keyed differently from what it observes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Encoding {
+    /// `seed-v1`: the observation packed as it is ([`Observation::key`]).
+    #[default]
+    Seed,
+    /// `sym-v1`: the same packing after folding the observation onto its canonical orientation
+    /// (`crate::symmetry`); moves are turned the same way.
+    Symmetric,
+}
+
+impl Encoding {
+    /// The name stored in Q-table files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::Seed => ENCODING,
+            Encoding::Symmetric => "sym-v1",
+        }
+    }
+
+    /// The encoding with this name, if known.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            ENCODING => Some(Encoding::Seed),
+            "sym-v1" => Some(Encoding::Symmetric),
+            _ => None,
+        }
+    }
+
+    /// The key of an observation and the symmetry that maps real moves to the key's moves.
+    pub fn encode(self, obs: &Observation) -> (ObsKey, Symmetry) {
+        match self {
+            Encoding::Seed => (obs.key(), Symmetry::IDENTITY),
+            Encoding::Symmetric => {
+                let (canon, s) = canonical(obs);
+                (canon.key(), s)
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for Encoding {
+    type Err = String;
+
+    /// Parses `seed-v1` or `sym-v1`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Encoding::from_name(s).ok_or_else(|| format!("encoding must be seed-v1 or sym-v1 (got {s:?})"))
+    }
+}
 
 /// A Q-table key: the packed observation.
 pub type ObsKey = u32;

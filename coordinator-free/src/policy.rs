@@ -3,7 +3,59 @@
 use rand::Rng;
 
 use crate::action::{Action, NUM_ACTIONS};
-use crate::qtable::QRow;
+use crate::observation::{Encoding, Observation};
+use crate::qtable::{QRow, QTable};
+use crate::symmetry::Symmetry;
+
+/// How a decision's Q-values were found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lookup {
+    /// The observation itself was seen in training.
+    Exact,
+    /// Unseen; the same observation without the nearby-agent bits was.
+    WithoutAgents,
+    /// Neither was seen: every move ties.
+    Unseen,
+}
+
+/// A loaded policy: the Q-table and the encoding its keys use.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Policy {
+    /// Q-values by key.
+    pub table: QTable,
+    /// How observations become keys.
+    pub encoding: Encoding,
+}
+
+impl Policy {
+    /// Q-values for an observation in the key's frame, with the symmetry from real moves to that frame.
+    ///
+    /// Backs off to the observation without nearby agents when the table never saw it: the agent bits
+    /// multiply the state space by 256, so most unseen states are a known situation with an unusual
+    /// neighbour pattern, and ignoring the neighbours beats a random move.
+    pub fn q_values(&self, obs: &Observation) -> (QRow, Symmetry, Lookup) {
+        let (key, sym) = self.encoding.encode(obs);
+        let row = self.table.get(key);
+        if row != [0.0; NUM_ACTIONS] {
+            return (row, sym, Lookup::Exact);
+        }
+        if obs.agents != 0 {
+            let (key, alone_sym) = self.encoding.encode(&Observation { agents: 0, ..*obs });
+            let alone = self.table.get(key);
+            if alone != [0.0; NUM_ACTIONS] {
+                return (alone, alone_sym, Lookup::WithoutAgents);
+            }
+        }
+        (row, sym, Lookup::Unseen)
+    }
+
+    /// The policy's move for an observation given the valid-move mask.
+    pub fn decide(&self, obs: &Observation, mask: u8, rng: &mut impl Rng) -> (Option<Action>, Lookup) {
+        let (row, sym, lookup) = self.q_values(obs);
+        let action = best_action(&row, sym.apply_bits(mask), rng).map(|a| sym.invert(a));
+        (action, lookup)
+    }
+}
 
 /// The valid action with the highest Q-value; `None` when `mask` allows no move.
 ///
@@ -48,6 +100,37 @@ mod tests {
         // Masking the best move picks the next best valid one.
         assert_eq!(best_action(&q, !(1u8 << 3), &mut rng), Some(1));
         assert_eq!(best_action(&q, 0, &mut rng), None);
+    }
+
+    #[test]
+    fn unseen_observations_back_off_to_no_agents() {
+        let mut policy = Policy::default();
+        let alone = Observation { rewards: [2, 1, 1, 1, 1, 1, 1, 1], poi: Some(0), agents: 0 };
+        policy.table.row_mut(alone.key())[4] = 3.0;
+        let crowded = Observation { agents: 0b101, ..alone };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        assert_eq!(policy.decide(&alone, 0xFF, &mut rng), (Some(4), Lookup::Exact));
+        assert_eq!(policy.decide(&crowded, 0xFF, &mut rng), (Some(4), Lookup::WithoutAgents));
+        policy.table.row_mut(crowded.key())[1] = 1.0;
+        assert_eq!(policy.decide(&crowded, 0xFF, &mut rng), (Some(1), Lookup::Exact));
+        let other = Observation { poi: None, ..crowded };
+        assert_eq!(policy.q_values(&other).2, Lookup::Unseen);
+    }
+
+    #[test]
+    fn symmetric_policy_turns_its_moves_with_the_situation() {
+        // Teach one orientation: positive cell to the right, POI to the right -> move right.
+        let obs = Observation { rewards: [2, 1, 1, 1, 1, 1, 1, 1], poi: Some(0), agents: 0 };
+        let mut policy = Policy { table: QTable::new(), encoding: Encoding::Symmetric };
+        let (key, sym) = Encoding::Symmetric.encode(&obs);
+        policy.table.row_mut(key)[sym.apply(0) as usize] = 5.0;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+        assert_eq!(policy.decide(&obs, 0xFF, &mut rng).0, Some(0));
+        // The same situation turned a quarter (everything up) calls for moving up, unseen as such.
+        let up = Observation { rewards: [1, 2, 1, 1, 1, 1, 1, 1], poi: Some(1), agents: 0 };
+        assert_eq!(policy.decide(&up, 0xFF, &mut rng), (Some(1), Lookup::Exact));
+        // Masked: the move maps back into the real frame before the mask applies.
+        assert_ne!(policy.decide(&up, !(1u8 << 1), &mut rng).0, Some(1));
     }
 
     #[test]

@@ -6,6 +6,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use coordinator_free::grid::Grid;
 use coordinator_free::poi;
+use coordinator_free::observation::Encoding;
+use coordinator_free::policy::Policy;
 use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -70,18 +72,14 @@ struct TrainingSummary<'a> {
 
 /// Trains a table on `maps` and writes it, its training curve and its JSON summary.
 pub fn train(
-    maps: Vec<(String, Grid)>,
+    maps: Vec<TrainingMap>,
     cfg: &TrainConfig,
     out: &Path,
     plot_path: &Path,
     json_path: &Path,
     show_progress: bool,
-) -> Result<QTable> {
-    let names: Vec<String> = maps.iter().map(|(n, _)| n.clone()).collect();
-    let maps: Vec<TrainingMap> = maps
-        .into_iter()
-        .map(|(name, grid)| TrainingMap::new(name, grid, cfg.pois))
-        .collect();
+) -> Result<Policy> {
+    let names: Vec<String> = maps.iter().map(|m| m.name.clone()).collect();
     let bar = progress(
         cfg.episodes,
         show_progress,
@@ -105,7 +103,7 @@ pub fn train(
     let seconds = started.elapsed().as_secs_f64();
     let moves: u64 = history.iter().map(|s| s.moves).sum();
     let meta = QTableMeta {
-        encoding: coordinator_free::observation::ENCODING.into(),
+        encoding: cfg.encoding.name().into(),
         hyperparameters: Hyperparameters {
             alpha: cfg.alpha as f64,
             gamma: cfg.gamma as f64,
@@ -116,10 +114,15 @@ pub fn train(
             agents: cfg.agents,
             seed: cfg.seed,
             heatmaps: names.clone(),
-            guidance: "seed-pois".into(),
+            guidance: cfg.rules.guidance.to_string(),
             spawn: cfg.spawn.to_string(),
             writer: format!("swarm-train {}", env!("CARGO_PKG_VERSION")),
-            notes: serde_json::json!({ "pois": cfg.pois, "cap_moves": cfg.cap_moves, "rules": cfg.rules.to_string() }),
+            notes: serde_json::json!({
+                "pois": cfg.pois,
+                "cap_moves": cfg.cap_moves,
+                "rules": cfg.rules.to_string(),
+                "shaping": cfg.shaping,
+            }),
         },
     };
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -169,7 +172,10 @@ pub fn train(
         plot_path.display(),
         json_path.display()
     );
-    Ok(table)
+    Ok(Policy {
+        table,
+        encoding: cfg.encoding,
+    })
 }
 
 /// Evaluates each named planner on the same episodes; writes the figure when asked.
@@ -178,7 +184,7 @@ pub fn eval(
     grid: &Grid,
     cfg: &EvalConfig,
     names: &[&str],
-    table: Option<&QTable>,
+    table: Option<&Policy>,
     plot_path: Option<&Path>,
     show_progress: bool,
 ) -> Result<Vec<EvalSummary>> {
@@ -213,7 +219,7 @@ pub fn eval(
         {
             first_paths = Some((name.to_string(), paths));
         }
-        summaries.push(eval::summarize(name, heatmap, grid, cfg, &results));
+        summaries.push(eval::summarize(p.as_ref(), heatmap, grid, cfg, &results));
     }
     bar.finish_and_clear();
     if let Some(path) = plot_path {
@@ -286,7 +292,7 @@ pub fn reproduce(
         };
         let policy = out.join(format!("{tag}.qtable"));
         let table = train(
-            vec![(heatmap.to_string(), grid.clone())],
+            vec![TrainingMap::new(heatmap.to_string(), grid.clone(), cfg.pois)],
             &cfg,
             &policy,
             &out.join(format!("{tag}.training.png")),
@@ -326,4 +332,157 @@ pub fn reproduce(
         json_path.display()
     );
     Ok(())
+}
+
+/// The rules a table was trained under (recorded in its header), so evaluation plays by the same ones.
+pub fn policy_rules(meta: &QTableMeta) -> Rules {
+    meta.training
+        .notes
+        .get("rules")
+        .and_then(|r| r.as_str())
+        .and_then(|r| r.parse().ok())
+        .unwrap_or_default()
+}
+
+/// Drones for a map in the suite: 4 up to 32 cells a side, 8 up to 64, then 16.
+pub fn auto_agents(grid: &Grid) -> usize {
+    match grid.width().max(grid.height()) {
+        0..=32 => 4,
+        33..=64 => 8,
+        _ => 16,
+    }
+}
+
+/// One row of the suite table.
+#[derive(Serialize)]
+pub struct SuiteRow {
+    /// Map file name.
+    pub map: String,
+    /// Its evaluation summary.
+    #[serde(flatten)]
+    pub summary: EvalSummary,
+    /// Median rounds over claim-greedy's median on the same episodes.
+    pub median_over_claim_greedy: Option<f64>,
+}
+
+/// Every planner on every map of a folder: prints and writes a Markdown table, one PNG per map and JSON.
+pub fn suite(
+    maps: &[(String, Grid)],
+    agents: Option<usize>,
+    base: &EvalConfig,
+    table: Option<&Policy>,
+    out: &Path,
+    show_progress: bool,
+) -> Result<Vec<SuiteRow>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let names: Vec<&str> = planner::NAMES
+        .iter()
+        .copied()
+        .filter(|&n| n != "learned" || table.is_some())
+        .collect();
+    let mut rows = Vec::new();
+    for (name, grid) in maps {
+        let cfg = EvalConfig {
+            agents: agents.unwrap_or_else(|| auto_agents(grid)),
+            ..base.clone()
+        };
+        let stem = Path::new(name)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| name.clone());
+        let plot_path = out.join(format!("{stem}.png"));
+        if show_progress {
+            eprintln!("{name}: {}x{}, {} drones", grid.width(), grid.height(), cfg.agents);
+        }
+        let summaries = eval(name, grid, &cfg, &names, table, Some(&plot_path), show_progress)?;
+        let reference = summaries
+            .iter()
+            .find(|s| s.planner == "claim-greedy")
+            .and_then(|s| s.rounds_to_target.as_ref().map(|r| r.median));
+        for s in summaries {
+            let ratio = s
+                .rounds_to_target
+                .as_ref()
+                .zip(reference)
+                .map(|(r, c)| r.median / c);
+            rows.push(SuiteRow {
+                map: stem.clone(),
+                summary: s,
+                median_over_claim_greedy: ratio,
+            });
+        }
+    }
+    let md = suite_table(&rows);
+    print!("{md}");
+    write_atomic(&out.join("suite.md"), md.as_bytes())?;
+    write_json(&out.join("suite.json"), &rows)?;
+    Ok(rows)
+}
+
+/// The suite's Markdown table.
+pub fn suite_table(rows: &[SuiteRow]) -> String {
+    let mut s = String::from(
+        "| map | size | drones | planner | success | median rounds | x oracle | x reach bound | x claim-greedy | revisits |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for r in rows {
+        let e = &r.summary;
+        s.push_str(&format!(
+            "| {} | {}x{} | {} | {} | {:.0}% | {} | {} | {} | {} | {:.1} |\n",
+            r.map,
+            e.grid[0],
+            e.grid[1],
+            e.agents,
+            e.planner,
+            e.success_rate * 100.0,
+            opt(e.rounds_to_target.as_ref().map(|r| r.median), 1),
+            opt(e.median_over_oracle, 2),
+            opt(e.median_over_reach_bound, 2),
+            opt(r.median_over_claim_greedy, 2),
+            e.revisits_mean
+        ));
+    }
+    s
+}
+
+/// Learning settings of `--preset general`: claim guidance, a shaped reward and a short horizon, which
+/// measured best (docs/benchmarks.md).
+pub fn general_preset(seed: u64) -> TrainConfig {
+    TrainConfig {
+        episodes: 40_000,
+        agents: 4,
+        gamma: 0.0,
+        beta: 1.0,
+        shaping: 20.0,
+        rules: Rules::CLAIMS,
+        encoding: Encoding::Symmetric,
+        seed,
+        ..TrainConfig::default()
+    }
+}
+
+/// Seeds of the maps `--preset general` trains on; held-out evaluation maps use seeds below this.
+pub const TRAINING_SEED_BASE: u64 = 10_000;
+
+/// The generated maps `--preset general` trains on: every kind at five sizes, several seeds each, half
+/// of them rounded to integer weights (plateaus like the thesis's maps), with swarms growing with the map.
+pub fn general_training_maps(pois: usize) -> Result<Vec<TrainingMap>> {
+    let mut maps = Vec::new();
+    for (i, kind) in crate::generate::KINDS.into_iter().enumerate() {
+        for (size, agents) in [(16usize, 3usize), (24, 4), (30, 4), (40, 6), (64, 8)] {
+            for k in 0..6u64 {
+                let seed = TRAINING_SEED_BASE + 1000 * i as u64 + 10 * size as u64 + k;
+                let mut grid = crate::generate::generate(kind, size, seed)?;
+                if k % 2 == 1 {
+                    let rounded: Vec<f32> = grid.weights().iter().map(|w| w.round_ties_even()).collect();
+                    grid = Grid::new(size, size, rounded)?;
+                }
+                let name = format!("generated:{}-{size}-{seed}{}", kind.name(), if k % 2 == 1 { "-rounded" } else { "" });
+                let mut map = TrainingMap::new(name, grid, pois);
+                map.agents = Some(agents);
+                maps.push(map);
+            }
+        }
+    }
+    Ok(maps)
 }

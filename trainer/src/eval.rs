@@ -245,13 +245,15 @@ pub struct EvalSummary {
     pub battery_deaths: u64,
     /// Battery settings, if modelled.
     pub battery: Option<String>,
-    /// `model` (MODEL.md) or `thesis-code`.
+    /// `model` (MODEL.md), `thesis-code` or `claims`.
     pub rules: String,
+    /// Learned planner only: share of decisions on observations never seen in training.
+    pub unseen_observations: Option<f64>,
 }
 
 /// Summarises episode results.
 pub fn summarize(
-    planner: &str,
+    planner: &dyn Planner,
     heatmap: &str,
     grid: &Grid,
     cfg: &EvalConfig,
@@ -272,7 +274,8 @@ pub fn summarize(
             .and_then(|s| (bound > 0.0).then(|| s.median / bound))
     };
     EvalSummary {
-        planner: planner.into(),
+        planner: planner.name().into(),
+        unseen_observations: planner.unseen_share(),
         heatmap: heatmap.into(),
         grid: [grid.width(), grid.height()],
         agents: cfg.agents,
@@ -396,7 +399,7 @@ mod tests {
             let results: Vec<_> = (0..cfg.episodes)
                 .map(|e| run_episode(&g, &pois, p.as_mut(), &cfg, e, false))
                 .collect();
-            let s = summarize(name, "m", &g, &cfg, &results);
+            let s = summarize(p.as_ref(), "m", &g, &cfg, &results);
             for r in &results {
                 if let Some(t) = r.rounds_to_target {
                     assert!(

@@ -8,7 +8,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
 use coordinator_free::grid::Grid;
 use coordinator_free::heatmap::{self, GridSpec, HeatmapError, Resample};
-use coordinator_free::qtable::{QTable, QTableError};
+use coordinator_free::observation::Encoding;
+use coordinator_free::policy::Policy;
+use coordinator_free::qtable::{QTable, QTableError, QTableMeta};
 use trainer::world::{Rules, Spawn};
 use trainer::{bench, commands};
 
@@ -30,6 +32,56 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Measure training throughput and decision latency; prints JSON with --json.
     Bench(BenchArgs),
+    /// Generate a procedural heatmap (ring, trail, river, peaks or mixed) as CSV.
+    Generate(GenerateArgs),
+    /// Every planner on every heatmap in a folder: a Markdown table, one PNG per map, JSON.
+    Suite(SuiteArgs),
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// Kind of map: ring, trail, river, peaks or mixed.
+    #[arg(long)]
+    kind: trainer::generate::MapKind,
+    /// Side of the square map in cells.
+    #[arg(long, default_value_t = 64)]
+    size: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output CSV.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also draw the map to this PNG.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SuiteArgs {
+    /// Folder of heatmaps (.csv, .npy, .png), evaluated in name order.
+    #[arg(long)]
+    maps: PathBuf,
+    /// Q-table for the learned planner (default: the bundled policy).
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// Drones per map, or auto (4 up to 32 cells a side, 8 up to 64, 16 beyond).
+    #[arg(long, default_value = "auto")]
+    agents: String,
+    /// Episodes per planner and map.
+    #[arg(long, default_value_t = 100)]
+    episodes: u32,
+    /// Random seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/suite")]
+    out: PathBuf,
+    #[command(flatten)]
+    map: MapArgs,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// How heatmaps become grids.
@@ -67,8 +119,17 @@ impl MapArgs {
     }
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum Preset {
+    /// The project's general policy: claim guidance, shaped reward, trained on generated maps.
+    General,
+}
+
 #[derive(Args)]
 struct TrainArgs {
+    /// Use a preset (overrides the map, rules and learning flags): `general` is the shipped default policy.
+    #[arg(long, value_enum)]
+    preset: Option<Preset>,
     /// Heatmap to train on (.csv, .npy or .png); repeat to train across several. Default: the bundled map.
     #[arg(long, value_name = "FILE")]
     heatmap: Vec<PathBuf>,
@@ -77,9 +138,9 @@ struct TrainArgs {
     /// Drones per episode.
     #[arg(long, default_value_t = 4)]
     agents: usize,
-    /// Training episodes.
-    #[arg(long, default_value_t = 5000)]
-    episodes: u64,
+    /// Training episodes [default: 5000, or the preset's].
+    #[arg(long)]
+    episodes: Option<u64>,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -101,10 +162,13 @@ struct TrainArgs {
     /// Moves per episode summed over the swarm (default W*H, the thesis code's 900 on 30x30).
     #[arg(long)]
     cap_moves: Option<u64>,
-    /// Rules where the thesis text and code differ: model (MODEL.md) or thesis-code (seed mode:
-    /// sequential turns, POIs never removed).
+    /// Rules: model (MODEL.md), thesis-code (seed mode: sequential turns, POIs never removed) or claims
+    /// (MODEL.md's round, claim guidance).
     #[arg(long, default_value = "model")]
     rules: Rules,
+    /// Observation encoding: seed-v1 (the thesis) or sym-v1 (folded onto one of the eight orientations).
+    #[arg(long, default_value = "seed-v1")]
+    encoding: Encoding,
     /// Reward shaping: bonus per step toward the guidance point (0 = the thesis's reward).
     #[arg(long, default_value_t = 0.0)]
     shaping: f32,
@@ -124,7 +188,7 @@ struct TrainArgs {
 
 #[derive(Args)]
 struct EvalArgs {
-    /// Q-table for the learned planner.
+    /// Q-table for the learned planner (default: the bundled policy).
     #[arg(long, value_name = "FILE")]
     policy: Option<PathBuf>,
     /// Heatmap to evaluate on (default: the bundled map).
@@ -181,10 +245,10 @@ struct MissionArgs {
     /// When to fly home: threshold:PERCENT (the thesis: threshold:15) or safe[:MARGIN].
     #[arg(long, default_value = "safe")]
     return_rule: ReturnRule,
-    /// Rules where the thesis text and code differ: model (MODEL.md) or thesis-code (seed mode:
-    /// sequential turns, POIs never removed).
-    #[arg(long, default_value = "model")]
-    rules: Rules,
+    /// Rules: model (MODEL.md), thesis-code (seed mode: sequential turns, POIs never removed) or claims
+    /// (MODEL.md's round, claim guidance). Default: the rules the policy was trained under.
+    #[arg(long)]
+    rules: Option<Rules>,
 }
 
 impl MissionArgs {
@@ -207,7 +271,7 @@ impl MissionArgs {
                 recharge_rounds: self.recharge_rounds,
                 rule: self.return_rule,
             }),
-            rules: self.rules,
+            rules: self.rules.unwrap_or_default(),
         })
     }
 }
@@ -273,16 +337,25 @@ fn load_map(path: Option<&Path>, map: &MapArgs) -> Result<(String, Grid), Heatma
     }
 }
 
-fn load_policy(path: &Path) -> Result<QTable> {
-    let (table, meta) = QTable::load(path)?;
-    anyhow::ensure!(
-        meta.encoding == coordinator_free::observation::ENCODING,
-        "{}: the table uses observation encoding {:?}, this build observes {:?}",
-        path.display(),
-        meta.encoding,
-        coordinator_free::observation::ENCODING
-    );
-    Ok(table)
+/// The bundled default policy (`swarm-train train --preset general`).
+const DEFAULT_POLICY_NAME: &str = "bundled:default.qtable";
+const DEFAULT_POLICY: &[u8] = include_bytes!("../../assets/policy/default.qtable");
+
+/// Loads a policy file, or the bundled one, checking it observes the way this build does.
+fn load_policy(path: Option<&Path>) -> Result<(Policy, QTableMeta)> {
+    let (table, meta) = match path {
+        Some(p) => QTable::load(p)?,
+        None => QTable::from_bytes(DEFAULT_POLICY_NAME, DEFAULT_POLICY)?,
+    };
+    let name = path.map_or(DEFAULT_POLICY_NAME.to_string(), |p| p.display().to_string());
+    let Some(encoding) = Encoding::from_name(&meta.encoding) else {
+        return Err(UsageError(format!(
+            "{name}: unknown observation encoding {:?} (this build reads seed-v1 and sym-v1)",
+            meta.encoding
+        ))
+        .into());
+    };
+    Ok((Policy { table, encoding }, meta))
 }
 
 fn main() -> ExitCode {
@@ -308,10 +381,10 @@ struct UsageError(String);
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Train(a) => {
-            if a.agents == 0 || a.episodes == 0 {
+            if a.agents == 0 || a.episodes == Some(0) {
                 return Err(UsageError("--agents and --episodes must be at least 1".into()).into());
             }
-            let maps = if a.heatmap.is_empty() {
+            let named = if a.heatmap.is_empty() {
                 vec![load_map(None, &a.map)?]
             } else {
                 a.heatmap
@@ -319,8 +392,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     .map(|p| load_map(Some(p), &a.map))
                     .collect::<Result<Vec<_>, _>>()?
             };
-            let cfg = trainer::train::TrainConfig {
-                episodes: a.episodes,
+            check_spawn(&a.spawn, named.iter().map(|(n, g)| (n.as_str(), g)))?;
+            let mut cfg = trainer::train::TrainConfig {
+                episodes: a.episodes.unwrap_or(5000),
                 agents: a.agents,
                 alpha: a.alpha,
                 gamma: a.gamma,
@@ -331,8 +405,19 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 cap_moves: a.cap_moves,
                 rules: a.rules,
                 shaping: a.shaping,
+                encoding: a.encoding,
             };
-            check_spawn(&a.spawn, maps.iter().map(|(n, g)| (n.as_str(), g)))?;
+            let maps = match a.preset {
+                Some(Preset::General) => {
+                    cfg = commands::general_preset(a.seed);
+                    cfg.episodes = a.episodes.unwrap_or(cfg.episodes);
+                    commands::general_training_maps(cfg.pois)?
+                }
+                None => named
+                    .into_iter()
+                    .map(|(name, grid)| trainer::train::TrainingMap::new(name, grid, cfg.pois))
+                    .collect(),
+            };
             let plot = a
                 .plot
                 .unwrap_or_else(|| with_suffix(&a.out, "training.png"));
@@ -347,16 +432,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let (name, grid) = load_map(a.heatmap.as_deref(), &a.map)?;
             check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
             let names = planner_names(&a.planner)?;
-            let table = match &a.policy {
-                Some(p) => Some(load_policy(p)?),
-                None if names.contains(&"learned") => {
-                    return Err(UsageError(
-                        "the learned planner needs --policy FILE (or pick another --planner)"
-                            .into(),
-                    )
-                    .into());
+            let mut cfg = cfg;
+            let table = if names.contains(&"learned") || a.policy.is_some() {
+                let (table, meta) = load_policy(a.policy.as_deref())?;
+                if a.mission.rules.is_none() {
+                    cfg.rules = commands::policy_rules(&meta);
                 }
-                None => None,
+                Some(table)
+            } else {
+                None
             };
             let summaries = commands::eval(
                 &name,
@@ -385,6 +469,58 @@ fn run(cli: Cli) -> Result<ExitCode> {
             };
             let (name, grid) = load_map(None, &map)?;
             commands::reproduce(&name, grid, &a.out, a.episodes, a.eval_episodes, !a.quiet)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Generate(a) => {
+            if !(4..=coordinator_free::grid::MAX_SIDE).contains(&a.size) {
+                return Err(UsageError(format!("--size must be 4..={}", coordinator_free::grid::MAX_SIDE)).into());
+            }
+            let grid = trainer::generate::generate(a.kind, a.size, a.seed)?;
+            if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)?;
+            }
+            heatmap::write_csv(&grid, &a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+            if let Some(plot) = &a.plot {
+                let pois = coordinator_free::poi::place(&grid, grid.weights(), coordinator_free::poi::DEFAULT_COUNT);
+                let title = format!("{} {}x{} seed {}", a.kind.name(), a.size, a.size, a.seed);
+                trainer::plot::heatmap_figure(plot, &title, &grid, &pois)?;
+            }
+            eprintln!("wrote {}", a.out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Suite(a) => {
+            let agents = match a.agents.as_str() {
+                "auto" => None,
+                n => match n.parse::<usize>() {
+                    Ok(k) if k >= 1 => Some(k),
+                    _ => return Err(UsageError(format!("--agents must be a whole number >= 1 or auto (got {n:?})")).into()),
+                },
+            };
+            let mut files: Vec<PathBuf> = std::fs::read_dir(&a.maps)
+                .map_err(|e| UsageError(format!("{}: {e}", a.maps.display())))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.extension()
+                        .and_then(|x| x.to_str())
+                        .is_some_and(|x| ["csv", "npy", "png"].contains(&x.to_ascii_lowercase().as_str()))
+                })
+                .collect();
+            files.sort();
+            if files.is_empty() {
+                return Err(UsageError(format!("{}: no .csv, .npy or .png heatmaps", a.maps.display())).into());
+            }
+            let maps = files
+                .iter()
+                .map(|p| load_map(Some(p), &a.map))
+                .collect::<Result<Vec<_>, _>>()?;
+            let (table, meta) = load_policy(a.policy.as_deref())?;
+            let base = trainer::eval::EvalConfig {
+                episodes: a.episodes,
+                seed: a.seed,
+                rules: commands::policy_rules(&meta),
+                ..Default::default()
+            };
+            commands::suite(&maps, agents, &base, Some(&table), &a.out, !a.quiet)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(a) => {

@@ -2,7 +2,8 @@
 
 use coordinator_free::action::{Action, NUM_ACTIONS};
 use coordinator_free::grid::{Cell, Grid};
-use coordinator_free::observation::ObsKey;
+use coordinator_free::observation::{Encoding, ObsKey};
+use coordinator_free::symmetry::Symmetry;
 #[cfg(test)]
 use coordinator_free::observation::observe;
 use coordinator_free::poi;
@@ -35,6 +36,8 @@ pub struct TrainConfig {
     pub cap_moves: Option<u64>,
     /// MODEL.md's rules or the thesis code's.
     pub rules: Rules,
+    /// How observations become keys.
+    pub encoding: Encoding,
     /// Reward shaping: this much per step that brings a drone closer to its guidance point (0 = the
     /// thesis's reward). Potential-based, so it speeds learning without changing what is optimal.
     pub shaping: f32,
@@ -53,6 +56,7 @@ impl Default for TrainConfig {
             seed: 1,
             cap_moves: None,
             rules: Rules::default(),
+            encoding: Encoding::Seed,
             shaping: 0.0,
         }
     }
@@ -66,6 +70,8 @@ pub struct TrainingMap {
     pub grid: Grid,
     /// POIs placed on it.
     pub pois: Vec<Cell>,
+    /// Drones on this map, when it differs from the config's (larger maps, larger swarms).
+    pub agents: Option<usize>,
 }
 
 impl TrainingMap {
@@ -76,6 +82,7 @@ impl TrainingMap {
             name,
             grid,
             pois: placed,
+            agents: None,
         }
     }
 }
@@ -151,15 +158,16 @@ fn act(
     pending: &mut Option<(ObsKey, Action, f32)>,
     table: &mut QTable,
     rng: &mut SimRng,
-) -> (ObsKey, Option<Action>) {
-    let key = world.observe(id).key();
-    let mask = world.mask(id);
+) -> (ObsKey, Option<Action>, Symmetry) {
+    let (key, sym) = cfg.encoding.encode(&world.observe(id));
+    // Learning happens in the key's frame: moves and the mask are turned with the observation.
+    let mask = sym.apply_bits(world.mask(id));
     if let Some((s, a, r)) = pending.take() {
         let target = r + cfg.gamma * max_valid(&table.get(key), mask);
         let q = &mut table.row_mut(s)[a as usize];
         *q += cfg.alpha * (target - *q);
     }
-    (key, boltzmann(&table.get(key), mask, cfg.beta, rng))
+    (key, boltzmann(&table.get(key), mask, cfg.beta, rng), sym)
 }
 
 /// Runs Q-learning; `progress` is called after every episode with its index and stats.
@@ -171,13 +179,18 @@ pub fn train(
 ) -> Vec<EpisodeStats> {
     let mut rng = SimRng::seed_from_u64(cfg.seed);
     let mut history = Vec::with_capacity(cfg.episodes as usize);
-    let n = cfg.agents;
     // Per drone: the observation and move of its last turn, and the reward it got, awaiting s'.
-    let mut pending: Vec<Option<(ObsKey, Action, f32)>> = vec![None; n];
-    let mut proposed: Vec<Option<Action>> = vec![None; n];
-    let mut keys: Vec<ObsKey> = vec![0; n];
+    let mut pending: Vec<Option<(ObsKey, Action, f32)>> = Vec::new();
+    let mut proposed: Vec<Option<Action>> = Vec::new();
+    let mut keys: Vec<ObsKey> = Vec::new();
+    let mut syms: Vec<Symmetry> = Vec::new();
     for episode in 0..cfg.episodes {
         let map = &maps[(episode as usize) % maps.len()];
+        let n = map.agents.unwrap_or(cfg.agents);
+        pending.resize(n, None);
+        proposed.resize(n, None);
+        keys.resize(n, 0);
+        syms.resize(n, Symmetry::IDENTITY);
         let grid = &map.grid;
         let spawns = cfg.spawn.cells(grid, n, &mut rng);
         let mut world = World::new(grid, &spawns, &map.pois, None, cfg.rules);
@@ -192,10 +205,13 @@ pub fn train(
             match cfg.rules.turns {
                 TurnOrder::Simultaneous => {
                     for (id, (key, p)) in keys.iter_mut().zip(proposed.iter_mut()).enumerate() {
-                        (*key, *p) = act(cfg, &world, id, &mut pending[id], table, &mut rng);
+                        let (k, a, sym) = act(cfg, &world, id, &mut pending[id], table, &mut rng);
+                        (*key, *p) = (k, a);
+                        syms[id] = sym;
                     }
                     for (id, slot) in pending.iter_mut().enumerate() {
-                        let r = shaped_turn(cfg, &mut world, id, proposed[id]);
+                        let real = proposed[id].map(|a| syms[id].invert(a));
+                        let r = shaped_turn(cfg, &mut world, id, real);
                         if let Some(a) = proposed[id] {
                             *slot = Some((keys[id], a, r));
                             stats.moves += 1;
@@ -205,8 +221,8 @@ pub fn train(
                 }
                 TurnOrder::Sequential => {
                     for (id, slot) in pending.iter_mut().enumerate() {
-                        let (key, p) = act(cfg, &world, id, slot, table, &mut rng);
-                        let r = shaped_turn(cfg, &mut world, id, p);
+                        let (key, p, sym) = act(cfg, &world, id, slot, table, &mut rng);
+                        let r = shaped_turn(cfg, &mut world, id, p.map(|a| sym.invert(a)));
                         if let Some(a) = p {
                             *slot = Some((key, a, r));
                             stats.moves += 1;
@@ -298,6 +314,7 @@ mod tests {
             name: "two".into(),
             grid,
             pois: vec![],
+            agents: None,
         }];
         let cfg = TrainConfig {
             episodes: 1,

@@ -3,7 +3,7 @@
 use coordinator_free::action::{Action, step, valid_mask};
 use coordinator_free::battery::{Battery, BatteryConfig, Decision};
 use coordinator_free::grid::{Cell, Grid};
-use coordinator_free::guidance::{Guidance, TargetScorer};
+use coordinator_free::guidance::{CLAIM_EXPONENT, Guidance, TargetScorer};
 use coordinator_free::observation::{Observation, observe};
 use coordinator_free::poi;
 use rand::Rng;
@@ -206,7 +206,7 @@ impl<'g> World<'g> {
             targets: vec![None; spawns.len()],
         };
         if rules.guidance == Guidance::Claims {
-            w.scorer = Some(TargetScorer::new(grid));
+            w.scorer = Some(TargetScorer::with_exponent(grid, CLAIM_EXPONENT));
             w.candidates = (0..grid.len() as u32)
                 .filter(|&i| grid.weights()[i as usize] > 0.0)
                 .collect();
@@ -297,7 +297,8 @@ impl<'g> World<'g> {
         let tag = id as u16 + 1;
         if self.first_visitor[i] == 0 {
             self.first_visitor[i] = tag;
-            self.found_weight += self.grid.weights()[i] as f64;
+            let w = self.grid.weights()[i];
+            self.found_weight += w as f64;
         } else if self.first_visitor[i] != tag {
             self.shared[i] = true;
         }

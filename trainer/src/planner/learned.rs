@@ -1,8 +1,7 @@
 //! The learned policy: each drone observes locally and takes the best move of the shared Q-table.
 
 use coordinator_free::action::Action;
-use coordinator_free::policy::best_action;
-use coordinator_free::qtable::QTable;
+use coordinator_free::policy::{Lookup, Policy};
 
 use super::Planner;
 use crate::SimRng;
@@ -10,13 +9,19 @@ use crate::world::World;
 
 /// Greedy over a trained Q-table, guided by the nearest active POI (seed mode).
 pub struct Learned<'q> {
-    table: &'q QTable,
+    policy: &'q Policy,
+    decisions: u64,
+    unseen: u64,
 }
 
 impl<'q> Learned<'q> {
-    /// A planner over `table`.
-    pub fn new(table: &'q QTable) -> Self {
-        Learned { table }
+    /// A planner over `policy`.
+    pub fn new(policy: &'q Policy) -> Self {
+        Learned {
+            policy,
+            decisions: 0,
+            unseen: 0,
+        }
     }
 }
 
@@ -26,10 +31,16 @@ impl Planner for Learned<'_> {
     }
 
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action> {
-        best_action(
-            &self.table.get(world.observe(id).key()),
-            world.mask(id),
-            rng,
-        )
+        let (action, lookup) = self.policy.decide(&world.observe(id), world.mask(id), rng);
+        self.decisions += 1;
+        if lookup == Lookup::Unseen {
+            // Never seen in training, even without the neighbours: every move ties, the choice is random.
+            self.unseen += 1;
+        }
+        action
+    }
+
+    fn unseen_share(&self) -> Option<f64> {
+        (self.decisions > 0).then(|| self.unseen as f64 / self.decisions as f64)
     }
 }

@@ -14,7 +14,7 @@ pub use sweep::{Sweep, SweepSplit};
 
 use coordinator_free::action::{Action, moves_toward, step};
 use coordinator_free::grid::Cell;
-use coordinator_free::qtable::QTable;
+use coordinator_free::policy::Policy;
 
 use crate::SimRng;
 use crate::world::World;
@@ -32,6 +32,11 @@ pub trait Planner {
 
     /// Proposes drone `id`'s move (`None`: stay). The world's battery rule may override it.
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action>;
+
+    /// Share of decisions taken on observations the policy never saw in training (learned only).
+    fn unseen_share(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Every planner name `--planner` accepts, in report order (`all` runs them all).
@@ -45,7 +50,7 @@ pub const NAMES: [&str; 6] = [
 ];
 
 /// Builds a planner by name; `learned` needs a table.
-pub fn by_name<'q>(name: &str, table: Option<&'q QTable>) -> Result<Box<dyn Planner + 'q>, String> {
+pub fn by_name<'q>(name: &str, table: Option<&'q Policy>) -> Result<Box<dyn Planner + 'q>, String> {
     Ok(match name {
         "learned" => Box::new(Learned::new(
             table.ok_or("the learned planner needs a policy (--policy FILE)")?,
