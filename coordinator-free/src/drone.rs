@@ -186,6 +186,7 @@ pub struct DroneCore {
     dropped: Dropped,
     moves: u32,
     dead: bool,
+    finished: bool,
 }
 
 impl DroneCore {
@@ -219,6 +220,7 @@ impl DroneCore {
             dropped: Dropped::default(),
             moves: 0,
             dead: false,
+            finished: false,
         }
     }
 
@@ -516,9 +518,14 @@ impl DroneCore {
             self.done = true;
         }
         if self.done {
-            if let Some(t) = self.target.take() {
-                out.push(self.release(t));
-                out.push(self.digest());
+            if !self.finished {
+                // Once, on stopping: give the claim up and send the whole map, which repairs any delta
+                // (and visit counter) a peer missed, so the final maps agree.
+                self.finished = true;
+                if let Some(t) = self.target.take() {
+                    out.push(self.release(t));
+                }
+                out.push(self.snapshot(now));
             }
             out.push(self.state());
             return Tick { action: None, out };

@@ -89,6 +89,8 @@ pub struct DroneReport {
     pub searched_hash: String,
     /// Hash of its whole merged map (searched set and every drone's counters).
     pub map_hash: String,
+    /// Landings per drone in its merged map: (drone, sum of that drone's visit counters).
+    pub landings: Vec<(u16, u32)>,
     /// Messages published.
     pub messages_sent: u64,
     /// Payload bytes published.

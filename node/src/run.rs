@@ -10,9 +10,10 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use coordinator_free::drone::{DroneConfig, DroneCore};
-use swarm_proto::{Body, topics};
+use swarm_proto::{Body, Mode, topics};
 use tokio::sync::mpsc;
 use tracing::{debug, info, warn};
+use zenoh::qos::CongestionControl;
 use zenoh::query::{ConsolidationMode, Query, QueryTarget};
 use zenoh::sample::SampleKind;
 
@@ -240,10 +241,18 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         .await
         .map_err(|e| anyhow!("liveliness token: {e}"))?;
     let mut publishers = HashMap::new();
-    for kind in ["state", "searched", "claim", "digest"] {
+    for kind in ["state", "searched", "claim", "digest", "snapshot"] {
+        // A state is superseded next tick, so it may be dropped under congestion; everything else waits
+        // for room (zenoh's default drops after 1 ms without a free batch, which a loaded 2-core machine hits).
+        let congestion = if kind == "state" {
+            CongestionControl::Drop
+        } else {
+            CongestionControl::Block
+        };
         let p = session
             .declare_publisher(topics::of(fp, kind, args.id))
             .express(true)
+            .congestion_control(congestion)
             .await
             .map_err(|e| anyhow!("publisher: {e}"))?;
         publishers.insert(kind, p);
@@ -265,10 +274,17 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         merged_at: Vec::new(),
     };
 
-    // Wait for the expected peers, publishing a waiting state so they see this drone too.
+    // Wait until data (a state) has arrived from every expected peer, which proves the mesh routes their
+    // messages here (liveliness alone comes earlier), publishing a waiting state so they see this drone too.
     let wait_until = Instant::now() + Duration::from_millis(args.wait_ms);
     let mut beat = tokio::time::interval(Duration::from_millis(args.tick_ms));
-    while node.seen.len() + 1 < args.agents_expected && Instant::now() < wait_until {
+    let heard = |core: &DroneCore| {
+        core.members()
+            .all()
+            .filter(|(_, p)| p.state.is_some())
+            .count()
+    };
+    while heard(&core) + 1 < args.agents_expected && Instant::now() < wait_until {
         tokio::select! {
             _ = beat.tick() => {
                 let st = core.waiting_state();
@@ -278,45 +294,54 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         }
     }
     let wait_ms = started.elapsed().as_millis() as u64;
-    if node.seen.len() + 1 < args.agents_expected {
+    if heard(&core) + 1 < args.agents_expected {
         warn!(
-            seen = node.seen.len(),
+            heard = heard(&core),
             expected = args.agents_expected - 1,
             "peers missing after the wait; starting anyway"
         );
     }
     info!(peers = node.seen.len(), wait_ms, "starting mission");
 
-    // A late joiner catches up from the others' snapshots.
-    if core
+    // A late joiner (some peer is past waiting) catches up from the others' snapshots. The query runs in
+    // the background and its replies come through the event queue like any message, so the first tick
+    // does not wait for the slowest peer.
+    let under_way = core
         .members()
         .live(now_ms())
-        .any(|(_, p)| p.state.is_some_and(|s| s.round > 0))
-    {
-        match session
-            .get(topics::snapshot_all(fp))
-            .target(QueryTarget::All)
-            .consolidation(ConsolidationMode::None)
-            .timeout(Duration::from_millis(500))
-            .await
-        {
-            Ok(replies) => {
-                while let Ok(reply) = replies.recv_async().await {
-                    if let Ok(sample) = reply.result() {
-                        let bytes = sample.payload().to_bytes();
-                        if let Err(e) = core.handle_bytes(&bytes, now_ms()) {
-                            node.limiter.warn(&e.to_string());
+        .any(|(_, p)| p.state.is_some_and(|s| s.mode != Mode::Waiting));
+    if under_way {
+        let (session, tx) = (session.clone(), tx.clone());
+        tokio::spawn(async move {
+            match session
+                .get(topics::snapshot_all(fp))
+                .target(QueryTarget::All)
+                .consolidation(ConsolidationMode::None)
+                .timeout(Duration::from_millis(1000))
+                .await
+            {
+                Ok(replies) => {
+                    while let Ok(reply) = replies.recv_async().await {
+                        if let Ok(sample) = reply.result() {
+                            let bytes = sample.payload().to_bytes().into_owned();
+                            let _ = tx.try_send(Event::Msg(bytes));
                         }
                     }
                 }
-                info!(searched = core.map().searched_count(), "merged snapshots");
+                Err(e) => warn!("snapshot query failed: {e}"),
             }
-            Err(e) => warn!("snapshot query failed: {e}"),
-        }
+        });
     }
 
+    // Tick in phase with the wall clock (at multiples of --tick-ms), so drones sharing a clock decide
+    // together, as in the simulator's round: everyone observes, then everyone moves.
+    let tick = args.tick_ms.max(1);
+    let phase = Duration::from_micros(tick * 1000 - wall_us() % (tick * 1000));
     let mission_start = Instant::now();
-    let mut ticker = tokio::time::interval(Duration::from_millis(args.tick_ms));
+    let mut ticker = tokio::time::interval_at(
+        tokio::time::Instant::now() + phase,
+        Duration::from_millis(tick),
+    );
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut linger = 0u32;
     loop {
@@ -355,6 +380,12 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         searched_cells: core.map().searched_count(),
         searched_hash: format!("{:016x}", core.map().searched_hash()),
         map_hash: format!("{:016x}", core.map().hash()),
+        landings: core
+            .map()
+            .drone_counts()
+            .iter()
+            .map(|d| (d.drone, d.visits.iter().map(|v| v.count).sum()))
+            .collect(),
         messages_sent: node.messages_sent,
         bytes_sent: node.bytes_sent,
         messages_received: node.messages_received,
