@@ -20,12 +20,11 @@ use crate::action::{Action, step, valid_mask};
 use crate::battery::{Battery, BatteryConfig, Decision, Mode as BatteryMode};
 use crate::claims::{ClaimEntry, ClaimKind, Claims};
 use crate::grid::{Cell, Grid};
-use crate::guidance::TargetScorer;
+use crate::guidance::{CLAIM_EXPONENT, TargetScorer};
 use crate::membership::{Membership, Refusal};
 use crate::merged_map::MergedMap;
 use crate::observation::observe;
-use crate::policy::best_action;
-use crate::qtable::QTable;
+use crate::policy::Policy;
 
 /// Parameters every drone of a mission shares, plus this drone's identity.
 #[derive(Clone, Debug)]
@@ -170,7 +169,7 @@ pub struct Tick {
 pub struct DroneCore {
     cfg: DroneConfig,
     grid: Arc<Grid>,
-    table: Arc<QTable>,
+    policy: Arc<Policy>,
     scorer: TargetScorer,
     map: MergedMap,
     claims: Claims,
@@ -191,7 +190,7 @@ pub struct DroneCore {
 
 impl DroneCore {
     /// A drone at the mission's spawn, which counts as searched.
-    pub fn new(cfg: DroneConfig, grid: Arc<Grid>, table: Arc<QTable>) -> Self {
+    pub fn new(cfg: DroneConfig, grid: Arc<Grid>, policy: Arc<Policy>) -> Self {
         let mut map = MergedMap::new(grid.len());
         let spawn = if grid.contains(cfg.spawn) {
             cfg.spawn
@@ -202,12 +201,13 @@ impl DroneCore {
         map.mark(grid.index(spawn));
         let seed = cfg.mission ^ (cfg.id as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         DroneCore {
-            scorer: TargetScorer::new(&grid),
+            // The simulator's claim guidance scores targets with this exponent (trainer `World::new`).
+            scorer: TargetScorer::with_exponent(&grid, CLAIM_EXPONENT),
             members: Membership::new(cfg.lease_ms),
             battery: cfg.battery.as_ref().map(Battery::full),
             cfg: DroneConfig { spawn, ..cfg },
             grid,
-            table,
+            policy,
             map,
             claims: Claims::default(),
             pos: spawn,
@@ -560,7 +560,7 @@ impl DroneCore {
             .collect();
         let obs = observe(&grid, &values, self.pos, self.target, others);
         let mask = valid_mask(&grid, self.pos);
-        let proposed = best_action(&self.table.get(obs.key()), mask, &mut self.rng);
+        let (proposed, _lookup) = self.policy.decide(&obs, mask, &mut self.rng);
         // (5): the battery may override the move.
         let decision = match (self.cfg.battery, self.battery.as_mut()) {
             (Some(cfg), Some(b)) => b.decide(&cfg, self.pos, self.cfg.spawn, proposed, |c| {
@@ -750,7 +750,7 @@ mod tests {
     }
 
     fn swarm(n: u16) -> Vec<DroneCore> {
-        let (g, t) = (grid(), Arc::new(QTable::new()));
+        let (g, t) = (grid(), Arc::new(Policy::default()));
         (0..n)
             .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
             .collect()
@@ -795,7 +795,7 @@ mod tests {
             .map(|i| if i % 10 == 9 { 5.0 } else { 0.0 })
             .collect();
         let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
-        let t = Arc::new(QTable::new());
+        let t = Arc::new(Policy::default());
         let mut drones: Vec<DroneCore> = (0..2)
             .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
             .collect();
@@ -967,7 +967,7 @@ mod tests {
     fn a_late_joiner_catches_up_from_a_snapshot() {
         let mut drones = swarm(2);
         play(&mut drones, 10);
-        let (g, t) = (grid(), Arc::new(QTable::new()));
+        let (g, t) = (grid(), Arc::new(Policy::default()));
         let mut late = DroneCore::new(cfg(9), g, t);
         late.handle(drones[0].snapshot(1000), 1000)
             .expect("snapshot");
@@ -1001,7 +1001,7 @@ mod tests {
                     all.extend(d.tick(r as u64 * 100).out);
                 }
             }
-            let (g, t) = (grid(), Arc::new(QTable::new()));
+            let (g, t) = (grid(), Arc::new(Policy::default()));
             let mut a = DroneCore::new(cfg(8), Arc::clone(&g), Arc::clone(&t));
             let mut b = DroneCore::new(cfg(9), g, t);
             for m in &all {

@@ -9,6 +9,8 @@ use coordinator_free::battery::{BatteryConfig, ReturnRule};
 use coordinator_free::drone::mission_fingerprint;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::heatmap::{self, GridSpec};
+use coordinator_free::observation::Encoding;
+use coordinator_free::policy::Policy;
 use coordinator_free::qtable::QTable;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -95,8 +97,8 @@ fn parse_battery(s: &str) -> Result<BatteryConfig, String> {
 pub struct Mission {
     /// The map.
     pub grid: Arc<Grid>,
-    /// The policy.
-    pub table: Arc<QTable>,
+    /// The policy (Q-table and its observation encoding).
+    pub policy: Arc<Policy>,
     /// The fingerprint every message carries.
     pub fingerprint: u64,
     /// Where every drone starts.
@@ -141,13 +143,12 @@ impl MissionArgs {
             ),
         };
         let (table, meta) = QTable::from_bytes(&policy_name, &bytes)?;
-        if meta.encoding != coordinator_free::observation::ENCODING {
+        let Some(encoding) = Encoding::from_name(&meta.encoding) else {
             bail!(
-                "{policy_name}: the table uses observation encoding {:?}, this build observes {:?}",
-                meta.encoding,
-                coordinator_free::observation::ENCODING
+                "{policy_name}: unknown observation encoding {:?}",
+                meta.encoding
             );
-        }
+        };
         if !(self.target > 0.0 && self.target <= 1.0) {
             bail!("--target must be within (0, 1] (got {})", self.target);
         }
@@ -177,7 +178,7 @@ impl MissionArgs {
         let fingerprint = mission_fingerprint(&grid, &bytes, &params);
         Ok(Mission {
             grid: Arc::new(grid),
-            table: Arc::new(table),
+            policy: Arc::new(Policy { table, encoding }),
             fingerprint,
             spawn,
             cap,

@@ -176,7 +176,7 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         digest_every: args.digest_every,
         battery: mission.battery,
     };
-    let mut core = DroneCore::new(cfg, mission.grid.clone(), mission.table.clone());
+    let mut core = DroneCore::new(cfg, mission.grid.clone(), mission.policy.clone());
     info!(
         id = args.id,
         mission = %format!("{fp:016x}"),
