@@ -467,11 +467,11 @@ impl DroneCore {
         }))
     }
 
-    /// This drone's state while it waits for its peers before the first move.
-    pub fn waiting_state(&self) -> Envelope {
+    /// This drone's state before its first move: waiting for its peers, or `ready` (it has heard them all).
+    pub fn waiting_state(&self, ready: bool) -> Envelope {
         let mut env = self.state();
         if let Body::State(s) = &mut env.body {
-            s.mode = Mode::Waiting;
+            s.mode = if ready { Mode::Ready } else { Mode::Waiting };
         }
         env
     }
@@ -790,15 +790,7 @@ mod tests {
 
     #[test]
     fn claims_resolve_to_the_lower_id() {
-        // All the weight lies in the east column, far from the spawn: no target is reached within 2 rounds.
-        let w: Vec<f32> = (0..100)
-            .map(|i| if i % 10 == 9 { 5.0 } else { 0.0 })
-            .collect();
-        let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
-        let t = Arc::new(Policy::default());
-        let mut drones: Vec<DroneCore> = (0..2)
-            .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
-            .collect();
+        let mut drones = far_swarm(2);
         play(&mut drones, 1);
         // Both spawned on the same cell and picked the same target; drone 1 then heard drone 0's claim,
         // lost the conflict and re-picked.
@@ -975,9 +967,21 @@ mod tests {
         assert_eq!(late.map(), drones[0].map());
     }
 
+    /// All the weight lies in the east column, far from the spawn: no target is reached within 2 rounds.
+    fn far_swarm(n: u16) -> Vec<DroneCore> {
+        let w: Vec<f32> = (0..100)
+            .map(|i| if i % 10 == 9 { 5.0 } else { 0.0 })
+            .collect();
+        let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
+        let t = Arc::new(Policy::default());
+        (0..n)
+            .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
+            .collect()
+    }
+
     #[test]
     fn a_dead_holders_claim_lapses() {
-        let mut drones = swarm(2);
+        let mut drones = far_swarm(2);
         play(&mut drones, 1);
         let holder_target = drones[0].target().expect("target");
         let live_now = |d: &DroneCore, now| {

@@ -251,7 +251,6 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         };
         let p = session
             .declare_publisher(topics::of(fp, kind, args.id))
-            .express(true)
             .congestion_control(congestion)
             .await
             .map_err(|e| anyhow!("publisher: {e}"))?;
@@ -274,8 +273,10 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         merged_at: Vec::new(),
     };
 
-    // Wait until data (a state) has arrived from every expected peer, which proves the mesh routes their
-    // messages here (liveliness alone comes earlier), publishing a waiting state so they see this drone too.
+    // The start barrier. Phase 1: wait until data (a state) has arrived from every expected peer, which
+    // proves the mesh routes their messages here (liveliness alone comes earlier). Phase 2: announce
+    // "ready" and wait until every peer is ready too (or already flying), so the swarm starts within about
+    // one tick. Waiting or ready states go out every tick so the peers see this drone as well.
     let wait_until = Instant::now() + Duration::from_millis(args.wait_ms);
     let mut beat = tokio::time::interval(Duration::from_millis(args.tick_ms));
     let heard = |core: &DroneCore| {
@@ -284,20 +285,33 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
             .filter(|(_, p)| p.state.is_some())
             .count()
     };
-    while heard(&core) + 1 < args.agents_expected && Instant::now() < wait_until {
+    let ready = |core: &DroneCore| {
+        core.members()
+            .all()
+            .filter(|(_, p)| p.state.is_some_and(|s| s.mode != Mode::Waiting))
+            .count()
+    };
+    let expected = args.agents_expected.saturating_sub(1);
+    while ready(&core) < expected && Instant::now() < wait_until {
         tokio::select! {
             _ = beat.tick() => {
-                let st = core.waiting_state();
+                let st = core.waiting_state(heard(&core) >= expected);
                 node.publish(&publishers, &st).await;
             }
             Some(ev) = rx.recv() => node.event(&mut core, ev, now_ms()).await,
         }
     }
+    if heard(&core) >= expected {
+        // Peers that turn ready only now still need one ready state from us.
+        let st = core.waiting_state(true);
+        node.publish(&publishers, &st).await;
+    }
     let wait_ms = started.elapsed().as_millis() as u64;
-    if heard(&core) + 1 < args.agents_expected {
+    if ready(&core) < expected {
         warn!(
             heard = heard(&core),
-            expected = args.agents_expected - 1,
+            ready = ready(&core),
+            expected,
             "peers missing after the wait; starting anyway"
         );
     }
@@ -306,10 +320,10 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
     // A late joiner (some peer is past waiting) catches up from the others' snapshots. The query runs in
     // the background and its replies come through the event queue like any message, so the first tick
     // does not wait for the slowest peer.
-    let under_way = core
-        .members()
-        .live(now_ms())
-        .any(|(_, p)| p.state.is_some_and(|s| s.mode != Mode::Waiting));
+    let under_way = core.members().live(now_ms()).any(|(_, p)| {
+        p.state
+            .is_some_and(|s| !matches!(s.mode, Mode::Waiting | Mode::Ready))
+    });
     if under_way {
         let (session, tx) = (session.clone(), tx.clone());
         tokio::spawn(async move {

@@ -91,6 +91,8 @@ pub enum Mode {
     Dead,
     /// Its merged map reached the mission target (or the cap): it no longer moves.
     Done,
+    /// Has heard every expected peer and waits for them to be ready too (the start barrier).
+    Ready,
 }
 
 /// A drone's state.
