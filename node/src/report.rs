@@ -101,6 +101,10 @@ pub struct DroneReport {
     pub bytes_received: u64,
     /// Dropped inputs.
     pub dropped: DropCounts,
+    /// It joined a mission already under way (and queried the others' snapshots).
+    pub late_join: bool,
+    /// Snapshot replies it received as a late joiner.
+    pub snapshot_replies: u32,
     /// Distinct peers seen.
     pub peers_seen: usize,
     /// Peers live when it stopped.

@@ -324,8 +324,10 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         p.state
             .is_some_and(|s| !matches!(s.mode, Mode::Waiting | Mode::Ready))
     });
+    let snapshot_replies = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
     if under_way {
         let (session, tx) = (session.clone(), tx.clone());
+        let replies_seen = snapshot_replies.clone();
         tokio::spawn(async move {
             match session
                 .get(topics::snapshot_all(fp))
@@ -338,6 +340,7 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
                     while let Ok(reply) = replies.recv_async().await {
                         if let Ok(sample) = reply.result() {
                             let bytes = sample.payload().to_bytes().into_owned();
+                            replies_seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                             let _ = tx.try_send(Event::Msg(bytes));
                         }
                     }
@@ -408,6 +411,8 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
             core.dropped(),
             overflow.load(std::sync::atomic::Ordering::Relaxed),
         ),
+        late_join: under_way,
+        snapshot_replies: snapshot_replies.load(std::sync::atomic::Ordering::Relaxed),
         peers_seen: node.seen.len(),
         peers_live_at_end: core.live_peers(now),
         wait_ms,

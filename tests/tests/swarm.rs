@@ -109,3 +109,35 @@ fn launch_summarises_a_mission() {
     assert!(s["messages"].as_u64().expect("messages") > 0);
     assert!(s["bytes"].as_u64().expect("bytes") > 0);
 }
+
+#[test]
+fn a_late_joiner_catches_up_from_snapshots() {
+    let dir = scratch("late");
+    let ports = free_ports(3);
+    let mut procs = Procs::default();
+    let reports: Vec<_> = (0..3)
+        .map(|i| dir.join(format!("drone-{i}.json")))
+        .collect();
+    // Two drones start the mission on their own...
+    for (i, r) in reports.iter().enumerate().take(2) {
+        procs.spawn(&drone_args(i, &ports[..2], r, &[]));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    // ...and a third joins it while it is under way.
+    let mut late = drone_args(2, &ports, &reports[2], &[]);
+    if let Some(i) = late.iter().position(|a| a == "--agents-expected") {
+        late[i + 1] = "3".into();
+    }
+    procs.spawn(&late);
+    for s in procs.wait_all(Duration::from_secs(50)) {
+        assert!(s.success(), "a drone failed: {s}");
+    }
+    let reports: Vec<_> = reports.iter().map(|p| read_json(p)).collect();
+    assert_eq!(reports[2]["late_join"], true, "{}", reports[2]);
+    assert!(reports[2]["snapshot_replies"].as_u64().expect("replies") >= 1);
+    assert_eq!(reports[0]["late_join"], false);
+    for r in &reports {
+        assert_eq!(r["success"], true, "{r}");
+        assert_eq!(r["map_hash"], reports[0]["map_hash"], "final maps differ");
+    }
+}
