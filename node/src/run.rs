@@ -50,7 +50,8 @@ pub struct RunArgs {
     /// Publish a digest of the searched set every this many rounds.
     #[arg(long, default_value_t = 10)]
     pub digest_every: u32,
-    /// Ticks to keep listening (without moving) after the mission ends, so the last deltas merge.
+    /// Ticks to keep listening (without moving) after every live peer reported done, so the last deltas
+    /// and final snapshots merge.
     #[arg(long, default_value_t = 10)]
     pub linger_ticks: u32,
     /// Stop after this many seconds whatever happens (a safety net for tests and launchers).
@@ -360,7 +361,7 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         Duration::from_millis(tick),
     );
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let mut linger = 0u32;
+    let (mut linger, mut settled) = (0u32, 0u32);
     loop {
         tokio::select! {
             _ = ticker.tick() => {
@@ -370,8 +371,17 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
                 }
                 debug!(round = core.round(), action = ?t.action, found = core.found(), "tick");
                 if core.is_done() {
+                    // Stop once every live peer has reported done for --linger-ticks ticks in a row:
+                    // nobody moves any more and every final snapshot had time to arrive. A peer that
+                    // never reports done holds this drone at most ten times as long.
                     linger += 1;
-                    if linger > args.linger_ticks {
+                    let now = now_ms();
+                    let all_done = core
+                        .members()
+                        .live(now)
+                        .all(|(_, p)| p.state.is_some_and(|s| s.mode == Mode::Done));
+                    settled = if all_done { settled + 1 } else { 0 };
+                    if settled > args.linger_ticks || linger > args.linger_ticks.saturating_mul(10) {
                         break;
                     }
                 }
