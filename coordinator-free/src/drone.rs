@@ -421,7 +421,7 @@ impl DroneCore {
                 Err(DropReason::Conflict)
             };
         }
-        self.members.accept(id, incarnation, now).map_err(|r| {
+        self.members.confirm(id, incarnation, now).map_err(|r| {
             let r = Self::refusal(r);
             self.dropped.count(&r);
             r

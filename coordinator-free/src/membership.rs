@@ -29,6 +29,8 @@ pub struct Peer {
     pub gone: bool,
     /// Its latest state.
     pub state: Option<State>,
+    /// Its liveliness token was seen: the transport vouches for this incarnation, not just its messages.
+    pub confirmed: bool,
 }
 
 /// Every peer heard of, by id.
@@ -59,6 +61,7 @@ impl Membership {
                         last_heard: now,
                         gone: false,
                         state: None,
+                        confirmed: false,
                     },
                 );
                 Ok(())
@@ -80,6 +83,7 @@ impl Membership {
                         last_heard: now,
                         gone: false,
                         state: None,
+                        confirmed: false,
                     };
                     Ok(())
                 } else {
@@ -87,6 +91,33 @@ impl Membership {
                 }
             }
         }
+    }
+
+    /// The liveliness token of `(id, incarnation)` appeared. It takes the id over from an incarnation only
+    /// heard through messages (a forgery, or a predecessor whose token is already gone); against another
+    /// confirmed live incarnation it is a conflict, as for messages.
+    pub fn confirm(&mut self, id: DroneId, incarnation: u64, now: u64) -> Result<(), Refusal> {
+        let lease = self.lease_ms;
+        if let Some(p) = self.peers.get_mut(&id)
+            && p.incarnation != incarnation
+            && !p.confirmed
+            && !p.gone
+            && now.saturating_sub(p.last_heard) <= lease
+        {
+            *p = Peer {
+                incarnation,
+                last_heard: now,
+                gone: false,
+                state: None,
+                confirmed: true,
+            };
+            return Ok(());
+        }
+        self.accept(id, incarnation, now)?;
+        if let Some(p) = self.peers.get_mut(&id) {
+            p.confirmed = true;
+        }
+        Ok(())
     }
 
     /// The liveliness token of `(id, incarnation)` was withdrawn.
@@ -168,6 +199,18 @@ mod tests {
         assert_eq!(m.accept(1, 9, 600), Err(Refusal::Stale));
         assert_eq!(m.accept(1, 11, 600), Ok(()));
         assert!(m.is_live(1, 700));
+    }
+
+    #[test]
+    fn a_liveliness_token_beats_a_forged_incarnation() {
+        let mut m = Membership::new(1000);
+        // A forger speaks first for drone 3; the real drone's token then takes the id over.
+        assert_eq!(m.accept(3, 1, 0), Ok(()));
+        assert_eq!(m.confirm(3, 50, 10), Ok(()));
+        assert_eq!(m.accept(3, 1, 20), Err(Refusal::Conflict));
+        assert_eq!(m.accept(3, 50, 20), Ok(()));
+        // A second token for a confirmed live drone is a conflict.
+        assert_eq!(m.confirm(3, 60, 30), Err(Refusal::Conflict));
     }
 
     #[test]
