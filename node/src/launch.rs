@@ -327,3 +327,29 @@ impl LaunchArgs {
         <Wrapper as clap::Parser>::parse_from(["swarm-node"]).args
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_use_the_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 50.0), Some(50.0));
+        assert_eq!(percentile(&v, 99.0), Some(99.0));
+        assert_eq!(percentile(&v, 0.0), Some(1.0));
+        assert_eq!(percentile(&[], 50.0), None);
+    }
+
+    #[test]
+    fn seeds_are_the_first_two_drones_but_never_oneself() {
+        let m = LaunchArgs::default_mission().mission;
+        let p = Path::new("r.json");
+        let a = run_args(0, &[7000, 7001, 7002], &m, 100, p, 10);
+        let c = a.iter().position(|x| x == "--connect").expect("--connect");
+        assert_eq!(a[c + 1], "tcp/127.0.0.1:7001");
+        let a = run_args(2, &[7000, 7001, 7002], &m, 100, p, 10);
+        let c = a.iter().position(|x| x == "--connect").expect("--connect");
+        assert_eq!(a[c + 1], "tcp/127.0.0.1:7000,tcp/127.0.0.1:7001");
+    }
+}

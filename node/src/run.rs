@@ -540,3 +540,28 @@ impl Node {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn listen_endpoints_must_be_explicit_ip_addresses() {
+        assert!(check_endpoint("tcp/127.0.0.1:7500").is_ok());
+        assert!(check_endpoint("tcp/[::1]:7500").is_ok());
+        assert!(check_endpoint("tcp/0.0.0.0:7500").is_err());
+        assert!(check_endpoint("tcp/[::]:7500").is_err());
+        assert!(check_endpoint("tcp/localhost:7500").is_err());
+        assert!(check_endpoint("7500").is_err());
+    }
+
+    #[test]
+    fn the_zenoh_config_turns_multicast_scouting_off() {
+        let cfg = zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1000).expect("config");
+        let get = |k: &str| cfg.get_json(k).expect(k);
+        assert_eq!(get("scouting/multicast/enabled"), "false");
+        assert_eq!(get("listen/endpoints"), r#"["tcp/127.0.0.1:7500"]"#);
+        assert_eq!(get("mode"), r#""peer""#);
+        assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000).is_err());
+    }
+}
