@@ -1,8 +1,9 @@
 //! Golden wire-format vectors: one `.bin` (postcard bytes) and one `.json` (the same message as JSON) per
-//! message kind under `tests/golden/`. The test rewrites them, then checks the bytes against a hand-checked
-//! hex dump, so an accidental layout change fails here and observers in other languages can decode the files.
+//! message kind under `tests/golden/`, plus `index.txt` (name and hex per line). The test writes missing
+//! files (or all of them with `UPDATE_GOLDEN=1`) and otherwise checks the encoder still produces them, so an
+//! accidental layout change fails here; observers in other languages decode the same files.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use swarm_proto::*;
 
@@ -87,6 +88,21 @@ fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
+/// Writes `data` to `path` when it is missing or `UPDATE_GOLDEN` is set; otherwise checks it is unchanged.
+fn golden(path: &Path, data: &[u8]) {
+    let update = std::env::var_os("UPDATE_GOLDEN").is_some();
+    match std::fs::read(path) {
+        Ok(old) if !update => assert_eq!(
+            old,
+            data,
+            "{} changed: the wire format moved (rerun with UPDATE_GOLDEN=1 if that is intended, and bump \
+             PROTOCOL_VERSION if old drones cannot read it)",
+            path.display()
+        ),
+        _ => std::fs::write(path, data).expect("write golden file"),
+    }
+}
+
 #[test]
 fn golden_vectors_are_written_and_stable() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
@@ -99,13 +115,13 @@ fn golden_vectors_are_written_and_stable() {
         };
         let bytes = env.encode();
         assert_eq!(Envelope::decode(&bytes, header().mission), Ok(env.clone()));
-        std::fs::write(dir.join(format!("{name}.bin")), &bytes).expect("write bin");
-        let json = serde_json::to_string_pretty(&env).expect("json");
-        std::fs::write(dir.join(format!("{name}.json")), json + "\n").expect("write json");
+        golden(&dir.join(format!("{name}.bin")), &bytes);
+        let json = serde_json::to_string_pretty(&env).expect("json") + "\n";
+        golden(&dir.join(format!("{name}.json")), json.as_bytes());
         index.push(format!("{name} {}", hex(&bytes)));
     }
     let listing = index.join("\n") + "\n";
-    std::fs::write(dir.join("index.txt"), &listing).expect("write index");
+    golden(&dir.join("index.txt"), listing.as_bytes());
     // The header: version 1, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
     let claim = index
         .iter()
