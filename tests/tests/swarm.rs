@@ -28,6 +28,7 @@ fn four_drones_complete_a_mission_with_identical_maps() {
         assert!(r["moves"].as_u64().expect("moves") > 0);
         assert_eq!(r["dropped"]["undecodable"], 0);
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -78,6 +79,7 @@ fn bad_network_input_is_dropped_counted_and_harmless() {
             );
         }
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -108,6 +110,7 @@ fn launch_summarises_a_mission() {
     assert!(s["rounds_to_target"].as_u64().expect("rounds") > 0);
     assert!(s["messages"].as_u64().expect("messages") > 0);
     assert!(s["bytes"].as_u64().expect("bytes") > 0);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -140,4 +143,5 @@ fn a_late_joiner_catches_up_from_snapshots() {
         assert_eq!(r["success"], true, "{r}");
         assert_eq!(r["map_hash"], reports[0]["map_hash"], "final maps differ");
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
