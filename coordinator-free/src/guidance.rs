@@ -72,7 +72,9 @@ impl TargetScorer {
     pub fn with_exponent(grid: &Grid, exponent: f32) -> Self {
         let span = grid.width().max(grid.height());
         TargetScorer {
-            falloff: (0..=span).map(|d| (d as f32 + 1.0).powf(-exponent)).collect(),
+            falloff: (0..=span)
+                .map(|d| (d as f32 + 1.0).powf(-exponent))
+                .collect(),
         }
     }
 
@@ -83,13 +85,7 @@ impl TargetScorer {
 
     /// The best-scoring cell among `candidates` (cell indices of unsearched cells with positive weight)
     /// that is not in `taken`; the lowest index wins ties, so every drone computes the same answer.
-    pub fn best(
-        &self,
-        grid: &Grid,
-        candidates: &[u32],
-        pos: Cell,
-        taken: &[Cell],
-    ) -> Option<Cell> {
+    pub fn best(&self, grid: &Grid, candidates: &[u32], pos: Cell, taken: &[Cell]) -> Option<Cell> {
         let mut best: Option<(f32, u32)> = None;
         for &i in candidates {
             let c = grid.cell(i as usize);
@@ -115,9 +111,15 @@ mod tests {
         let s = TargetScorer::new(&g);
         let candidates = [2u32, 19];
         // From x=0: 1/3^1.5 = 0.19 vs 10/20^1.5 = 0.11: the near one.
-        assert_eq!(s.best(&g, &candidates, Cell::new(0, 0), &[]), Some(Cell::new(2, 0)));
+        assert_eq!(
+            s.best(&g, &candidates, Cell::new(0, 0), &[]),
+            Some(Cell::new(2, 0))
+        );
         // From x=10: 1/9^1.5 = 0.04 vs 10/10^1.5 = 0.32: the heavy one.
-        assert_eq!(s.best(&g, &candidates, Cell::new(10, 0), &[]), Some(Cell::new(19, 0)));
+        assert_eq!(
+            s.best(&g, &candidates, Cell::new(10, 0), &[]),
+            Some(Cell::new(19, 0))
+        );
         // Claimed by another drone: skipped.
         assert_eq!(
             s.best(&g, &candidates, Cell::new(10, 0), &[Cell::new(19, 0)]),

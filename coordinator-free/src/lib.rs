@@ -5,6 +5,7 @@
 
 pub mod action;
 pub mod battery;
+pub mod bundled;
 pub mod claims;
 pub mod drone;
 pub mod grid;

@@ -69,7 +69,8 @@ impl std::str::FromStr for Encoding {
 
     /// Parses `seed-v1` or `sym-v1`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Encoding::from_name(s).ok_or_else(|| format!("encoding must be seed-v1 or sym-v1 (got {s:?})"))
+        Encoding::from_name(s)
+            .ok_or_else(|| format!("encoding must be seed-v1 or sym-v1 (got {s:?})"))
     }
 }
 

@@ -14,7 +14,7 @@ pub enum Lookup {
     Exact,
     /// Unseen; the same observation without the nearby-agent bits was.
     WithoutAgents,
-    /// Neither was seen: every move ties.
+    /// Neither was seen: the drone follows its guidance (or, without one, moves at random).
     Unseen,
 }
 
@@ -33,13 +33,15 @@ impl Policy {
     /// Backs off to the observation without nearby agents when the table never saw it: the agent bits
     /// multiply the state space by 256, so most unseen states are a known situation with an unusual
     /// neighbour pattern, and ignoring the neighbours beats a random move.
+    ///
+    /// Seed-mode (`seed-v1`) tables are used exactly as the thesis used them: no back-off.
     pub fn q_values(&self, obs: &Observation) -> (QRow, Symmetry, Lookup) {
         let (key, sym) = self.encoding.encode(obs);
         let row = self.table.get(key);
         if row != [0.0; NUM_ACTIONS] {
             return (row, sym, Lookup::Exact);
         }
-        if obs.agents != 0 {
+        if obs.agents != 0 && self.encoding != Encoding::Seed {
             let (key, alone_sym) = self.encoding.encode(&Observation { agents: 0, ..*obs });
             let alone = self.table.get(key);
             if alone != [0.0; NUM_ACTIONS] {
@@ -50,8 +52,24 @@ impl Policy {
     }
 
     /// The policy's move for an observation given the valid-move mask.
-    pub fn decide(&self, obs: &Observation, mask: u8, rng: &mut impl Rng) -> (Option<Action>, Lookup) {
+    ///
+    /// An observation the table never saw, even without its neighbours, has no learned preference; the
+    /// thesis saw drones stall or wander there. Such a drone follows its guidance direction, which is what
+    /// training teaches everywhere else, and only moves at random when it has none (seed-mode tables keep
+    /// the thesis's random tie-break).
+    pub fn decide(
+        &self,
+        obs: &Observation,
+        mask: u8,
+        rng: &mut impl Rng,
+    ) -> (Option<Action>, Lookup) {
         let (row, sym, lookup) = self.q_values(obs);
+        if lookup == Lookup::Unseen
+            && self.encoding != Encoding::Seed
+            && let Some(d) = obs.poi.filter(|&d| mask & (1 << d) != 0)
+        {
+            return (Some(d), lookup);
+        }
         let action = best_action(&row, sym.apply_bits(mask), rng).map(|a| sym.invert(a));
         (action, lookup)
     }
@@ -104,30 +122,77 @@ mod tests {
 
     #[test]
     fn unseen_observations_back_off_to_no_agents() {
-        let mut policy = Policy::default();
-        let alone = Observation { rewards: [2, 1, 1, 1, 1, 1, 1, 1], poi: Some(0), agents: 0 };
-        policy.table.row_mut(alone.key())[4] = 3.0;
-        let crowded = Observation { agents: 0b101, ..alone };
+        let mut policy = Policy {
+            encoding: Encoding::Symmetric,
+            ..Policy::default()
+        };
+        let alone = Observation {
+            rewards: [2, 1, 1, 1, 1, 1, 1, 1],
+            poi: Some(0),
+            agents: 0,
+        };
+        let (k, sym) = Encoding::Symmetric.encode(&alone);
+        policy.table.row_mut(k)[sym.apply(4) as usize] = 3.0;
+        let crowded = Observation {
+            agents: 0b101,
+            ..alone
+        };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-        assert_eq!(policy.decide(&alone, 0xFF, &mut rng), (Some(4), Lookup::Exact));
-        assert_eq!(policy.decide(&crowded, 0xFF, &mut rng), (Some(4), Lookup::WithoutAgents));
-        policy.table.row_mut(crowded.key())[1] = 1.0;
-        assert_eq!(policy.decide(&crowded, 0xFF, &mut rng), (Some(1), Lookup::Exact));
-        let other = Observation { poi: None, ..crowded };
-        assert_eq!(policy.q_values(&other).2, Lookup::Unseen);
+        assert_eq!(
+            policy.decide(&alone, 0xFF, &mut rng),
+            (Some(4), Lookup::Exact)
+        );
+        assert_eq!(
+            policy.decide(&crowded, 0xFF, &mut rng),
+            (Some(4), Lookup::WithoutAgents)
+        );
+        let (k, sym) = Encoding::Symmetric.encode(&crowded);
+        policy.table.row_mut(k)[sym.apply(1) as usize] = 9.0;
+        assert_eq!(
+            policy.decide(&crowded, 0xFF, &mut rng),
+            (Some(1), Lookup::Exact)
+        );
+        let other = Observation {
+            poi: Some(5),
+            ..crowded
+        };
+        assert_eq!(
+            policy.decide(&other, 0xFF, &mut rng),
+            (Some(5), Lookup::Unseen)
+        );
+        // Unseen and its guidance direction masked: a random valid move.
+        assert_eq!(
+            policy.decide(&other, 1 << 2, &mut rng),
+            (Some(2), Lookup::Unseen)
+        );
+        // A seed-mode table never backs off.
+        let mut seed = Policy::default();
+        seed.table.row_mut(alone.key())[4] = 3.0;
+        assert_eq!(seed.q_values(&crowded).2, Lookup::Unseen);
     }
 
     #[test]
     fn symmetric_policy_turns_its_moves_with_the_situation() {
         // Teach one orientation: positive cell to the right, POI to the right -> move right.
-        let obs = Observation { rewards: [2, 1, 1, 1, 1, 1, 1, 1], poi: Some(0), agents: 0 };
-        let mut policy = Policy { table: QTable::new(), encoding: Encoding::Symmetric };
+        let obs = Observation {
+            rewards: [2, 1, 1, 1, 1, 1, 1, 1],
+            poi: Some(0),
+            agents: 0,
+        };
+        let mut policy = Policy {
+            table: QTable::new(),
+            encoding: Encoding::Symmetric,
+        };
         let (key, sym) = Encoding::Symmetric.encode(&obs);
         policy.table.row_mut(key)[sym.apply(0) as usize] = 5.0;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
         assert_eq!(policy.decide(&obs, 0xFF, &mut rng).0, Some(0));
         // The same situation turned a quarter (everything up) calls for moving up, unseen as such.
-        let up = Observation { rewards: [1, 2, 1, 1, 1, 1, 1, 1], poi: Some(1), agents: 0 };
+        let up = Observation {
+            rewards: [1, 2, 1, 1, 1, 1, 1, 1],
+            poi: Some(1),
+            agents: 0,
+        };
         assert_eq!(policy.decide(&up, 0xFF, &mut rng), (Some(1), Lookup::Exact));
         // Masked: the move maps back into the real frame before the mask applies.
         assert_ne!(policy.decide(&up, !(1u8 << 1), &mut rng).0, Some(1));

@@ -66,7 +66,9 @@ impl Symmetry {
     /// The direction (or move) that this symmetry sends to `d`.
     pub fn invert(self, d: Action) -> Action {
         let perm = &PERMS[self.0 as usize];
-        (0..NUM_ACTIONS as u8).find(|&k| perm[k as usize] == d).unwrap_or(d)
+        (0..NUM_ACTIONS as u8)
+            .find(|&k| perm[k as usize] == d)
+            .unwrap_or(d)
     }
 
     /// A bit set over directions (a move mask or nearby-agent bits), transformed.

@@ -6,23 +6,13 @@ use std::sync::Arc;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
+use coordinator_free::bundled;
 use coordinator_free::drone::mission_fingerprint;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::heatmap::{self, GridSpec};
-use coordinator_free::observation::Encoding;
 use coordinator_free::policy::Policy;
-use coordinator_free::qtable::QTable;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-
-/// Name of the bundled default heatmap (the thesis's default world).
-pub const DEFAULT_HEATMAP_NAME: &str = "bundled:seed-default-30x30.csv";
-/// The bundled default heatmap.
-pub const DEFAULT_HEATMAP: &str = include_str!("../../assets/heatmaps/seed-default-30x30.csv");
-/// Repository path of the bundled default policy; the one place to change when the default policy changes.
-pub const DEFAULT_POLICY_PATH: &str = "assets/policy/interim-claims.qtable";
-/// The bundled default policy (must be the file at [`DEFAULT_POLICY_PATH`]).
-pub const DEFAULT_POLICY: &[u8] = include_bytes!("../../assets/policy/interim-claims.qtable");
 
 /// Mission options shared by `run`, `launch` and `bench`; every drone of a mission must get the same.
 #[derive(Args, Clone, Debug)]
@@ -124,13 +114,10 @@ impl MissionArgs {
                 heatmap::load_grid(p, &GridSpec::default())
                     .with_context(|| format!("loading heatmap {}", p.display()))?,
             ),
-            None => {
-                let raw = heatmap::parse_csv(DEFAULT_HEATMAP_NAME, DEFAULT_HEATMAP)?;
-                (
-                    DEFAULT_HEATMAP_NAME.to_string(),
-                    raw.to_grid(DEFAULT_HEATMAP_NAME, &GridSpec::default())?,
-                )
-            }
+            None => (
+                bundled::HEATMAP_NAME.to_string(),
+                bundled::heatmap(&GridSpec::default())?,
+            ),
         };
         let (policy_name, bytes) = match &self.policy {
             Some(p) => (
@@ -138,17 +125,19 @@ impl MissionArgs {
                 std::fs::read(p).with_context(|| format!("reading policy {}", p.display()))?,
             ),
             None => (
-                format!("bundled:{DEFAULT_POLICY_PATH}"),
-                DEFAULT_POLICY.to_vec(),
+                bundled::POLICY_NAME.to_string(),
+                bundled::POLICY_BYTES.to_vec(),
             ),
         };
-        let (table, meta) = QTable::from_bytes(&policy_name, &bytes)?;
-        let Some(encoding) = Encoding::from_name(&meta.encoding) else {
+        let (policy, meta) = bundled::policy_from_bytes(&policy_name, &bytes)?;
+        // A drone observes with claim guidance; a table trained on another guidance would see nonsense.
+        if meta.training.guidance != coordinator_free::guidance::Guidance::Claims.name() {
             bail!(
-                "{policy_name}: unknown observation encoding {:?}",
-                meta.encoding
+                "{policy_name}: trained with {:?} guidance, but drones observe with claims guidance \
+                 (train with `swarm-train train --rules claims` or use the bundled policy)",
+                meta.training.guidance
             );
-        };
+        }
         if !(self.target > 0.0 && self.target <= 1.0) {
             bail!("--target must be within (0, 1] (got {})", self.target);
         }
@@ -178,7 +167,7 @@ impl MissionArgs {
         let fingerprint = mission_fingerprint(&grid, &bytes, &params);
         Ok(Mission {
             grid: Arc::new(grid),
-            policy: Arc::new(Policy { table, encoding }),
+            policy: Arc::new(policy),
             fingerprint,
             spawn,
             cap,

@@ -4,7 +4,9 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use coordinator_free::action::valid_mask;
+use coordinator_free::bundled;
 use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::guidance::{CLAIM_EXPONENT, TargetScorer};
 use coordinator_free::observation::observe;
 use coordinator_free::poi;
 use coordinator_free::policy::best_action;
@@ -22,8 +24,12 @@ pub struct BenchReport {
     pub moves_per_second: f64,
     /// Training episodes per second (4 drones, 900 moves each, on the bundled 30x30 map).
     pub episodes_per_second: f64,
-    /// Mean time to observe and choose one move with a loaded table, in nanoseconds.
+    /// Mean time to observe and choose one move with a loaded seed-mode table (nearest-POI guidance), ns.
     pub decide_ns: f64,
+    /// The same with the bundled default policy (sym-v1 keys, backoff), given the drone's target, ns.
+    pub decide_default_ns: f64,
+    /// Mean time for one drone to pick its claimed target on the 30x30 map (half searched), ns.
+    pub claim_target_ns: f64,
     /// Time to parse the trained table from its file bytes, in milliseconds.
     pub table_load_ms: f64,
     /// Observations in the trained table.
@@ -131,10 +137,33 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64) -> BenchReport {
     }
     let decide_ns = started.elapsed().as_secs_f64() * 1e9 / decisions as f64;
 
+    let default_policy = bundled::policy().map(|(p, _)| p).unwrap_or_default();
+    let started = Instant::now();
+    for i in 0..decisions {
+        let p = &positions[(i as usize) & 1023];
+        let obs = observe(grid, &values, p[0], Some(p[1]), p[1..].iter().copied());
+        black_box(default_policy.decide(&obs, valid_mask(grid, p[0]), &mut rng));
+    }
+    let decide_default_ns = started.elapsed().as_secs_f64() * 1e9 / decisions as f64;
+
+    let scorer = TargetScorer::with_exponent(grid, CLAIM_EXPONENT);
+    let candidates: Vec<u32> = (0..grid.len() as u32)
+        .filter(|&i| values[i as usize] > 0.0)
+        .collect();
+    let targets = (decisions / 10).max(1);
+    let started = Instant::now();
+    for i in 0..targets {
+        let p = &positions[(i as usize) & 1023];
+        black_box(scorer.best(grid, &candidates, p[0], &p[1..]));
+    }
+    let claim_target_ns = started.elapsed().as_secs_f64() * 1e9 / targets as f64;
+
     BenchReport {
         moves_per_second: moves as f64 / seconds,
         episodes_per_second: cfg.episodes as f64 / seconds,
         decide_ns,
+        decide_default_ns,
+        claim_target_ns,
         table_load_ms,
         table_entries: loaded.len(),
         table_bytes: bytes.len(),

@@ -5,14 +5,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use coordinator_free::grid::Grid;
-use coordinator_free::poi;
 use coordinator_free::observation::Encoding;
+use coordinator_free::poi;
 use coordinator_free::policy::Policy;
 use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::eval::{self, EpisodeResult, EvalConfig, EvalSummary};
+use crate::eval::{self, EvalConfig, EvalSummary};
 use crate::planner;
 use crate::plot::{self, FoundCurve, TrajectoryView};
 use crate::train::{self, EpisodeStats, TrainConfig, TrainingMap};
@@ -199,14 +199,8 @@ pub fn eval(
     let mut first_paths: Option<(String, Vec<Vec<coordinator_free::grid::Cell>>)> = None;
     for &name in names {
         bar.set_message(name.to_string());
-        let mut p = planner::by_name(name, table).map_err(anyhow::Error::msg)?;
-        let results: Vec<EpisodeResult> = (0..cfg.episodes)
-            .map(|e| {
-                let r = eval::run_episode(grid, &pois, p.as_mut(), cfg, e, e == 0);
-                bar.inc(1);
-                r
-            })
-            .collect();
+        let results = eval::run_episodes(grid, &pois, name, table, cfg, &|| bar.inc(1))
+            .map_err(anyhow::Error::msg)?;
         let (median, low, high) = eval::found_bands(&results);
         curves.push(FoundCurve {
             label: name.to_string(),
@@ -219,7 +213,7 @@ pub fn eval(
         {
             first_paths = Some((name.to_string(), paths));
         }
-        summaries.push(eval::summarize(p.as_ref(), heatmap, grid, cfg, &results));
+        summaries.push(eval::summarize(name, heatmap, grid, cfg, &results));
     }
     bar.finish_and_clear();
     if let Some(path) = plot_path {
@@ -292,7 +286,11 @@ pub fn reproduce(
         };
         let policy = out.join(format!("{tag}.qtable"));
         let table = train(
-            vec![TrainingMap::new(heatmap.to_string(), grid.clone(), cfg.pois)],
+            vec![TrainingMap::new(
+                heatmap.to_string(),
+                grid.clone(),
+                cfg.pois,
+            )],
             &cfg,
             &policy,
             &out.join(format!("{tag}.training.png")),
@@ -392,9 +390,22 @@ pub fn suite(
             .unwrap_or_else(|| name.clone());
         let plot_path = out.join(format!("{stem}.png"));
         if show_progress {
-            eprintln!("{name}: {}x{}, {} drones", grid.width(), grid.height(), cfg.agents);
+            eprintln!(
+                "{name}: {}x{}, {} drones",
+                grid.width(),
+                grid.height(),
+                cfg.agents
+            );
         }
-        let summaries = eval(name, grid, &cfg, &names, table, Some(&plot_path), show_progress)?;
+        let summaries = eval(
+            name,
+            grid,
+            &cfg,
+            &names,
+            table,
+            Some(&plot_path),
+            show_progress,
+        )?;
         let reference = summaries
             .iter()
             .find(|s| s.planner == "claim-greedy")
@@ -449,11 +460,11 @@ pub fn suite_table(rows: &[SuiteRow]) -> String {
 /// measured best (docs/benchmarks.md).
 pub fn general_preset(seed: u64) -> TrainConfig {
     TrainConfig {
-        episodes: 40_000,
+        episodes: 150_000,
         agents: 4,
         gamma: 0.0,
         beta: 1.0,
-        shaping: 20.0,
+        shaping: 50.0,
         rules: Rules::CLAIMS,
         encoding: Encoding::Symmetric,
         seed,
@@ -474,10 +485,15 @@ pub fn general_training_maps(pois: usize) -> Result<Vec<TrainingMap>> {
                 let seed = TRAINING_SEED_BASE + 1000 * i as u64 + 10 * size as u64 + k;
                 let mut grid = crate::generate::generate(kind, size, seed)?;
                 if k % 2 == 1 {
-                    let rounded: Vec<f32> = grid.weights().iter().map(|w| w.round_ties_even()).collect();
+                    let rounded: Vec<f32> =
+                        grid.weights().iter().map(|w| w.round_ties_even()).collect();
                     grid = Grid::new(size, size, rounded)?;
                 }
-                let name = format!("generated:{}-{size}-{seed}{}", kind.name(), if k % 2 == 1 { "-rounded" } else { "" });
+                let name = format!(
+                    "generated:{}-{size}-{seed}{}",
+                    kind.name(),
+                    if k % 2 == 1 { "-rounded" } else { "" }
+                );
                 let mut map = TrainingMap::new(name, grid, pois);
                 map.agents = Some(agents);
                 maps.push(map);

@@ -11,6 +11,7 @@ use crate::SimRng;
 use crate::bounds;
 use crate::planner::Planner;
 use crate::world::{Rules, Spawn, TurnOrder, World};
+use coordinator_free::policy::Policy;
 
 /// Evaluation parameters.
 #[derive(Clone, Debug)]
@@ -77,6 +78,8 @@ pub struct EpisodeResult {
     pub reach_bound: u32,
     /// Every drone's path, when recorded.
     pub paths: Option<Vec<Vec<Cell>>>,
+    /// Learned planner: decisions on unseen observations and all decisions in this episode.
+    pub lookups: Option<(u64, u64)>,
 }
 
 /// Seeds of episode `e`: the spawn generator (shared by all planners) and the planner's own generator.
@@ -101,6 +104,7 @@ pub fn run_episode(
     let spawns = cfg.spawn.cells(grid, cfg.agents, &mut spawn_rng);
     let mut world = World::new(grid, &spawns, pois, cfg.battery, cfg.rules);
     planner.reset(&world, &mut rng);
+    let counts_before = planner.lookup_counts();
     let cap = cfg.cap_on(grid);
     let mut proposed: Vec<Option<Action>> = vec![None; cfg.agents];
     let mut curve = vec![world.found() as f32];
@@ -148,7 +152,53 @@ pub fn run_episode(
         battery_deaths: world.battery_deaths,
         reach_bound: bounds::reach_rounds(grid, cfg.target, &spawns),
         paths,
+        lookups: planner
+            .lookup_counts()
+            .zip(counts_before)
+            .map(|((u, d), (u0, d0))| (u - u0, d - d0)),
     }
+}
+
+/// Runs episodes `0..cfg.episodes` of the planner named `name`, spread over the machine's cores (each
+/// thread with its own planner; every episode is seeded by its index, so the split changes nothing).
+pub fn run_episodes(
+    grid: &Grid,
+    pois: &[Cell],
+    name: &str,
+    policy: Option<&Policy>,
+    cfg: &EvalConfig,
+    on_done: &(dyn Fn() + Sync),
+) -> Result<Vec<EpisodeResult>, String> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(cfg.episodes.max(1) as usize);
+    let chunk = (cfg.episodes as usize).div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                scope.spawn(move || -> Result<Vec<EpisodeResult>, String> {
+                    let mut planner = crate::planner::by_name(name, policy)?;
+                    let start = (t * chunk) as u32;
+                    let end = (((t + 1) * chunk) as u32).min(cfg.episodes);
+                    Ok((start..end)
+                        .map(|e| {
+                            let r = run_episode(grid, pois, planner.as_mut(), cfg, e, e == 0);
+                            on_done();
+                            r
+                        })
+                        .collect())
+                })
+            })
+            .collect();
+        let mut all = Vec::with_capacity(cfg.episodes as usize);
+        for h in handles {
+            all.extend(
+                h.join()
+                    .map_err(|_| "an evaluation thread panicked".to_string())??,
+            );
+        }
+        Ok(all)
+    })
 }
 
 /// Median, mean, 90th percentile and maximum of rounds to the target over successful episodes.
@@ -253,7 +303,7 @@ pub struct EvalSummary {
 
 /// Summarises episode results.
 pub fn summarize(
-    planner: &dyn Planner,
+    planner: &str,
     heatmap: &str,
     grid: &Grid,
     cfg: &EvalConfig,
@@ -274,8 +324,14 @@ pub fn summarize(
             .and_then(|s| (bound > 0.0).then(|| s.median / bound))
     };
     EvalSummary {
-        planner: planner.name().into(),
-        unseen_observations: planner.unseen_share(),
+        planner: planner.into(),
+        unseen_observations: {
+            let (u, d) = results
+                .iter()
+                .filter_map(|r| r.lookups)
+                .fold((0, 0), |(u, d), (a, b)| (u + a, d + b));
+            (d > 0).then(|| u as f64 / d as f64)
+        },
         heatmap: heatmap.into(),
         grid: [grid.width(), grid.height()],
         agents: cfg.agents,
@@ -399,7 +455,7 @@ mod tests {
             let results: Vec<_> = (0..cfg.episodes)
                 .map(|e| run_episode(&g, &pois, p.as_mut(), &cfg, e, false))
                 .collect();
-            let s = summarize(p.as_ref(), "m", &g, &cfg, &results);
+            let s = summarize(name, "m", &g, &cfg, &results);
             for r in &results {
                 if let Some(t) = r.rounds_to_target {
                     assert!(

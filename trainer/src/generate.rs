@@ -53,10 +53,9 @@ impl std::str::FromStr for MapKind {
 
     /// Parses a kind name.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        KINDS
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| format!("map kind must be one of ring, trail, river, peaks, mixed (got {s:?})"))
+        KINDS.into_iter().find(|k| k.name() == s).ok_or_else(|| {
+            format!("map kind must be one of ring, trail, river, peaks, mixed (got {s:?})")
+        })
     }
 }
 
@@ -68,7 +67,10 @@ struct Field {
 
 impl Field {
     fn new(n: usize) -> Self {
-        Field { n, v: vec![0.0; n * n] }
+        Field {
+            n,
+            v: vec![0.0; n * n],
+        }
     }
 
     /// Adds a Gaussian blob of height `h` and spread `sigma` (cells) at `(x, y)`, cut at 3 sigma.
@@ -85,7 +87,15 @@ impl Field {
     }
 
     /// Lays a polyline of blobs from `from` heading `angle`, turning randomly, its height falling off.
-    fn path(&mut self, rng: &mut SimRng, from: (f32, f32), mut angle: f32, len: usize, width: f32, turn: f32) {
+    fn path(
+        &mut self,
+        rng: &mut SimRng,
+        from: (f32, f32),
+        mut angle: f32,
+        len: usize,
+        width: f32,
+        turn: f32,
+    ) {
         let n = self.n as f32;
         let (mut x, mut y) = from;
         for k in 0..len {
@@ -111,7 +121,10 @@ fn ring(rng: &mut SimRng, n: usize) -> Field {
     let nf = n as f32;
     let mut f = Field::new(n);
     // Off-centre last-known point, ring radius and width scaled to the map.
-    let (lx, ly) = (rng.random_range(0.3..0.7) * nf, rng.random_range(0.3..0.7) * nf);
+    let (lx, ly) = (
+        rng.random_range(0.3..0.7) * nf,
+        rng.random_range(0.3..0.7) * nf,
+    );
     let radius = rng.random_range(0.15..0.3) * nf;
     let width = (0.04 * nf).max(1.0);
     let phase = rng.random_range(0.0..TAU);
@@ -130,7 +143,10 @@ fn ring(rng: &mut SimRng, n: usize) -> Field {
 fn trail(rng: &mut SimRng, n: usize) -> Field {
     let nf = n as f32;
     let mut f = Field::new(n);
-    let (hx, hy) = (rng.random_range(0.2..0.8) * nf, rng.random_range(0.2..0.8) * nf);
+    let (hx, hy) = (
+        rng.random_range(0.2..0.8) * nf,
+        rng.random_range(0.2..0.8) * nf,
+    );
     let trails = rng.random_range(2..=4);
     for _ in 0..trails {
         let angle = rng.random_range(0.0..TAU);
@@ -154,8 +170,16 @@ fn peaks(rng: &mut SimRng, n: usize) -> Field {
     let mut f = Field::new(n);
     let count = rng.random_range(4..=8);
     for _ in 0..count {
-        let (x, y) = (rng.random_range(0.05..0.95) * nf, rng.random_range(0.05..0.95) * nf);
-        f.blob(x, y, rng.random_range(0.6..(0.03 * nf).max(1.2)), rng.random_range(0.4..1.0));
+        let (x, y) = (
+            rng.random_range(0.05..0.95) * nf,
+            rng.random_range(0.05..0.95) * nf,
+        );
+        f.blob(
+            x,
+            y,
+            rng.random_range(0.6..(0.03 * nf).max(1.2)),
+            rng.random_range(0.4..1.0),
+        );
     }
     f
 }
@@ -165,7 +189,7 @@ fn peaks(rng: &mut SimRng, n: usize) -> Field {
 /// Values below 5% of the maximum are cut to exactly zero: real models leave most of an area empty, and
 /// isolated peaks must have no gradient between them.
 pub fn generate(kind: MapKind, n: usize, seed: u64) -> Result<Grid, GridError> {
-    let mut rng = SimRng::seed_from_u64(seed ^ 0x5EED_0F_4A75);
+    let mut rng = SimRng::seed_from_u64(seed ^ 0x005E_ED0F_4A75);
     let n = n.max(4);
     let mut f = match kind {
         MapKind::Ring => ring(&mut rng, n),
@@ -184,7 +208,11 @@ pub fn generate(kind: MapKind, n: usize, seed: u64) -> Result<Grid, GridError> {
         for v in f.v.iter_mut() {
             let scaled = *v / max * 10.0;
             // Three significant decimals keep the CSV small without changing any ordering that matters.
-            *v = if scaled < 0.5 { 0.0 } else { (scaled * 1000.0).round() / 1000.0 };
+            *v = if scaled < 0.5 {
+                0.0
+            } else {
+                (scaled * 1000.0).round() / 1000.0
+            };
         }
     }
     Grid::new(n, n, f.v)
@@ -207,7 +235,10 @@ mod tests {
                 let zero = a.weights().iter().filter(|&&w| w == 0.0).count();
                 assert!(zero > 0, "{kind:?} {n} has empty cells");
             }
-            assert_ne!(generate(kind, 30, 1).unwrap(), generate(kind, 30, 2).unwrap());
+            assert_ne!(
+                generate(kind, 30, 1).unwrap(),
+                generate(kind, 30, 2).unwrap()
+            );
         }
     }
 
@@ -215,7 +246,10 @@ mod tests {
     fn peaks_have_no_gradient_between_them() {
         let g = generate(MapKind::Peaks, 64, 11).unwrap();
         let zero = g.weights().iter().filter(|&&w| w == 0.0).count();
-        assert!(zero as f64 > 0.8 * g.len() as f64, "peaks map is mostly empty ({zero} zeros)");
+        assert!(
+            zero as f64 > 0.8 * g.len() as f64,
+            "peaks map is mostly empty ({zero} zeros)"
+        );
     }
 
     #[test]

@@ -6,11 +6,12 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
+use coordinator_free::bundled::{self, PolicyError};
 use coordinator_free::grid::Grid;
 use coordinator_free::heatmap::{self, GridSpec, HeatmapError, Resample};
 use coordinator_free::observation::Encoding;
 use coordinator_free::policy::Policy;
-use coordinator_free::qtable::{QTable, QTableError, QTableMeta};
+use coordinator_free::qtable::{QTableError, QTableMeta};
 use trainer::world::{Rules, Spawn};
 use trainer::{bench, commands};
 
@@ -166,12 +167,14 @@ struct TrainArgs {
     /// (MODEL.md's round, claim guidance).
     #[arg(long, default_value = "model")]
     rules: Rules,
-    /// Observation encoding: seed-v1 (the thesis) or sym-v1 (folded onto one of the eight orientations).
-    #[arg(long, default_value = "seed-v1")]
-    encoding: Encoding,
-    /// Reward shaping: bonus per step toward the guidance point (0 = the thesis's reward).
-    #[arg(long, default_value_t = 0.0)]
-    shaping: f32,
+    /// Observation encoding: seed-v1 (the thesis) or sym-v1 (folded onto one of the eight orientations)
+    /// [default: seed-v1, or the preset's].
+    #[arg(long)]
+    encoding: Option<Encoding>,
+    /// Reward shaping: bonus per step toward the guidance point [default: 0 (the thesis's reward), or
+    /// the preset's].
+    #[arg(long)]
+    shaping: Option<f32>,
     /// Output Q-table.
     #[arg(long, default_value = "policy.qtable")]
     out: PathBuf,
@@ -319,43 +322,24 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
     Ok((side(w)?, side(h)?))
 }
 
-/// The bundled default heatmap: the thesis's default world.
-const DEFAULT_HEATMAP_NAME: &str = "bundled:seed-default-30x30.csv";
-const DEFAULT_HEATMAP: &str = include_str!("../../assets/heatmaps/seed-default-30x30.csv");
-
 /// Loads a heatmap (or the bundled one) as a grid.
 fn load_map(path: Option<&Path>, map: &MapArgs) -> Result<(String, Grid), HeatmapError> {
     match path {
         Some(p) => Ok((p.display().to_string(), heatmap::load_grid(p, &map.spec())?)),
-        None => {
-            let raw = heatmap::parse_csv(DEFAULT_HEATMAP_NAME, DEFAULT_HEATMAP)?;
-            Ok((
-                DEFAULT_HEATMAP_NAME.into(),
-                raw.to_grid(DEFAULT_HEATMAP_NAME, &map.spec())?,
-            ))
-        }
+        None => Ok((bundled::HEATMAP_NAME.into(), bundled::heatmap(&map.spec())?)),
     }
 }
 
-/// The bundled default policy (`swarm-train train --preset general`).
-const DEFAULT_POLICY_NAME: &str = "bundled:default.qtable";
-const DEFAULT_POLICY: &[u8] = include_bytes!("../../assets/policy/default.qtable");
-
 /// Loads a policy file, or the bundled one, checking it observes the way this build does.
 fn load_policy(path: Option<&Path>) -> Result<(Policy, QTableMeta)> {
-    let (table, meta) = match path {
-        Some(p) => QTable::load(p)?,
-        None => QTable::from_bytes(DEFAULT_POLICY_NAME, DEFAULT_POLICY)?,
-    };
-    let name = path.map_or(DEFAULT_POLICY_NAME.to_string(), |p| p.display().to_string());
-    let Some(encoding) = Encoding::from_name(&meta.encoding) else {
-        return Err(UsageError(format!(
-            "{name}: unknown observation encoding {:?} (this build reads seed-v1 and sym-v1)",
-            meta.encoding
-        ))
-        .into());
-    };
-    Ok((Policy { table, encoding }, meta))
+    Ok(match path {
+        Some(p) => {
+            let bytes =
+                std::fs::read(p).map_err(|e| UsageError(format!("{}: {e}", p.display())))?;
+            bundled::policy_from_bytes(&p.display().to_string(), &bytes)?
+        }
+        None => bundled::policy()?,
+    })
 }
 
 fn main() -> ExitCode {
@@ -365,9 +349,12 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e:#}");
             // Bad input (a file the user gave) exits 2, like a usage error; anything else 1.
-            let bad_input = e
-                .chain()
-                .any(|c| c.is::<HeatmapError>() || c.is::<QTableError>() || c.is::<UsageError>());
+            let bad_input = e.chain().any(|c| {
+                c.is::<HeatmapError>()
+                    || c.is::<QTableError>()
+                    || c.is::<PolicyError>()
+                    || c.is::<UsageError>()
+            });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
     }
@@ -404,13 +391,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 seed: a.seed,
                 cap_moves: a.cap_moves,
                 rules: a.rules,
-                shaping: a.shaping,
-                encoding: a.encoding,
+                shaping: a.shaping.unwrap_or(0.0),
+                encoding: a.encoding.unwrap_or_default(),
             };
             let maps = match a.preset {
                 Some(Preset::General) => {
                     cfg = commands::general_preset(a.seed);
                     cfg.episodes = a.episodes.unwrap_or(cfg.episodes);
+                    cfg.encoding = a.encoding.unwrap_or(cfg.encoding);
+                    cfg.shaping = a.shaping.unwrap_or(cfg.shaping);
                     commands::general_training_maps(cfg.pois)?
                 }
                 None => named
@@ -473,15 +462,24 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Generate(a) => {
             if !(4..=coordinator_free::grid::MAX_SIDE).contains(&a.size) {
-                return Err(UsageError(format!("--size must be 4..={}", coordinator_free::grid::MAX_SIDE)).into());
+                return Err(UsageError(format!(
+                    "--size must be 4..={}",
+                    coordinator_free::grid::MAX_SIDE
+                ))
+                .into());
             }
             let grid = trainer::generate::generate(a.kind, a.size, a.seed)?;
             if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir)?;
             }
-            heatmap::write_csv(&grid, &a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+            heatmap::write_csv(&grid, &a.out)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
             if let Some(plot) = &a.plot {
-                let pois = coordinator_free::poi::place(&grid, grid.weights(), coordinator_free::poi::DEFAULT_COUNT);
+                let pois = coordinator_free::poi::place(
+                    &grid,
+                    grid.weights(),
+                    coordinator_free::poi::DEFAULT_COUNT,
+                );
                 let title = format!("{} {}x{} seed {}", a.kind.name(), a.size, a.size, a.seed);
                 trainer::plot::heatmap_figure(plot, &title, &grid, &pois)?;
             }
@@ -493,21 +491,30 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 "auto" => None,
                 n => match n.parse::<usize>() {
                     Ok(k) if k >= 1 => Some(k),
-                    _ => return Err(UsageError(format!("--agents must be a whole number >= 1 or auto (got {n:?})")).into()),
+                    _ => {
+                        return Err(UsageError(format!(
+                            "--agents must be a whole number >= 1 or auto (got {n:?})"
+                        ))
+                        .into());
+                    }
                 },
             };
             let mut files: Vec<PathBuf> = std::fs::read_dir(&a.maps)
                 .map_err(|e| UsageError(format!("{}: {e}", a.maps.display())))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| {
-                    p.extension()
-                        .and_then(|x| x.to_str())
-                        .is_some_and(|x| ["csv", "npy", "png"].contains(&x.to_ascii_lowercase().as_str()))
+                    p.extension().and_then(|x| x.to_str()).is_some_and(|x| {
+                        ["csv", "npy", "png"].contains(&x.to_ascii_lowercase().as_str())
+                    })
                 })
                 .collect();
             files.sort();
             if files.is_empty() {
-                return Err(UsageError(format!("{}: no .csv, .npy or .png heatmaps", a.maps.display())).into());
+                return Err(UsageError(format!(
+                    "{}: no .csv, .npy or .png heatmaps",
+                    a.maps.display()
+                ))
+                .into());
             }
             let maps = files
                 .iter()
@@ -524,8 +531,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(a) => {
-            let raw = heatmap::parse_csv(DEFAULT_HEATMAP_NAME, DEFAULT_HEATMAP)?;
-            let grid = raw.to_grid(DEFAULT_HEATMAP_NAME, &GridSpec::default())?;
+            let grid = bundled::heatmap(&GridSpec::default())?;
             let report = bench::run(&grid, a.episodes, a.decisions);
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

@@ -2,12 +2,12 @@
 
 use coordinator_free::action::{Action, NUM_ACTIONS};
 use coordinator_free::grid::{Cell, Grid};
-use coordinator_free::observation::{Encoding, ObsKey};
-use coordinator_free::symmetry::Symmetry;
 #[cfg(test)]
 use coordinator_free::observation::observe;
+use coordinator_free::observation::{Encoding, ObsKey};
 use coordinator_free::poi;
 use coordinator_free::qtable::{QRow, QTable};
+use coordinator_free::symmetry::Symmetry;
 use rand::{Rng, SeedableRng};
 
 use crate::SimRng;

@@ -119,7 +119,9 @@ impl std::str::FromStr for Rules {
             "model" => Ok(Rules::default()),
             "thesis-code" | "seed" => Ok(Rules::THESIS_CODE),
             "claims" => Ok(Rules::CLAIMS),
-            _ => Err(format!("rules must be model, thesis-code or claims (got {s:?})")),
+            _ => Err(format!(
+                "rules must be model, thesis-code or claims (got {s:?})"
+            )),
         }
     }
 }
@@ -275,7 +277,13 @@ impl<'g> World<'g> {
 
     /// What drone `id` observes now.
     pub fn observe(&self, id: usize) -> Observation {
-        observe(self.grid, &self.values, self.drones[id].pos, self.guide(id), self.others(id))
+        observe(
+            self.grid,
+            &self.values,
+            self.drones[id].pos,
+            self.guide(id),
+            self.others(id),
+        )
     }
 
     /// Valid-move mask of drone `id`.

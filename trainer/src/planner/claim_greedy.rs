@@ -27,7 +27,9 @@ impl Planner for ClaimGreedy {
 
     fn reset(&mut self, world: &World, _rng: &mut SimRng) {
         let grid = world.grid;
-        self.candidates = (0..grid.len() as u32).filter(|&i| grid.weights()[i as usize] > 0.0).collect();
+        self.candidates = (0..grid.len() as u32)
+            .filter(|&i| grid.weights()[i as usize] > 0.0)
+            .collect();
         self.scorer = Some(TargetScorer::new(grid));
     }
 

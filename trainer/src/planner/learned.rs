@@ -40,7 +40,7 @@ impl Planner for Learned<'_> {
         action
     }
 
-    fn unseen_share(&self) -> Option<f64> {
-        (self.decisions > 0).then(|| self.unseen as f64 / self.decisions as f64)
+    fn lookup_counts(&self) -> Option<(u64, u64)> {
+        Some((self.unseen, self.decisions))
     }
 }

@@ -33,8 +33,8 @@ pub trait Planner {
     /// Proposes drone `id`'s move (`None`: stay). The world's battery rule may override it.
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action>;
 
-    /// Share of decisions taken on observations the policy never saw in training (learned only).
-    fn unseen_share(&self) -> Option<f64> {
+    /// Learned only: decisions so far on observations never seen in training, and all decisions.
+    fn lookup_counts(&self) -> Option<(u64, u64)> {
         None
     }
 }
