@@ -441,6 +441,63 @@ mod tests {
         assert_eq!(spawn_of("greedy"), spawn_of("random"));
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+        /// Under the `safe` return rule no drone of any planner runs out away from home, on any map and
+        /// seed; under the thesis's 15% threshold with a small battery, some do.
+        #[test]
+        fn safe_battery_never_dies(seed: u64, size in 6usize..24, capacity in 4u32..60, planner in 0usize..6, spawn_random: bool) {
+            let g = crate::generate::generate(crate::generate::KINDS[(seed % 5) as usize], size, seed).unwrap();
+            let cfg = EvalConfig {
+                episodes: 1,
+                seed,
+                agents: 3,
+                cap_rounds: Some(300),
+                spawn: if spawn_random { Spawn::Random } else { Spawn::Together },
+                battery: Some(coordinator_free::battery::BatteryConfig {
+                    capacity,
+                    recharge_rounds: 3,
+                    rule: coordinator_free::battery::ReturnRule::Safe { margin: 0 },
+                }),
+                ..EvalConfig::default()
+            };
+            let name = crate::planner::NAMES[planner];
+            let policy = coordinator_free::bundled::policy().unwrap().0;
+            let mut p = planner::by_name(name, Some(&policy)).unwrap();
+            let pois = poi::place(&g, g.weights(), cfg.pois);
+            let r = run_episode(&g, &pois, p.as_mut(), &cfg, 0, false);
+            proptest::prop_assert_eq!(r.battery_deaths, 0, "{} died", name);
+        }
+    }
+
+    #[test]
+    fn threshold_battery_can_die_where_safe_does_not() {
+        let g = crate::generate::generate(crate::generate::MapKind::Peaks, 40, 3).unwrap();
+        let base = EvalConfig {
+            episodes: 20,
+            cap_rounds: Some(400),
+            ..EvalConfig::default()
+        };
+        let deaths = |rule| {
+            let cfg = EvalConfig {
+                battery: Some(coordinator_free::battery::BatteryConfig {
+                    capacity: 40,
+                    recharge_rounds: 5,
+                    rule,
+                }),
+                ..base.clone()
+            };
+            let pois = poi::place(&g, g.weights(), cfg.pois);
+            let results = run_episodes(&g, &pois, "claim-greedy", None, &cfg, &|| {}).unwrap();
+            summarize("claim-greedy", "m", &g, &cfg, &results).battery_deaths
+        };
+        assert!(deaths(coordinator_free::battery::ReturnRule::Threshold(15.0)) > 0);
+        assert_eq!(
+            deaths(coordinator_free::battery::ReturnRule::Safe { margin: 2 }),
+            0
+        );
+    }
+
     #[test]
     fn informed_planners_beat_the_random_walk_and_respect_bounds() {
         let g = map();

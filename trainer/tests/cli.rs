@@ -1,0 +1,185 @@
+//! The `swarm-train` binary on bad input: one clear error naming the file and where, exit code 2, no panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn swarm_train(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_swarm-train"))
+        .args(args)
+        .output()
+        .expect("swarm-train runs")
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).expect("write fixture");
+    p
+}
+
+/// Evaluates a planner that needs no policy on `map`; returns the exit code and stderr.
+fn eval_on(map: &Path) -> (i32, String) {
+    let out = swarm_train(&[
+        "eval",
+        "--planner",
+        "greedy",
+        "--episodes",
+        "1",
+        "--quiet",
+        "--heatmap",
+        map.to_str().expect("utf-8 path"),
+    ]);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn assert_bad_input(map: &Path, needles: &[&str]) {
+    let (code, err) = eval_on(map);
+    assert_eq!(code, 2, "exit code for {}: stderr {err}", map.display());
+    assert!(!err.contains("panicked"), "no panic: {err}");
+    let name = map.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+    assert!(err.contains(name), "error names the file {name}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "error mentions {n:?}: {err}");
+    }
+}
+
+#[test]
+fn csv_errors_name_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    assert_bad_input(&write(d, "ragged.csv", b"1,2,3\n4,5\n"), &["line 2"]);
+    assert_bad_input(
+        &write(d, "text.csv", b"1,2\n3,abc\n"),
+        &["line 2", "column 2", "abc"],
+    );
+    assert_bad_input(
+        &write(d, "nan.csv", b"1,NaN\n3,4\n"),
+        &["line 1", "column 2"],
+    );
+    assert_bad_input(
+        &write(d, "inf.csv", b"1,2\ninf,4\n"),
+        &["line 2", "column 1"],
+    );
+    assert_bad_input(
+        &write(d, "negative.csv", b"1,2\n3,-4\n"),
+        &["line 2", "column 2"],
+    );
+    assert_bad_input(&write(d, "empty.csv", b""), &[]);
+    assert_bad_input(&write(d, "zero.csv", b"0,0\n0,0\n"), &["zero"]);
+}
+
+#[test]
+fn npy_and_png_errors_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A valid .npy header for int32 data: an unsupported dtype.
+    let header = "{'descr': '<i4', 'fortran_order': False, 'shape': (2, 2), }";
+    let mut npy = b"\x93NUMPY\x01\x00".to_vec();
+    let pad = 64 - (10 + header.len() + 1) % 64;
+    let full = format!("{header}{}\n", " ".repeat(pad));
+    npy.extend_from_slice(&(full.len() as u16).to_le_bytes());
+    npy.extend_from_slice(full.as_bytes());
+    npy.extend_from_slice(&[1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0, 4, 0, 0, 0]);
+    assert_bad_input(&write(d, "ints.npy", &npy), &["<i4"]);
+    assert_bad_input(&write(d, "garbage.npy", b"not an npy file"), &[]);
+    // A colour PNG.
+    let img = image::RgbImage::from_pixel(3, 3, image::Rgb([200, 10, 10]));
+    let png = d.join("colour.png");
+    img.save(&png).unwrap();
+    assert_bad_input(&png, &["grayscale"]);
+    assert_bad_input(&write(d, "broken.png", b"\x89PNG\r\n\x1a\nnope"), &[]);
+    assert_bad_input(&write(d, "map.tiff", b"II*\0"), &[]);
+    assert_bad_input(&d.join("missing.csv"), &[]);
+}
+
+#[test]
+fn bad_policy_files_are_rejected_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = write(dir.path(), "bad.qtable", b"SWARMQT\0garbage");
+    let out = swarm_train(&[
+        "eval",
+        "--policy",
+        bad.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--quiet",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.qtable"), "{err}");
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for args in [
+        &["eval", "--planner", "nope", "--quiet"][..],
+        &["eval", "--planner", "greedy", "--spawn", "99,99", "--quiet"][..],
+        &["eval", "--planner", "greedy", "--target", "1.5", "--quiet"][..],
+        &["train", "--grid", "0x3"][..],
+    ] {
+        let out = swarm_train(args);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn eval_writes_json_and_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("e.json");
+    let png = dir.path().join("e.png");
+    let out = swarm_train(&[
+        "eval",
+        "--planner",
+        "all",
+        "--episodes",
+        "2",
+        "--quiet",
+        "--json",
+        json.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("| claim-greedy |"),
+        "markdown table: {stdout}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    for key in [
+        "planner",
+        "heatmap",
+        "grid",
+        "agents",
+        "episodes",
+        "target",
+        "cap_rounds",
+        "success_rate",
+        "rounds_to_target",
+        "oracle_rounds",
+        "median_over_oracle",
+        "reach_bound_rounds",
+        "median_over_reach_bound",
+        "found_at_cap_mean",
+        "revisits_mean",
+        "overlap_mean",
+        "battery_deaths",
+    ] {
+        assert!(rows[0].get(key).is_some(), "summary has {key}");
+    }
+    assert_eq!(rows[0]["oracle_rounds"], 46);
+    assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+}
