@@ -6,6 +6,7 @@ mod launch;
 mod mission;
 mod report;
 mod run;
+mod summary;
 
 use std::process::ExitCode;
 
@@ -34,6 +35,8 @@ enum Cmd {
     /// Publish every kind of bad input into a mission (for testing the drones' defences).
     #[command(hide = true)]
     Inject(Box<inject::InjectArgs>),
+    /// Summarise the JSON reports drones wrote with `run --report` (e.g. from containers).
+    Summary(summary::SummaryArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +60,14 @@ fn main() -> ExitCode {
         }),
         Some(Cmd::Bench(a)) => bench::bench(&a).map(|()| true),
         Some(Cmd::Inject(a)) => tokio_main(async move { inject::inject(*a).await.map(|()| true) }),
+        Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| {
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
+            } else {
+                launch::print_summary(&s);
+            }
+            s.success
+        }),
         None => {
             let a = launch::LaunchArgs::default_mission();
             launch::launch(&a).map(|s| {

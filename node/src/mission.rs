@@ -18,29 +18,29 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 #[derive(Args, Clone, Debug)]
 pub struct MissionArgs {
     /// Heatmap file (csv, npy or png); default: the bundled thesis map.
-    #[arg(long)]
+    #[arg(long, env = "SWARM_HEATMAP")]
     pub heatmap: Option<PathBuf>,
     /// Q-table policy file; default: the bundled policy.
-    #[arg(long)]
+    #[arg(long, env = "SWARM_POLICY")]
     pub policy: Option<PathBuf>,
     /// Mission name: drones of different missions never mix.
-    #[arg(long, default_value = "default")]
+    #[arg(long, default_value = "default", env = "SWARM_MISSION")]
     pub mission: String,
     /// Seed of the mission: picks the common spawn cell unless --spawn is given.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, env = "SWARM_SEED")]
     pub seed: u64,
     /// Common spawn cell X,Y (x east, y north); default: drawn from --seed.
-    #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
+    #[arg(long, value_name = "X,Y", value_parser = parse_cell, env = "SWARM_SPAWN")]
     pub spawn: Option<Cell>,
     /// Found share that ends the mission.
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET")]
     pub target: f64,
     /// Round cap; default: W*H rounds.
-    #[arg(long)]
+    #[arg(long, env = "SWARM_CAP")]
     pub cap: Option<u32>,
     /// Battery model CAPACITY[:RECHARGE_ROUNDS[:RULE]], RULE = safe[:MARGIN] or threshold:PERCENT
     /// (e.g. 200:10:safe); default: no battery.
-    #[arg(long, value_name = "SPEC", value_parser = parse_battery)]
+    #[arg(long, value_name = "SPEC", value_parser = parse_battery, env = "SWARM_BATTERY")]
     pub battery: Option<BatteryConfig>,
 }
 

@@ -24,28 +24,28 @@ use crate::report::{DroneReport, DropCounts};
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
     /// This drone's id (unique within the mission).
-    #[arg(long)]
+    #[arg(long, env = "SWARM_ID")]
     pub id: u16,
     /// Zenoh endpoint to listen on, an explicit address such as tcp/127.0.0.1:7503.
-    #[arg(long)]
+    #[arg(long, env = "SWARM_LISTEN")]
     pub listen: String,
     /// Seed peers to connect to (comma-separated or repeated), e.g. tcp/127.0.0.1:7500.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', env = "SWARM_CONNECT")]
     pub connect: Vec<String>,
     /// The mission.
     #[command(flatten)]
     pub mission: MissionArgs,
     /// Milliseconds per tick (one move per tick).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, env = "SWARM_TICK_MS")]
     pub tick_ms: u64,
     /// Drones in the swarm, this one included: wait until the others are seen (or --wait-ms passes).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, env = "SWARM_AGENTS_EXPECTED")]
     pub agents_expected: usize,
     /// Longest wait for the expected peers before moving anyway, ms.
-    #[arg(long, default_value_t = 10_000)]
+    #[arg(long, default_value_t = 10_000, env = "SWARM_WAIT_MS")]
     pub wait_ms: u64,
     /// A peer not heard for this long is no longer live and its claim lapses, ms (also zenoh's lease).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, env = "SWARM_LEASE_MS")]
     pub lease_ms: u64,
     /// Publish a digest of the searched set every this many rounds.
     #[arg(long, default_value_t = 10)]
@@ -55,10 +55,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 10)]
     pub linger_ticks: u32,
     /// Stop after this many seconds whatever happens (a safety net for tests and launchers).
-    #[arg(long)]
+    #[arg(long, env = "SWARM_MAX_SECONDS")]
     pub max_seconds: Option<u64>,
     /// Write this drone's JSON report here.
-    #[arg(long)]
+    #[arg(long, env = "SWARM_REPORT")]
     pub report: Option<PathBuf>,
 }
 
