@@ -1,0 +1,216 @@
+"""A small postcard decoder (and encoder) for the swarm wire protocol, version 1.
+
+The schema is `swarm-proto/src/lib.rs` (described in `docs/protocol.md`). A decoded message has exactly the
+shape serde_json gives the Rust `Envelope`, so the golden `.json` files written by the Rust tests compare
+equal to what this module decodes from the matching `.bin` files:
+
+    {"header": {"version": 1, "mission": ..., "sender": 3, "incarnation": ...},
+     "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905}}}
+
+Postcard: unsigned integers wider than a byte are LEB128 varints, `u8` is one raw byte, an `Option` is a
+byte 0/1 then the value, a `Vec` is a varint length then the elements, an enum a varint variant index then
+its fields, structs and tuples their fields in order.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+PROTOCOL_VERSION = 1
+MAX_MESSAGE_BYTES = 4 << 20
+
+MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
+BODIES: list[str] = ["State", "Searched", "Claim", "Release", "Reached", "Digest", "Snapshot"]
+
+Message = dict[str, Any]
+
+
+class DecodeError(ValueError):
+    """Bytes that are not one complete, well-formed message of protocol version 1."""
+
+
+class VersionError(DecodeError):
+    """A well-formed header of another protocol version."""
+
+    def __init__(self, version: int) -> None:
+        super().__init__(f"protocol version {version}, expected {PROTOCOL_VERSION}")
+        self.version = version
+
+
+class _Reader:
+    """A cursor over the bytes with postcard's primitive readers."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+        self.pos = 0
+
+    def byte(self) -> int:
+        if self.pos >= len(self.data):
+            raise DecodeError(f"message ends early at byte {self.pos}")
+        b = self.data[self.pos]
+        self.pos += 1
+        return b
+
+    def varint(self, bits: int) -> int:
+        """An unsigned LEB128 varint that must fit in `bits` bits (postcard's u16/u32/u64)."""
+        max_bytes = (bits + 6) // 7
+        value = 0
+        for i in range(max_bytes):
+            b = self.byte()
+            value |= (b & 0x7F) << (7 * i)
+            if b & 0x80 == 0:
+                if value >> bits:
+                    raise DecodeError(f"varint at byte {self.pos - i - 1} overflows u{bits}")
+                return value
+        raise DecodeError(f"varint at byte {self.pos - max_bytes} longer than {max_bytes} bytes")
+
+    def u8(self) -> int:
+        return self.byte()
+
+    def u16(self) -> int:
+        return self.varint(16)
+
+    def u32(self) -> int:
+        return self.varint(32)
+
+    def u64(self) -> int:
+        return self.varint(64)
+
+    def option(self, inner: Callable[[], Any]) -> Any:
+        tag = self.byte()
+        if tag == 0:
+            return None
+        if tag == 1:
+            return inner()
+        raise DecodeError(f"option tag {tag} at byte {self.pos - 1} (expected 0 or 1)")
+
+    def vec(self, inner: Callable[[], Any]) -> list[Any]:
+        n = self.varint(64)
+        # Every element takes at least one byte: a longer length is a lie, not a reason to allocate.
+        if n > len(self.data) - self.pos:
+            raise DecodeError(f"sequence of {n} elements at byte {self.pos} exceeds the message")
+        return [inner() for _ in range(n)]
+
+    def variant(self, names: list[str], what: str) -> str:
+        at = self.pos
+        i = self.varint(32)
+        if i >= len(names):
+            raise DecodeError(f"unknown {what} variant {i} at byte {at}")
+        return names[i]
+
+
+def _header(r: _Reader) -> dict[str, int]:
+    return {"version": r.u16(), "mission": r.u64(), "sender": r.u16(), "incarnation": r.u64()}
+
+
+def _visit(r: _Reader) -> dict[str, int]:
+    return {"cell": r.u32(), "count": r.u32()}
+
+
+def _body(r: _Reader) -> dict[str, Any]:
+    kind = r.variant(BODIES, "body")
+    if kind == "State":
+        v: dict[str, Any] = {
+            "round": r.u32(),
+            "x": r.u16(),
+            "y": r.u16(),
+            "battery": r.option(r.u32),
+            "mode": r.variant(MODES, "mode"),
+            "target": r.option(r.u32),
+        }
+    elif kind == "Searched":
+        v = {"seq": r.u32(), "round": r.u32(), "visits": r.vec(lambda: _visit(r))}
+    elif kind in ("Claim", "Release", "Reached"):
+        v = {"round": r.u32(), "cell": r.u32()}
+    elif kind == "Digest":
+        v = {"round": r.u32(), "searched": r.u32(), "bits": r.vec(r.u8)}
+    else:
+        v = {
+            "round": r.u32(),
+            "bits": r.vec(r.u8),
+            "counts": r.vec(lambda: {"drone": r.u16(), "visits": r.vec(lambda: _visit(r))}),
+            "claims": r.vec(lambda: [r.u16(), r.u64(), r.u32(), r.u32()]),
+        }
+    return {kind: v}
+
+
+def decode(data: bytes) -> Message:
+    """Decodes one whole message; raises `DecodeError` (or `VersionError`) naming the cause."""
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise DecodeError(f"message of {len(data)} bytes exceeds the {MAX_MESSAGE_BYTES}-byte limit")
+    r = _Reader(bytes(data))
+    header = _header(r)
+    if header["version"] != PROTOCOL_VERSION:
+        raise VersionError(header["version"])
+    body = _body(r)
+    if r.pos != len(r.data):
+        raise DecodeError(f"{len(r.data) - r.pos} trailing bytes after the message")
+    return {"header": header, "body": body}
+
+
+# --- encoding (tests and tools: bad payloads, synthetic messages) ---------------------------------------
+
+
+def _varint(value: int, bits: int) -> bytes:
+    if value < 0 or value >> bits:
+        raise ValueError(f"{value} does not fit in u{bits}")
+    out = bytearray()
+    while True:
+        b = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(b | 0x80)
+        else:
+            out.append(b)
+            return bytes(out)
+
+
+def _opt(v: int | None, bits: int) -> bytes:
+    return b"\x00" if v is None else b"\x01" + _varint(v, bits)
+
+
+def _vec(items: list[Any], enc: Callable[[Any], bytes]) -> bytes:
+    return _varint(len(items), 64) + b"".join(enc(i) for i in items)
+
+
+def _enc_visit(v: dict[str, int]) -> bytes:
+    return _varint(v["cell"], 32) + _varint(v["count"], 32)
+
+
+def encode(msg: Message) -> bytes:
+    """Encodes a message of the shape `decode` returns (the inverse of `decode`)."""
+    h = msg["header"]
+    out = (
+        _varint(h["version"], 16)
+        + _varint(h["mission"], 64)
+        + _varint(h["sender"], 16)
+        + _varint(h["incarnation"], 64)
+    )
+    ((kind, v),) = msg["body"].items()
+    out += _varint(BODIES.index(kind), 32)
+    if kind == "State":
+        out += (
+            _varint(v["round"], 32)
+            + _varint(v["x"], 16)
+            + _varint(v["y"], 16)
+            + _opt(v["battery"], 32)
+            + _varint(MODES.index(v["mode"]), 32)
+            + _opt(v["target"], 32)
+        )
+    elif kind == "Searched":
+        out += _varint(v["seq"], 32) + _varint(v["round"], 32) + _vec(v["visits"], _enc_visit)
+    elif kind in ("Claim", "Release", "Reached"):
+        out += _varint(v["round"], 32) + _varint(v["cell"], 32)
+    elif kind == "Digest":
+        out += _varint(v["round"], 32) + _varint(v["searched"], 32) + _vec(v["bits"], lambda b: bytes([b]))
+    else:
+        out += (
+            _varint(v["round"], 32)
+            + _vec(v["bits"], lambda b: bytes([b]))
+            + _vec(v["counts"], lambda c: _varint(c["drone"], 16) + _vec(c["visits"], _enc_visit))
+            + _vec(
+                v["claims"],
+                lambda c: _varint(c[0], 16) + _varint(c[1], 64) + _varint(c[2], 32) + _varint(c[3], 32),
+            )
+        )
+    return out

@@ -1,0 +1,131 @@
+"""The zenoh side: a client session that only subscribes and queries, never publishes.
+
+The observer joins as a zenoh *client* of the one drone it connects to (`swarm-node launch` prints that
+drone's endpoint); a peer routes every other drone's messages and snapshot replies to its clients. Multicast
+scouting is off and nothing listens, so no packet leaves the machine and no drone can connect to us.
+Callbacks run on zenoh threads: they only put events on a queue, which the caller drains.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+KEY_ALL = "swarm/v1/**"
+KEY_ALIVE = "swarm/v1/*/alive/**"
+
+
+def mission_keys(mission: int | None) -> tuple[str, str, str]:
+    """(data, liveliness, snapshot query) key expressions, for one mission or every one."""
+    m = "*" if mission is None else f"{mission:016x}"
+    if mission is None:
+        return KEY_ALL, KEY_ALIVE, "swarm/v1/*/snapshot/*"
+    return f"swarm/v1/{m}/**", f"swarm/v1/{m}/alive/**", f"swarm/v1/{m}/snapshot/*"
+
+
+@dataclass
+class Event:
+    """Something that arrived: a data payload, a snapshot reply, or a liveliness change."""
+
+    kind: str  # "data", "reply", "alive", "gone"
+    key: str
+    payload: bytes
+    t: float
+
+
+def config(endpoint: str) -> Any:
+    """A zenoh client config: connect to `endpoint`, listen on nothing, multicast scouting off."""
+    import zenoh
+
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps("client"))
+    c.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    c.insert_json5("listen/endpoints", json.dumps([]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    return c
+
+
+class ObserverError(RuntimeError):
+    """The observer could not join the swarm; the message says why."""
+
+
+class Link:
+    """An open session with its subscribers; events land on `self.events`."""
+
+    def __init__(self, endpoint: str, mission: int | None, connect_timeout: float = 15.0) -> None:
+        import zenoh
+
+        self.events: queue.Queue[Event] = queue.Queue(maxsize=100_000)
+        self.overflow = 0
+        self.mission = mission
+        deadline = time.monotonic() + connect_timeout
+        last: Exception | None = None
+        while True:
+            try:
+                self.session = zenoh.open(config(endpoint))
+                break
+            except Exception as e:  # zenoh raises ZError; the drone may not be listening yet
+                last = e
+                if time.monotonic() >= deadline:
+                    raise ObserverError(
+                        f"could not connect to {endpoint} within {connect_timeout:.0f} s ({last}); "
+                        "is a swarm running there? `swarm-node launch` prints its observer endpoint"
+                    ) from None
+                time.sleep(0.2)
+        data_key, alive_key, _ = mission_keys(mission)
+        self._subs = [
+            self.session.declare_subscriber(data_key, self._on_data),
+            self.session.liveliness().declare_subscriber(alive_key, self._on_alive, history=True),
+        ]
+        self._lock = threading.Lock()
+
+    def _put(self, ev: Event) -> None:
+        try:
+            self.events.put_nowait(ev)
+        except queue.Full:
+            self.overflow += 1
+
+    def _on_data(self, sample: Any) -> None:
+        self._put(Event("data", str(sample.key_expr), sample.payload.to_bytes(), time.time()))
+
+    def _on_alive(self, sample: Any) -> None:
+        import zenoh
+
+        kind = "alive" if sample.kind == zenoh.SampleKind.PUT else "gone"
+        self._put(Event(kind, str(sample.key_expr), b"", time.time()))
+
+    def query_snapshots(self, mission: int | None, timeout: float = 2.0) -> None:
+        """Asks every drone for its snapshot (in the background); replies arrive as "reply" events."""
+
+        def run() -> None:
+            import zenoh
+
+            _, _, key = mission_keys(mission)
+            try:
+                replies = self.session.get(
+                    key,
+                    target=zenoh.QueryTarget.ALL,
+                    consolidation=zenoh.ConsolidationMode.NONE,
+                    timeout=timeout,
+                )
+                for r in replies:
+                    if r.ok is not None:
+                        self._put(Event("reply", str(r.ok.key_expr), r.ok.payload.to_bytes(), time.time()))
+            except Exception:  # a session closing under the query; the live stream still works
+                pass
+
+        threading.Thread(target=run, name="snapshot-query", daemon=True).start()
+
+    def close(self) -> None:
+        """Undeclares everything and closes the session."""
+        try:
+            for s in self._subs:
+                s.undeclare()
+            self.session.close()
+        except Exception:
+            pass

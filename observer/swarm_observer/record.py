@@ -1,0 +1,75 @@
+"""Recordings: one JSON object per line.
+
+The first line describes the map (`{"type": "meta", "heatmap": ..., "width": ..., "height": ...,
+"weights": [...]}`) so a replay needs no other file. Then, stamped with wall-clock seconds `t`:
+- `{"type": "msg", "t", "key", "via": "data"|"reply", "msg": <decoded message, as the golden .json files>}`
+- `{"type": "bad", "t", "key", "reason", "hex"}` for payloads that were counted and skipped,
+- `{"type": "alive" | "gone", "t", "key"}` for liveliness tokens.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterator, TextIO
+
+from .heatmap import Heatmap
+
+
+class Recorder:
+    """Appends events to a `.jsonl` file, line-buffered so a killed observer leaves a usable file."""
+
+    def __init__(self, path: str | Path, heatmap: Heatmap) -> None:
+        self.path = Path(path)
+        self.f: TextIO = self.path.open("w", buffering=1)
+        self.write(
+            {
+                "type": "meta",
+                "heatmap": heatmap.name,
+                "width": heatmap.width,
+                "height": heatmap.height,
+                "weights": heatmap.weights,
+            }
+        )
+
+    def write(self, obj: dict[str, Any]) -> None:
+        self.f.write(json.dumps(obj, separators=(",", ":")) + "\n")
+
+    def close(self) -> None:
+        self.f.close()
+
+
+class RecordingError(ValueError):
+    """A recording that cannot be replayed; the message names the file and line."""
+
+
+def read(path: str | Path) -> tuple[Heatmap, Iterator[dict[str, Any]]]:
+    """The map of a recording and an iterator over its events (the lines after the first)."""
+    p = Path(path)
+    try:
+        f = p.open()
+    except OSError as e:
+        raise RecordingError(f"{p}: {e.strerror}") from None
+    first = f.readline()
+    try:
+        meta = json.loads(first)
+        hm = Heatmap(int(meta["width"]), int(meta["height"]), [float(v) for v in meta["weights"]], meta["heatmap"])
+    except (ValueError, KeyError, TypeError) as e:
+        f.close()
+        raise RecordingError(f"{p}: line 1 is not a recording header ({e})") from None
+    if len(hm.weights) != hm.width * hm.height:
+        f.close()
+        raise RecordingError(f"{p}: line 1 has {len(hm.weights)} weights for a {hm.width}x{hm.height} grid")
+
+    def events() -> Iterator[dict[str, Any]]:
+        with f:
+            for n, line in enumerate(f, start=2):
+                if not line.strip():
+                    continue
+                try:
+                    yield json.loads(line)
+                except ValueError:
+                    # A line cut short by a killed observer: the rest of the file is still useful.
+                    continue
+
+    return hm, events()

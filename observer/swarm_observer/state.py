@@ -1,0 +1,260 @@
+"""What the observer knows about a mission: the merged searched set, drones, claims, found share.
+
+It follows the receivers' merge rules of `docs/protocol.md` in a simplified, read-only way: the searched set
+only grows (deltas, `Reached`, digests, snapshots, and every cell a drone reports standing on, which covers
+the spawn), claims are one register per holder, `Reached` is final. Input that cannot be used is counted by
+cause in `dropped` and skipped; nothing here raises on network input.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections import Counter, deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from .decode import DecodeError, Message, VersionError, decode
+from .heatmap import Heatmap
+
+TRAIL = 400
+_ALIVE = re.compile(r"^swarm/v1/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
+_DATA = re.compile(r"^swarm/v1/([0-9a-f]{16})/([a-z]+)/(\d+)$")
+
+
+@dataclass
+class Drone:
+    """One drone as last heard."""
+
+    id: int
+    incarnation: int = 0
+    x: int | None = None
+    y: int | None = None
+    round: int = 0
+    mode: str = "?"
+    battery: int | None = None
+    target: int | None = None
+    alive: bool = False
+    last_heard: float = 0.0
+    trail: deque[tuple[int, int]] = field(default_factory=lambda: deque(maxlen=TRAIL))
+
+
+class MissionState:
+    """The observer's view of one mission, fed with decoded messages and liveliness events."""
+
+    def __init__(self, heatmap: Heatmap, mission: int | None = None) -> None:
+        self.heatmap = heatmap
+        self.mission = mission
+        self.pinned = mission is not None
+        self.searched = bytearray(heatmap.width * heatmap.height)
+        self.drones: dict[int, Drone] = {}
+        self.claims: dict[int, int] = {}
+        self.reached: dict[int, int] = {}
+        self.found_history: list[tuple[float, float]] = []
+        self.start: float | None = None
+        self.messages = 0
+        self.by_kind: Counter[str] = Counter()
+        self.dropped: Counter[str] = Counter()
+        self.snapshots = 0
+        self.ever_alive = False
+        self._recent: deque[float] = deque()
+        self._found_weight = 0.0
+
+    # --- derived values ---------------------------------------------------------------------------------
+
+    @property
+    def found(self) -> float:
+        """Share of the total weight searched, 0..1 (MODEL.md eq. 1)."""
+        total = self.heatmap.total
+        return self._found_weight / total if total > 0 else 0.0
+
+    @property
+    def round(self) -> int:
+        """The highest round any drone reported."""
+        return max((d.round for d in self.drones.values()), default=0)
+
+    def alive_ids(self) -> list[int]:
+        """Drones whose liveliness token is present."""
+        return sorted(i for i, d in self.drones.items() if d.alive)
+
+    def rate(self, now: float) -> float:
+        """Messages received in the last second."""
+        while self._recent and self._recent[0] < now - 1.0:
+            self._recent.popleft()
+        return float(len(self._recent))
+
+    def ended(self) -> bool:
+        """Drones were seen and none is alive any more."""
+        return self.ever_alive and not self.alive_ids()
+
+    def status_line(self, now: float) -> str:
+        """One line for `--text`: round, found %, alive drones, messages per second."""
+        t = now - self.start if self.start is not None else 0.0
+        alive = self.alive_ids()
+        modes = ",".join(f"{i}:{self.drones[i].mode}" for i in sorted(self.drones))
+        mission = f"{self.mission:016x}" if self.mission is not None else "-"
+        return (
+            f"t={t:6.1f}s mission {mission} round {self.round:4d} found {self.found * 100:5.1f}% "
+            f"alive {len(alive)} {alive} msgs/s {self.rate(now):5.0f} dropped {sum(self.dropped.values())} "
+            f"modes {modes or '-'}"
+        )
+
+    # --- input --------------------------------------------------------------------------------------------
+
+    def _mark(self, cell: int) -> None:
+        if not self.searched[cell]:
+            self.searched[cell] = 1
+            self._found_weight += self.heatmap.weights[cell]
+
+    def _cell_ok(self, cell: int) -> bool:
+        return 0 <= cell < len(self.searched)
+
+    def _accept_mission(self, mission: int) -> bool:
+        if self.mission is None:
+            self.mission = mission
+        if mission != self.mission:
+            self.dropped["foreign"] += 1
+            return False
+        return True
+
+    def _drone(self, i: int) -> Drone:
+        return self.drones.setdefault(i, Drone(i))
+
+    def _bits(self, bits: list[int]) -> bool:
+        n = len(self.searched)
+        if len(bits) != (n + 7) // 8:
+            self.dropped["off_grid"] += 1
+            return False
+        for i in range(n):
+            if bits[i >> 3] >> (i & 7) & 1:
+                self._mark(i)
+        return True
+
+    def on_payload(self, data: bytes, now: float) -> Message | None:
+        """Decodes and applies one payload; returns the message, or None when it was counted and skipped."""
+        self.messages += 1
+        self._recent.append(now)
+        try:
+            msg = decode(data)
+        except VersionError:
+            self.dropped["version"] += 1
+            return None
+        except DecodeError:
+            self.dropped["undecodable"] += 1
+            return None
+        return msg if self.apply(msg, now) else None
+
+    def apply(self, msg: Message, now: float) -> bool:
+        """Merges one decoded message; False (and counted) when it was not usable."""
+        if self.start is None:
+            self.start = now
+        h = msg["header"]
+        if not self._accept_mission(h["mission"]):
+            return False
+        ((kind, v),) = msg["body"].items()
+        d = self._drone(h["sender"])
+        d.last_heard = now
+        if d.incarnation < h["incarnation"]:
+            d.incarnation = h["incarnation"]
+        ok = getattr(self, f"_on_{kind.lower()}")(d, v)
+        if ok:
+            self.by_kind[kind] += 1
+        else:
+            self.dropped["off_grid"] += 1
+        if not self.found_history or self.found_history[-1][1] != self.found:
+            self.found_history.append((now, self.found))
+        return ok
+
+    def _on_state(self, d: Drone, v: dict[str, Any]) -> bool:
+        x, y = v["x"], v["y"]
+        if not (x < self.heatmap.width and y < self.heatmap.height):
+            return False
+        if v["target"] is not None and not self._cell_ok(v["target"]):
+            return False
+        if v["round"] < d.round and d.x is not None:
+            return True  # an older state overtaken by a newer one
+        if (x, y) != (d.x, d.y):
+            d.trail.append((x, y))
+        d.x, d.y, d.round, d.mode, d.battery, d.target = x, y, v["round"], v["mode"], v["battery"], v["target"]
+        self._mark(y * self.heatmap.width + x)
+        if v["target"] is not None and v["target"] not in self.reached:
+            self.claims[d.id] = v["target"]
+        elif v["target"] is None:
+            self.claims.pop(d.id, None)
+        return True
+
+    def _on_searched(self, d: Drone, v: dict[str, Any]) -> bool:
+        cells = [vis["cell"] for vis in v["visits"]]
+        if not all(self._cell_ok(c) for c in cells):
+            return False
+        for c in cells:
+            self._mark(c)
+        return True
+
+    def _on_claim(self, d: Drone, v: dict[str, Any]) -> bool:
+        if not self._cell_ok(v["cell"]):
+            return False
+        if v["cell"] not in self.reached:
+            self.claims[d.id] = v["cell"]
+        return True
+
+    def _on_release(self, d: Drone, v: dict[str, Any]) -> bool:
+        if not self._cell_ok(v["cell"]):
+            return False
+        if self.claims.get(d.id) == v["cell"]:
+            del self.claims[d.id]
+        return True
+
+    def _on_reached(self, d: Drone, v: dict[str, Any]) -> bool:
+        cell = v["cell"]
+        if not self._cell_ok(cell):
+            return False
+        self.reached.setdefault(cell, d.id)
+        self._mark(cell)
+        for holder, c in list(self.claims.items()):
+            if c == cell:
+                del self.claims[holder]
+        return True
+
+    def _on_digest(self, d: Drone, v: dict[str, Any]) -> bool:
+        return self._bits(v["bits"])
+
+    def _on_snapshot(self, d: Drone, v: dict[str, Any]) -> bool:
+        if not self._bits(v["bits"]):
+            return False
+        self.snapshots += 1
+        for holder, _inc, _round, cell in v["claims"]:
+            if self._cell_ok(cell) and cell not in self.reached and holder not in self.claims:
+                self.claims[holder] = cell
+        return True
+
+    def on_liveliness(self, key: str, put: bool, now: float) -> bool:
+        """A liveliness token appeared (`put`) or went; False (and counted) for a foreign or odd key."""
+        m = _ALIVE.match(key)
+        if not m:
+            self.dropped["foreign"] += 1
+            return False
+        if not self._accept_mission(int(m.group(1), 16)):
+            return False
+        if self.start is None:
+            self.start = now
+        d = self._drone(int(m.group(2)))
+        inc = int(m.group(3), 16)
+        if put:
+            d.alive, d.incarnation = True, max(d.incarnation, inc)
+            self.ever_alive = True
+        elif inc >= d.incarnation:
+            d.alive = False
+            self.claims.pop(d.id, None)
+        return True
+
+
+def mission_of_key(key: str) -> int | None:
+    """The mission fingerprint in a data key `swarm/v1/<mission>/<kind>/<id>`, if it is one."""
+    m = _DATA.match(key)
+    return int(m.group(1), 16) if m else None
+
+
+def now() -> float:
+    """Wall-clock seconds (what recordings are stamped with)."""
+    return time.time()
