@@ -218,6 +218,17 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let ports = free_ports(args.agents)?;
+    // Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any drone
+    // starts: drone 0's address; the mission fingerprint tells this mission apart from others on the network.
+    let observer = format!(
+        "observer endpoint: tcp/127.0.0.1:{} (mission {:016x})",
+        ports[0], mission.fingerprint
+    );
+    if args.json {
+        eprintln!("{observer}");
+    } else {
+        println!("{observer}");
+    }
     let started = Instant::now();
     let mut children = Children(Vec::new());
     let mut paths = Vec::new();
