@@ -162,6 +162,10 @@ pub struct Tick {
     pub action: Option<Action>,
     /// Messages to publish, in order.
     pub out: Vec<Envelope>,
+    /// More than a lease passed since the previous tick (the process was hung or cut off), so the peers
+    /// presumed it dead: this tick announced it again without moving, and the caller should fetch the
+    /// peers' snapshots before the next one.
+    pub rejoined: bool,
 }
 
 /// One drone's decision logic and merged knowledge.
@@ -186,6 +190,9 @@ pub struct DroneCore {
     moves: u32,
     dead: bool,
     finished: bool,
+    last_tick: Option<u64>,
+    idle_ticks: u32,
+    rejoins: u32,
 }
 
 impl DroneCore {
@@ -221,6 +228,9 @@ impl DroneCore {
             moves: 0,
             dead: false,
             finished: false,
+            last_tick: None,
+            idle_ticks: 0,
+            rejoins: 0,
         }
     }
 
@@ -512,6 +522,21 @@ impl DroneCore {
     /// Plays one round: returns the move taken (if any) and the messages to publish.
     pub fn tick(&mut self, now: u64) -> Tick {
         let mut out = Vec::new();
+        let gap = self.last_tick.map(|t| now.saturating_sub(t));
+        self.last_tick = Some(now);
+        if gap.is_some_and(|g| g > self.cfg.lease_ms) && !self.done {
+            // Hung (or cut off) for longer than the lease: every peer presumed this drone dead and may
+            // have taken its targets. Announce it again (state and digest) and stay this tick; the peers
+            // accept it back, and the caller merges their snapshots before it moves on.
+            self.rejoins += 1;
+            out.push(self.state());
+            out.push(self.digest());
+            return Tick {
+                action: None,
+                out,
+                rejoined: true,
+            };
+        }
         self.check_done();
         if !self.done && self.round >= self.cfg.cap_rounds {
             // The cap ends the mission for this drone, short of the target.
@@ -526,9 +551,22 @@ impl DroneCore {
                     out.push(self.release(t));
                 }
                 out.push(self.snapshot(now));
+            } else {
+                // A stopped drone keeps repairing its peers: a peer cut off when this drone stopped
+                // (or that missed the final snapshot) still gets every cell and counter it searched.
+                self.idle_ticks += 1;
+                if self.cfg.digest_every > 0
+                    && self.idle_ticks.is_multiple_of(self.cfg.digest_every)
+                {
+                    out.push(self.snapshot(now));
+                }
             }
             out.push(self.state());
-            return Tick { action: None, out };
+            return Tick {
+                action: None,
+                out,
+                rejoined: false,
+            };
         }
         let me = self.cfg.id;
         let grid = Arc::clone(&self.grid);
@@ -619,7 +657,11 @@ impl DroneCore {
         if self.cfg.digest_every > 0 && self.round.is_multiple_of(self.cfg.digest_every) {
             out.push(self.digest());
         }
-        Tick { action, out }
+        Tick {
+            action,
+            out,
+            rejoined: false,
+        }
     }
 
     /// The targets of the live lower-id drones this round, which this drone must leave to them.
@@ -704,6 +746,11 @@ impl DroneCore {
     /// Current claimed target.
     pub fn target(&self) -> Option<Cell> {
         self.target
+    }
+
+    /// How often this drone found itself presumed dead (a tick more than a lease after the previous one).
+    pub fn rejoins(&self) -> u32 {
+        self.rejoins
     }
 
     /// Dropped inputs.

@@ -67,9 +67,9 @@ impl Membership {
                 Ok(())
             }
             Some(p) if p.incarnation == incarnation => {
-                if p.gone {
-                    return Err(Refusal::Stale);
-                }
+                // Heard again after its token went: a partition healed or a hung process resumed (a
+                // killed one never speaks again). It is live again, with the same incarnation.
+                p.gone = false;
                 p.last_heard = p.last_heard.max(now);
                 Ok(())
             }
@@ -194,11 +194,16 @@ mod tests {
         assert_eq!(m.accept(1, 11, 500), Err(Refusal::Conflict));
         m.gone(1, 10);
         assert!(!m.is_live(1, 600));
-        assert_eq!(m.accept(1, 10, 600), Err(Refusal::Stale));
         // After the first is gone, a later incarnation takes over; an earlier one never does.
         assert_eq!(m.accept(1, 9, 600), Err(Refusal::Stale));
         assert_eq!(m.accept(1, 11, 600), Ok(()));
         assert!(m.is_live(1, 700));
+        assert_eq!(m.accept(1, 10, 700), Err(Refusal::Conflict));
+        // A gone incarnation heard again (a healed partition, a resumed process) is live again.
+        m.gone(1, 11);
+        assert!(!m.is_live(1, 800));
+        assert_eq!(m.accept(1, 11, 800), Ok(()));
+        assert!(m.is_live(1, 800));
     }
 
     #[test]

@@ -1,0 +1,527 @@
+//! Deterministic simulation of the coordinator-free swarm: many `DroneCore`s exchanging real wire bytes
+//! over a simulated network that drops, duplicates, delays, reorders and partitions messages, while
+//! drones are killed, hung, restarted under the same id or join late. Every schedule comes from one seed.
+//!
+//! Invariants checked on every schedule:
+//! 1. no searched cell is ever lost: a drone's searched set never shrinks, and every cell published by a
+//!    survivor or delivered to one is in every survivor's final map;
+//! 2. after the network heals, every live drone holds every cell any live drone held at the heal within
+//!    a bounded number of ticks, and at the end all survivors hold the same map (searched set and counters);
+//! 3. once leases settle after the heal, no two live searching drones hold the same target;
+//! 4. the mission ends: every survivor stops (target or cap).
+//!
+//! A failing schedule prints its seed; `SIM_SEED=<seed> cargo test --release -p coordinator-free --test
+//! sim replay -- --nocapture` replays exactly that schedule. `SIM_SCHEDULES=<n>` changes how many run.
+
+use std::cmp::Reverse;
+use std::collections::{BTreeSet, BinaryHeap};
+use std::sync::Arc;
+
+use coordinator_free::drone::{DroneConfig, DroneCore};
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::policy::Policy;
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use swarm_proto::{Body, Envelope};
+
+const TICK_MS: u64 = 100;
+const LEASE_MS: u64 = 1000;
+const DIGEST_EVERY: u32 = 5;
+const MISSION: u64 = 0x51u64;
+
+/// The faults of one schedule, all drawn from its seed.
+#[derive(Clone, Debug)]
+struct Plan {
+    width: usize,
+    height: usize,
+    drones: usize,
+    /// Every fault ends before this tick; afterwards the network is perfect.
+    heal: u64,
+    loss: f64,
+    dup: f64,
+    max_delay_ms: u64,
+    /// (members of side A as a bit mask, from tick, to tick).
+    partition: Option<(u32, u64, u64)>,
+    /// (drone, tick).
+    kills: Vec<(usize, u64)>,
+    /// (drone, tick): a killed drone starts again under the same id, a new incarnation.
+    restart: Option<(usize, u64)>,
+    /// (drone, from tick, to tick): SIGSTOP then SIGCONT.
+    hang: Option<(usize, u64, u64)>,
+    /// (drone, tick): one more drone joins the mission under way.
+    late: Option<(usize, u64)>,
+}
+
+impl Plan {
+    fn draw(rng: &mut Xoshiro256PlusPlus) -> Plan {
+        let drones = rng.random_range(2..=6usize);
+        let heal = rng.random_range(10..70u64);
+        let mut p = Plan {
+            width: rng.random_range(8..=14),
+            height: rng.random_range(8..=14),
+            drones,
+            heal,
+            loss: [0.0, 0.05, 0.1, 0.3, 0.6][rng.random_range(0..5)],
+            dup: [0.0, 0.1, 0.3][rng.random_range(0..3)],
+            max_delay_ms: [0, 50, 150, 400][rng.random_range(0..4)],
+            partition: None,
+            kills: Vec::new(),
+            restart: None,
+            hang: None,
+            late: None,
+        };
+        if rng.random_bool(0.5) {
+            let mask = rng.random_range(1..(1u32 << drones) - 1);
+            let from = rng.random_range(0..heal - 5);
+            p.partition = Some((mask, from, rng.random_range(from + 1..heal)));
+        }
+        // Kill up to drones - 1, never all of them.
+        let kills = rng.random_range(0..drones.min(3));
+        let mut ids: Vec<usize> = (0..drones).collect();
+        for _ in 0..kills {
+            let d = ids.swap_remove(rng.random_range(0..ids.len()));
+            p.kills.push((d, rng.random_range(0..heal)));
+        }
+        if let Some(&(d, t)) = p.kills.first()
+            && t + 1 < heal
+            && rng.random_bool(0.5)
+        {
+            p.restart = Some((d, rng.random_range(t + 1..heal)));
+        }
+        if !ids.is_empty() && rng.random_bool(0.3) {
+            let d = ids[rng.random_range(0..ids.len())];
+            let from = rng.random_range(0..heal - 3);
+            p.hang = Some((d, from, rng.random_range(from + 1..heal)));
+        }
+        if rng.random_bool(0.3) {
+            p.late = Some((drones, rng.random_range(1..heal)));
+        }
+        p
+    }
+}
+
+struct Proc {
+    core: DroneCore,
+    alive: bool,
+    /// Cells this process ever published in a searched delta.
+    published: BTreeSet<u32>,
+    /// Cells delivered to this process (any message kind).
+    delivered: BTreeSet<u32>,
+    searched_before: u32,
+}
+
+/// A message in flight: (due ms, random order key) -> (to, bytes).
+type InFlight = BinaryHeap<Reverse<(u64, u64, usize, Vec<u8>)>>;
+
+#[derive(Default, Debug)]
+struct Stats {
+    faults: u64,
+    messages: u64,
+    lost: u64,
+    repair_ticks: u64,
+}
+
+fn grid(plan: &Plan, rng: &mut Xoshiro256PlusPlus) -> Arc<Grid> {
+    let n = plan.width * plan.height;
+    let mut w: Vec<f32> = (0..n)
+        .map(|_| {
+            if rng.random_bool(0.4) {
+                0.0
+            } else {
+                rng.random_range(1..=10) as f32
+            }
+        })
+        .collect();
+    w[n - 1] = 5.0;
+    Arc::new(Grid::new(plan.width, plan.height, w).expect("grid"))
+}
+
+fn cells_of(env: &Envelope) -> Vec<u32> {
+    match &env.body {
+        Body::Searched(s) => s.visits.iter().map(|v| v.cell).collect(),
+        Body::Reached(c) => vec![c.cell],
+        Body::Digest(d) => bits(&d.bits),
+        Body::Snapshot(s) => bits(&s.bits),
+        _ => Vec::new(),
+    }
+}
+
+fn bits(b: &[u8]) -> Vec<u32> {
+    (0..b.len() * 8)
+        .filter(|&i| b[i / 8] & (1 << (i % 8)) != 0)
+        .map(|i| i as u32)
+        .collect()
+}
+
+fn searched(core: &DroneCore) -> BTreeSet<u32> {
+    (0..core.map().len() as u32)
+        .filter(|&i| core.map().is_searched(i as usize))
+        .collect()
+}
+
+/// Runs one schedule; `Err` says which invariant broke.
+fn run(seed: u64) -> Result<Stats, String> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let plan = Plan::draw(&mut rng);
+    let g = grid(&plan, &mut rng);
+    let policy = Arc::new(
+        coordinator_free::bundled::policy()
+            .map_err(|e| e.to_string())?
+            .0,
+    );
+    let spawn = Cell::new(
+        rng.random_range(0..plan.width as i32),
+        rng.random_range(0..plan.height as i32),
+    );
+    let cap = (plan.width * plan.height) as u32;
+    let total = plan.drones + usize::from(plan.late.is_some());
+    let new_core = |id: usize, incarnation: u64| {
+        DroneCore::new(
+            DroneConfig {
+                id: id as u16,
+                incarnation,
+                mission: MISSION,
+                spawn,
+                target_found: 0.8,
+                cap_rounds: cap,
+                lease_ms: LEASE_MS,
+                digest_every: DIGEST_EVERY,
+                battery: None,
+            },
+            Arc::clone(&g),
+            Arc::clone(&policy),
+        )
+    };
+    let mut procs: Vec<Proc> = (0..total)
+        .map(|id| Proc {
+            core: new_core(id, 1000 + id as u64),
+            alive: id < plan.drones,
+            published: BTreeSet::new(),
+            delivered: BTreeSet::new(),
+            searched_before: 0,
+        })
+        .collect();
+    let mut stats = Stats {
+        faults: plan.kills.len() as u64
+            + u64::from(plan.partition.is_some())
+            + u64::from(plan.restart.is_some())
+            + u64::from(plan.hang.is_some())
+            + u64::from(plan.late.is_some()),
+        ..Stats::default()
+    };
+    let hung = |d: usize, t: u64| plan.hang.is_some_and(|(h, a, b)| h == d && t >= a && t < b);
+    let split = |a: usize, b: usize, t: u64| {
+        plan.partition.is_some_and(|(mask, from, to)| {
+            t >= from && t < to && ((mask >> a) & 1) != ((mask >> b) & 1)
+        })
+    };
+    // Who sees whose liveliness token: seen[j][i] = incarnation of i that j believes in.
+    let mut seen: Vec<Vec<Option<u64>>> = vec![vec![None; total]; total];
+    // Ticks since the link i-j was cut (partition or hang); the token goes after the lease.
+    let mut cut_since: Vec<Vec<Option<u64>>> = vec![vec![None; total]; total];
+    let mut net: InFlight = BinaryHeap::new();
+    let mut heal_union: Option<BTreeSet<u32>> = None;
+    let repair_bound = 2 * DIGEST_EVERY as u64 + 3;
+    let mut repaired_at: Option<u64> = None;
+    let mut all_done_at: Option<u64> = None;
+    let max_ticks = plan.heal + 4 * cap as u64 + 200;
+    let mut t = 0u64;
+    loop {
+        let now = t * TICK_MS;
+        let faulty = t < plan.heal;
+        // Process events: kills, restarts, late joins.
+        for &(d, kt) in &plan.kills {
+            if kt == t && procs[d].alive {
+                procs[d].alive = false;
+                let inc = procs[d].core.config().incarnation;
+                for (j, p) in procs.iter_mut().enumerate() {
+                    if j != d && seen[j][d] == Some(inc) {
+                        p.core.peer_gone(d as u16, inc);
+                        seen[j][d] = None;
+                    }
+                }
+            }
+        }
+        let joins: Vec<usize> = plan
+            .restart
+            .iter()
+            .chain(plan.late.iter())
+            .filter(|&&(_, jt)| jt == t)
+            .map(|&(d, _)| d)
+            .collect();
+        for d in joins {
+            if procs[d].alive {
+                continue;
+            }
+            let inc = procs[d].core.config().incarnation + 1;
+            procs[d].core = new_core(d, inc);
+            procs[d].alive = true;
+            procs[d].searched_before = 0;
+            // What the dead incarnation published but nobody received died with it.
+            procs[d].published.clear();
+            procs[d].delivered.clear();
+            // Before its first move it queries every reachable peer's snapshot.
+            for j in 0..total {
+                if j != d && procs[j].alive && !hung(j, t) && !split(d, j, t) {
+                    let snap = procs[j].core.snapshot(now).encode();
+                    let _ = procs[d].core.handle_bytes(&snap, now);
+                }
+            }
+        }
+        // Liveliness, as zenoh reports it: a killed peer goes at once, a cut-off one after the lease,
+        // and a token comes back when the link does.
+        for j in 0..total {
+            for i in 0..total {
+                if i == j || !procs[i].alive || !procs[j].alive {
+                    cut_since[j][i] = None;
+                    continue;
+                }
+                let cut = split(i, j, t) || hung(i, t) || hung(j, t);
+                let inc = procs[i].core.config().incarnation;
+                if cut {
+                    let since = *cut_since[j][i].get_or_insert(t);
+                    if (t - since) * TICK_MS >= LEASE_MS && seen[j][i] == Some(inc) && !hung(j, t) {
+                        procs[j].core.peer_gone(i as u16, inc);
+                        seen[j][i] = None;
+                    }
+                } else {
+                    cut_since[j][i] = None;
+                    if seen[j][i] != Some(inc) {
+                        if let Some(old) = seen[j][i] {
+                            procs[j].core.peer_gone(i as u16, old);
+                        }
+                        let _ = procs[j].core.peer_alive(i as u16, inc, now);
+                        seen[j][i] = Some(inc);
+                    }
+                }
+            }
+        }
+        // Deliveries due.
+        let mut kept = Vec::new();
+        while let Some(Reverse((due, _, _, _))) = net.peek() {
+            if *due > now {
+                break;
+            }
+            let Some(Reverse((due, key, to, bytes))) = net.pop() else {
+                break;
+            };
+            if !procs[to].alive {
+                continue;
+            }
+            if hung(to, t) {
+                // A stopped process's socket buffers; it reads them when it resumes.
+                kept.push(Reverse((due, key, to, bytes)));
+                continue;
+            }
+            stats.messages += 1;
+            if procs[to].core.handle_bytes(&bytes, now).is_ok()
+                && let Ok(env) = Envelope::decode(&bytes, MISSION)
+            {
+                procs[to].delivered.extend(cells_of(&env));
+            }
+        }
+        net.extend(kept);
+        // Ticks.
+        let mut order: Vec<usize> = (0..total).collect();
+        for i in (1..order.len()).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        for &d in &order {
+            if !procs[d].alive || hung(d, t) {
+                continue;
+            }
+            let tick = procs[d].core.tick(now);
+            if tick.rejoined {
+                // Told it was presumed dead: it catches up from the peers' snapshots before moving on.
+                for j in 0..total {
+                    if j != d && procs[j].alive && !hung(j, t) && !split(d, j, t) {
+                        let snap = procs[j].core.snapshot(now).encode();
+                        let _ = procs[d].core.handle_bytes(&snap, now);
+                    }
+                }
+            }
+            for env in &tick.out {
+                if let Body::Searched(s) = &env.body {
+                    procs[d].published.extend(s.visits.iter().map(|v| v.cell));
+                }
+                let bytes = env.encode();
+                for to in 0..total {
+                    if to == d || !procs[to].alive || split(d, to, t) {
+                        continue;
+                    }
+                    let (loss, dup, delay) = if faulty {
+                        (plan.loss, plan.dup, plan.max_delay_ms)
+                    } else {
+                        (0.0, 0.0, 0)
+                    };
+                    if rng.random_bool(loss) {
+                        stats.lost += 1;
+                        continue;
+                    }
+                    let copies = if rng.random_bool(dup) { 2 } else { 1 };
+                    for _ in 0..copies {
+                        let due = now + rng.random_range(0..=delay);
+                        net.push(Reverse((due, rng.random(), to, bytes.clone())));
+                    }
+                }
+            }
+        }
+        // Invariant 1: no drone's searched set ever shrinks.
+        for (d, p) in procs.iter_mut().enumerate() {
+            let n = p.core.map().searched_count();
+            if p.alive && n < p.searched_before {
+                return Err(format!("drone {d}'s searched set shrank at tick {t}"));
+            }
+            p.searched_before = n;
+        }
+        let live: Vec<usize> = (0..total).filter(|&d| procs[d].alive).collect();
+        // Invariant 2: after the heal, every live drone catches up with what any held at the heal.
+        if t == plan.heal {
+            let mut u = BTreeSet::new();
+            for &d in &live {
+                u.extend(searched(&procs[d].core));
+            }
+            heal_union = Some(u);
+        }
+        if let Some(u) = &heal_union
+            && repaired_at.is_none()
+        {
+            if live
+                .iter()
+                .all(|&d| searched(&procs[d].core).is_superset(u))
+            {
+                repaired_at = Some(t);
+                stats.repair_ticks = t - plan.heal;
+            } else if t > plan.heal + repair_bound {
+                return Err(format!(
+                    "maps not repaired {repair_bound} ticks after the heal at tick {}",
+                    plan.heal
+                ));
+            }
+        }
+        // Invariant 3: once leases settled after the heal, one live holder per target.
+        if t > plan.heal + LEASE_MS / TICK_MS + 2 {
+            let mut held = BTreeSet::new();
+            for &d in &live {
+                let c = &procs[d].core;
+                if let Some(tg) = c.target().filter(|_| !c.is_done())
+                    && !held.insert((tg.x, tg.y))
+                {
+                    return Err(format!("two live drones hold target {tg:?} at tick {t}"));
+                }
+            }
+        }
+        if live.iter().all(|&d| procs[d].core.is_done()) && t >= plan.heal {
+            let at = *all_done_at.get_or_insert(t);
+            if t >= at + 2 * DIGEST_EVERY as u64 + 2 {
+                break;
+            }
+        } else {
+            all_done_at = None;
+        }
+        if t >= max_ticks {
+            return Err(format!(
+                "mission did not end within {max_ticks} ticks (invariant 4)"
+            ));
+        }
+        t += 1;
+    }
+    // Invariants 1 and 2 at the end.
+    let live: Vec<usize> = (0..total).filter(|&d| procs[d].alive).collect();
+    let mut required = BTreeSet::new();
+    for &d in &live {
+        required.extend(procs[d].published.iter().copied());
+        required.extend(procs[d].delivered.iter().copied());
+    }
+    let first = &procs[live[0]].core;
+    for &d in &live {
+        let s = searched(&procs[d].core);
+        if let Some(c) = required.difference(&s).next() {
+            return Err(format!("survivor {d} lost searched cell {c}"));
+        }
+        if procs[d].core.map() != first.map() {
+            return Err(format!(
+                "survivors {} and {d} ended with different maps",
+                live[0]
+            ));
+        }
+    }
+    Ok(stats)
+}
+
+fn check(seed: u64) -> Result<Stats, String> {
+    match std::panic::catch_unwind(|| run(seed)) {
+        Ok(r) => r,
+        Err(e) => Err(format!(
+            "panicked: {}",
+            e.downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default()
+        )),
+    }
+}
+
+#[test]
+fn thousands_of_faulty_schedules_keep_every_invariant() {
+    let n: u64 = std::env::var("SIM_SCHEDULES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2000);
+    let base: u64 = std::env::var("SIM_BASE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let started = std::time::Instant::now();
+    let mut failures = Vec::new();
+    let mut totals = Stats::default();
+    let mut max_repair = 0;
+    for seed in base..base + n {
+        match check(seed) {
+            Ok(s) => {
+                totals.faults += s.faults;
+                totals.messages += s.messages;
+                totals.lost += s.lost;
+                max_repair = max_repair.max(s.repair_ticks);
+            }
+            Err(e) => {
+                eprintln!(
+                    "schedule failed: seed {seed}: {e}\n  replay: SIM_SEED={seed} cargo test --release -p coordinator-free --test sim replay -- --nocapture"
+                );
+                failures.push(seed);
+            }
+        }
+    }
+    eprintln!(
+        "{n} schedules in {:.1} s: {} faults injected (kills, restarts, hangs, partitions, late joins), {} messages delivered, {} dropped by the network, longest repair {} ticks after the heal, {} failed",
+        started.elapsed().as_secs_f64(),
+        totals.faults,
+        totals.messages,
+        totals.lost,
+        max_repair,
+        failures.len()
+    );
+    assert!(failures.is_empty(), "failing seeds: {failures:?}");
+}
+
+#[test]
+fn replay() {
+    let Some(seed) = std::env::var("SIM_SEED").ok().and_then(|s| s.parse().ok()) else {
+        return;
+    };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    eprintln!("seed {seed}: {:?}", Plan::draw(&mut rng));
+    let a = check(seed);
+    let b = check(seed);
+    eprintln!("{a:?}");
+    assert_eq!(format!("{a:?}"), format!("{b:?}"), "a replay is exact");
+    assert!(a.is_ok(), "{a:?}");
+}
+
+#[test]
+fn one_schedule_replays_exactly() {
+    for seed in [1, 7, 42] {
+        let (a, b) = (check(seed), check(seed));
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+}
