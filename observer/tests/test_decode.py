@@ -1,0 +1,128 @@
+"""The Python decoder against the Rust golden vectors, and bad payloads (counted and skipped, never fatal)."""
+
+from __future__ import annotations
+
+import json
+import random
+from pathlib import Path
+
+import pytest
+
+from swarm_observer import heatmap
+from swarm_observer.decode import DecodeError, VersionError, decode, encode
+from swarm_observer.state import MissionState
+
+REPO = Path(__file__).resolve().parents[2]
+GOLDEN = REPO / "swarm-proto" / "tests" / "golden"
+NAMES = ["state", "searched", "claim", "release", "reached", "digest", "snapshot"]
+
+
+def golden(name: str) -> tuple[bytes, dict]:
+    return (GOLDEN / f"{name}.bin").read_bytes(), json.loads((GOLDEN / f"{name}.json").read_text())
+
+
+def test_every_golden_vector_is_present() -> None:
+    index = (GOLDEN / "index.txt").read_text().split()
+    assert index[::2] == NAMES, "a message kind was added or renamed: decode it here too"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_golden_bin_decodes_to_the_golden_json(name: str) -> None:
+    data, expected = golden(name)
+    assert decode(data) == expected
+    assert encode(expected) == data
+
+
+def test_index_hex_matches_the_bin_files() -> None:
+    for line in (GOLDEN / "index.txt").read_text().splitlines():
+        name, hexed = line.split()
+        assert (GOLDEN / f"{name}.bin").read_bytes().hex() == hexed
+
+
+def _state_msg(mission: int = 7, sender: int = 1, x: int = 2, y: int = 3, target: int | None = None) -> dict:
+    return {
+        "header": {"version": 1, "mission": mission, "sender": sender, "incarnation": 99},
+        "body": {"State": {"round": 4, "x": x, "y": y, "battery": None, "mode": "Searching", "target": target}},
+    }
+
+
+BAD = {
+    "empty": b"",
+    "truncated": golden("state")[0][:-1],
+    "trailing": golden("claim")[0] + b"\x00",
+    "option tag 2": golden("state")[0][:-3] + b"\x02" + golden("state")[0][-2:],
+    "unknown body": bytes.fromhex("01ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x00\x00",
+    "u16 overflow": b"\xff\xff\x7f",
+    "endless varint": b"\x01" + b"\xff" * 11,
+    "huge vector": bytes.fromhex("01ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_bad_payloads_raise_a_decode_error_naming_the_cause(name: str) -> None:
+    with pytest.raises(DecodeError) as e:
+        decode(BAD[name])
+    assert str(e.value)
+
+
+def test_another_version_is_recognised_from_the_header() -> None:
+    msg = _state_msg()
+    msg["header"]["version"] = 2
+    with pytest.raises(VersionError, match="version 2"):
+        decode(encode(msg))
+
+
+def test_random_bytes_never_escape_as_anything_but_decode_errors() -> None:
+    rng = random.Random(5)
+    good = [golden(n)[0] for n in NAMES]
+    for i in range(3000):
+        if i % 2:
+            b = bytearray(rng.choice(good))
+            b[rng.randrange(len(b))] = rng.randrange(256)
+            data = bytes(b[: rng.randrange(len(b) + 1)])
+        else:
+            data = bytes(rng.randrange(256) for _ in range(rng.randrange(40)))
+        try:
+            decode(data)
+        except DecodeError:
+            pass
+
+
+def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
+    st = MissionState(heatmap.load(), mission=7)
+    for data in BAD.values():
+        assert st.on_payload(data, 1.0) is None
+    assert st.dropped["undecodable"] == len(BAD)
+    other_version = _state_msg()
+    other_version["header"]["version"] = 3
+    assert st.on_payload(encode(other_version), 1.0) is None
+    assert st.on_payload(encode(_state_msg(mission=8)), 1.0) is None
+    assert st.on_payload(encode(_state_msg(x=30)), 1.0) is None
+    assert st.on_payload(encode(_state_msg(target=900)), 1.0) is None
+    assert not st.on_liveliness("swarm/v1/zz/alive/1/x", True, 1.0)
+    assert st.dropped == {"undecodable": len(BAD), "version": 1, "foreign": 2, "off_grid": 2}
+    assert st.on_payload(encode(_state_msg(target=95)), 2.0) is not None
+    assert st.drones[1].x == 2 and st.claims == {1: 95}
+    assert st.searched[3 * 30 + 2] == 1
+
+
+def test_the_first_mission_heard_is_followed_when_none_is_given() -> None:
+    st = MissionState(heatmap.load())
+    st.on_payload(encode(_state_msg(mission=11)), 1.0)
+    st.on_payload(encode(_state_msg(mission=12)), 1.0)
+    assert st.mission == 11 and st.dropped["foreign"] == 1
+
+
+def test_the_bundled_heatmap_copy_matches_the_repo_and_the_drones_total() -> None:
+    shipped = heatmap.PACKAGE_DATA / heatmap.DEFAULT_NAME
+    assert shipped.read_bytes() == (REPO / "assets" / "heatmaps" / heatmap.DEFAULT_NAME).read_bytes()
+    hm = heatmap.load(shipped)
+    assert (hm.width, hm.height) == (30, 30)
+    assert hm.total == pytest.approx(691.0)  # coordinator-free's bundled test: total_weight() == 691
+
+
+def test_a_bad_heatmap_names_file_and_line(tmp_path: Path) -> None:
+    p = tmp_path / "bad.csv"
+    p.write_text("1,2\n3,x\n")
+    with pytest.raises(heatmap.HeatmapError, match=r"bad.csv: line 2"):
+        heatmap.load(p)
