@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Runs a mission with N drones, one container each, and prints the swarm summary.
+#   docker/run.sh [N]        (default 4); exit code 0 when the mission succeeded
+# Builds the image (docker/build-image.sh), writes docker/compose.generated.yaml (docker/compose.sh N),
+# starts the drones with compose, waits for every drone to exit, summarises their reports (bind-mounted
+# into docker/out/reports) and removes the containers and the network. Every docker/compose.sh setting
+# (SWARM_TICK_MS, SWARM_TARGET, SWARM_MISSION, SWARM_HEATMAP, SWARM_POLICY, SWARM_OBSERVER_PORT, ...) applies.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+n=${1:-4}
+export SWARM_IMAGE=${SWARM_IMAGE:-swarm-node:local}
+export SWARM_PROJECT=${SWARM_PROJECT:-swarm}
+export SWARM_REPORTS=${SWARM_REPORTS:-$PWD/docker/out/reports}
+if docker compose version >/dev/null 2>&1; then compose=(docker compose); else compose=(docker-compose); fi
+docker/build-image.sh "$SWARM_IMAGE"
+file=docker/compose.generated.yaml
+docker/compose.sh "$n" > "$file"
+rm -rf "$SWARM_REPORTS"
+mkdir -p "$SWARM_REPORTS"
+# The drones run as uid 10001 (the image's user) and write their reports here.
+chown 10001:10001 "$SWARM_REPORTS" 2>/dev/null || chmod 0777 "$SWARM_REPORTS"
+dc() { "${compose[@]}" -p "$SWARM_PROJECT" -f "$file" "$@"; }
+cleanup() { dc down --volumes --remove-orphans >/dev/null 2>&1 || true; }
+trap cleanup EXIT
+cleanup
+dc up -d --quiet-pull 2>/dev/null || dc up -d
+port=$(docker port "$SWARM_PROJECT-drone0" 7447/tcp | head -n1)
+echo "observer endpoint: tcp/$port (drone 0; peer or client mode, multicast scouting off)"
+mapfile -t ids < <(dc ps -q)
+codes=$(docker wait "${ids[@]}")
+if [[ $(tr -d ' 0\n' <<<"$codes") != "" ]]; then
+  echo "a drone exited with an error; last log lines:" >&2
+  for id in "${ids[@]}"; do docker logs --tail 5 "$id" 2>&1 | sed "s/^/$(docker inspect -f '{{.Name}}' "$id" | tr -d /): /" >&2; done
+fi
+target/release/swarm-node summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"
