@@ -1,0 +1,215 @@
+//! Property-based fuzzing of decode + merge: arbitrary bytes, mutated real messages and arbitrary message
+//! sequences go into a live `DroneCore`. Nothing may panic, a rejected input never changes the map or the
+//! claims, and an accepted one never removes a searched cell. Runs in CI with a bounded number of cases
+//! (`PROPTEST_CASES` raises it for a longer fuzzing session).
+
+use std::sync::Arc;
+
+use coordinator_free::drone::{DroneConfig, DroneCore};
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::policy::Policy;
+use proptest::prelude::*;
+use swarm_proto::{
+    Body, ClaimMsg, Digest, DroneCounts, Envelope, Header, Mode, PROTOCOL_VERSION, Searched,
+    Snapshot, State, Visit,
+};
+
+const MISSION: u64 = 0xf0f0;
+
+fn drone() -> DroneCore {
+    let w: Vec<f32> = (0..100).map(|i| ((i * 7) % 11) as f32).collect();
+    let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
+    let mut d = DroneCore::new(
+        DroneConfig {
+            id: 1,
+            incarnation: 77,
+            mission: MISSION,
+            spawn: Cell::new(4, 4),
+            target_found: 0.8,
+            cap_rounds: 100,
+            lease_ms: 1000,
+            digest_every: 5,
+            battery: None,
+        },
+        g,
+        Arc::new(Policy::default()),
+    );
+    for r in 0..3 {
+        d.tick(r * 100);
+    }
+    d
+}
+
+/// Real messages of every kind from a small swarm, as bytes.
+fn corpus() -> Vec<Vec<u8>> {
+    let mut d = drone();
+    let mut out: Vec<Vec<u8>> = Vec::new();
+    for r in 3..8 {
+        out.extend(d.tick(r * 100).out.iter().map(Envelope::encode));
+    }
+    out.push(d.snapshot(800).encode());
+    out.push(d.digest().encode());
+    out
+}
+
+fn small() -> impl Strategy<Value = u32> {
+    prop_oneof![0u32..120, any::<u32>()]
+}
+
+fn visits() -> impl Strategy<Value = Vec<Visit>> {
+    prop::collection::vec(
+        (small(), 0u32..5).prop_map(|(cell, count)| Visit { cell, count }),
+        0..4,
+    )
+}
+
+fn bits() -> impl Strategy<Value = Vec<u8>> {
+    prop_oneof![
+        prop::collection::vec(any::<u8>(), 13..=13),
+        prop::collection::vec(any::<u8>(), 0..20),
+    ]
+}
+
+fn body() -> impl Strategy<Value = Body> {
+    let mode = prop_oneof![
+        Just(Mode::Waiting),
+        Just(Mode::Searching),
+        Just(Mode::Done),
+        Just(Mode::Ready),
+        Just(Mode::Dead),
+    ];
+    let claim = || (0u32..50, small()).prop_map(|(round, cell)| ClaimMsg { round, cell });
+    prop_oneof![
+        (
+            0u32..50,
+            0u16..12,
+            0u16..12,
+            mode,
+            prop::option::of(small())
+        )
+            .prop_map(|(round, x, y, mode, target)| Body::State(State {
+                round,
+                x,
+                y,
+                battery: None,
+                mode,
+                target,
+            })),
+        (0u32..50, 0u32..50, visits()).prop_map(|(seq, round, visits)| Body::Searched(Searched {
+            seq,
+            round,
+            visits
+        })),
+        claim().prop_map(Body::Claim),
+        claim().prop_map(Body::Release),
+        claim().prop_map(Body::Reached),
+        (0u32..50, bits()).prop_map(|(round, bits)| Body::Digest(Digest {
+            round,
+            searched: 0,
+            bits
+        })),
+        (
+            0u32..50,
+            bits(),
+            prop::collection::vec(
+                (0u16..5, visits()).prop_map(|(drone, visits)| DroneCounts { drone, visits }),
+                0..3
+            ),
+            prop::collection::vec((0u16..5, 0u64..3, 0u32..50, small()), 0..3),
+        )
+            .prop_map(|(round, bits, counts, claims)| Body::Snapshot(Snapshot {
+                round,
+                bits,
+                counts,
+                claims,
+            })),
+    ]
+}
+
+fn envelope() -> impl Strategy<Value = Envelope> {
+    (
+        prop_oneof![9 => Just(PROTOCOL_VERSION), 1 => any::<u16>()],
+        prop_oneof![9 => Just(MISSION), 1 => any::<u64>()],
+        0u16..5,
+        0u64..3,
+        body(),
+    )
+        .prop_map(|(version, mission, sender, incarnation, body)| Envelope {
+            header: Header {
+                version,
+                mission,
+                sender,
+                incarnation,
+            },
+            body,
+        })
+}
+
+/// Feeds bytes in; checks the rules; returns whether they were accepted.
+fn feed(d: &mut DroneCore, bytes: &[u8], now: u64) -> Result<bool, TestCaseError> {
+    let (map, claims) = (d.map().clone(), d.claims().clone());
+    let ok = d.handle_bytes(bytes, now).is_ok();
+    if ok {
+        for i in 0..map.len() {
+            prop_assert!(
+                !map.is_searched(i) || d.map().is_searched(i),
+                "cell {i} lost"
+            );
+        }
+    } else {
+        prop_assert_eq!(&map, d.map(), "a rejected input changed the map");
+        prop_assert_eq!(&claims, d.claims(), "a rejected input changed the claims");
+    }
+    Ok(ok)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn arbitrary_bytes_never_panic_or_change_state_when_rejected(bytes in prop::collection::vec(any::<u8>(), 0..200)) {
+        let mut d = drone();
+        feed(&mut d, &bytes, 300)?;
+    }
+
+    #[test]
+    fn mutated_real_messages_never_panic(pick in any::<prop::sample::Index>(), edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>(), 0u8..3), 1..6)) {
+        let c = corpus();
+        let mut bytes = c[pick.index(c.len())].clone();
+        for (at, b, op) in edits {
+            let i = at.index(bytes.len() + 1);
+            match op {
+                0 if i < bytes.len() => bytes[i] = b,
+                1 => bytes.insert(i, b),
+                _ => bytes.truncate(i),
+            }
+        }
+        let mut d = drone();
+        feed(&mut d, &bytes, 300)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+    /// Arbitrary message sequences interleaved with ticks and liveliness events.
+    #[test]
+    fn arbitrary_message_sequences_keep_the_rules(msgs in prop::collection::vec((envelope(), 0u8..10), 1..60)) {
+        let mut d = drone();
+        let mut now = 300;
+        for (env, op) in msgs {
+            now += 37;
+            match op {
+                0 => { d.tick(now); }
+                1 => { let _ = d.peer_alive(env.header.sender, env.header.incarnation, now); }
+                2 => d.peer_gone(env.header.sender, env.header.incarnation),
+                _ => {}
+            }
+            feed(&mut d, &env.encode(), now)?;
+            // Whatever it heard, the drone still decides without panicking, on the grid.
+            let t = d.tick(now);
+            prop_assert!(t.out.iter().all(|m| Envelope::decode(&m.encode(), MISSION).is_ok()));
+            prop_assert!(d.pos().x >= 0 && d.pos().x < 10 && d.pos().y >= 0 && d.pos().y < 10);
+        }
+    }
+}
