@@ -19,7 +19,6 @@ use std::sync::Arc;
 
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
-use coordinator_free::policy::Policy;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use swarm_proto::{Body, Envelope};
@@ -160,6 +159,7 @@ fn searched(core: &DroneCore) -> BTreeSet<u32> {
 }
 
 /// Runs one schedule; `Err` says which invariant broke.
+#[allow(clippy::needless_range_loop)]
 fn run(seed: u64) -> Result<Stats, String> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let plan = Plan::draw(&mut rng);
