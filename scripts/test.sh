@@ -11,3 +11,7 @@ if cargo nextest --version >/dev/null 2>&1; then
 else
   cargo test --release --workspace --no-fail-fast
 fi
+# The Python observer (observer/): its own venv (.venv), tested against the swarm-node binary built above.
+[ -x .venv/bin/python ] || python3 -m venv .venv || { python3 -m pip install -q virtualenv && python3 -m virtualenv -q .venv; }
+.venv/bin/python -m pip install -q -e 'observer[test]'
+.venv/bin/python -m pytest -q -p no:cacheprovider observer/tests
