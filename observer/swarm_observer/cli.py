@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from . import heatmap as heatmaps
-from .decode import DecodeError, VersionError, decode
+from .decode import DecodeError, decode
 from .record import Recorder, RecordingError, read
 from .state import MissionState
 
@@ -63,8 +63,6 @@ def replay_parser() -> argparse.ArgumentParser:
 
 def gui_pyplot() -> Any:
     """pyplot with an interactive backend, or a UsageError saying what to use instead."""
-    import matplotlib
-
     try:
         import matplotlib.pyplot as plt
     except ImportError as e:  # a configured GUI backend whose toolkit is missing
@@ -75,7 +73,6 @@ def gui_pyplot() -> Any:
             f"no GUI backend for a live window (matplotlib chose {backend!r}: no display, or no Tk/Qt); "
             "use --text for a status line a second, or --text --snapshot OUT.png for a picture at the end"
         )
-    _ = matplotlib
     return plt
 
 
@@ -86,20 +83,21 @@ def _feed(st: MissionState, ev: Any, rec: Recorder | None) -> None:
         if rec:
             rec.write({"type": ev.kind, "t": ev.t, "key": ev.key})
         return
+    before = dict(st.dropped)
     msg = st.on_payload(ev.payload, ev.t)
     if rec is None:
         return
     if msg is not None:
         rec.write({"type": "msg", "t": ev.t, "key": ev.key, "via": ev.kind, "msg": msg})
-    else:
+        return
+    causes = [k for k, n in st.dropped.items() if n > before.get(k, 0)]
+    reason = ",".join(causes) or "unusable"
+    if "undecodable" in causes or "version" in causes:
         try:
             decode(ev.payload)
-            reason = "foreign or off the grid"
-        except VersionError as e:
-            reason = str(e)
         except DecodeError as e:
-            reason = str(e)
-        rec.write({"type": "bad", "t": ev.t, "key": ev.key, "reason": reason, "hex": ev.payload[:256].hex()})
+            reason += f": {e}"
+    rec.write({"type": "bad", "t": ev.t, "key": ev.key, "reason": reason, "hex": ev.payload[:256].hex()})
 
 
 def watch(argv: list[str]) -> int:

@@ -82,7 +82,6 @@ class Link:
             self.session.declare_subscriber(data_key, self._on_data),
             self.session.liveliness().declare_subscriber(alive_key, self._on_alive, history=True),
         ]
-        self._lock = threading.Lock()
 
     def _put(self, ev: Event) -> None:
         try:

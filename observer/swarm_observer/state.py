@@ -19,7 +19,6 @@ from .heatmap import Heatmap
 
 TRAIL = 400
 _ALIVE = re.compile(r"^swarm/v1/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
-_DATA = re.compile(r"^swarm/v1/([0-9a-f]{16})/([a-z]+)/(\d+)$")
 
 
 @dataclass
@@ -123,7 +122,6 @@ class MissionState:
     def _bits(self, bits: list[int]) -> bool:
         n = len(self.searched)
         if len(bits) != (n + 7) // 8:
-            self.dropped["off_grid"] += 1
             return False
         for i in range(n):
             if bits[i >> 3] >> (i & 7) & 1:
@@ -144,6 +142,12 @@ class MissionState:
             return None
         return msg if self.apply(msg, now) else None
 
+    def _poi(self, cell: int) -> str | None:
+        """Why a claim/release/reached cell is unusable (off the grid, or of zero weight), or None."""
+        if not self._cell_ok(cell):
+            return "off_grid"
+        return None if self.heatmap.weights[cell] > 0 else "unknown_poi"
+
     def apply(self, msg: Message, now: float) -> bool:
         """Merges one decoded message; False (and counted) when it was not usable."""
         if self.start is None:
@@ -152,27 +156,28 @@ class MissionState:
         if not self._accept_mission(h["mission"]):
             return False
         ((kind, v),) = msg["body"].items()
-        d = self._drone(h["sender"])
-        d.last_heard = now
-        if d.incarnation < h["incarnation"]:
-            d.incarnation = h["incarnation"]
-        ok = getattr(self, f"_on_{kind.lower()}")(d, v)
-        if ok:
+        # A drone enters the view with its first usable message, so forged senders leave no trace.
+        d = self.drones.get(h["sender"]) or Drone(h["sender"])
+        cause = getattr(self, f"_on_{kind.lower()}")(d, v)
+        if cause is None:
             self.by_kind[kind] += 1
+            self.drones.setdefault(d.id, d)
+            d.last_heard = now
+            d.incarnation = max(d.incarnation, h["incarnation"])
         else:
-            self.dropped["off_grid"] += 1
+            self.dropped[cause] += 1
         if not self.found_history or self.found_history[-1][1] != self.found:
             self.found_history.append((now, self.found))
-        return ok
+        return cause is None
 
-    def _on_state(self, d: Drone, v: dict[str, Any]) -> bool:
+    def _on_state(self, d: Drone, v: dict[str, Any]) -> str | None:
         x, y = v["x"], v["y"]
         if not (x < self.heatmap.width and y < self.heatmap.height):
-            return False
+            return "off_grid"
         if v["target"] is not None and not self._cell_ok(v["target"]):
-            return False
+            return "off_grid"
         if v["round"] < d.round and d.x is not None:
-            return True  # an older state overtaken by a newer one
+            return None  # an older state overtaken by a newer one
         if (x, y) != (d.x, d.y):
             d.trail.append((x, y))
         d.x, d.y, d.round, d.mode, d.battery, d.target = x, y, v["round"], v["mode"], v["battery"], v["target"]
@@ -181,52 +186,52 @@ class MissionState:
             self.claims[d.id] = v["target"]
         elif v["target"] is None:
             self.claims.pop(d.id, None)
-        return True
+        return None
 
-    def _on_searched(self, d: Drone, v: dict[str, Any]) -> bool:
+    def _on_searched(self, d: Drone, v: dict[str, Any]) -> str | None:
         cells = [vis["cell"] for vis in v["visits"]]
         if not all(self._cell_ok(c) for c in cells):
-            return False
+            return "off_grid"
         for c in cells:
             self._mark(c)
-        return True
+        return None
 
-    def _on_claim(self, d: Drone, v: dict[str, Any]) -> bool:
-        if not self._cell_ok(v["cell"]):
-            return False
+    def _on_claim(self, d: Drone, v: dict[str, Any]) -> str | None:
+        if (cause := self._poi(v["cell"])) is not None:
+            return cause
         if v["cell"] not in self.reached:
             self.claims[d.id] = v["cell"]
-        return True
+        return None
 
-    def _on_release(self, d: Drone, v: dict[str, Any]) -> bool:
-        if not self._cell_ok(v["cell"]):
-            return False
+    def _on_release(self, d: Drone, v: dict[str, Any]) -> str | None:
+        if (cause := self._poi(v["cell"])) is not None:
+            return cause
         if self.claims.get(d.id) == v["cell"]:
             del self.claims[d.id]
-        return True
+        return None
 
-    def _on_reached(self, d: Drone, v: dict[str, Any]) -> bool:
+    def _on_reached(self, d: Drone, v: dict[str, Any]) -> str | None:
         cell = v["cell"]
-        if not self._cell_ok(cell):
-            return False
+        if (cause := self._poi(cell)) is not None:
+            return cause
         self.reached.setdefault(cell, d.id)
         self._mark(cell)
         for holder, c in list(self.claims.items()):
             if c == cell:
                 del self.claims[holder]
-        return True
+        return None
 
-    def _on_digest(self, d: Drone, v: dict[str, Any]) -> bool:
-        return self._bits(v["bits"])
+    def _on_digest(self, d: Drone, v: dict[str, Any]) -> str | None:
+        return None if self._bits(v["bits"]) else "off_grid"
 
-    def _on_snapshot(self, d: Drone, v: dict[str, Any]) -> bool:
+    def _on_snapshot(self, d: Drone, v: dict[str, Any]) -> str | None:
         if not self._bits(v["bits"]):
-            return False
+            return "off_grid"
         self.snapshots += 1
         for holder, _inc, _round, cell in v["claims"]:
             if self._cell_ok(cell) and cell not in self.reached and holder not in self.claims:
                 self.claims[holder] = cell
-        return True
+        return None
 
     def on_liveliness(self, key: str, put: bool, now: float) -> bool:
         """A liveliness token appeared (`put`) or went; False (and counted) for a foreign or odd key."""
@@ -247,12 +252,6 @@ class MissionState:
             d.alive = False
             self.claims.pop(d.id, None)
         return True
-
-
-def mission_of_key(key: str) -> int | None:
-    """The mission fingerprint in a data key `swarm/v1/<mission>/<kind>/<id>`, if it is one."""
-    m = _DATA.match(key)
-    return int(m.group(1), 16) if m else None
 
 
 def now() -> float:

@@ -100,7 +100,10 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
     assert st.on_payload(encode(_state_msg(x=30)), 1.0) is None
     assert st.on_payload(encode(_state_msg(target=900)), 1.0) is None
     assert not st.on_liveliness("swarm/v1/zz/alive/1/x", True, 1.0)
-    assert st.dropped == {"undecodable": len(BAD), "version": 1, "foreign": 2, "off_grid": 2}
+    claim_zero = {"header": _state_msg()["header"], "body": {"Claim": {"round": 1, "cell": 0}}}
+    assert st.heatmap.weights[0] == 0 and st.on_payload(encode(claim_zero), 1.0) is None
+    assert st.dropped == {"undecodable": len(BAD), "version": 1, "foreign": 2, "off_grid": 2, "unknown_poi": 1}
+    assert not st.drones, "a rejected message must not add a drone"
     assert st.on_payload(encode(_state_msg(target=95)), 2.0) is not None
     assert st.drones[1].x == 2 and st.claims == {1: 95}
     assert st.searched[3 * 30 + 2] == 1
