@@ -15,3 +15,6 @@ fi
 [ -x .venv/bin/python ] || python3 -m venv .venv || { python3 -m pip install -q virtualenv && python3 -m virtualenv -q .venv; }
 .venv/bin/python -m pip install -q -e 'observer[test]'
 .venv/bin/python -m pytest -q -p no:cacheprovider observer/tests
+# Containers (docker/): builds the FROM-scratch image from the binary above, runs 4 drones with compose, kills,
+# disconnects and pauses some mid-mission. Prints "SKIPPED: no Docker engine ..." (and runs nothing) without one.
+docker/test.sh
