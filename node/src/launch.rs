@@ -41,6 +41,22 @@ pub struct LaunchArgs {
     /// Print only the JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Inject faults, comma-separated (rounds count from the first tick):
+    /// `kill:N@R` kill -9 N drones at round R; `stop:N@A-B` SIGSTOP N drones at round A, SIGCONT at B;
+    /// `restart:N@R` start N killed drones again under the same id (a new incarnation);
+    /// `partition:0-3|4-7@A-B` the two groups ignore each other's messages from round A to B;
+    /// `loss:P%` every drone drops P% of the messages it receives.
+    /// Kill, stop and restart are real signals and processes. Partition and loss are simulated inside
+    /// each receiving node (it drops the samples itself): the links stay up.
+    /// Example: kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%
+    #[arg(long, value_name = "SPEC", verbatim_doc_comment)]
+    pub chaos: Option<crate::chaos::Chaos>,
+    /// Seed of the chaos choices (which drones, which messages); default: the mission's --seed.
+    #[arg(long)]
+    pub chaos_seed: Option<u64>,
+    /// With --chaos, first run the same mission without chaos and report its rounds to target.
+    #[arg(long)]
+    pub compare: bool,
 }
 
 /// Child processes killed when dropped, so no drone outlives a failed launcher or test.
@@ -193,6 +209,7 @@ pub fn summarise(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         latency_p99_ms: percentile(&lat, 99.0),
         cpu_per_drone: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
         wall_s,
+        chaos: Default::default(),
         drones: reports,
     }
 }
@@ -204,6 +221,19 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     }
     // Check the mission here once, so a bad file fails before N processes start.
     let mission = args.mission.load()?;
+    let rounds_without_chaos = match (&args.chaos, args.compare) {
+        (Some(_), true) => {
+            let clean = LaunchArgs {
+                chaos: None,
+                compare: false,
+                report: None,
+                dir: None,
+                ..args.clone()
+            };
+            launch(&clean)?.rounds_to_target
+        }
+        _ => None,
+    };
     let exe = std::env::current_exe().context("locating the swarm-node binary")?;
     let (dir, temporary) = match &args.dir {
         Some(d) => (d.clone(), false),
@@ -232,21 +262,71 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     let started = Instant::now();
     let mut children = Children(Vec::new());
     let mut paths = Vec::new();
-    for id in 0..args.agents {
-        let report = dir.join(format!("drone-{id}.json"));
-        let _ = std::fs::remove_file(&report);
-        let mut cmd = Command::new(&exe);
-        cmd.args(run_args(
+    let chaos_seed = args.chaos_seed.unwrap_or(args.mission.seed);
+    let started_files: Vec<PathBuf> = (0..args.agents)
+        .map(|id| dir.join(format!("started-{id}")))
+        .collect();
+    let mut director = args
+        .chaos
+        .clone()
+        .map(|c| crate::chaos::Director::new(c, chaos_seed, args.tick_ms, started_files.clone()));
+    // The `run` arguments of drone `id`'s `k`-th process, with the chaos flags when chaos is on.
+    let drone_args = |id: usize, k: usize, report: &Path| {
+        let mut a = run_args(
             id,
             &ports,
             &args.mission,
             args.tick_ms,
-            &report,
+            report,
             args.timeout_s,
-        ))
-        .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null());
+        );
+        let journal = dir.join(format!("drone-{id}-{k}.journal"));
+        if let Some(c) = &args.chaos {
+            a.extend([
+                "--chaos-seed".into(),
+                chaos_seed.to_string(),
+                "--started-file".into(),
+                started_files[id].display().to_string(),
+                "--journal".into(),
+                journal.display().to_string(),
+            ]);
+            if let Some(p) = c.loss() {
+                a.extend(["--chaos-loss".into(), p.to_string()]);
+            }
+            if let Some(p) = c.partition_arg() {
+                a.extend(["--chaos-partition".into(), p]);
+            }
+        }
+        (a, journal)
+    };
+    let spawn_drone = |args_: Vec<String>| {
+        let mut cmd = Command::new(&exe);
+        cmd.args(args_)
+            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null());
+        if std::env::var_os("RUST_LOG").is_none() {
+            cmd.env("RUST_LOG", "warn,zenoh=off");
+        }
+        cmd.spawn()
+    };
+    for id in 0..args.agents {
+        let report = dir.join(format!("drone-{id}.json"));
+        let _ = std::fs::remove_file(&report);
+        let (run, journal) = drone_args(id, 0, &report);
+        if let Some(d) = director.as_mut() {
+            d.procs.push(crate::chaos::Incarnation {
+                id,
+                journal,
+                killed: false,
+                stopped: false,
+            });
+        }
+        let mut cmd = Command::new(&exe);
+        cmd.args(run)
+            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null());
         if std::env::var_os("RUST_LOG").is_none() {
             // zenoh logs ~10 harmless errors when many peers stop at once; keep them out of the way.
             cmd.env("RUST_LOG", "warn,zenoh=off");
@@ -260,6 +340,28 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     let deadline = started + Duration::from_secs(args.timeout_s + 5);
     let mut exited = vec![None; args.agents];
     while exited.iter().any(Option::is_none) && Instant::now() < deadline {
+        if let Some(d) = director.as_mut() {
+            d.step(&mut children.0, &exited, |id, kids, procs| {
+                let report = dir.join(format!("drone-{id}.json"));
+                let k = procs.iter().filter(|p| p.id == id).count();
+                let (run, journal) = drone_args(id, k, &report);
+                kids.push(spawn_drone(run).with_context(|| format!("restarting drone {id}"))?);
+                procs.push(crate::chaos::Incarnation {
+                    id,
+                    journal,
+                    killed: false,
+                    stopped: false,
+                });
+                Ok(())
+            })?;
+            exited.resize(children.0.len(), None);
+            paths.resize(children.0.len(), PathBuf::new());
+            for (i, p) in d.procs.iter().enumerate() {
+                if paths[i].as_os_str().is_empty() {
+                    paths[i] = dir.join(format!("drone-{}.json", p.id));
+                }
+            }
+        }
         for (i, c) in children.0.iter_mut().enumerate() {
             if exited[i].is_none()
                 && let Ok(Some(status)) = c.try_wait()
@@ -284,10 +386,14 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
             None => tracing::warn!(drone = i, "no readable report"),
         }
     }
+    let mut summary = summarise(args.agents, reports, mission.target, wall_s);
+    if let (Some(d), Some(c)) = (&director, &args.chaos) {
+        d.summarise(&mut summary, &c.spec);
+        summary.chaos.rounds_without_chaos = rounds_without_chaos;
+    }
     if temporary {
         let _ = std::fs::remove_dir_all(&dir);
     }
-    let summary = summarise(args.agents, reports, mission.target, wall_s);
     if let Some(p) = &args.report {
         write_json(p, &summary)?;
     }
@@ -325,6 +431,19 @@ pub fn print_summary(s: &Summary) {
         "final maps identical: {} (searched sets identical: {})",
         s.maps_identical, s.searched_identical
     );
+    if let Some(spec) = &s.chaos.chaos {
+        let c = &s.chaos;
+        println!("chaos {spec}: {}", c.faults_applied.join("; "));
+        println!(
+            "drones lost {}, cells searched by drones that died {}, cells lost {}, rounds to target without chaos {}, repair after the partition healed {} ms",
+            c.drones_lost,
+            c.cells_by_dead,
+            c.cells_lost,
+            c.rounds_without_chaos
+                .map_or("- (--compare)".into(), |r| r.to_string()),
+            c.repair_ms.map_or("-".into(), |r| r.to_string()),
+        );
+    }
 }
 
 impl LaunchArgs {

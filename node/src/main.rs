@@ -1,6 +1,7 @@
 //! `swarm-node`: one search drone per process over Zenoh, peer to peer, no central node.
 
 mod bench;
+mod chaos;
 mod inject;
 mod launch;
 mod mission;

@@ -105,6 +105,19 @@ pub struct DroneReport {
     pub late_join: bool,
     /// Snapshot replies it received as a late joiner.
     pub snapshot_replies: u32,
+    /// Times it found itself presumed dead (hung past the lease) and rejoined.
+    #[serde(default)]
+    pub rejoins: u32,
+    /// Received messages dropped by injected chaos (loss, partition).
+    #[serde(default)]
+    pub chaos_dropped: u64,
+    /// After an injected partition healed: ms until a digest or snapshot of every peer of the other side
+    /// merged here.
+    #[serde(default)]
+    pub repair_ms: Option<u64>,
+    /// Its final merged searched set, as the digest bitset in hex.
+    #[serde(default)]
+    pub searched_bits: String,
     /// Distinct peers seen.
     pub peers_seen: usize,
     /// Peers live when it stopped.
@@ -158,6 +171,9 @@ pub struct Summary {
     pub cpu_per_drone: Option<f64>,
     /// Wall-clock seconds from start to the last exit.
     pub wall_s: f64,
+    /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
+    #[serde(flatten, default)]
+    pub chaos: crate::chaos::ChaosSummary,
     /// The per-drone reports.
     pub drones: Vec<DroneReport>,
 }

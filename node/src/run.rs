@@ -60,6 +60,9 @@ pub struct RunArgs {
     /// Write this drone's JSON report here.
     #[arg(long, env = "SWARM_REPORT")]
     pub report: Option<PathBuf>,
+    /// Fault injection the launcher's `--chaos` passes down (hidden).
+    #[command(flatten)]
+    pub chaos: crate::chaos::NodeChaos,
 }
 
 /// What the zenoh callbacks hand to the main task.
@@ -202,9 +205,20 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
     let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
     let msg_tx = tx.clone();
     let msg_overflow = overflow.clone();
+    let loss = args.chaos.chaos_loss.map(|p| {
+        std::sync::Arc::new(crate::chaos::LossFilter::new(
+            p,
+            args.chaos.chaos_seed,
+            args.id,
+        ))
+    });
+    let msg_loss = loss.clone();
     let _sub = session
         .declare_subscriber(topics::all(fp))
         .callback(move |sample| {
+            if msg_loss.as_ref().is_some_and(|l| l.drop_next()) {
+                return;
+            }
             let bytes = sample.payload().to_bytes().into_owned();
             if msg_tx.try_send(Event::Msg(bytes)).is_err() {
                 msg_overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -272,6 +286,20 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         bytes_received: 0,
         sent_at: Vec::new(),
         merged_at: Vec::new(),
+        partition: match &args.chaos.chaos_partition {
+            Some(p) => crate::chaos::Partition::parse(p, args.id)?,
+            None => None,
+        },
+        journal: match &args.chaos.journal {
+            Some(p) => Some(
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(p)
+                    .with_context(|| format!("opening {}", p.display()))?,
+            ),
+            None => None,
+        },
     };
 
     // The start barrier. Phase 1: wait until data (a state) has arrived from every expected peer, which
@@ -293,7 +321,14 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
             .count()
     };
     let expected = args.agents_expected.saturating_sub(1);
-    while ready(&core) < expected && Instant::now() < wait_until {
+    let flying = |core: &DroneCore| {
+        core.members().all().any(|(_, p)| {
+            p.state
+                .is_some_and(|s| !matches!(s.mode, Mode::Waiting | Mode::Ready))
+        })
+    };
+    // A mission already under way (a late joiner, a restart) does not wait for drones that may be dead.
+    while ready(&core) < expected && !flying(&core) && Instant::now() < wait_until {
         tokio::select! {
             _ = beat.tick() => {
                 let st = core.waiting_state(heard(&core) >= expected);
@@ -318,37 +353,12 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
     }
     info!(peers = node.seen.len(), wait_ms, "starting mission");
 
-    // A late joiner (some peer is past waiting) catches up from the others' snapshots. The query runs in
-    // the background and its replies come through the event queue like any message, so the first tick
-    // does not wait for the slowest peer.
-    let under_way = core.members().live(now_ms()).any(|(_, p)| {
-        p.state
-            .is_some_and(|s| !matches!(s.mode, Mode::Waiting | Mode::Ready))
-    });
-    let snapshot_replies = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+    // A late joiner (some peer is past waiting) catches up from the others' snapshots before its first
+    // move (the replies take a few ms; the query gives up after 500 ms).
+    let under_way = flying(&core);
+    let mut snapshot_replies = 0u32;
     if under_way {
-        let (session, tx) = (session.clone(), tx.clone());
-        let replies_seen = snapshot_replies.clone();
-        tokio::spawn(async move {
-            match session
-                .get(topics::snapshot_all(fp))
-                .target(QueryTarget::All)
-                .consolidation(ConsolidationMode::None)
-                .timeout(Duration::from_millis(1000))
-                .await
-            {
-                Ok(replies) => {
-                    while let Ok(reply) = replies.recv_async().await {
-                        if let Ok(sample) = reply.result() {
-                            let bytes = sample.payload().to_bytes().into_owned();
-                            replies_seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                            let _ = tx.try_send(Event::Msg(bytes));
-                        }
-                    }
-                }
-                Err(e) => warn!("snapshot query failed: {e}"),
-            }
-        });
+        snapshot_replies += fetch_snapshots(&session, &mut core, &mut node, now_ms()).await;
     }
 
     // Tick in phase with the wall clock (at multiples of --tick-ms), so drones sharing a clock decide
@@ -368,6 +378,13 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
                 let t = core.tick(now_ms());
                 for m in &t.out {
                     node.publish(&publishers, m).await;
+                }
+                node.after_tick(&core, &t, &args.chaos);
+                if t.rejoined {
+                    // Hung past the lease: the peers presumed this drone dead. It has announced itself
+                    // again; it catches up from their snapshots before its next move.
+                    warn!("presumed dead by the peers (hung past the lease); rejoining");
+                    snapshot_replies += fetch_snapshots(&session, &mut core, &mut node, now_ms()).await;
                 }
                 debug!(round = core.round(), action = ?t.action, found = core.found(), "tick");
                 if core.is_done() {
@@ -422,7 +439,19 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
             overflow.load(std::sync::atomic::Ordering::Relaxed),
         ),
         late_join: under_way,
-        snapshot_replies: snapshot_replies.load(std::sync::atomic::Ordering::Relaxed),
+        snapshot_replies,
+        rejoins: core.rejoins(),
+        chaos_dropped: loss
+            .as_ref()
+            .map_or(0, |l| l.dropped.load(std::sync::atomic::Ordering::Relaxed))
+            + node.partition.as_ref().map_or(0, |p| p.dropped),
+        repair_ms: node.partition.as_ref().and_then(|p| p.repair_ms),
+        searched_bits: core
+            .map()
+            .bits()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect(),
         peers_seen: node.seen.len(),
         peers_live_at_end: core.live_peers(now),
         wait_ms,
@@ -467,9 +496,76 @@ struct Node {
     bytes_received: u64,
     sent_at: Vec<(u32, u64)>,
     merged_at: Vec<(u16, u32, u64)>,
+    partition: Option<crate::chaos::Partition>,
+    journal: Option<std::fs::File>,
+}
+
+/// Queries every peer's snapshot and merges the replies; returns how many arrived.
+async fn fetch_snapshots(
+    session: &zenoh::Session,
+    core: &mut DroneCore,
+    node: &mut Node,
+    now: u64,
+) -> u32 {
+    let fp = core.config().mission;
+    let mut n = 0;
+    match session
+        .get(topics::snapshot_all(fp))
+        .target(QueryTarget::All)
+        .consolidation(ConsolidationMode::None)
+        .timeout(Duration::from_millis(500))
+        .await
+    {
+        Ok(replies) => {
+            while let Ok(reply) = replies.recv_async().await {
+                if let Ok(sample) = reply.result() {
+                    n += 1;
+                    let bytes = sample.payload().to_bytes().into_owned();
+                    node.event(core, Event::Msg(bytes), now).await;
+                }
+            }
+        }
+        Err(e) => warn!("snapshot query failed: {e}"),
+    }
+    n
 }
 
 impl Node {
+    /// Chaos bookkeeping after a tick: the start file, the journal of published cells, the partition.
+    fn after_tick(
+        &mut self,
+        core: &DroneCore,
+        t: &coordinator_free::drone::Tick,
+        c: &crate::chaos::NodeChaos,
+    ) {
+        if let Some(p) = &c.started_file
+            && core.round() <= 1
+            && !p.exists()
+        {
+            let tmp = p.with_extension("tmp");
+            if std::fs::write(&tmp, (wall_us() / 1000).to_string()).is_ok() {
+                let _ = std::fs::rename(&tmp, p);
+            }
+        }
+        if let Some(j) = self.journal.as_mut() {
+            use std::io::Write;
+            let mut lines = String::new();
+            for m in &t.out {
+                if let Body::Searched(s) = &m.body {
+                    for v in &s.visits {
+                        lines.push_str(&format!("{}\n", v.cell));
+                    }
+                }
+            }
+            if !lines.is_empty() {
+                let _ = j.write_all(lines.as_bytes());
+            }
+        }
+        if let Some(p) = self.partition.as_mut() {
+            p.tick(core);
+        }
+    }
+
     async fn publish(
         &mut self,
         publishers: &HashMap<&'static str, zenoh::pubsub::Publisher<'static>>,
@@ -496,6 +592,15 @@ impl Node {
                 self.messages_received += 1;
                 self.bytes_received += bytes.len() as u64;
                 let r = core.decode(&bytes).and_then(|env| {
+                    let sender = env.header.sender;
+                    if let Some(p) = self.partition.as_mut() {
+                        if p.cuts(core, sender) {
+                            return Ok(None);
+                        }
+                        if matches!(env.body, Body::Digest(_) | Body::Snapshot(_)) {
+                            p.merged_repair(sender);
+                        }
+                    }
                     let delta = match &env.body {
                         Body::Searched(s) => Some((env.header.sender, s.seq)),
                         _ => None,
