@@ -25,7 +25,7 @@ trap cleanup EXIT
 cleanup
 dc up -d --quiet-pull 2>/dev/null || dc up -d
 port=$(docker port "$SWARM_PROJECT-drone0" 7447/tcp | head -n1)
-echo "observer endpoint: tcp/$port (drone 0; peer or client mode, multicast scouting off)"
+echo "observer endpoint: tcp/$port (drone 0; e.g. ./scripts/observer.sh --connect tcp/$port)"
 mapfile -t ids < <(dc ps -q)
 codes=$(docker wait "${ids[@]}")
 if [[ $(tr -d ' 0\n' <<<"$codes") != "" ]]; then
