@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 tag=${1:-swarm-node:local}
 uid=10001
 cargo build --release --bin swarm-node
-bin=target/release/swarm-node
+bin=${CARGO_TARGET_DIR:-target}/release/swarm-node
 ctx=$(mktemp -d "${TMPDIR:-/tmp}/swarm-image.XXXXXX")
 trap 'rm -rf "$ctx"' EXIT
 root=$ctx/rootfs

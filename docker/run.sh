@@ -32,4 +32,4 @@ if [[ $(tr -d ' 0\n' <<<"$codes") != "" ]]; then
   echo "a drone exited with an error; last log lines:" >&2
   for id in "${ids[@]}"; do docker logs --tail 5 "$id" 2>&1 | sed "s/^/$(docker inspect -f '{{.Name}}' "$id" | tr -d /): /" >&2; done
 fi
-target/release/swarm-node summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"
+"${CARGO_TARGET_DIR:-target}/release/swarm-node" summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"
