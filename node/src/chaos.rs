@@ -458,6 +458,14 @@ impl Director {
                 self.stop_ends.remove(k);
             }
         }
+        // Nobody left to wait for: resume the stopped drones now rather than at their round.
+        let others_running =
+            (0..self.procs.len()).any(|i| running(&self.procs, i) && !self.procs[i].stopped);
+        if !others_running {
+            for s in &mut self.stop_ends {
+                s.0 = 0;
+            }
+        }
         for f in 0..self.chaos.faults.len() {
             if self.done[f] {
                 continue;
@@ -467,7 +475,10 @@ impl Director {
                 Fault::Kill { n, at } | Fault::Restart { n, at } => (n, at),
                 Fault::Stop { n, from, .. } => (n, from),
                 Fault::Partition { .. } | Fault::Loss { .. } => {
+                    // Applied by every node itself, from its first tick.
                     self.done[f] = true;
+                    self.applied
+                        .push(format!("in every node, at the receiver: {fault:?}"));
                     continue;
                 }
             };
