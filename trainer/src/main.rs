@@ -17,7 +17,12 @@ use trainer::{bench, commands};
 
 /// Train, evaluate and benchmark the drone swarm's shared Q-learning policy.
 #[derive(Parser)]
-#[command(name = "swarm-train", version, about, long_about = None)]
+#[command(
+    name = "swarm-train",
+    version,
+    about = "Train, evaluate and benchmark the drone swarm's shared Q-learning policy",
+    long_about = None
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -257,6 +262,7 @@ struct MissionArgs {
 impl MissionArgs {
     fn config(&self) -> Result<trainer::eval::EvalConfig> {
         anyhow::ensure!(self.agents >= 1, "--agents must be at least 1");
+        anyhow::ensure!(self.episodes >= 1, "--episodes must be at least 1");
         anyhow::ensure!(
             self.target > 0.0 && self.target <= 1.0,
             "--target must be in (0, 1]"
@@ -487,6 +493,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Suite(a) => {
+            if a.episodes == 0 {
+                return Err(UsageError("--episodes must be at least 1".into()).into());
+            }
             let agents = match a.agents.as_str() {
                 "auto" => None,
                 n => match n.parse::<usize>() {
