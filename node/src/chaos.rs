@@ -140,7 +140,7 @@ impl std::str::FromStr for Chaos {
                     let (a, b) = groups.split_once('|').with_context(|| {
                         format!("partition: expected two groups A|B, got {groups:?}")
                     })?;
-                    let (from, to) = range(&r, kind)?;
+                    let (from, to) = range(r, kind)?;
                     Fault::Partition {
                         a: group(a)?,
                         b: group(b)?,
