@@ -13,6 +13,8 @@
 #   SWARM_OBSERVER_PORT [7447] (host port on 127.0.0.1 to drone 0; empty: any free port)
 #   SWARM_MISSION [default]  SWARM_TICK_MS [100]  SWARM_TARGET [0.8]  SWARM_MAX_SECONDS [120]
 #   SWARM_HEATMAP, SWARM_POLICY: host files, mounted read-only into every drone (default: the bundled ones)
+#   SWARM_JOURNAL=1: each drone also lists every cell it publishes as searched in /reports/journal-<id>.txt
+#     (a test instrument: the ground truth for "no cell lost" when a drone is killed)
 set -euo pipefail
 n=${1:?usage: docker/compose.sh N}
 if ! [[ $n =~ ^[0-9]+$ ]] || ((n < 1 || n > 200)); then
@@ -54,6 +56,9 @@ for ((i = 0; i < n; i++)); do
     read_only: true
     cap_drop: [ALL]
     security_opt: ["no-new-privileges:true"]
+YAML
+  if [[ ${SWARM_JOURNAL:-} == 1 ]]; then echo "    command: [run, --journal, /reports/journal-$i.txt]"; fi
+  cat <<YAML
     environment:
       SWARM_ID: "$i"
       SWARM_LISTEN: tcp/$(ip "$i"):7447

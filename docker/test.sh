@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Container test (run by scripts/test.sh): builds the image, starts 4 drones with compose, and mid-mission
 # kills one (`docker kill`), cuts another off its network for a few seconds (`docker network disconnect`,
-# then `connect`), then freezes a third past its lease (`docker pause`, `unpause`). The survivors must complete the mission with identical maps that keep every cell the
-# killed drone searched. Removes every container, network, image tag and file it created, even on failure.
+# then `connect`), then freezes a third past its lease (`docker pause`, `unpause`). The survivors must
+# complete the mission with identical maps in which no cell any drone published as searched is missing
+# (each drone's journal, the killed one's included). Removes every container, network, image tag and file it
+# created, even on failure.
 # Without a reachable Docker engine it prints "SKIPPED: ..." and exits 0 without running anything.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,7 +20,7 @@ t0=$SECONDS
 id=$$
 export SWARM_IMAGE=swarm-node:test-$id SWARM_PROJECT=swarmtest$id
 export SWARM_SUBNET=172.30.$((100 + id % 100)) SWARM_OBSERVER_PORT='' SWARM_TICK_MS=100 SWARM_TARGET=0.95
-export SWARM_MISSION=container-test SWARM_MAX_SECONDS=90
+export SWARM_MISSION=container-test SWARM_MAX_SECONDS=90 SWARM_JOURNAL=1
 work=$(mktemp -d "${TMPDIR:-/tmp}/swarm-docker-test.XXXXXX")
 export SWARM_REPORTS=$work/reports
 file=$work/compose.yaml
@@ -45,7 +47,7 @@ trap cleanup EXIT
 
 # The committed 4-drone compose file is what the generator prints.
 diff <(SWARM_REPORTS=./out/reports SWARM_IMAGE= SWARM_PROJECT= SWARM_SUBNET= SWARM_OBSERVER_PORT=7447 \
-  SWARM_TICK_MS= SWARM_TARGET= SWARM_MISSION= SWARM_MAX_SECONDS= docker/compose.sh 4 | tail -n +3) \
+  SWARM_TICK_MS= SWARM_TARGET= SWARM_MISSION= SWARM_MAX_SECONDS= SWARM_JOURNAL= docker/compose.sh 4 | tail -n +3) \
   <(tail -n +5 docker/compose.yaml) >/dev/null || fail "docker/compose.yaml differs from docker/compose.sh 4"
 
 log=$(docker/build-image.sh "$SWARM_IMAGE" 2>&1) || { echo "$log" >&2; fail "image not built"; }
@@ -92,10 +94,20 @@ for x in r:
     assert x["peers_seen"] == 3, f"drone {x['id']} saw {x['peers_seen']} peers"
     assert x["dropped"]["undecodable"] == 0, x["dropped"]
 assert len({x["map_hash"] for x in r}) == 1, "final maps differ: " + str([x["searched_cells"] for x in r])
+# Zero cells lost: every cell any drone published as searched (its journal), the killed one's included, is
+# searched in every survivor's final map.
+journal = {i: {int(l) for l in open(f"{d}/journal-{i}.txt") if l.strip()} for i in range(4)}
+assert journal[3], "the killed drone searched nothing"
+every = set().union(*journal.values())
+for x in r:
+    bits = bytes.fromhex(x["searched_bits"])
+    lost = [c for c in every if not bits[c // 8] >> (c % 8) & 1]
+    assert not lost, f"drone {x['id']} lost {len(lost)} cells: {sorted(lost)[:10]}"
 land = [dict((k, v) for k, v in x["landings"]) for x in r]
 killed = [l.get(3, 0) for l in land]
 assert killed[0] > 0 and len(set(killed)) == 1, f"the killed drone's landings differ or are lost: {killed}"
-print(f"survivors agree: {r[0]['searched_cells']} cells searched, found {r[0]['found']:.3f}, "
+print(f"survivors agree: {r[0]['searched_cells']} cells searched, none of the {len(every)} published lost "
+      f"({len(journal[3])} by the killed drone), found {r[0]['found']:.3f}, "
       f"killed drone's {killed[0]} landings kept, rounds {[x['rounds'] for x in r]}, "
       f"stale inputs dropped {[x['dropped']['stale'] for x in r]}")
 PY
