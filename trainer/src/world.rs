@@ -291,11 +291,6 @@ impl<'g> World<'g> {
         valid_mask(self.grid, self.drones[id].pos)
     }
 
-    /// Whether drone `id` still follows its planner (battery allowing).
-    pub fn is_searching(&self, id: usize) -> bool {
-        self.drones[id].battery.is_none_or(|b| b.is_searching())
-    }
-
     /// Lands drone `id` on `c`: returns the reward and applies the reward rule.
     fn land(&mut self, id: usize, c: Cell) -> f32 {
         let i = self.grid.index(c);
