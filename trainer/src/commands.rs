@@ -221,7 +221,11 @@ pub fn eval(
         let view = TrajectoryView {
             grid,
             paths,
-            pois: pois.clone(),
+            // Static POIs only guide under seed guidance; under claims they would mislead.
+            pois: match cfg.rules.guidance {
+                coordinator_free::guidance::Guidance::SeedPois => pois.clone(),
+                coordinator_free::guidance::Guidance::Claims => Vec::new(),
+            },
             title: format!("episode 0 trajectories ({who})"),
         };
         let title = format!(
