@@ -24,8 +24,11 @@ printf 'root:x:0:0:root:/:/nonexistent\nswarm:x:%s:%s:swarm drone:/:/nonexistent
 printf 'root:x:0:\nswarm:x:%s:\n' "$uid" > "$root/etc/group"
 cp docker/Dockerfile "$ctx/Dockerfile"
 # The classic builder: BuildKit is an optional plugin, and a COPY-only scratch image gains nothing from it.
+old=$(docker image inspect -f '{{.Id}}' "$tag" 2>/dev/null || true)
 if ! log=$(DOCKER_BUILDKIT=0 docker build -q -t "$tag" "$ctx" 2>&1); then
   echo "$log" >&2
   exit 1
 fi
+# A rebuild under the same tag leaves the previous image untagged: remove it (unless a container uses it).
+if [[ -n $old && $old != "$(docker image inspect -f '{{.Id}}' "$tag")" ]]; then docker rmi "$old" >/dev/null 2>&1 || true; fi
 echo "built image $tag ($(docker image inspect -f '{{.Size}}' "$tag" | awk '{ printf "%.1f MB", $1 / 1e6 }'))" >&2

@@ -13,7 +13,7 @@ export SWARM_PROJECT=${SWARM_PROJECT:-swarm}
 export SWARM_REPORTS=${SWARM_REPORTS:-$PWD/docker/out/reports}
 if docker compose version >/dev/null 2>&1; then compose=(docker compose); else compose=(docker-compose); fi
 docker/build-image.sh "$SWARM_IMAGE"
-file=docker/compose.generated.yaml
+file=${SWARM_COMPOSE_FILE:-docker/compose.generated.yaml}
 docker/compose.sh "$n" > "$file"
 rm -rf "$SWARM_REPORTS"
 mkdir -p "$SWARM_REPORTS"

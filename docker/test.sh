@@ -38,7 +38,8 @@ cleanup() {
   set +e
   [[ -f $file ]] && dc down --volumes --remove-orphans >/dev/null 2>&1
   for i in 0 1 2 3; do docker rm -f "$(c "$i")" >/dev/null 2>&1; done
-  docker network rm "$net" >/dev/null 2>&1
+  for i in 0 1 2; do docker rm -f "$SWARM_PROJECT-run-drone$i" >/dev/null 2>&1; done
+  docker network rm "$net" "$SWARM_PROJECT-run-net" >/dev/null 2>&1
   docker rmi -f "$SWARM_IMAGE" >/dev/null 2>&1
   rm -rf "$work"
   true
@@ -53,6 +54,13 @@ diff <(SWARM_REPORTS=./out/reports SWARM_IMAGE= SWARM_PROJECT= SWARM_SUBNET= SWA
 log=$(docker/build-image.sh "$SWARM_IMAGE" 2>&1) || { echo "$log" >&2; fail "image not built"; }
 tail -n1 <<<"$log"
 [[ $(docker image inspect -f '{{.Config.User}}' "$SWARM_IMAGE") == 10001:10001 ]] || fail "image runs as root"
+# The README's command: docker/run.sh N runs a mission and prints the summary (its own names, a free port).
+out=$(SWARM_PROJECT=$SWARM_PROJECT-run SWARM_SUBNET=172.30.$((200 + id % 50)) SWARM_REPORTS=$work/run-reports \
+  SWARM_COMPOSE_FILE=$work/run-compose.yaml SWARM_TICK_MS=50 SWARM_TARGET=0.8 SWARM_JOURNAL= \
+  docker/run.sh 3 2>&1) || { echo "$out" >&2; fail "docker/run.sh 3 exited non-zero"; }
+grep -q "mission succeeded: 3 drones (3 reported)" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: no success"; }
+grep -q "final maps identical: true" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: maps differ"; }
+echo "docker/run.sh 3: $(grep -o 'mission succeeded.*' <<<"$out")"
 mkdir -p "$SWARM_REPORTS"
 chown 10001:10001 "$SWARM_REPORTS" 2>/dev/null || chmod 0777 "$SWARM_REPORTS"
 docker/compose.sh 4 > "$file"
