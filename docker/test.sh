@@ -19,7 +19,16 @@ else echo "SKIPPED: no Docker Compose (neither 'docker compose' nor docker-compo
 t0=$SECONDS
 id=$$
 export SWARM_IMAGE=swarm-node:test-$id SWARM_PROJECT=swarmtest$id
-export SWARM_SUBNET=172.30.$((100 + id % 100)) SWARM_OBSERVER_PORT='' SWARM_TICK_MS=100 SWARM_TARGET=0.95
+# Two private /24s no route on this host uses yet (docker adds a route for each of its networks).
+free_subnet() {
+  local x
+  for ((x = $1; x < $1 + 50; x++)); do
+    ip -4 route 2>/dev/null | grep -q "^172\.30\.$x\." || { echo "172.30.$x"; return; }
+  done
+  echo "172.30.$1"
+}
+run_subnet=$(free_subnet $((200 + id % 50)))
+export SWARM_SUBNET=$(free_subnet $((100 + id % 50))) SWARM_OBSERVER_PORT='' SWARM_TICK_MS=100 SWARM_TARGET=0.95
 export SWARM_MISSION=container-test SWARM_MAX_SECONDS=90 SWARM_JOURNAL=1
 work=$(mktemp -d "${TMPDIR:-/tmp}/swarm-docker-test.XXXXXX")
 export SWARM_REPORTS=$work/reports
@@ -55,7 +64,7 @@ log=$(docker/build-image.sh "$SWARM_IMAGE" 2>&1) || { echo "$log" >&2; fail "ima
 tail -n1 <<<"$log"
 [[ $(docker image inspect -f '{{.Config.User}}' "$SWARM_IMAGE") == 10001:10001 ]] || fail "image runs as root"
 # The README's command: docker/run.sh N runs a mission and prints the summary (its own names, a free port).
-out=$(SWARM_PROJECT=$SWARM_PROJECT-run SWARM_SUBNET=172.30.$((200 + id % 50)) SWARM_REPORTS=$work/run-reports \
+out=$(SWARM_PROJECT=$SWARM_PROJECT-run SWARM_SUBNET=$run_subnet SWARM_REPORTS=$work/run-reports \
   SWARM_COMPOSE_FILE=$work/run-compose.yaml SWARM_TICK_MS=50 SWARM_TARGET=0.8 SWARM_JOURNAL= \
   docker/run.sh 3 2>&1) || { echo "$out" >&2; fail "docker/run.sh 3 exited non-zero"; }
 grep -q "mission succeeded: 3 drones (3 reported)" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: no success"; }
