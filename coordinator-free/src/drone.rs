@@ -338,10 +338,30 @@ impl DroneCore {
             }
         }
         // A snapshot relays others' knowledge; it does not speak for its sender's liveness.
-        if !matches!(env.body, Body::Snapshot(_)) {
-            self.members
-                .accept(h.sender, h.incarnation, now)
-                .map_err(Self::refusal)?;
+        if !matches!(env.body, Body::Snapshot(_))
+            && let Err(r) = self.members.accept(h.sender, h.incarnation, now)
+        {
+            // A message of an incarnation whose token went (killed or cut off, sent before that): what it
+            // searched still counts for the map, never for liveness, positions or claims.
+            if self.members.went(h.sender, h.incarnation) {
+                match env.body {
+                    Body::Searched(s) => {
+                        for v in s.visits {
+                            self.map.merge_visit(h.sender, v);
+                        }
+                    }
+                    Body::Reached(c) => {
+                        self.map.mark(c.cell as usize);
+                    }
+                    Body::Digest(d) => {
+                        self.map.merge_bits(&d.bits);
+                    }
+                    _ => return Err(DropReason::Stale),
+                }
+                self.check_done();
+                return Ok(());
+            }
+            return Err(Self::refusal(r));
         }
         match env.body {
             Body::State(s) => {

@@ -67,9 +67,11 @@ impl Membership {
                 Ok(())
             }
             Some(p) if p.incarnation == incarnation => {
-                // Heard again after its token went: a partition healed or a hung process resumed (a
-                // killed one never speaks again). It is live again, with the same incarnation.
-                p.gone = false;
+                if p.gone {
+                    // Its token went: only a new token brings it back (see `confirm`); a late message
+                    // must not keep a dead drone's claims alive.
+                    return Err(Refusal::Stale);
+                }
                 p.last_heard = p.last_heard.max(now);
                 Ok(())
             }
@@ -99,6 +101,17 @@ impl Membership {
     pub fn confirm(&mut self, id: DroneId, incarnation: u64, now: u64) -> Result<(), Refusal> {
         let lease = self.lease_ms;
         if let Some(p) = self.peers.get_mut(&id)
+            && p.incarnation == incarnation
+            && p.gone
+        {
+            // The token of an incarnation that went is back: a partition healed or a hung process
+            // resumed (a killed process never declares one again). It is live again.
+            p.gone = false;
+            p.last_heard = p.last_heard.max(now);
+            p.confirmed = true;
+            return Ok(());
+        }
+        if let Some(p) = self.peers.get_mut(&id)
             && p.incarnation != incarnation
             && !p.confirmed
             && !p.gone
@@ -118,6 +131,13 @@ impl Membership {
             p.confirmed = true;
         }
         Ok(())
+    }
+
+    /// Whether `(id, incarnation)` is the current incarnation of `id` and its token went.
+    pub fn went(&self, id: DroneId, incarnation: u64) -> bool {
+        self.peers
+            .get(&id)
+            .is_some_and(|p| p.incarnation == incarnation && p.gone)
     }
 
     /// The liveliness token of `(id, incarnation)` was withdrawn.
@@ -199,11 +219,14 @@ mod tests {
         assert_eq!(m.accept(1, 11, 600), Ok(()));
         assert!(m.is_live(1, 700));
         assert_eq!(m.accept(1, 10, 700), Err(Refusal::Conflict));
-        // A gone incarnation heard again (a healed partition, a resumed process) is live again.
+        // A gone incarnation is not revived by a late message, only by its token coming back (a healed
+        // partition, a resumed process).
         m.gone(1, 11);
         assert!(!m.is_live(1, 800));
-        assert_eq!(m.accept(1, 11, 800), Ok(()));
-        assert!(m.is_live(1, 800));
+        assert_eq!(m.accept(1, 11, 800), Err(Refusal::Stale));
+        assert!(m.went(1, 11));
+        assert_eq!(m.confirm(1, 11, 900), Ok(()));
+        assert!(m.is_live(1, 900));
     }
 
     #[test]

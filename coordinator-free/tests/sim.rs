@@ -259,6 +259,10 @@ fn run(seed: u64) -> Result<Stats, String> {
             procs[d].searched_before = 0;
             // What the dead incarnation published but nobody received died with it.
             procs[d].published.clear();
+            // The new process has seen no token yet.
+            for v in seen[d].iter_mut() {
+                *v = None;
+            }
             procs[d].delivered.clear();
             // Before its first move it queries every reachable peer's snapshot.
             for j in 0..total {
@@ -397,6 +401,33 @@ fn run(seed: u64) -> Result<Stats, String> {
                     "maps not repaired {repair_bound} ticks after the heal at tick {}",
                     plan.heal
                 ));
+            }
+        }
+        // Invariant 3a: a killed or hung drone's claim counts nowhere once its lease ran out.
+        let lease_ticks = LEASE_MS / TICK_MS + 1;
+        let silenced = plan
+            .kills
+            .iter()
+            .map(|&(d, k)| (d, k))
+            .chain(plan.hang.iter().map(|&(d, a, _)| (d, a)))
+            .filter(|&(d, k)| k + lease_ticks == t && (hung(d, t) || !procs[d].alive));
+        for (d, _) in silenced.collect::<Vec<_>>() {
+            let inc = procs[d].core.config().incarnation;
+            for &j in live.iter().filter(|&&j| j != d && !hung(j, t)) {
+                let c = &procs[j].core;
+                let holds = c.claims().entries().any(|(h, e)| {
+                    h == d as u16
+                        && e.incarnation == inc
+                        && e.claimed().is_some_and(|cell| {
+                            c.claims().winner(cell, |x| c.members().is_live(x, now)) == Some(h)
+                        })
+                });
+                if holds {
+                    return Err(format!(
+                        "drone {j} still honours silent drone {d}'s claim at tick {t}: {:?}",
+                        c.members().all().find(|(i, _)| *i == d as u16)
+                    ));
+                }
             }
         }
         // Invariant 3: once leases settled after the heal, one live holder per target.
