@@ -221,6 +221,7 @@ fn run(seed: u64) -> Result<Stats, String> {
     let mut cut_since: Vec<Vec<Option<u64>>> = vec![vec![None; total]; total];
     let mut net: InFlight = BinaryHeap::new();
     let mut heal_union: Option<BTreeSet<u32>> = None;
+    let mut pending_gone: Vec<(usize, usize, u64)> = Vec::new();
     let repair_bound = 2 * DIGEST_EVERY as u64 + 3;
     let mut repaired_at: Option<u64> = None;
     let mut all_done_at: Option<u64> = None;
@@ -234,9 +235,14 @@ fn run(seed: u64) -> Result<Stats, String> {
             if kt == t && procs[d].alive {
                 procs[d].alive = false;
                 let inc = procs[d].core.config().incarnation;
-                for (j, p) in procs.iter_mut().enumerate() {
-                    if j != d && seen[j][d] == Some(inc) {
-                        p.core.peer_gone(d as u16, inc);
+                for j in 0..total {
+                    if j != d && procs[j].alive {
+                        // A hung process reads the token's loss after the messages buffered before it.
+                        if hung(j, t) {
+                            pending_gone.push((j, d, inc));
+                        } else if seen[j][d] == Some(inc) {
+                            procs[j].core.peer_gone(d as u16, inc);
+                        }
                         seen[j][d] = None;
                     }
                 }
@@ -325,6 +331,13 @@ fn run(seed: u64) -> Result<Stats, String> {
             }
         }
         net.extend(kept);
+        pending_gone.retain(|&(j, d, inc)| {
+            if hung(j, t) {
+                return true;
+            }
+            procs[j].core.peer_gone(d as u16, inc);
+            false
+        });
         // Ticks.
         let mut order: Vec<usize> = (0..total).collect();
         for i in (1..order.len()).rev() {
@@ -404,7 +417,8 @@ fn run(seed: u64) -> Result<Stats, String> {
             }
         }
         // Invariant 3a: a killed or hung drone's claim counts nowhere once its lease ran out.
-        let lease_ticks = LEASE_MS / TICK_MS + 1;
+        // Its last message may arrive up to the network's delay after it went silent.
+        let lease_ticks = (LEASE_MS + plan.max_delay_ms) / TICK_MS + 1;
         let silenced = plan
             .kills
             .iter()
@@ -413,7 +427,13 @@ fn run(seed: u64) -> Result<Stats, String> {
             .filter(|&(d, k)| k + lease_ticks == t && (hung(d, t) || !procs[d].alive));
         for (d, _) in silenced.collect::<Vec<_>>() {
             let inc = procs[d].core.config().incarnation;
-            for &j in live.iter().filter(|&&j| j != d && !hung(j, t)) {
+            // A receiver hung meanwhile reads the silent drone's last messages only when it resumes.
+            let was_hung =
+                |j: usize, k: u64| plan.hang.is_some_and(|(h, a, b)| h == j && a <= t && b > k);
+            for &j in live
+                .iter()
+                .filter(|&&j| j != d && !was_hung(j, t - lease_ticks))
+            {
                 let c = &procs[j].core;
                 let holds = c.claims().entries().any(|(h, e)| {
                     h == d as u16
