@@ -299,12 +299,24 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
         }
         (a, journal)
     };
+    // A process resumed after SIGSTOP can deadlock zenoh's session teardown when every zenoh runtime is
+    // handed over to one worker thread (seen in 3 of 6 `stop` runs): stop faults keep zenoh's own threads.
+    let one_thread = !args.chaos.as_ref().is_some_and(|c| {
+        c.faults
+            .iter()
+            .any(|f| matches!(f, crate::chaos::Fault::Stop { .. }))
+    });
+    let runtime = |cmd: &mut Command| {
+        if one_thread {
+            cmd.env("ZENOH_RUNTIME", ZENOH_RUNTIME);
+        } else {
+            cmd.env_remove("ZENOH_RUNTIME");
+        }
+    };
     let spawn_drone = |args_: Vec<String>| {
         let mut cmd = Command::new(&exe);
-        cmd.args(args_)
-            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null());
+        runtime(&mut cmd);
+        cmd.args(args_).stdin(Stdio::null()).stdout(Stdio::null());
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn,zenoh=off");
         }
@@ -323,10 +335,8 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
             });
         }
         let mut cmd = Command::new(&exe);
-        cmd.args(run)
-            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null());
+        runtime(&mut cmd);
+        cmd.args(run).stdin(Stdio::null()).stdout(Stdio::null());
         if std::env::var_os("RUST_LOG").is_none() {
             // zenoh logs ~10 harmless errors when many peers stop at once; keep them out of the way.
             cmd.env("RUST_LOG", "warn,zenoh=off");
