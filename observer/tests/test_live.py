@@ -25,7 +25,8 @@ import pytest
 from swarm_observer.cli import replay_state
 
 REPO = Path(__file__).resolve().parents[2]
-SWARM_NODE = REPO / "target" / "release" / "swarm-node"
+# Where cargo put the binary: CARGO_TARGET_DIR when set (as cargo itself honours it), else target/.
+SWARM_NODE = Path(os.environ.get("CARGO_TARGET_DIR") or REPO / "target") / "release" / "swarm-node"
 ENV = {
     **os.environ,
     "MPLBACKEND": "Agg",
