@@ -33,6 +33,19 @@ pub struct Peer {
     pub confirmed: bool,
 }
 
+impl Peer {
+    /// A newly heard incarnation, with no state yet.
+    fn new(incarnation: u64, now: u64, confirmed: bool) -> Self {
+        Peer {
+            incarnation,
+            last_heard: now,
+            gone: false,
+            state: None,
+            confirmed,
+        }
+    }
+}
+
 /// Every peer heard of, by id.
 #[derive(Clone, Debug)]
 pub struct Membership {
@@ -54,16 +67,7 @@ impl Membership {
         let lease = self.lease_ms;
         match self.peers.get_mut(&id) {
             None => {
-                self.peers.insert(
-                    id,
-                    Peer {
-                        incarnation,
-                        last_heard: now,
-                        gone: false,
-                        state: None,
-                        confirmed: false,
-                    },
-                );
+                self.peers.insert(id, Peer::new(incarnation, now, false));
                 Ok(())
             }
             Some(p) if p.incarnation == incarnation => {
@@ -80,13 +84,7 @@ impl Membership {
                 if live {
                     Err(Refusal::Conflict)
                 } else if incarnation > p.incarnation {
-                    *p = Peer {
-                        incarnation,
-                        last_heard: now,
-                        gone: false,
-                        state: None,
-                        confirmed: false,
-                    };
+                    *p = Peer::new(incarnation, now, false);
                     Ok(())
                 } else {
                     Err(Refusal::Stale)
@@ -117,13 +115,7 @@ impl Membership {
             && !p.gone
             && now.saturating_sub(p.last_heard) <= lease
         {
-            *p = Peer {
-                incarnation,
-                last_heard: now,
-                gone: false,
-                state: None,
-                confirmed: true,
-            };
+            *p = Peer::new(incarnation, now, true);
             return Ok(());
         }
         self.accept(id, incarnation, now)?;
