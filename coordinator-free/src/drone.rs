@@ -95,7 +95,7 @@ impl std::fmt::Display for DropReason {
 }
 
 /// Counts of dropped inputs, by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Dropped {
     /// Undecodable bytes.
     pub undecodable: u64,
@@ -123,6 +123,17 @@ impl Dropped {
             + self.unknown_poi
             + self.conflict
             + self.stale
+    }
+
+    /// Adds another drone's counters.
+    pub fn add(&mut self, o: &Dropped) {
+        self.undecodable += o.undecodable;
+        self.version += o.version;
+        self.mission += o.mission;
+        self.off_grid += o.off_grid;
+        self.unknown_poi += o.unknown_poi;
+        self.conflict += o.conflict;
+        self.stale += o.stale;
     }
 
     fn count(&mut self, r: &DropReason) {

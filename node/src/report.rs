@@ -3,63 +3,30 @@
 use coordinator_free::drone::Dropped;
 use serde::{Deserialize, Serialize};
 
-/// Dropped-input counters as they appear in a report.
+/// Dropped-input counters as they appear in a report: the core's, by reason, plus the node's own.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DropCounts {
-    /// Undecodable bytes.
-    pub undecodable: u64,
-    /// Another protocol version.
-    pub version: u64,
-    /// Another mission's fingerprint.
-    pub mission: u64,
-    /// A cell off the grid.
-    pub off_grid: u64,
-    /// A claim of a cell that is no target.
-    pub unknown_poi: u64,
-    /// One drone id at two positions at once (or sending as us).
-    pub conflict: u64,
-    /// A dead or superseded incarnation.
-    pub stale: u64,
+    /// Drops the core counted (undecodable, version, mission, off_grid, unknown_poi, conflict, stale).
+    #[serde(flatten)]
+    pub core: Dropped,
     /// Messages dropped because the local queue was full.
     pub overflow: u64,
 }
 
 impl DropCounts {
     /// From the core's counters plus the node's own.
-    pub fn new(d: Dropped, overflow: u64) -> Self {
-        DropCounts {
-            undecodable: d.undecodable,
-            version: d.version,
-            mission: d.mission,
-            off_grid: d.off_grid,
-            unknown_poi: d.unknown_poi,
-            conflict: d.conflict,
-            stale: d.stale,
-            overflow,
-        }
+    pub fn new(core: Dropped, overflow: u64) -> Self {
+        DropCounts { core, overflow }
     }
 
     /// Total dropped.
     pub fn total(&self) -> u64 {
-        self.undecodable
-            + self.version
-            + self.mission
-            + self.off_grid
-            + self.unknown_poi
-            + self.conflict
-            + self.stale
-            + self.overflow
+        self.core.total() + self.overflow
     }
 
     /// Adds another drone's counters.
     pub fn add(&mut self, o: &DropCounts) {
-        self.undecodable += o.undecodable;
-        self.version += o.version;
-        self.mission += o.mission;
-        self.off_grid += o.off_grid;
-        self.unknown_poi += o.unknown_poi;
-        self.conflict += o.conflict;
-        self.stale += o.stale;
+        self.core.add(&o.core);
         self.overflow += o.overflow;
     }
 }
