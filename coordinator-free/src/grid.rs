@@ -38,6 +38,23 @@ impl Cell {
     }
 }
 
+impl std::str::FromStr for Cell {
+    type Err = String;
+
+    /// Parses `X,Y` (whole numbers, spaces allowed around them).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (x, y) = s
+            .split_once(',')
+            .ok_or_else(|| format!("a cell is X,Y (got {s:?})"))?;
+        let p = |v: &str| {
+            v.trim()
+                .parse::<i32>()
+                .map_err(|_| format!("cell {s:?}: {v:?} is not a whole number"))
+        };
+        Ok(Cell::new(p(x)?, p(y)?))
+    }
+}
+
 impl std::fmt::Display for Cell {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "({}, {})", self.x, self.y)
@@ -248,6 +265,13 @@ mod tests {
             Err(GridError::BadWeight { .. })
         ));
         assert_eq!(Grid::new(2, 1, vec![0.0, 0.0]), Err(GridError::AllZero));
+    }
+
+    #[test]
+    fn cells_parse() {
+        assert_eq!("3, -4".parse(), Ok(Cell::new(3, -4)));
+        assert!("3".parse::<Cell>().is_err());
+        assert!("a,1".parse::<Cell>().is_err());
     }
 
     #[test]

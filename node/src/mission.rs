@@ -30,7 +30,7 @@ pub struct MissionArgs {
     #[arg(long, default_value_t = 1, env = "SWARM_SEED")]
     pub seed: u64,
     /// Common spawn cell X,Y (x east, y north); default: drawn from --seed.
-    #[arg(long, value_name = "X,Y", value_parser = parse_cell, env = "SWARM_SPAWN")]
+    #[arg(long, value_name = "X,Y", env = "SWARM_SPAWN")]
     pub spawn: Option<Cell>,
     /// Found share that ends the mission.
     #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET")]
@@ -42,18 +42,6 @@ pub struct MissionArgs {
     /// (e.g. 200:10:safe); default: no battery.
     #[arg(long, value_name = "SPEC", value_parser = parse_battery, env = "SWARM_BATTERY")]
     pub battery: Option<BatteryConfig>,
-}
-
-fn parse_cell(s: &str) -> Result<Cell, String> {
-    let (x, y) = s
-        .split_once(',')
-        .ok_or_else(|| format!("a cell is X,Y (got {s:?})"))?;
-    let p = |v: &str| {
-        v.trim()
-            .parse::<i32>()
-            .map_err(|_| format!("{v:?} is not a whole number"))
-    };
-    Ok(Cell::new(p(x)?, p(y)?))
 }
 
 fn parse_battery(s: &str) -> Result<BatteryConfig, String> {

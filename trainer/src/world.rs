@@ -27,17 +27,10 @@ impl std::str::FromStr for Spawn {
         match s {
             "together" | "uniform" => Ok(Spawn::Together),
             "random" => Ok(Spawn::Random),
-            _ => {
-                let (x, y) = s
-                    .split_once(',')
-                    .ok_or_else(|| format!("spawn must be together, random or X,Y (got {s:?})"))?;
-                let parse = |v: &str| {
-                    v.trim()
-                        .parse::<i32>()
-                        .map_err(|_| format!("spawn cell {s:?}: {v:?} is not a whole number"))
-                };
-                Ok(Spawn::At(Cell::new(parse(x)?, parse(y)?)))
-            }
+            _ => s
+                .parse()
+                .map(Spawn::At)
+                .map_err(|e| format!("spawn must be together, random or X,Y: {e}")),
         }
     }
 }
