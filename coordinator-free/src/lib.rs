@@ -4,6 +4,7 @@
 //! socket or a clock. The trainer's simulator and the `swarm-node` process both build on it.
 
 pub mod action;
+pub mod atomic_file;
 pub mod battery;
 pub mod bundled;
 pub mod claims;

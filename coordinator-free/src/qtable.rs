@@ -284,14 +284,10 @@ impl QTable {
 
     /// Writes the table to a file atomically (temp file + rename), so a failure never leaves half a table.
     pub fn save(&self, path: &Path, meta: &QTableMeta) -> Result<(), QTableError> {
-        let io = |source| QTableError::Io {
+        crate::atomic_file::write(path, &self.to_bytes(meta)).map_err(|source| QTableError::Io {
             path: path.display().to_string(),
             source,
-        };
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        std::fs::write(&tmp, self.to_bytes(meta)).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        })
     }
 
     /// Reads a table from a file.

@@ -479,11 +479,8 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
 
 /// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.
 pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<()> {
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(value)?)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    coordinator_free::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The node's own bookkeeping around the core.
@@ -542,10 +539,8 @@ impl Node {
             && core.round() <= 1
             && !p.exists()
         {
-            let tmp = p.with_extension("tmp");
-            if std::fs::write(&tmp, (wall_us() / 1000).to_string()).is_ok() {
-                let _ = std::fs::rename(&tmp, p);
-            }
+            let _ =
+                coordinator_free::atomic_file::write(p, (wall_us() / 1000).to_string().as_bytes());
         }
         if let Some(j) = self.journal.as_mut() {
             use std::io::Write;

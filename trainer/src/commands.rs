@@ -1,6 +1,6 @@
 //! The work behind each `swarm-train` subcommand, kept out of `main.rs` so it can be tested.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -41,11 +41,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    std::fs::write(&tmp, bytes)
-        .with_context(|| format!("writing {}", PathBuf::from(&tmp).display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    coordinator_free::atomic_file::write(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The JSON summary written next to a trained table.
