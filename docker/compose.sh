@@ -13,6 +13,10 @@
 #   SWARM_OBSERVER_PORT [7447] (host port on 127.0.0.1 to drone 0; empty: any free port)
 #   SWARM_MISSION [default]  SWARM_TICK_MS [100]  SWARM_TARGET [0.8]  SWARM_MAX_SECONDS [120]
 #   SWARM_HEATMAP, SWARM_POLICY: host files, mounted read-only into every drone (default: the bundled ones)
+#   SWARM_KEYS: a `swarm-node keys` directory on the host: secure mode (mutual TLS + access control); each
+#     drone gets only ca.pem, roster.json and its own drone-<id>/, read-only, its key readable by uid 10001.
+#     Without it the drones run open, with --insecure: the bridge is private and does not masquerade, but
+#     any container put on it could steer the mission.
 #   SWARM_JOURNAL=1: each drone also lists every cell it publishes as searched in /reports/journal-<id>.txt
 #     (a test instrument: the ground truth for "no cell lost" when a drone is killed)
 set -euo pipefail
@@ -26,10 +30,19 @@ project=${SWARM_PROJECT:-swarm}
 subnet=${SWARM_SUBNET:-172.30.7}
 reports=${SWARM_REPORTS:-./out/reports}
 port=${SWARM_OBSERVER_PORT-7447}
+scheme=tcp
+if [[ -n ${SWARM_KEYS:-} ]]; then scheme=tls; fi
 ip() { echo "$subnet.$((10 + $1))"; }
 mounts() {
   local f
   echo "      - $reports:/reports"
+  if [[ -n ${SWARM_KEYS:-} ]]; then
+    local k
+    k=$(realpath "$SWARM_KEYS")
+    echo "      - $k/ca.pem:/keys/ca.pem:ro"
+    echo "      - $k/roster.json:/keys/roster.json:ro"
+    echo "      - $k/drone-$1:/keys/drone-$1:ro"
+  fi
   for f in ${SWARM_HEATMAP:+heatmap} ${SWARM_POLICY:+policy}; do
     local src
     if [[ $f == heatmap ]]; then src=$SWARM_HEATMAP; else src=$SWARM_POLICY; fi
@@ -47,7 +60,7 @@ if ((n > 1)); then seeds+=("$(ip 1)"); fi
 for ((i = 0; i < n; i++)); do
   connect=""
   for s in "${seeds[@]}"; do
-    if [[ $s != "$(ip "$i")" ]]; then connect+="${connect:+,}tcp/$s:7447"; fi
+    if [[ $s != "$(ip "$i")" ]]; then connect+="${connect:+,}$scheme/$s:7447"; fi
   done
   cat <<YAML
   drone$i:
@@ -61,8 +74,9 @@ YAML
   cat <<YAML
     environment:
       SWARM_ID: "$i"
-      SWARM_LISTEN: tcp/$(ip "$i"):7447
+      SWARM_LISTEN: $scheme/$(ip "$i"):7447
 YAML
+  if [[ -n ${SWARM_KEYS:-} ]]; then echo "      SWARM_SECURE: /keys"; else echo '      SWARM_INSECURE: "true"'; fi
   if [[ -n $connect ]]; then echo "      SWARM_CONNECT: $connect"; fi
   cat <<YAML
       SWARM_AGENTS_EXPECTED: "$n"
@@ -75,7 +89,7 @@ YAML
   if [[ -n ${SWARM_HEATMAP:-} ]]; then echo "      SWARM_HEATMAP: /mission/heatmap.${SWARM_HEATMAP##*.}"; fi
   if [[ -n ${SWARM_POLICY:-} ]]; then echo "      SWARM_POLICY: /mission/policy.${SWARM_POLICY##*.}"; fi
   echo "    volumes:"
-  mounts
+  mounts "$i"
   cat <<YAML
     networks:
       swarm:

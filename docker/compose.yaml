@@ -12,6 +12,7 @@ services:
     environment:
       SWARM_ID: "0"
       SWARM_LISTEN: tcp/172.30.7.10:7447
+      SWARM_INSECURE: "true"
       SWARM_CONNECT: tcp/172.30.7.11:7447
       SWARM_AGENTS_EXPECTED: "4"
       SWARM_MISSION: "default"
@@ -36,6 +37,7 @@ services:
     environment:
       SWARM_ID: "1"
       SWARM_LISTEN: tcp/172.30.7.11:7447
+      SWARM_INSECURE: "true"
       SWARM_CONNECT: tcp/172.30.7.10:7447
       SWARM_AGENTS_EXPECTED: "4"
       SWARM_MISSION: "default"
@@ -57,6 +59,7 @@ services:
     environment:
       SWARM_ID: "2"
       SWARM_LISTEN: tcp/172.30.7.12:7447
+      SWARM_INSECURE: "true"
       SWARM_CONNECT: tcp/172.30.7.10:7447,tcp/172.30.7.11:7447
       SWARM_AGENTS_EXPECTED: "4"
       SWARM_MISSION: "default"
@@ -78,6 +81,7 @@ services:
     environment:
       SWARM_ID: "3"
       SWARM_LISTEN: tcp/172.30.7.13:7447
+      SWARM_INSECURE: "true"
       SWARM_CONNECT: tcp/172.30.7.10:7447,tcp/172.30.7.11:7447
       SWARM_AGENTS_EXPECTED: "4"
       SWARM_MISSION: "default"

@@ -5,6 +5,8 @@
 # starts the drones with compose, waits for every drone to exit, summarises their reports (bind-mounted
 # into docker/out/reports) and removes the containers and the network. Every docker/compose.sh setting
 # (SWARM_TICK_MS, SWARM_TARGET, SWARM_MISSION, SWARM_HEATMAP, SWARM_POLICY, SWARM_OBSERVER_PORT, ...) applies.
+# The mission is secure: fresh credentials (`swarm-node keys`) in docker/out/keys unless SWARM_KEYS names a
+# directory of your own; SWARM_KEYS=none runs the drones open (--insecure).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 n=${1:-4}
@@ -13,6 +15,18 @@ export SWARM_PROJECT=${SWARM_PROJECT:-swarm}
 export SWARM_REPORTS=${SWARM_REPORTS:-$PWD/docker/out/reports}
 if docker compose version >/dev/null 2>&1; then compose=(docker compose); else compose=(docker-compose); fi
 docker/build-image.sh "$SWARM_IMAGE"
+node="${CARGO_TARGET_DIR:-target}/release/swarm-node"
+scheme=tls
+if [[ ${SWARM_KEYS:-} == none ]]; then
+  unset SWARM_KEYS
+  scheme=tcp
+elif [[ -z ${SWARM_KEYS:-} ]]; then
+  export SWARM_KEYS=${SWARM_KEYS_DIR:-$PWD/docker/out/keys}
+  rm -rf "$SWARM_KEYS"
+  "$node" keys --out "$SWARM_KEYS" --agents "$n" >/dev/null
+  # Each drone runs as uid 10001 and reads only its own key (mounted alone into its container).
+  chown -R 10001:10001 "$SWARM_KEYS"/drone-* 2>/dev/null || chmod -R a+rX "$SWARM_KEYS"/drone-*
+fi
 file=${SWARM_COMPOSE_FILE:-docker/compose.generated.yaml}
 docker/compose.sh "$n" > "$file"
 rm -rf "$SWARM_REPORTS"
@@ -25,11 +39,15 @@ trap cleanup EXIT
 cleanup
 dc up -d --quiet-pull 2>/dev/null || dc up -d
 port=$(docker port "$SWARM_PROJECT-drone0" 7447/tcp | head -n1)
-echo "observer endpoint: tcp/$port (drone 0; e.g. ./scripts/observer.sh --connect tcp/$port)"
+if [[ $scheme == tls ]]; then
+  echo "observer endpoint: tls/$port (drone 0; e.g. ./scripts/observer.sh --connect tls/$port --secure $SWARM_KEYS)"
+else
+  echo "observer endpoint: tcp/$port (drone 0; e.g. ./scripts/observer.sh --connect tcp/$port)"
+fi
 mapfile -t ids < <(dc ps -q)
 codes=$(docker wait "${ids[@]}")
 if [[ $(tr -d ' 0\n' <<<"$codes") != "" ]]; then
   echo "a drone exited with an error; last log lines:" >&2
   for id in "${ids[@]}"; do docker logs --tail 5 "$id" 2>&1 | sed "s/^/$(docker inspect -f '{{.Name}}' "$id" | tr -d /): /" >&2; done
 fi
-"${CARGO_TARGET_DIR:-target}/release/swarm-node" summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"
+"$node" summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"

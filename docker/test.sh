@@ -57,7 +57,7 @@ trap cleanup EXIT
 
 # The committed 4-drone compose file is what the generator prints.
 diff <(SWARM_REPORTS=./out/reports SWARM_IMAGE= SWARM_PROJECT= SWARM_SUBNET= SWARM_OBSERVER_PORT=7447 \
-  SWARM_TICK_MS= SWARM_TARGET= SWARM_MISSION= SWARM_MAX_SECONDS= SWARM_JOURNAL= docker/compose.sh 4 | tail -n +3) \
+  SWARM_TICK_MS= SWARM_TARGET= SWARM_MISSION= SWARM_MAX_SECONDS= SWARM_JOURNAL= SWARM_KEYS= docker/compose.sh 4 | tail -n +3) \
   <(tail -n +5 docker/compose.yaml) >/dev/null || fail "docker/compose.yaml differs from docker/compose.sh 4"
 
 log=$(docker/build-image.sh "$SWARM_IMAGE" 2>&1) || { echo "$log" >&2; fail "image not built"; }
@@ -66,9 +66,10 @@ tail -n1 <<<"$log"
 # The README's command: docker/run.sh N runs a mission and prints the summary (its own names, a free port).
 out=$(SWARM_PROJECT=$SWARM_PROJECT-run SWARM_SUBNET=$run_subnet SWARM_REPORTS=$work/run-reports \
   SWARM_COMPOSE_FILE=$work/run-compose.yaml SWARM_TICK_MS=50 SWARM_TARGET=0.8 SWARM_JOURNAL= \
-  docker/run.sh 3 2>&1) || { echo "$out" >&2; fail "docker/run.sh 3 exited non-zero"; }
+  SWARM_KEYS= SWARM_KEYS_DIR=$work/run-keys docker/run.sh 3 2>&1) || { echo "$out" >&2; fail "docker/run.sh 3 exited non-zero"; }
 grep -q "mission succeeded: 3 drones (3 reported)" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: no success"; }
 grep -q "final maps identical: true" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: maps differ"; }
+grep -q "observer endpoint: tls/" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: not in secure mode"; }
 echo "docker/run.sh 3: $(grep -o 'mission succeeded.*' <<<"$out")"
 mkdir -p "$SWARM_REPORTS"
 chown 10001:10001 "$SWARM_REPORTS" 2>/dev/null || chmod 0777 "$SWARM_REPORTS"

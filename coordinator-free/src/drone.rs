@@ -66,6 +66,9 @@ pub enum DropReason {
     Conflict,
     /// From a dead or superseded incarnation.
     Stale,
+    /// Published under another drone's key than its header's sender: the key is what the network's access
+    /// control checks against the publisher's credential, so the header must agree with it.
+    Impersonation,
 }
 
 impl DropReason {
@@ -79,6 +82,7 @@ impl DropReason {
             DropReason::UnknownPoi => "unknown_poi",
             DropReason::Conflict => "conflict",
             DropReason::Stale => "stale",
+            DropReason::Impersonation => "impersonation",
         }
     }
 }
@@ -111,6 +115,9 @@ pub struct Dropped {
     pub conflict: u64,
     /// Dead or superseded incarnations.
     pub stale: u64,
+    /// Header sender different from the drone id of the key it came under.
+    #[serde(default)]
+    pub impersonation: u64,
 }
 
 impl Dropped {
@@ -123,6 +130,7 @@ impl Dropped {
             + self.unknown_poi
             + self.conflict
             + self.stale
+            + self.impersonation
     }
 
     /// Adds another drone's counters.
@@ -134,6 +142,7 @@ impl Dropped {
         self.unknown_poi += o.unknown_poi;
         self.conflict += o.conflict;
         self.stale += o.stale;
+        self.impersonation += o.impersonation;
     }
 
     fn count(&mut self, r: &DropReason) {
@@ -145,6 +154,7 @@ impl Dropped {
             DropReason::UnknownPoi => &mut self.unknown_poi,
             DropReason::Conflict => &mut self.conflict,
             DropReason::Stale => &mut self.stale,
+            DropReason::Impersonation => &mut self.impersonation,
         };
         *c += 1;
     }
@@ -278,6 +288,19 @@ impl DroneCore {
             self.dropped.count(&r);
             r
         })
+    }
+
+    /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
+    /// header's sender publishes this kind under (`swarm/v1/<mission>/<kind>/<sender>`). In secure mode the
+    /// network lets a drone publish only under its own id, so this check binds the header to the
+    /// authenticated publisher; in open mode it still stops a sender from speaking under two names.
+    pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
+        let env = self.decode(bytes)?;
+        if key != swarm_proto::topics::of(self.cfg.mission, env.body.kind(), env.header.sender) {
+            self.dropped.count(&DropReason::Impersonation);
+            return Err(DropReason::Impersonation);
+        }
+        Ok(env)
     }
 
     /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.
@@ -1031,6 +1054,45 @@ mod tests {
             ),
             (2, 1, 1, 4, 2, 3)
         );
+    }
+
+    #[test]
+    fn a_message_under_another_drones_key_is_impersonation() {
+        let mut d = swarm(1).remove(0);
+        d.tick(0);
+        let before = d.map().clone();
+        let fp = d.config().mission;
+        let all = grid().len().div_ceil(8);
+        let forged = Envelope {
+            header: Header {
+                version: PROTOCOL_VERSION,
+                mission: fp,
+                sender: 5,
+                incarnation: 1,
+            },
+            body: Body::Digest(Digest {
+                round: 1,
+                searched: (all * 8) as u32,
+                bits: vec![0xff; all],
+            }),
+        }
+        .encode();
+        // Drone 3's credential may publish only under .../3: a header claiming drone 5 is refused.
+        let key3 = swarm_proto::topics::of(fp, "digest", 3);
+        assert_eq!(
+            d.decode_from(&key3, &forged),
+            Err(DropReason::Impersonation)
+        );
+        // The kind in the key must match the body too.
+        let state5 = swarm_proto::topics::of(fp, "state", 5);
+        assert_eq!(
+            d.decode_from(&state5, &forged),
+            Err(DropReason::Impersonation)
+        );
+        assert_eq!(d.dropped().impersonation, 2);
+        assert_eq!(d.map(), &before);
+        let key5 = swarm_proto::topics::of(fp, "digest", 5);
+        assert!(d.decode_from(&key5, &forged).is_ok());
     }
 
     #[test]

@@ -57,6 +57,20 @@ pub struct LaunchArgs {
     /// With --chaos, first run the same mission without chaos and report its rounds to target.
     #[arg(long)]
     pub compare: bool,
+    /// Secure mode: every drone talks mutual TLS with its credential from DIR (`swarm-node keys --out DIR
+    /// --agents N`) and accepts only what each peer's credential allows.
+    #[arg(long, value_name = "DIR")]
+    pub secure: Option<PathBuf>,
+}
+
+/// Turns a launch's `run` arguments secure: the same endpoints speak TLS, with the credentials in `dir`.
+pub fn secure_args(a: &mut Vec<String>, dir: &Path) {
+    for s in a.iter_mut() {
+        if s.starts_with("tcp/") {
+            *s = s.replace("tcp/", "tls/");
+        }
+    }
+    a.extend(["--secure".into(), dir.display().to_string()]);
 }
 
 /// Child processes killed when dropped, so no drone outlives a failed launcher or test.
@@ -221,6 +235,10 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     }
     // Check the mission here once, so a bad file fails before N processes start.
     let mission = args.mission.load()?;
+    if let Some(dir) = &args.secure {
+        let last = u16::try_from(args.agents - 1).context("--agents is too large")?;
+        crate::secure::Credentials::load(dir, crate::secure::Role::Drone(last))?;
+    }
     let rounds_without_chaos = match (&args.chaos, args.compare) {
         (Some(_), true) => {
             let clean = LaunchArgs {
@@ -250,10 +268,18 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     let ports = free_ports(args.agents)?;
     // Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any drone
     // starts: drone 0's address; the mission fingerprint tells this mission apart from others on the network.
-    let observer = format!(
-        "observer endpoint: tcp/127.0.0.1:{} (mission {:016x})",
-        ports[0], mission.fingerprint
-    );
+    let observer = match &args.secure {
+        None => format!(
+            "observer endpoint: tcp/127.0.0.1:{} (mission {:016x})",
+            ports[0], mission.fingerprint
+        ),
+        Some(d) => format!(
+            "observer endpoint: tls/127.0.0.1:{} (mission {:016x}, credentials --secure {})",
+            ports[0],
+            mission.fingerprint,
+            d.display()
+        ),
+    };
     if args.json {
         eprintln!("{observer}");
     } else {
@@ -280,6 +306,9 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
             report,
             args.timeout_s,
         );
+        if let Some(d) = &args.secure {
+            secure_args(&mut a, d);
+        }
         let journal = dir.join(format!("drone-{id}-{k}.journal"));
         if let Some(c) = &args.chaos {
             a.extend([

@@ -3,10 +3,12 @@
 mod bench;
 mod chaos;
 mod inject;
+mod keys;
 mod launch;
 mod mission;
 mod report;
 mod run;
+mod secure;
 mod summary;
 
 use std::process::ExitCode;
@@ -36,6 +38,8 @@ enum Cmd {
     /// Publish every kind of bad input into a mission (for testing the drones' defences).
     #[command(hide = true)]
     Inject(Box<inject::InjectArgs>),
+    /// Create a mission CA and credentials for N drones and the observer (for `--secure DIR`).
+    Keys(keys::KeysArgs),
     /// Summarise the JSON reports drones wrote with `run --report` (e.g. from containers).
     Summary(summary::SummaryArgs),
 }
@@ -61,6 +65,10 @@ fn main() -> ExitCode {
         }),
         Some(Cmd::Bench(a)) => bench::bench(&a).map(|()| true),
         Some(Cmd::Inject(a)) => tokio_main(async move { inject::inject(*a).await.map(|()| true) }),
+        Some(Cmd::Keys(a)) => keys::keys(&a).map(|r| {
+            keys::print_keys(&a, &r);
+            true
+        }),
         Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());

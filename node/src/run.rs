@@ -19,6 +19,7 @@ use zenoh::sample::SampleKind;
 
 use crate::mission::MissionArgs;
 use crate::report::{DroneReport, DropCounts};
+use crate::secure::{Credentials, Role, Security, access_control, tls_link};
 
 /// Options of one drone process.
 #[derive(Args, Clone, Debug)]
@@ -60,6 +61,14 @@ pub struct RunArgs {
     /// Write this drone's JSON report here.
     #[arg(long, env = "SWARM_REPORT")]
     pub report: Option<PathBuf>,
+    /// Secure mode: mutual TLS and access control with the credentials in DIR (from `swarm-node keys`):
+    /// DIR/ca.pem, DIR/roster.json and DIR/drone-<id>/. Endpoints are then tls/ADDRESS:PORT.
+    #[arg(long, value_name = "DIR", env = "SWARM_SECURE")]
+    pub secure: Option<PathBuf>,
+    /// Allow open (unauthenticated) mode on a non-loopback address. Without it the drone refuses,
+    /// because anyone who can reach the address could steer the mission.
+    #[arg(long, conflicts_with = "secure", env = "SWARM_INSECURE")]
+    pub insecure: bool,
     /// Fault injection the launcher's `--chaos` passes down (hidden).
     #[command(flatten)]
     pub chaos: crate::chaos::NodeChaos,
@@ -67,7 +76,8 @@ pub struct RunArgs {
 
 /// What the zenoh callbacks hand to the main task.
 enum Event {
-    Msg(Vec<u8>),
+    /// A data sample: the key it came under and its payload.
+    Msg(String, Vec<u8>),
     Alive(String),
     Gone(String),
     Query(Query),
@@ -118,15 +128,7 @@ pub fn cpu_ms() -> Option<u64> {
 
 /// Refuses listen endpoints that would expose the drone on every interface.
 fn check_endpoint(e: &str) -> Result<()> {
-    let addr = e
-        .split_once('/')
-        .map(|(_, a)| a)
-        .ok_or_else(|| anyhow!("endpoint {e:?} must look like tcp/127.0.0.1:7500"))?;
-    let addr = addr.split('#').next().unwrap_or(addr);
-    let sock: std::net::SocketAddr = addr.parse().with_context(|| {
-        format!("endpoint {e:?} needs an IP literal and a port (no host names)")
-    })?;
-    if sock.ip().is_unspecified() {
+    if crate::secure::endpoint_ip(e)?.is_unspecified() {
         bail!(
             "endpoint {e:?} listens on every interface; give an explicit address such as 127.0.0.1"
         );
@@ -135,12 +137,20 @@ fn check_endpoint(e: &str) -> Result<()> {
 }
 
 /// The zenoh configuration of the notes' working peer-to-peer setup: explicit listen address, seed
-/// peers, gossip, multicast scouting off.
-pub fn zenoh_config(listen: &[String], connect: &[String], lease_ms: u64) -> Result<zenoh::Config> {
+/// peers, gossip, multicast scouting off; in secure mode, mutual TLS and the mission's access control.
+pub fn zenoh_config(
+    listen: &[String],
+    connect: &[String],
+    lease_ms: u64,
+    security: &Security,
+) -> Result<zenoh::Config> {
     for e in listen {
         check_endpoint(e)?;
     }
-    let cfg = serde_json::json!({
+    security.check_endpoints(listen)?;
+    security.check_endpoints(connect)?;
+    let mut link = serde_json::json!({ "tx": { "lease": lease_ms, "keep_alive": 4 } });
+    let mut cfg = serde_json::json!({
         "mode": "peer",
         "listen": { "endpoints": listen },
         "connect": {
@@ -156,8 +166,16 @@ pub fn zenoh_config(listen: &[String], connect: &[String], lease_ms: u64) -> Res
                 "autoconnect_strategy": { "peer": { "to_router": "always", "to_peer": "greater-zid" } }
             }
         },
-        "transport": { "link": { "tx": { "lease": lease_ms, "keep_alive": 4 } } }
     });
+    if let Security::Mutual { creds, acl } = security {
+        if let (Some(l), serde_json::Value::Object(tls)) = (link.as_object_mut(), tls_link(creds)) {
+            l.extend(tls);
+        }
+        if let Some(mission) = acl {
+            cfg["access_control"] = access_control(*mission, creds.roster.agents);
+        }
+    }
+    cfg["transport"] = serde_json::json!({ "link": link });
     zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| anyhow!("zenoh config: {e}"))
 }
 
@@ -196,7 +214,21 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         .filter(|c| **c != args.listen)
         .cloned()
         .collect();
-    let zcfg = zenoh_config(std::slice::from_ref(&args.listen), &connect, args.lease_ms)?;
+    let security = match &args.secure {
+        Some(dir) => Security::Mutual {
+            creds: Credentials::load(dir, Role::Drone(args.id))?,
+            acl: Some(fp),
+        },
+        None => Security::Open {
+            insecure: args.insecure,
+        },
+    };
+    let zcfg = zenoh_config(
+        std::slice::from_ref(&args.listen),
+        &connect,
+        args.lease_ms,
+        &security,
+    )?;
     let session = zenoh::open(zcfg)
         .await
         .map_err(|e| anyhow!("opening zenoh: {e}"))?;
@@ -219,8 +251,9 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
             if msg_loss.as_ref().is_some_and(|l| l.drop_next()) {
                 return;
             }
+            let key = sample.key_expr().as_str().to_string();
             let bytes = sample.payload().to_bytes().into_owned();
-            if msg_tx.try_send(Event::Msg(bytes)).is_err() {
+            if msg_tx.try_send(Event::Msg(key, bytes)).is_err() {
                 msg_overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
         })
@@ -517,8 +550,9 @@ async fn fetch_snapshots(
             while let Ok(reply) = replies.recv_async().await {
                 if let Ok(sample) = reply.result() {
                     n += 1;
+                    let key = sample.key_expr().as_str().to_string();
                     let bytes = sample.payload().to_bytes().into_owned();
-                    node.event(core, Event::Msg(bytes), now).await;
+                    node.event(core, Event::Msg(key, bytes), now).await;
                 }
             }
         }
@@ -583,10 +617,10 @@ impl Node {
     async fn event(&mut self, core: &mut DroneCore, ev: Event, now: u64) {
         let fp = core.config().mission;
         match ev {
-            Event::Msg(bytes) => {
+            Event::Msg(key, bytes) => {
                 self.messages_received += 1;
                 self.bytes_received += bytes.len() as u64;
-                let r = core.decode(&bytes).and_then(|env| {
+                let r = core.decode_from(&key, &bytes).and_then(|env| {
                     let sender = env.header.sender;
                     if let Some(p) = self.partition.as_mut() {
                         if p.cuts(core, sender) {
@@ -632,7 +666,8 @@ impl Node {
             }
             Event::Query(q) => {
                 let snap = core.snapshot(now).encode();
-                let key = q.key_expr().clone();
+                // Under our own key, the one the access control lets this drone answer on.
+                let key = topics::snapshot(fp, core.config().id);
                 if let Err(e) = q.reply(key, snap).await {
                     warn!("snapshot reply failed: {e}");
                 }
@@ -657,11 +692,14 @@ mod tests {
 
     #[test]
     fn the_zenoh_config_turns_multicast_scouting_off() {
-        let cfg = zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1000).expect("config");
+        let open = Security::Open { insecure: false };
+        let cfg = zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1000, &open).expect("config");
         let get = |k: &str| cfg.get_json(k).expect(k);
         assert_eq!(get("scouting/multicast/enabled"), "false");
         assert_eq!(get("listen/endpoints"), r#"["tcp/127.0.0.1:7500"]"#);
         assert_eq!(get("mode"), r#""peer""#);
-        assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000).is_err());
+        assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000, &open).is_err());
+        let insecure = Security::Open { insecure: true };
+        assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000, &insecure).is_err());
     }
 }

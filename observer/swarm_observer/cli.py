@@ -42,6 +42,7 @@ def watch_parser() -> argparse.ArgumentParser:
         "`python -m swarm_observer replay FILE --out PNG` draws a recording.",
     )
     p.add_argument("--connect", required=True, metavar="ENDPOINT", help="a drone's zenoh endpoint, e.g. tcp/127.0.0.1:7500")
+    p.add_argument("--secure", type=Path, metavar="DIR", help="a secure mission: connect over mutual TLS with DIR/observer/ (from `swarm-node keys`)")
     p.add_argument("--mission", metavar="FINGERPRINT", help="only this mission (16 hex digits); default: the first one heard")
     p.add_argument("--heatmap", type=Path, help="the mission's heatmap file (.csv/.npy); default: the bundled map")
     p.add_argument("--text", action="store_true", help="no window: print one status line a second")
@@ -108,7 +109,7 @@ def watch(argv: list[str]) -> int:
     plt = None if a.text else gui_pyplot()
     from .net import Link
 
-    link = Link(a.connect, mission, a.connect_timeout)
+    link = Link(a.connect, mission, a.connect_timeout, a.secure)
     st = MissionState(hm, mission)
     rec = Recorder(a.record, hm) if a.record else None
     started = time.monotonic()

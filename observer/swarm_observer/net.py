@@ -3,6 +3,8 @@
 The observer joins as a zenoh *client* of the one drone it connects to (`swarm-node launch` prints that
 drone's endpoint); a peer routes every other drone's messages and snapshot replies to its clients. Multicast
 scouting is off and nothing listens, so no packet leaves the machine and no drone can connect to us.
+In a secure mission (`--secure DIR`) it connects over mutual TLS with the read-only `observer` credential
+from `swarm-node keys`: the drones' access control lets it subscribe and query, never publish.
 Callbacks run on zenoh threads: they only put events on a queue, which the caller drains.
 """
 
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import json
 import queue
+from pathlib import Path
 import threading
 import time
 from dataclasses import dataclass
@@ -37,27 +40,56 @@ class Event:
     t: float
 
 
-def config(endpoint: str) -> Any:
-    """A zenoh client config: connect to `endpoint`, listen on nothing, multicast scouting off."""
+class ObserverError(RuntimeError):
+    """The observer could not join the swarm; the message says why."""
+
+
+def credential(secure: Path) -> tuple[Path, Path, Path]:
+    """(CA certificate, observer certificate, observer key) from a `swarm-node keys` directory."""
+    files = (secure / "ca.pem", secure / "observer" / "cert.pem", secure / "observer" / "key.pem")
+    for f in files:
+        if not f.is_file():
+            raise ObserverError(f"{f} is missing: --secure takes a directory made by `swarm-node keys --out DIR`")
+    return files
+
+
+def config(endpoint: str, secure: Path | None = None) -> Any:
+    """A zenoh client config: connect to `endpoint`, listen on nothing, multicast scouting off; with
+    `secure`, mutual TLS with the observer's credential."""
     import zenoh
 
+    if (secure is not None) != endpoint.startswith("tls/"):
+        raise ObserverError(
+            f"endpoint {endpoint}: a secure mission is reached at tls/ADDRESS:PORT with --secure DIR, "
+            "an open one at tcp/ADDRESS:PORT without it"
+        )
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps("client"))
     c.insert_json5("connect/endpoints", json.dumps([endpoint]))
     c.insert_json5("listen/endpoints", json.dumps([]))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
+    if secure is not None:
+        ca, cert, key = credential(secure)
+        tls = {
+            "root_ca_certificate": str(ca),
+            "connect_certificate": str(cert),
+            "connect_private_key": str(key),
+            "enable_mtls": True,
+            # Drones' certificates name the drone, not an address (see docs/security.md).
+            "verify_name_on_connect": False,
+        }
+        c.insert_json5("transport/link/protocols", json.dumps(["tls"]))
+        c.insert_json5("transport/link/tls", json.dumps(tls))
     return c
-
-
-class ObserverError(RuntimeError):
-    """The observer could not join the swarm; the message says why."""
 
 
 class Link:
     """An open session with its subscribers; events land on `self.events`."""
 
-    def __init__(self, endpoint: str, mission: int | None, connect_timeout: float = 15.0) -> None:
+    def __init__(
+        self, endpoint: str, mission: int | None, connect_timeout: float = 15.0, secure: Path | None = None
+    ) -> None:
         import zenoh
 
         self.events: queue.Queue[Event] = queue.Queue(maxsize=100_000)
@@ -67,7 +99,7 @@ class Link:
         last: Exception | None = None
         while True:
             try:
-                self.session = zenoh.open(config(endpoint))
+                self.session = zenoh.open(config(endpoint, secure))
                 break
             except Exception as e:  # zenoh raises ZError; the drone may not be listening yet
                 last = e

@@ -1,0 +1,199 @@
+//! `swarm-node keys`: a mission CA and its credentials, one per drone and one read-only for the observer.
+//!
+//! The directory it writes (see docs/security.md):
+//!
+//! ```text
+//! DIR/roster.json            how many drones the CA signed for, and until when
+//! DIR/ca.pem                 the mission CA's certificate: every drone and the observer trust only it
+//! DIR/drone-<i>/cert.pem     drone i's certificate, common name "drone-<i>"
+//! DIR/drone-<i>/key.pem      its private key (mode 0600)
+//! DIR/observer/cert.pem      the observer's certificate, common name "observer" (client use only)
+//! DIR/observer/key.pem
+//! ```
+//!
+//! The CA's private key is never written: once the credentials are signed it is dropped, so nothing in
+//! DIR can mint another drone. A mission that needs more drones gets a new directory.
+
+use std::fs;
+use std::io::Write;
+use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use rcgen::{
+    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
+    KeyUsagePurpose,
+};
+use time::{Duration, OffsetDateTime};
+
+use crate::secure::{OBSERVER, Roster, drone_name};
+
+/// Options of `keys`.
+#[derive(Args, Clone, Debug)]
+pub struct KeysArgs {
+    /// Directory to create; it must not exist yet (or be empty), so no mission's keys are overwritten.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Drones in the mission: credentials for ids 0 .. N-1.
+    #[arg(long)]
+    pub agents: u16,
+    /// Days the credentials stay valid.
+    #[arg(long, default_value_t = 30)]
+    pub days: u32,
+}
+
+/// Creates the mission CA and every credential in `args.out`, atomically: everything is written to a
+/// temporary sibling directory first and renamed into place, so a failure leaves nothing half-made.
+pub fn keys(args: &KeysArgs) -> Result<Roster> {
+    if args.agents == 0 {
+        bail!("--agents must be at least 1");
+    }
+    if args.days == 0 {
+        bail!("--days must be at least 1");
+    }
+    if let Ok(mut entries) = fs::read_dir(&args.out) {
+        if entries.next().is_some() {
+            bail!(
+                "{} already exists and is not empty; choose a new directory (keys are never overwritten)",
+                args.out.display()
+            );
+        }
+        fs::remove_dir(&args.out).with_context(|| format!("removing {}", args.out.display()))?;
+    }
+    let parent = match args.out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    fs::create_dir_all(&parent).with_context(|| format!("creating {}", parent.display()))?;
+    let tmp = tempfile::Builder::new()
+        .prefix(".swarm-keys-")
+        .tempdir_in(&parent)
+        .with_context(|| format!("creating a temporary directory in {}", parent.display()))?;
+
+    let now = OffsetDateTime::now_utc();
+    // An hour of slack for clocks that are a little behind.
+    let not_before = now - Duration::hours(1);
+    let not_after = now + Duration::days(args.days as i64);
+
+    let mut ca_params = CertificateParams::new(Vec::new())?;
+    ca_params
+        .distinguished_name
+        .push(DnType::CommonName, "swarm mission CA");
+    ca_params.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
+    ca_params.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    ca_params.not_before = not_before;
+    ca_params.not_after = not_after;
+    let ca_key = KeyPair::generate()?;
+    let ca_cert = ca_params.self_signed(&ca_key)?;
+    let ca = Issuer::new(ca_params, ca_key);
+    write_file(&tmp.path().join("ca.pem"), ca_cert.pem().as_bytes(), 0o644)?;
+
+    let issue = |name: &str, server: bool| -> Result<()> {
+        let mut p = CertificateParams::new(Vec::new())?;
+        p.distinguished_name.push(DnType::CommonName, name);
+        p.use_authority_key_identifier_extension = true;
+        p.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+        p.extended_key_usages = vec![ExtendedKeyUsagePurpose::ClientAuth];
+        if server {
+            p.extended_key_usages
+                .push(ExtendedKeyUsagePurpose::ServerAuth);
+        }
+        p.not_before = not_before;
+        p.not_after = not_after;
+        let key = KeyPair::generate()?;
+        let cert = p.signed_by(&key, &ca)?;
+        let dir = tmp.path().join(name);
+        fs::create_dir(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        write_file(&dir.join("cert.pem"), cert.pem().as_bytes(), 0o644)?;
+        write_file(&dir.join("key.pem"), key.serialize_pem().as_bytes(), 0o600)?;
+        Ok(())
+    };
+    for i in 0..args.agents {
+        issue(&drone_name(i), true)?;
+    }
+    // The observer only ever connects: without the server-auth usage no drone accepts it as a peer it
+    // dials, only as a client.
+    issue(OBSERVER, false)?;
+
+    let roster = Roster {
+        format: Roster::FORMAT,
+        agents: args.agents,
+        not_after: not_after.unix_timestamp(),
+    };
+    write_file(
+        &tmp.path().join("roster.json"),
+        &serde_json::to_vec_pretty(&roster)?,
+        0o644,
+    )?;
+    let tmp = tmp.keep();
+    fs::set_permissions(&tmp, fs::Permissions::from_mode(0o755))?;
+    fs::rename(&tmp, &args.out).with_context(|| {
+        format!(
+            "moving the new keys from {} to {}",
+            tmp.display(),
+            args.out.display()
+        )
+    })?;
+    Ok(roster)
+}
+
+fn write_file(path: &Path, bytes: &[u8], mode: u32) -> Result<()> {
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(mode)
+        .open(path)
+        .with_context(|| format!("creating {}", path.display()))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Prints what was made and how to use it.
+pub fn print_keys(args: &KeysArgs, r: &Roster) {
+    let d = args.out.display();
+    println!(
+        "mission credentials for drones 0..{} and the observer in {d} (valid {} days)",
+        r.agents - 1,
+        args.days
+    );
+    println!("  a drone needs {d}/ca.pem, {d}/roster.json and its own {d}/drone-<id>/");
+    println!("  the observer needs {d}/ca.pem and {d}/observer/");
+    println!("  the CA's private key was not kept: nothing in {d} can sign another credential");
+    println!(
+        "  run: swarm-node launch --agents {} --secure {d}",
+        r.agents
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_every_credential_and_never_overwrites() {
+        let t = tempfile::tempdir().expect("tempdir");
+        let out = t.path().join("k");
+        let args = KeysArgs {
+            out: out.clone(),
+            agents: 3,
+            days: 2,
+        };
+        let r = keys(&args).expect("keys");
+        assert_eq!(r.agents, 3);
+        for name in ["drone-0", "drone-1", "drone-2", "observer"] {
+            assert!(out.join(name).join("cert.pem").is_file(), "{name}");
+            let key = out.join(name).join("key.pem");
+            let mode = fs::metadata(&key).expect("key").permissions().mode();
+            assert_eq!(mode & 0o777, 0o600, "{name}'s key is private");
+        }
+        assert!(!out.join("drone-3").exists());
+        assert!(out.join("ca.pem").is_file());
+        let err = keys(&args).expect_err("second run");
+        assert!(err.to_string().contains("not empty"), "{err}");
+        // Nothing but the new directory was left behind.
+        let left: Vec<_> = fs::read_dir(t.path()).expect("ls").collect();
+        assert_eq!(left.len(), 1);
+    }
+}

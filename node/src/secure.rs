@@ -1,0 +1,313 @@
+//! Secure mode: mutual TLS with the mission CA, and Zenoh access control that lets each credential
+//! publish only under its own drone id (docs/security.md).
+//!
+//! Authentication is zenoh's TLS link with `enable_mtls`: a peer without a certificate signed by the
+//! mission CA cannot open a link at all. Authorisation is zenoh's access control, applied by every drone
+//! to what arrives on each link: the subject is the certificate's common name (`drone-<i>` or
+//! `observer`), and `drone-<i>` may put, reply, declare a queryable or a liveliness token only on keys
+//! ending in its own id. The node then checks that a message's header names the drone its key names
+//! (`DroneCore::decode_from`), which closes the chain: certificate -> key -> header.
+
+use std::net::IpAddr;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+use swarm_proto::{DroneId, topics};
+
+/// The observer's common name.
+pub const OBSERVER: &str = "observer";
+
+/// The common name (and directory) of drone `id`'s credential.
+pub fn drone_name(id: DroneId) -> String {
+    format!("drone-{id}")
+}
+
+/// `roster.json`: what the mission CA signed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Roster {
+    /// File format version, [`Roster::FORMAT`].
+    pub format: u32,
+    /// Credentials exist for drones 0 .. agents-1.
+    pub agents: u16,
+    /// The credentials expire at this Unix time (seconds).
+    pub not_after: i64,
+}
+
+impl Roster {
+    /// The roster format this build writes and reads.
+    pub const FORMAT: u32 = 1;
+}
+
+/// Who a process is in a secure mission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// A drone: publishes under its own id.
+    Drone(DroneId),
+    /// The observer: reads only.
+    Observer,
+}
+
+/// One process's credential files, checked to exist.
+#[derive(Clone, Debug)]
+pub struct Credentials {
+    /// The mission CA certificate.
+    pub ca: PathBuf,
+    /// This process's certificate.
+    pub cert: PathBuf,
+    /// Its private key.
+    pub key: PathBuf,
+    /// The roster the CA signed.
+    pub roster: Roster,
+}
+
+impl Credentials {
+    /// Loads the credential of `role` from a directory written by `swarm-node keys`.
+    pub fn load(dir: &Path, role: Role) -> Result<Credentials> {
+        let roster_path = dir.join("roster.json");
+        let text = std::fs::read_to_string(&roster_path).with_context(|| {
+            format!(
+                "reading {} (create mission credentials with `swarm-node keys --out {} --agents N`)",
+                roster_path.display(),
+                dir.display()
+            )
+        })?;
+        let roster: Roster = serde_json::from_str(&text)
+            .with_context(|| format!("parsing {}", roster_path.display()))?;
+        if roster.format != Roster::FORMAT {
+            bail!(
+                "{}: format {}, this build reads format {}",
+                roster_path.display(),
+                roster.format,
+                Roster::FORMAT
+            );
+        }
+        let name = match role {
+            Role::Drone(id) if id >= roster.agents => bail!(
+                "{} has credentials for drones 0..{} only, not for drone {id}",
+                dir.display(),
+                roster.agents.saturating_sub(1)
+            ),
+            Role::Drone(id) => drone_name(id),
+            Role::Observer => OBSERVER.to_string(),
+        };
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs() as i64);
+        if roster.not_after <= now {
+            bail!(
+                "the credentials in {} expired; create new ones with `swarm-node keys`",
+                dir.display()
+            );
+        }
+        let c = Credentials {
+            ca: dir.join("ca.pem"),
+            cert: dir.join(&name).join("cert.pem"),
+            key: dir.join(&name).join("key.pem"),
+            roster,
+        };
+        for f in [&c.ca, &c.cert, &c.key] {
+            std::fs::File::open(f).with_context(|| format!("opening {}", f.display()))?;
+        }
+        Ok(c)
+    }
+}
+
+/// Zenoh's `transport/link` settings for mutual TLS with these credentials.
+///
+/// Names are not verified on connect: drones find each other at whatever address they listen on
+/// (gossip), so a certificate cannot name it in advance. What a link is trusted for comes from the
+/// certificate's common name and the mission CA's signature, both checked; see docs/security.md.
+pub fn tls_link(c: &Credentials) -> Value {
+    let p = |p: &PathBuf| p.to_string_lossy().into_owned();
+    json!({
+        "protocols": ["tls"],
+        "tls": {
+            "root_ca_certificate": p(&c.ca),
+            "listen_certificate": p(&c.cert),
+            "listen_private_key": p(&c.key),
+            "connect_certificate": p(&c.cert),
+            "connect_private_key": p(&c.key),
+            "enable_mtls": true,
+            "verify_name_on_connect": false,
+            "close_link_on_expiration": true,
+        }
+    })
+}
+
+/// Zenoh's `access_control` for a mission of `agents` drones: deny by default; every member may
+/// subscribe and query; drone i may write only on keys ending in its id; the observer writes nothing.
+pub fn access_control(mission: u64, agents: DroneId) -> Value {
+    let root = topics::root(mission);
+    let all = format!("{root}/**");
+    let mut rules = vec![
+        json!({
+            "id": "read",
+            "messages": ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            // Wider than the mission: an observer may listen before it knows the mission's
+            // fingerprint (`swarm/v1/**`); only this mission's keys ever flow out (rule "send").
+            "key_exprs": ["swarm/**"],
+        }),
+        json!({
+            "id": "send",
+            "messages": ["put", "reply", "declare_subscriber", "query", "declare_queryable",
+                         "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"],
+            "flows": ["egress"],
+            "permission": "allow",
+            "key_exprs": [all],
+        }),
+    ];
+    let mut subjects = vec![json!({ "id": OBSERVER, "cert_common_names": [OBSERVER] })];
+    let mut policies =
+        vec![json!({ "id": OBSERVER, "rules": ["read", "send"], "subjects": [OBSERVER] })];
+    for i in 0..agents {
+        let name = drone_name(i);
+        let write = format!("write-{i}");
+        rules.push(json!({
+            "id": write,
+            "messages": ["put", "reply", "declare_queryable", "liveliness_token"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [format!("{root}/*/{i}"), format!("{root}/alive/{i}/*")],
+        }));
+        subjects.push(json!({ "id": name, "cert_common_names": [name] }));
+        policies.push(json!({ "id": name, "rules": ["read", "send", write], "subjects": [name] }));
+    }
+    json!({
+        "enabled": true,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    })
+}
+
+/// The IP address of an endpoint such as `tcp/127.0.0.1:7500` (IP literals only: no name lookups).
+pub fn endpoint_ip(e: &str) -> Result<IpAddr> {
+    let addr = e
+        .split_once('/')
+        .map(|(_, a)| a)
+        .ok_or_else(|| anyhow!("endpoint {e:?} must look like tcp/127.0.0.1:7500"))?;
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let sock: std::net::SocketAddr = addr.parse().with_context(|| {
+        format!("endpoint {e:?} needs an IP literal and a port (no host names)")
+    })?;
+    Ok(sock.ip())
+}
+
+/// How a drone talks to its peers.
+#[derive(Clone, Debug)]
+pub enum Security {
+    /// Plain TCP, no authentication: loopback only unless the user said `--insecure`.
+    Open {
+        /// The user accepted an open mission on a non-loopback address.
+        insecure: bool,
+    },
+    /// Mutual TLS with these credentials, and the mission's access control when `acl` is set.
+    Mutual {
+        /// This process's credential.
+        creds: Credentials,
+        /// Access control for this mission fingerprint (`None`: TLS only, e.g. a test intruder).
+        acl: Option<u64>,
+    },
+}
+
+impl Security {
+    /// Checks endpoints against the mode: `tls/` in secure mode; loopback only in open mode unless
+    /// `--insecure`, because anyone who can reach an open drone can steer the mission.
+    pub fn check_endpoints(&self, endpoints: &[String]) -> Result<()> {
+        for e in endpoints {
+            let ip = endpoint_ip(e)?;
+            match self {
+                Security::Mutual { .. } if !e.starts_with("tls/") => bail!(
+                    "endpoint {e:?}: secure mode (--secure) talks TLS only; write it as tls/{}",
+                    e.split_once('/').map_or(e.as_str(), |(_, a)| a)
+                ),
+                Security::Open { insecure: false } if !ip.is_loopback() => bail!(
+                    "refusing to run an open (unauthenticated) mission on {e}: anyone who can reach \
+                     this address could inject positions, mark cells as searched or claim every \
+                     target. Use --secure DIR (credentials from `swarm-node keys`), or --insecure to \
+                     accept the risk"
+                ),
+                Security::Open { .. } if e.starts_with("tls/") => {
+                    bail!("endpoint {e:?} is TLS: give --secure DIR with the mission's credentials")
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn open_mode_stays_on_loopback_unless_insecure() {
+        let open = Security::Open { insecure: false };
+        assert!(open.check_endpoints(&["tcp/127.0.0.1:7500".into()]).is_ok());
+        assert!(open.check_endpoints(&["tcp/[::1]:7500".into()]).is_ok());
+        let err = open
+            .check_endpoints(&["tcp/10.0.0.7:7500".into()])
+            .expect_err("non-loopback");
+        assert!(err.to_string().contains("--insecure"), "{err}");
+        let yes = Security::Open { insecure: true };
+        assert!(yes.check_endpoints(&["tcp/10.0.0.7:7500".into()]).is_ok());
+        assert!(yes.check_endpoints(&["tls/10.0.0.7:7500".into()]).is_err());
+    }
+
+    #[test]
+    fn secure_mode_talks_tls_only() {
+        let t = tempfile::tempdir().expect("tempdir");
+        let dir = t.path().join("k");
+        crate::keys::keys(&crate::keys::KeysArgs {
+            out: dir.clone(),
+            agents: 2,
+            days: 1,
+        })
+        .expect("keys");
+        let creds = Credentials::load(&dir, Role::Drone(1)).expect("drone 1");
+        assert!(Credentials::load(&dir, Role::Drone(2)).is_err());
+        assert!(Credentials::load(&dir, Role::Observer).is_ok());
+        let s = Security::Mutual {
+            creds,
+            acl: Some(7),
+        };
+        assert!(s.check_endpoints(&["tls/10.0.0.7:7500".into()]).is_ok());
+        let err = s
+            .check_endpoints(&["tcp/127.0.0.1:7500".into()])
+            .expect_err("tcp");
+        assert!(err.to_string().contains("tls/127.0.0.1:7500"), "{err}");
+        let missing = Credentials::load(t.path(), Role::Observer).expect_err("no roster");
+        assert!(missing.to_string().contains("swarm-node keys"), "{missing}");
+    }
+
+    #[test]
+    fn each_drone_writes_only_under_its_own_id() {
+        let acl = access_control(0xab, 3);
+        let rules = acl["rules"].as_array().expect("rules");
+        let write1 = rules
+            .iter()
+            .find(|r| r["id"] == "write-1")
+            .expect("write-1");
+        assert_eq!(
+            write1["key_exprs"],
+            json!([
+                "swarm/v1/00000000000000ab/*/1",
+                "swarm/v1/00000000000000ab/alive/1/*"
+            ])
+        );
+        let observer = acl["policies"]
+            .as_array()
+            .expect("policies")
+            .iter()
+            .find(|p| p["id"] == OBSERVER)
+            .expect("observer policy");
+        assert_eq!(observer["rules"], json!(["read", "send"]));
+        assert_eq!(acl["default_permission"], "deny");
+    }
+}
