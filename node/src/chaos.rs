@@ -8,10 +8,13 @@
 //! - `partition:G|G@A-B`: from round A to round B, drones of one group (ids, `0-3` or `0,2,5`) ignore every
 //!   message from the other group. Simulated at the receiver: each node drops those samples itself.
 //! - `loss:P%`: each node drops P% of the data samples it receives (seeded, at the receiver).
+//! - `delay:MS` or `delay:MS~JITTER`: each received sample is held MS ms (plus a seeded 0..=JITTER ms)
+//!   before the core sees it, so samples also reorder.
 //!
-//! The process faults (kill, stop, restart) are real signals to real processes. Partition and loss are
-//! applied inside the receiving node, not in the kernel's network stack: the links stay up, so zenoh's
-//! liveliness tokens stay too and peers are presumed gone by the lease alone.
+//! The process faults (kill, stop, restart) are real signals to real processes. Without `--netns`,
+//! partition, loss and delay are applied inside the receiving node, not in the kernel's network stack:
+//! the links stay up, so zenoh's liveliness tokens stay too and peers are presumed gone by the lease
+//! alone. With `launch --netns` (`crate::netns`) the kernel applies them to the drones' own links.
 
 use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -38,6 +41,8 @@ pub enum Fault {
     },
     /// Drop this share (percent) of received samples.
     Loss { percent: f64 },
+    /// Hold every received sample `ms` ms plus a seeded share of `jitter_ms`.
+    Delay { ms: u64, jitter_ms: u64 },
 }
 
 /// A parsed `--chaos` spec.
@@ -155,7 +160,20 @@ impl std::str::FromStr for Chaos {
                     }
                     Fault::Loss { percent: p }
                 }
-                k => bail!("unknown chaos fault {k:?} (kill, stop, restart, partition, loss)"),
+                "delay" => {
+                    // `~` is the documented separator (shell-safe); `±` is accepted too.
+                    let r = rest.replace('±', "~");
+                    let (ms, jitter) = r.split_once('~').unwrap_or((&r, "0"));
+                    let ms: u64 = num(ms.trim_end_matches("ms"), kind)?;
+                    let jitter_ms: u64 = num(jitter.trim_end_matches("ms"), kind)?;
+                    if ms + jitter_ms > 10_000 {
+                        bail!("delay: {ms}~{jitter_ms} ms is longer than 10 s");
+                    }
+                    Fault::Delay { ms, jitter_ms }
+                }
+                k => {
+                    bail!("unknown chaos fault {k:?} (kill, stop, restart, partition, loss, delay)")
+                }
             });
         }
         Ok(Chaos {
@@ -170,6 +188,14 @@ impl Chaos {
     pub fn loss(&self) -> Option<f64> {
         self.faults.iter().find_map(|f| match f {
             Fault::Loss { percent } => Some(*percent),
+            _ => None,
+        })
+    }
+
+    /// The delay and its jitter, ms, if any.
+    pub fn delay(&self) -> Option<(u64, u64)> {
+        self.faults.iter().find_map(|f| match f {
+            Fault::Delay { ms, jitter_ms } => Some((*ms, *jitter_ms)),
             _ => None,
         })
     }
@@ -200,15 +226,37 @@ pub struct NodeChaos {
     /// Seed of the drop decisions.
     #[arg(long, hide = true, default_value_t = 0)]
     pub chaos_seed: u64,
+    /// Hold every received data sample this many ms before the core sees it.
+    #[arg(long, hide = true)]
+    pub chaos_delay_ms: Option<u64>,
+    /// Plus a seeded 0..=this many ms per sample.
+    #[arg(long, hide = true, default_value_t = 0)]
+    pub chaos_jitter_ms: u64,
     /// Ignore messages between two groups during mission rounds FROM..TO: `A|B@FROM-TO`.
     #[arg(long, hide = true)]
     pub chaos_partition: Option<String>,
+    /// The kernel cuts the --chaos-partition (`launch --netns`): drop nothing, only measure the repair.
+    #[arg(long, hide = true)]
+    pub chaos_partition_real: bool,
     /// Write the wall-clock millisecond of the first tick here (the launcher times rounds from it).
     #[arg(long, hide = true)]
     pub started_file: Option<std::path::PathBuf>,
     /// Append every cell this drone publishes as searched, one per line (ground truth for `cells_lost`).
     #[arg(long, hide = true)]
     pub journal: Option<std::path::PathBuf>,
+}
+
+/// splitmix64 of (seed, i): a uniform share in 0..1, the same for the same inputs on every run.
+fn unit(seed: u64, i: u64) -> f64 {
+    let mut z = seed.wrapping_add(i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn drone_seed(seed: u64, id: u16) -> u64 {
+    seed ^ (id as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// The receiver-side loss filter: a seeded hash of (seed, id, sample number), so a run repeats.
@@ -225,7 +273,7 @@ impl LossFilter {
     pub fn new(percent: f64, seed: u64, id: u16) -> Self {
         LossFilter {
             share: percent / 100.0,
-            seed: seed ^ (id as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            seed: drone_seed(seed, id),
             n: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
         }
@@ -234,18 +282,78 @@ impl LossFilter {
     /// Whether to drop the next sample.
     pub fn drop_next(&self) -> bool {
         let i = self.n.fetch_add(1, Ordering::Relaxed);
-        // splitmix64 of (seed, i)
-        let mut z = self
-            .seed
-            .wrapping_add(i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        let d = ((z >> 11) as f64 / (1u64 << 53) as f64) < self.share;
+        let d = unit(self.seed, i) < self.share;
         if d {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
         d
+    }
+}
+
+/// The receiver-side delay: how long to hold each sample, with seeded jitter, so a run repeats.
+pub struct Delay {
+    ms: u64,
+    jitter_ms: u64,
+    seed: u64,
+    n: AtomicU64,
+}
+
+impl Delay {
+    /// Holds each sample `ms` plus 0..=`jitter_ms` ms.
+    pub fn new(ms: u64, jitter_ms: u64, seed: u64, id: u16) -> Self {
+        Delay {
+            ms,
+            jitter_ms,
+            // A different stream from the loss filter's, which uses the same seed.
+            seed: drone_seed(seed, id).rotate_left(17) ^ 0xD1B5_4A32_D192_ED03,
+            n: AtomicU64::new(0),
+        }
+    }
+
+    /// How long to hold the next sample.
+    pub fn next_hold(&self) -> std::time::Duration {
+        let i = self.n.fetch_add(1, Ordering::Relaxed);
+        let j = (unit(self.seed, i) * (self.jitter_ms + 1) as f64) as u64;
+        std::time::Duration::from_millis(self.ms + j.min(self.jitter_ms))
+    }
+
+    /// Starts the task that hands each held item to `out` once it is due (earliest first, so jitter
+    /// reorders). Returns where to put `(due, item)`; call from inside the tokio runtime. Unbounded on
+    /// the way in because zenoh's callbacks must not wait; `out` stays bounded and counts overflow as
+    /// the caller does.
+    pub fn line<T: Send + 'static>(
+        out: tokio::sync::mpsc::Sender<T>,
+    ) -> tokio::sync::mpsc::UnboundedSender<(tokio::time::Instant, T)> {
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(tokio::time::Instant, T)>();
+        tokio::spawn(async move {
+            // (due, arrival number) keeps equal due times in arrival order.
+            let mut held: std::collections::BTreeMap<(tokio::time::Instant, u64), T> =
+                Default::default();
+            let mut k = 0u64;
+            loop {
+                let next = held.keys().next().map(|&(due, _)| due);
+                tokio::select! {
+                    item = rx.recv() => match item {
+                        Some((due, t)) => {
+                            held.insert((due, k), t);
+                            k += 1;
+                        }
+                        None => break,
+                    },
+                    _ = tokio::time::sleep_until(next.unwrap_or_else(tokio::time::Instant::now)), if next.is_some() => {
+                        while let Some(entry) = held.first_entry() {
+                            if entry.key().0 > tokio::time::Instant::now() {
+                                break;
+                            }
+                            if out.try_send(entry.remove()).is_err() {
+                                // The receiver is full or gone: the sample is lost, like a full queue.
+                            }
+                        }
+                    }
+                }
+            }
+        });
+        tx
     }
 }
 
@@ -261,9 +369,23 @@ pub struct Partition {
     pending: BTreeSet<u16>,
     /// Milliseconds from the heal until a digest or snapshot of every peer of the other side merged here.
     pub repair_ms: Option<u64>,
+    /// The kernel cuts the links (`launch --netns`): drop nothing here, only measure the repair.
+    real: bool,
 }
 
 impl Partition {
+    /// Parses `A|B@FROM-TO` for drone `me`; `None` when `me` is in neither group.
+    /// The partition the launcher passed to drone `me`, if any.
+    pub fn from_args(c: &NodeChaos, me: u16) -> Result<Option<Partition>> {
+        let Some(spec) = &c.chaos_partition else {
+            return Ok(None);
+        };
+        Ok(Self::parse(spec, me)?.map(|p| Partition {
+            real: c.chaos_partition_real,
+            ..p
+        }))
+    }
+
     /// Parses `A|B@FROM-TO` for drone `me`; `None` when `me` is in neither group.
     pub fn parse(spec: &str, me: u16) -> Result<Option<Partition>> {
         let c: Chaos = format!("partition:{spec}").parse()?;
@@ -285,6 +407,7 @@ impl Partition {
             healed_at: None,
             pending: BTreeSet::new(),
             repair_ms: None,
+            real: false,
         }))
     }
 
@@ -302,7 +425,7 @@ impl Partition {
     /// Whether a message from `sender` is cut off now.
     pub fn cuts(&mut self, core: &DroneCore, sender: u16) -> bool {
         let r = Self::round(core);
-        let cut = r >= self.from && r < self.to && self.other.contains(&sender);
+        let cut = !self.real && r >= self.from && r < self.to && self.other.contains(&sender);
         if cut {
             self.dropped += 1;
         }
@@ -313,10 +436,11 @@ impl Partition {
     pub fn tick(&mut self, core: &DroneCore) {
         if self.healed_at.is_none() && Self::round(core) >= self.to {
             self.healed_at = Some(std::time::Instant::now());
+            // A real cut outlasting the lease makes the other side look gone here: wait for all of it.
             self.pending = core
                 .members()
                 .all()
-                .filter(|(id, p)| self.other.contains(id) && !p.gone)
+                .filter(|(id, p)| self.other.contains(id) && (self.real || !p.gone))
                 .map(|(id, _)| id)
                 .collect();
             if self.pending.is_empty() {
@@ -385,6 +509,8 @@ pub struct Director {
     started_files: Vec<std::path::PathBuf>,
     t0: Option<u64>,
     done: Vec<bool>,
+    /// Partitions (by fault index) whose cut is in the kernel now (`--netns`).
+    cut: Vec<bool>,
     stop_ends: Vec<(u32, usize)>,
     /// Every process started, by child index.
     pub procs: Vec<Incarnation>,
@@ -416,6 +542,7 @@ impl Director {
             started_files,
             t0: None,
             done: vec![false; n],
+            cut: vec![false; n],
             stop_ends: Vec::new(),
             procs: Vec::new(),
             applied: Vec::new(),
@@ -435,11 +562,14 @@ impl Director {
         Some((now.saturating_sub(t0) / self.tick_ms) as u32)
     }
 
-    /// Applies every fault due; `spawn(id)` starts drone `id` again and returns its child index.
+    /// Applies every fault due; `spawn(id)` starts drone `id` again and returns its child index. With
+    /// `net` (`--netns`) partitions are cut and healed in the kernel here; loss and delay were set up
+    /// before the drones started.
     pub fn step(
         &mut self,
         children: &mut Vec<std::process::Child>,
         exited: &[Option<bool>],
+        net: Option<&crate::netns::Netns>,
         mut spawn: impl FnMut(usize, &mut Vec<std::process::Child>, &mut Vec<Incarnation>) -> Result<()>,
     ) -> Result<()> {
         use rand::Rng;
@@ -474,7 +604,29 @@ impl Director {
             let (n, at) = match fault {
                 Fault::Kill { n, at } | Fault::Restart { n, at } => (n, at),
                 Fault::Stop { n, from, .. } => (n, from),
-                Fault::Partition { .. } | Fault::Loss { .. } => {
+                Fault::Partition { a, b, from, to } if net.is_some() => {
+                    let Some(net) = net else { continue };
+                    if round >= from && !self.cut[f] {
+                        net.partition(&a, &b, true)?;
+                        self.cut[f] = true;
+                        self.applied.push(format!(
+                            "round {round}: cut {a:?} from {b:?} in the kernel (blackhole routes)"
+                        ));
+                    }
+                    if round >= to && self.cut[f] {
+                        net.partition(&a, &b, false)?;
+                        self.done[f] = true;
+                        self.applied
+                            .push(format!("round {round}: healed the partition"));
+                    }
+                    continue;
+                }
+                Fault::Loss { .. } | Fault::Delay { .. } if net.is_some() => {
+                    // In the kernel (or noted as in-node) since before the drones started.
+                    self.done[f] = true;
+                    continue;
+                }
+                Fault::Partition { .. } | Fault::Loss { .. } | Fault::Delay { .. } => {
                     // Applied by every node itself, from its first tick.
                     self.done[f] = true;
                     self.applied
@@ -638,6 +790,73 @@ mod tests {
         assert!("stop:1@9-3".parse::<Chaos>().is_err());
         assert!("loss:120%".parse::<Chaos>().is_err());
         assert!("smash:1@2".parse::<Chaos>().is_err());
+    }
+
+    #[test]
+    fn delay_parses_with_and_without_jitter() {
+        let c: Chaos = "delay:30,loss:10%".parse().expect("spec");
+        assert_eq!(c.delay(), Some((30, 0)));
+        let c: Chaos = "delay:30ms~10ms".parse().expect("spec");
+        assert_eq!(
+            c.faults,
+            vec![Fault::Delay {
+                ms: 30,
+                jitter_ms: 10
+            }]
+        );
+        let c: Chaos = "partition:0,1|2@3-9,delay:5±2".parse().expect("spec");
+        assert_eq!(c.delay(), Some((5, 2)));
+        assert_eq!(c.partition_arg().as_deref(), Some("0,1|2@3-9"));
+        assert!("delay:-3".parse::<Chaos>().is_err());
+        assert!("delay:abc".parse::<Chaos>().is_err());
+        assert!("delay:30~x".parse::<Chaos>().is_err());
+        assert!("delay:20000".parse::<Chaos>().is_err());
+    }
+
+    #[test]
+    fn delay_is_seeded_and_within_its_jitter() {
+        let a = Delay::new(30, 10, 7, 1);
+        let b = Delay::new(30, 10, 7, 1);
+        let ha: Vec<_> = (0..2000).map(|_| a.next_hold().as_millis()).collect();
+        let hb: Vec<_> = (0..2000).map(|_| b.next_hold().as_millis()).collect();
+        assert_eq!(ha, hb);
+        assert!(ha.iter().all(|&h| (30..=40).contains(&h)));
+        assert!(ha.contains(&30) && ha.contains(&40));
+        let flat = Delay::new(30, 0, 7, 1);
+        assert!((0..100).all(|_| flat.next_hold().as_millis() == 30));
+    }
+
+    #[tokio::test]
+    async fn the_delay_line_holds_and_reorders_by_due_time() {
+        let (out, mut rx) = tokio::sync::mpsc::channel(16);
+        let line = Delay::line(out);
+        let t = tokio::time::Instant::now();
+        line.send((t + std::time::Duration::from_millis(60), "late"))
+            .expect("send");
+        line.send((t + std::time::Duration::from_millis(20), "early"))
+            .expect("send");
+        assert_eq!(rx.recv().await, Some("early"));
+        assert!(t.elapsed() >= std::time::Duration::from_millis(20));
+        assert_eq!(rx.recv().await, Some("late"));
+        assert!(t.elapsed() >= std::time::Duration::from_millis(60));
+    }
+
+    #[test]
+    fn a_real_partition_drops_nothing_in_the_node() {
+        let c = NodeChaos {
+            chaos_partition: Some("0|1@0-5".into()),
+            chaos_partition_real: true,
+            ..Default::default()
+        };
+        let p = Partition::from_args(&c, 0)
+            .expect("parse")
+            .expect("in a group");
+        assert!(p.real);
+        assert!(
+            Partition::from_args(&NodeChaos::default(), 0)
+                .expect("none")
+                .is_none()
+        );
     }
 
     #[test]

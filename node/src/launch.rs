@@ -1,4 +1,5 @@
-//! `swarm-node launch`: starts N `run` processes on free loopback ports and watches them.
+//! `swarm-node launch`: starts N `run` processes on free loopback ports (or, with `--netns`, each in its
+//! own network namespace: `crate::netns`) and watches them.
 //!
 //! The launcher only starts and watches processes and reads their reports when they end; no mission data
 //! passes through it while they fly.
@@ -44,11 +45,15 @@ pub struct LaunchArgs {
     /// Inject faults, comma-separated (rounds count from the first tick):
     /// `kill:N@R` kill -9 N drones at round R; `stop:N@A-B` SIGSTOP N drones at round A, SIGCONT at B;
     /// `restart:N@R` start N killed drones again under the same id (a new incarnation);
-    /// `partition:0-3|4-7@A-B` the two groups ignore each other's messages from round A to B;
-    /// `loss:P%` every drone drops P% of the messages it receives.
-    /// Kill, stop and restart are real signals and processes. Partition and loss are simulated inside
-    /// each receiving node (it drops the samples itself): the links stay up.
-    /// Example: kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%
+    /// `partition:0-3|4-7@A-B` the two groups cannot hear each other from round A to B;
+    /// `loss:P%` P% of the messages between drones are lost;
+    /// `delay:MS` or `delay:MS~JITTER` messages arrive MS ms late (plus a seeded 0..JITTER ms).
+    /// Kill, stop and restart are always real signals and processes. Without --netns, partition, loss
+    /// and delay are simulated inside each receiving node (it drops or holds the samples itself; the
+    /// links stay up). With --netns they are real kernel faults on the drones' links: loss by nftables,
+    /// delay by tc netem (in-node if the kernel lacks sch_netem; the summary says so), partition by
+    /// blackhole routes, healed at round B.
+    /// Example: kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%,delay:30~10
     #[arg(long, value_name = "SPEC", verbatim_doc_comment)]
     pub chaos: Option<crate::chaos::Chaos>,
     /// Seed of the chaos choices (which drones, which messages); default: the mission's --seed.
@@ -57,6 +62,13 @@ pub struct LaunchArgs {
     /// With --chaos, first run the same mission without chaos and report its rounds to target.
     #[arg(long)]
     pub compare: bool,
+    /// Run every drone in its own network namespace (needs root and iproute2): drone i listens on
+    /// tcp/10.201.0.(i+10):7447 on a veth linked to a bridge in a hub namespace `swarm<pid>-hub`; no
+    /// route leaves these namespaces and the host's own network is not touched. Makes the partition,
+    /// loss and delay chaos faults real. Every namespace is removed on exit, on error and on
+    /// Ctrl-C; ones left by a launcher killed with -9 are removed by the next --netns launch.
+    #[arg(long, verbatim_doc_comment)]
+    pub netns: bool,
 }
 
 /// Child processes killed when dropped, so no drone outlives a failed launcher or test.
@@ -83,32 +95,36 @@ pub fn free_ports(n: usize) -> Result<Vec<u16>> {
         .collect()
 }
 
-/// The `run` arguments of drone `id` of a launch.
+/// The loopback endpoints of a launch: one free port each.
+pub fn loopback_endpoints(ports: &[u16]) -> Vec<String> {
+    ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect()
+}
+
+/// The `run` arguments of drone `id` of a launch whose drones listen on `endpoints`.
 pub fn run_args(
     id: usize,
-    ports: &[u16],
+    endpoints: &[String],
     mission: &MissionArgs,
     tick_ms: u64,
     report: &Path,
     max_seconds: u64,
 ) -> Vec<String> {
-    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
     // Two seed peers; gossip builds the rest of the mesh.
-    let seeds: Vec<String> = ports
+    let seeds: Vec<String> = endpoints
         .iter()
         .take(2)
         .enumerate()
         .filter(|&(i, _)| i != id)
-        .map(|(_, &p)| ep(p))
+        .map(|(_, e)| e.clone())
         .collect();
     let mut a = vec![
         "run".to_string(),
         "--id".into(),
         id.to_string(),
         "--listen".into(),
-        ep(ports[id]),
+        endpoints[id].clone(),
         "--agents-expected".into(),
-        ports.len().to_string(),
+        endpoints.len().to_string(),
         "--tick-ms".into(),
         tick_ms.to_string(),
         "--report".into(),
@@ -159,9 +175,34 @@ fn latencies(reports: &[DroneReport]) -> Vec<f64> {
     out
 }
 
+/// Rounds to target, first and last drone, on the swarm's common clock: ticks from the earliest first
+/// tick. A restarted drone's or a hung drone's own round count is lower than the mission's, so own counts
+/// serve only for reports without tick numbers, and then only of drones that ran the whole mission
+/// (neither joined late nor rejoined after a hang).
+pub fn swarm_rounds(reports: &[DroneReport]) -> (Option<u32>, Option<u32>) {
+    let t0 = reports.iter().filter_map(|r| r.first_tick).min();
+    let all_ticked = reports
+        .iter()
+        .all(|r| r.rounds_to_target.is_none() || r.reached_tick.is_some());
+    let rounds: Vec<u32> = match t0 {
+        Some(t0) if all_ticked => reports
+            .iter()
+            .filter_map(|r| r.reached_tick)
+            .map(|t| (t.saturating_sub(t0) + 1) as u32)
+            .collect(),
+        _ => reports
+            .iter()
+            .filter(|r| !r.late_join && r.rejoins == 0)
+            .filter_map(|r| r.rounds_to_target)
+            .collect(),
+    };
+    (rounds.iter().copied().min(), rounds.iter().copied().max())
+}
+
 /// Builds the summary from the drones' reports.
 pub fn summarise(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: f64) -> Summary {
     let alive = reports.len();
+    let (rounds_to_target, rounds_to_target_max) = swarm_rounds(&reports);
     let success = alive == agents && reports.iter().all(|r| r.found >= target);
     let same = |f: fn(&DroneReport) -> &String| {
         reports
@@ -194,8 +235,8 @@ pub fn summarise(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
             .map(|r| r.found)
             .reduce(f64::min)
             .unwrap_or(0.0),
-        rounds_to_target: reports.iter().filter_map(|r| r.rounds_to_target).min(),
-        rounds_to_target_max: reports.iter().filter_map(|r| r.rounds_to_target).max(),
+        rounds_to_target,
+        rounds_to_target_max,
         agents,
         alive_at_end: alive,
         maps_identical,
@@ -247,17 +288,60 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
         ),
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let ports = free_ports(args.agents)?;
+    // Declared before the children, so it is dropped (namespaces deleted) after they are killed.
+    let mut net = match args.netns {
+        true => {
+            crate::netns::cleanup_on_signal()?;
+            Some(crate::netns::Netns::create(args.agents)?)
+        }
+        false => None,
+    };
+    let endpoints = match &net {
+        Some(n) => (0..args.agents).map(|i| n.plan.endpoint(i)).collect(),
+        None => loopback_endpoints(&free_ports(args.agents)?),
+    };
     // Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any drone
     // starts: drone 0's address; the mission fingerprint tells this mission apart from others on the network.
-    let observer = format!(
-        "observer endpoint: tcp/127.0.0.1:{} (mission {:016x})",
-        ports[0], mission.fingerprint
-    );
+    let observer = match &net {
+        Some(n) => format!(
+            "observer endpoint: {} in network namespace {} (mission {:016x})",
+            endpoints[0],
+            n.plan.ns(0),
+            mission.fingerprint
+        ),
+        None => format!(
+            "observer endpoint: {} (mission {:016x})",
+            endpoints[0], mission.fingerprint
+        ),
+    };
     if args.json {
         eprintln!("{observer}");
     } else {
         println!("{observer}");
+    }
+    // With --netns, loss and delay go into the kernel before any drone starts; a delay the kernel cannot
+    // apply (no sch_netem) falls back to the in-node one.
+    let mut kernel_notes = Vec::new();
+    let mut node_delay = args.chaos.as_ref().and_then(|c| c.delay());
+    if let (Some(n), Some(c)) = (net.as_mut(), &args.chaos) {
+        if let Some(p) = c.loss() {
+            n.set_loss(p)?;
+            kernel_notes.push(format!(
+                "in the kernel: loss {p}% of the packets each drone sends (nftables)"
+            ));
+        }
+        if let Some((ms, j)) = c.delay() {
+            if n.set_delay(ms, j)? {
+                node_delay = None;
+                kernel_notes.push(format!(
+                    "in the kernel: delay {ms}~{j} ms on each drone's link (tc netem)"
+                ));
+            } else {
+                kernel_notes.push(format!(
+                    "delay {ms}~{j} ms simulated in each receiving node: this kernel has no sch_netem"
+                ));
+            }
+        }
     }
     let started = Instant::now();
     let mut children = Children(Vec::new());
@@ -266,20 +350,24 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     let started_files: Vec<PathBuf> = (0..args.agents)
         .map(|id| dir.join(format!("started-{id}")))
         .collect();
-    let mut director = args
-        .chaos
-        .clone()
-        .map(|c| crate::chaos::Director::new(c, chaos_seed, args.tick_ms, started_files.clone()));
+    let mut director = args.chaos.clone().map(|c| {
+        let mut d = crate::chaos::Director::new(c, chaos_seed, args.tick_ms, started_files.clone());
+        d.applied.extend(kernel_notes);
+        d
+    });
     // The `run` arguments of drone `id`'s `k`-th process, with the chaos flags when chaos is on.
     let drone_args = |id: usize, k: usize, report: &Path| {
         let mut a = run_args(
             id,
-            &ports,
+            &endpoints,
             &args.mission,
             args.tick_ms,
             report,
             args.timeout_s,
         );
+        if net.is_some() {
+            a.push("--insecure".into());
+        }
         let journal = dir.join(format!("drone-{id}-{k}.journal"));
         if let Some(c) = &args.chaos {
             a.extend([
@@ -290,11 +378,23 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
                 "--journal".into(),
                 journal.display().to_string(),
             ]);
-            if let Some(p) = c.loss() {
+            if let Some(p) = c.loss().filter(|_| net.is_none()) {
                 a.extend(["--chaos-loss".into(), p.to_string()]);
+            }
+            if let Some((ms, j)) = node_delay {
+                a.extend([
+                    "--chaos-delay-ms".into(),
+                    ms.to_string(),
+                    "--chaos-jitter-ms".into(),
+                    j.to_string(),
+                ]);
             }
             if let Some(p) = c.partition_arg() {
                 a.extend(["--chaos-partition".into(), p]);
+                if net.is_some() {
+                    // The kernel cuts; the node only measures the repair.
+                    a.push("--chaos-partition-real".into());
+                }
             }
         }
         (a, journal)
@@ -306,18 +406,25 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
             .iter()
             .any(|f| matches!(f, crate::chaos::Fault::Stop { .. }))
     });
-    let runtime = |cmd: &mut Command| {
+    // Drone `id`'s process: the binary itself, or `ip netns exec <its namespace> <binary>`.
+    let spawn_drone = |id: usize, args_: Vec<String>| {
+        let mut cmd = match &net {
+            Some(n) => {
+                let pre = n.plan.exec(id);
+                let mut c = Command::new(&pre[0]);
+                c.args(&pre[1..]).arg(&exe);
+                c
+            }
+            None => Command::new(&exe),
+        };
         if one_thread {
             cmd.env("ZENOH_RUNTIME", ZENOH_RUNTIME);
         } else {
             cmd.env_remove("ZENOH_RUNTIME");
         }
-    };
-    let spawn_drone = |args_: Vec<String>| {
-        let mut cmd = Command::new(&exe);
-        runtime(&mut cmd);
         cmd.args(args_).stdin(Stdio::null()).stdout(Stdio::null());
         if std::env::var_os("RUST_LOG").is_none() {
+            // zenoh logs ~10 harmless errors when many peers stop at once; keep them out of the way.
             cmd.env("RUST_LOG", "warn,zenoh=off");
         }
         cmd.spawn()
@@ -334,28 +441,20 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
                 stopped: false,
             });
         }
-        let mut cmd = Command::new(&exe);
-        runtime(&mut cmd);
-        cmd.args(run).stdin(Stdio::null()).stdout(Stdio::null());
-        if std::env::var_os("RUST_LOG").is_none() {
-            // zenoh logs ~10 harmless errors when many peers stop at once; keep them out of the way.
-            cmd.env("RUST_LOG", "warn,zenoh=off");
-        }
-        children.0.push(
-            cmd.spawn()
-                .with_context(|| format!("starting drone {id}"))?,
-        );
+        children
+            .0
+            .push(spawn_drone(id, run).with_context(|| format!("starting drone {id}"))?);
         paths.push(report);
     }
     let deadline = started + Duration::from_secs(args.timeout_s + 5);
     let mut exited = vec![None; args.agents];
     while exited.iter().any(Option::is_none) && Instant::now() < deadline {
         if let Some(d) = director.as_mut() {
-            d.step(&mut children.0, &exited, |id, kids, procs| {
+            d.step(&mut children.0, &exited, net.as_ref(), |id, kids, procs| {
                 let report = dir.join(format!("drone-{id}.json"));
                 let k = procs.iter().filter(|p| p.id == id).count();
                 let (run, journal) = drone_args(id, k, &report);
-                kids.push(spawn_drone(run).with_context(|| format!("restarting drone {id}"))?);
+                kids.push(spawn_drone(id, run).with_context(|| format!("restarting drone {id}"))?);
                 procs.push(crate::chaos::Incarnation {
                     id,
                     journal,
@@ -382,6 +481,7 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
         std::thread::sleep(Duration::from_millis(20));
     }
     drop(children);
+    drop(net);
     let wall_s = started.elapsed().as_secs_f64();
     let mut reports = Vec::new();
     for (i, p) in paths.iter().enumerate() {
@@ -481,14 +581,56 @@ mod tests {
         assert_eq!(percentile(&[], 50.0), None);
     }
 
+    fn report(id: u16, own: Option<u32>, ticks: Option<(u64, u64)>, late: bool) -> DroneReport {
+        let mut v = serde_json::json!({
+            "id": id, "incarnation": 1, "mission": "0", "success": true, "found": 1.0, "rounds": 50,
+            "rounds_to_target": own, "moves": 1, "searched_cells": 1, "searched_hash": "0",
+            "map_hash": "0", "landings": [], "messages_sent": 0, "bytes_sent": 0,
+            "messages_received": 0, "bytes_received": 0, "dropped": DropCounts::default(),
+            "late_join": late, "snapshot_replies": 0, "peers_seen": 0, "peers_live_at_end": 0,
+            "wait_ms": 0, "mission_ms": 0, "cpu_ms": null, "sent_at": [], "merged_at": [],
+        });
+        if let Some((first, reached)) = ticks {
+            v["first_tick"] = first.into();
+            v["reached_tick"] = reached.into();
+        }
+        serde_json::from_value(v).expect("a report")
+    }
+
+    #[test]
+    fn rounds_to_target_count_on_the_swarm_clock() {
+        // Drone 2 restarted at tick 1030 and reached the target 13 of its own rounds later: the swarm
+        // reached it at round 40 (drone 0), the last drone at round 43, not at round 13.
+        let r = vec![
+            report(0, Some(40), Some((1000, 1039)), false),
+            report(1, Some(41), Some((1000, 1041)), false),
+            report(2, Some(13), Some((1030, 1042)), true),
+        ];
+        assert_eq!(swarm_rounds(&r), (Some(40), Some(43)));
+        let r = vec![
+            report(0, Some(40), Some((1000, 1039)), false),
+            report(1, Some(42), Some((1000, 1041)), false),
+        ];
+        assert_eq!(swarm_rounds(&r), (Some(40), Some(42)));
+        // Old reports without ticks: only drones that ran the whole mission count.
+        let r = vec![
+            report(0, Some(40), None, false),
+            report(1, Some(44), None, false),
+            report(2, Some(5), None, true),
+        ];
+        assert_eq!(swarm_rounds(&r), (Some(40), Some(44)));
+        assert_eq!(swarm_rounds(&[]), (None, None));
+    }
+
     #[test]
     fn seeds_are_the_first_two_drones_but_never_oneself() {
         let m = LaunchArgs::default_mission().mission;
         let p = Path::new("r.json");
-        let a = run_args(0, &[7000, 7001, 7002], &m, 100, p, 10);
+        let e = loopback_endpoints(&[7000, 7001, 7002]);
+        let a = run_args(0, &e, &m, 100, p, 10);
         let c = a.iter().position(|x| x == "--connect").expect("--connect");
         assert_eq!(a[c + 1], "tcp/127.0.0.1:7001");
-        let a = run_args(2, &[7000, 7001, 7002], &m, 100, p, 10);
+        let a = run_args(2, &e, &m, 100, p, 10);
         let c = a.iter().position(|x| x == "--connect").expect("--connect");
         assert_eq!(a[c + 1], "tcp/127.0.0.1:7000,tcp/127.0.0.1:7001");
     }

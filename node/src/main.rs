@@ -5,6 +5,7 @@ mod chaos;
 mod inject;
 mod launch;
 mod mission;
+mod netns;
 mod report;
 mod run;
 mod summary;
@@ -29,7 +30,8 @@ struct Cli {
 enum Cmd {
     /// Run one drone: wait for the expected peers, search until the merged map reaches the target.
     Run(Box<run::RunArgs>),
-    /// Start N drones as separate processes on free loopback ports, wait, and summarise.
+    /// Start N drones as separate processes on free loopback ports (or in network namespaces), wait, and
+    /// summarise.
     Launch(Box<launch::LaunchArgs>),
     /// Measure the swarm runtime: parity with the simulator, bytes, latency, CPU, swarm sizes.
     Bench(bench::BenchArgs),

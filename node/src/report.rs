@@ -46,8 +46,15 @@ pub struct DroneReport {
     pub found: f64,
     /// Rounds played.
     pub rounds: u32,
-    /// Round at which its merged map first showed the target.
+    /// Its own round count when its merged map first showed the target (a restarted drone counts from
+    /// its own start, a hung one skips the rounds it slept: the swarm figure uses the ticks below).
     pub rounds_to_target: Option<u32>,
+    /// Its first mission tick on the swarm's clock: Unix ms / --tick-ms (drones tick in phase with it).
+    #[serde(default)]
+    pub first_tick: Option<u64>,
+    /// The tick, on the same clock, at which its merged map first showed the target.
+    #[serde(default)]
+    pub reached_tick: Option<u64>,
     /// Moves made.
     pub moves: u32,
     /// Searched cells in its merged map.
@@ -108,9 +115,11 @@ pub struct Summary {
     pub success: bool,
     /// Lowest found share over the drones' merged maps at the end.
     pub found: f64,
-    /// The first round at which a drone's merged map showed the target.
+    /// Mission rounds from the common start (the earliest first tick of any drone, on the shared wall
+    /// clock) until the first drone's merged map showed the target. Restarts and hangs cannot lower it.
+    /// Reports without tick numbers: the fastest own count among drones that ran the whole mission.
     pub rounds_to_target: Option<u32>,
-    /// The last round at which a drone's merged map showed the target.
+    /// Same, until the last reporting drone's merged map showed the target.
     pub rounds_to_target_max: Option<u32>,
     /// Drones started.
     pub agents: usize,

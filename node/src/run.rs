@@ -60,6 +60,9 @@ pub struct RunArgs {
     /// Write this drone's JSON report here.
     #[arg(long, env = "SWARM_REPORT")]
     pub report: Option<PathBuf>,
+    /// Allow open (unauthenticated) mode on a non-loopback address.
+    #[arg(long)]
+    pub insecure: bool,
     /// Fault injection the launcher's `--chaos` passes down (hidden).
     #[command(flatten)]
     pub chaos: crate::chaos::NodeChaos,
@@ -213,6 +216,16 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         ))
     });
     let msg_loss = loss.clone();
+    // The in-node delay: samples wait in a delay line before they reach the main task.
+    let msg_delay = args.chaos.chaos_delay_ms.map(|ms| {
+        let d = crate::chaos::Delay::new(
+            ms,
+            args.chaos.chaos_jitter_ms,
+            args.chaos.chaos_seed,
+            args.id,
+        );
+        (d, crate::chaos::Delay::line(tx.clone()))
+    });
     let _sub = session
         .declare_subscriber(topics::all(fp))
         .callback(move |sample| {
@@ -220,6 +233,13 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
                 return;
             }
             let bytes = sample.payload().to_bytes().into_owned();
+            if let Some((d, line)) = &msg_delay {
+                let _ = line.send((
+                    tokio::time::Instant::now() + d.next_hold(),
+                    Event::Msg(bytes),
+                ));
+                return;
+            }
             if msg_tx.try_send(Event::Msg(bytes)).is_err() {
                 msg_overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
@@ -286,10 +306,10 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         bytes_received: 0,
         sent_at: Vec::new(),
         merged_at: Vec::new(),
-        partition: match &args.chaos.chaos_partition {
-            Some(p) => crate::chaos::Partition::parse(p, args.id)?,
-            None => None,
-        },
+        partition: crate::chaos::Partition::from_args(&args.chaos, args.id)?,
+        tick_ms: args.tick_ms.max(1),
+        first_tick: None,
+        reached_tick: None,
         journal: match &args.chaos.journal {
             Some(p) => Some(
                 std::fs::OpenOptions::new()
@@ -420,6 +440,8 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         found: core.found(),
         rounds: core.round(),
         rounds_to_target: core.reached_round(),
+        first_tick: node.first_tick,
+        reached_tick: node.reached_tick,
         moves: core.moves(),
         searched_cells: core.map().searched_count(),
         searched_hash: format!("{:016x}", core.map().searched_hash()),
@@ -495,6 +517,9 @@ struct Node {
     merged_at: Vec<(u16, u32, u64)>,
     partition: Option<crate::chaos::Partition>,
     journal: Option<std::fs::File>,
+    tick_ms: u64,
+    first_tick: Option<u64>,
+    reached_tick: Option<u64>,
 }
 
 /// Queries every peer's snapshot and merges the replies; returns how many arrived.
@@ -528,13 +553,20 @@ async fn fetch_snapshots(
 }
 
 impl Node {
-    /// Chaos bookkeeping after a tick: the start file, the journal of published cells, the partition.
+    /// Bookkeeping after a tick: the swarm clock's tick numbers, and for chaos the start file, the
+    /// journal of published cells, the partition.
     fn after_tick(
         &mut self,
         core: &DroneCore,
         t: &coordinator_free::drone::Tick,
         c: &crate::chaos::NodeChaos,
     ) {
+        // Ticks fire at multiples of --tick-ms of the shared wall clock: rounding names this one.
+        let now = (wall_us() / 1000 + self.tick_ms / 2) / self.tick_ms;
+        self.first_tick.get_or_insert(now);
+        if core.reached_round().is_some() {
+            self.reached_tick.get_or_insert(now);
+        }
         if let Some(p) = &c.started_file
             && core.round() <= 1
             && !p.exists()

@@ -124,3 +124,93 @@ pub fn drone_args(id: usize, ports: &[u16], report: &Path, extra: &[&str]) -> Ve
     a.extend(extra.iter().map(|s| s.to_string()));
     a
 }
+
+/// Chaos swarms take turns within one test binary (nextest also puts them in one test group), so a
+/// 2-core machine keeps up with the 50 ms ticks.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs `swarm-node launch --chaos <chaos>` (plus `extra` arguments) with `agents` drones at 50 ms ticks
+/// and asserts what every chaos run must end with: the mission reached by every survivor, zero cells
+/// lost, identical searched sets, and most of the map found. Returns the summary JSON.
+pub fn chaos_launch(name: &str, agents: usize, chaos: &str, extra: &[&str]) -> serde_json::Value {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch(name);
+    let summary = dir.join("summary.json");
+    let mut procs = Procs::default();
+    let mut args: Vec<String> = vec![
+        "launch".into(),
+        "--agents".into(),
+        agents.to_string(),
+        "--tick-ms".into(),
+        "50".into(),
+        "--timeout-s".into(),
+        "60".into(),
+        "--chaos".into(),
+        chaos.into(),
+        "--chaos-seed".into(),
+        "7".into(),
+        "--report".into(),
+        summary.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    procs.spawn(&args);
+    for s in procs.wait_all(Duration::from_secs(90)) {
+        assert!(s.success(), "launch --chaos {chaos} {extra:?} failed: {s}");
+    }
+    let s = read_json(&summary);
+    eprintln!(
+        "{chaos} {extra:?}: {} | drones_lost {} cells_by_dead {} cells_lost {} repair_ms {} rounds {}..{} wall {} s",
+        s["faults_applied"],
+        s["drones_lost"],
+        s["cells_by_dead"],
+        s["cells_lost"],
+        s["repair_ms"],
+        s["rounds_to_target"],
+        s["rounds_to_target_max"],
+        s["wall_s"]
+    );
+    assert_eq!(s["success"], true, "{s}");
+    assert_eq!(s["cells_lost"], 0, "{s}");
+    assert_eq!(s["searched_identical"], true, "{s}");
+    assert!(s["found"].as_f64().expect("found") >= 0.8);
+    let _ = std::fs::remove_dir_all(&dir);
+    s
+}
+
+/// Why network namespaces cannot be used here (not root, no `ip`), or `None` when they can.
+pub fn netns_unavailable() -> Option<String> {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let euid = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Uid:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .unwrap_or("?")
+        .to_string();
+    if euid != "0" {
+        return Some(format!("not root (effective uid {euid})"));
+    }
+    match Command::new("ip").args(["netns", "list"]).output() {
+        Ok(o) if o.status.success() => None,
+        Ok(o) => Some(format!(
+            "`ip netns list` failed: {}",
+            String::from_utf8_lossy(&o.stderr).trim()
+        )),
+        Err(e) => Some(format!("no `ip` command: {e}")),
+    }
+}
+
+/// Network namespaces whose name starts with `prefix`.
+pub fn namespaces_named(prefix: &str) -> Vec<String> {
+    Command::new("ip")
+        .args(["netns", "list"])
+        .output()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .filter_map(|l| l.split_whitespace().next())
+                .filter(|n| n.starts_with(prefix))
+                .map(str::to_string)
+                .collect()
+        })
+        .unwrap_or_default()
+}

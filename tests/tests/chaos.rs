@@ -2,53 +2,10 @@
 //! mission reached by every survivor and zero cells lost. The runs take turns (one swarm at a time), so
 //! a 2-core machine keeps up with the 50 ms ticks.
 
-use std::sync::Mutex;
-use std::time::Duration;
-
-use swarm_tests::{Procs, read_json, scratch};
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+use swarm_tests::chaos_launch;
 
 fn launch(name: &str, agents: usize, chaos: &str) -> serde_json::Value {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch(name);
-    let summary = dir.join("summary.json");
-    let mut procs = Procs::default();
-    procs.spawn(&[
-        "launch".into(),
-        "--agents".into(),
-        agents.to_string(),
-        "--tick-ms".into(),
-        "50".into(),
-        "--timeout-s".into(),
-        "60".into(),
-        "--chaos".into(),
-        chaos.into(),
-        "--chaos-seed".into(),
-        "7".into(),
-        "--report".into(),
-        summary.display().to_string(),
-    ]);
-    for s in procs.wait_all(Duration::from_secs(90)) {
-        assert!(s.success(), "launch --chaos {chaos} failed: {s}");
-    }
-    let s = read_json(&summary);
-    eprintln!(
-        "{chaos}: {} | drones_lost {} cells_by_dead {} cells_lost {} repair_ms {} rounds {}..{}",
-        s["faults_applied"],
-        s["drones_lost"],
-        s["cells_by_dead"],
-        s["cells_lost"],
-        s["repair_ms"],
-        s["rounds_to_target"],
-        s["rounds_to_target_max"]
-    );
-    assert_eq!(s["success"], true, "{s}");
-    assert_eq!(s["cells_lost"], 0, "{s}");
-    assert_eq!(s["searched_identical"], true, "{s}");
-    assert!(s["found"].as_f64().expect("found") >= 0.8);
-    let _ = std::fs::remove_dir_all(&dir);
-    s
+    chaos_launch(name, agents, chaos, &[])
 }
 
 #[test]
@@ -107,4 +64,14 @@ fn a_hung_drone_resumes_and_rejoins() {
         .any(|d| d["rejoins"].as_u64().expect("rejoins") >= 1);
     assert!(rejoined, "the hung drone did not notice: {s}");
     assert_eq!(s["alive_at_end"], 4);
+}
+
+#[test]
+fn thirty_ms_delay_with_jitter_in_the_node() {
+    let s = launch("delay", 4, "delay:30~20");
+    let applied = s["faults_applied"].to_string();
+    assert!(applied.contains("Delay"), "{applied}");
+    // Every merged delta waited at least the delay.
+    assert!(s["latency_p50_ms"].as_f64().expect("p50") >= 30.0, "{s}");
+    assert_eq!(s["maps_identical"], true, "{s}");
 }

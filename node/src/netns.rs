@@ -1,0 +1,479 @@
+//! `launch --netns`: every drone in its own Linux network namespace, so chaos faults are real kernel faults.
+//!
+//! Topology: one hub namespace `swarm<pid>-hub` holds a bridge `br0`; drone `i` lives in `swarm<pid>-<i>`
+//! with one interface `eth0` (address `10.201.x.y/16`), the other end of its veth pair `v<i>` on the bridge.
+//! Nothing is created in the root namespace, so no route, interface or firewall rule of the host changes,
+//! and no namespace has a default route: packets can only reach the other drones.
+//!
+//! Faults, all applied inside the drones' namespaces:
+//! - loss: an nftables rule on the drone's output, `numgen random` drops P% of the packets it sends on
+//!   `eth0` (each drone-to-drone packet leaves through exactly one such rule);
+//! - delay: `tc qdisc ... netem delay MS JITTER` on each drone's `eth0` (when the kernel has sch_netem;
+//!   the launcher falls back to the in-node delay otherwise and says so in the summary);
+//! - partition: `ip route add blackhole <peer>/32` in every namespace of one group for every address of
+//!   the other, removed at the heal; TCP links across the cut stall until zenoh's lease closes them.
+//!
+//! The command lists are built by pure functions (tested without root); [`Netns`] runs them and tears
+//! everything down when dropped. [`cleanup_prefix`] removes whatever a launcher left behind (by name).
+
+use std::net::Ipv4Addr;
+use std::process::{Command, Stdio};
+
+use anyhow::{Context, Result, bail};
+
+/// The zenoh port every drone listens on inside its own namespace (each has its own address).
+pub const PORT: u16 = 7447;
+
+/// One shell-free command: the program and its arguments.
+pub type Cmd = Vec<String>;
+
+fn cmd(parts: &[&str]) -> Cmd {
+    parts.iter().map(|s| s.to_string()).collect()
+}
+
+/// The names and addresses of one launch's namespaces: `swarm<pid>-hub` and `swarm<pid>-<i>`.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// `swarm<pid>`: every namespace name starts with it and a dash.
+    pub prefix: String,
+    /// Number of drones.
+    pub n: usize,
+}
+
+impl Plan {
+    /// The plan of this process's launch of `n` drones.
+    pub fn for_this_process(n: usize) -> Self {
+        Plan {
+            prefix: prefix_of(std::process::id()),
+            n,
+        }
+    }
+
+    /// The hub namespace (the bridge).
+    pub fn hub(&self) -> String {
+        format!("{}-hub", self.prefix)
+    }
+
+    /// Drone `i`'s namespace.
+    pub fn ns(&self, i: usize) -> String {
+        format!("{}-{i}", self.prefix)
+    }
+
+    /// Drone `i`'s address in 10.201.0.0/16 (host part i + 10, so drone 0 is 10.201.0.10). The /16 exists
+    /// only inside these namespaces: it cannot collide with a route of the host.
+    pub fn addr(&self, i: usize) -> Ipv4Addr {
+        let h = i + 10;
+        Ipv4Addr::new(10, 201, (h >> 8) as u8, (h & 0xff) as u8)
+    }
+
+    /// Drone `i`'s zenoh endpoint.
+    pub fn endpoint(&self, i: usize) -> String {
+        format!("tcp/{}:{PORT}", self.addr(i))
+    }
+
+    /// Creates the hub, the drones' namespaces and their veth links, in order.
+    pub fn setup(&self) -> Vec<Cmd> {
+        let hub = self.hub();
+        let mut c = vec![
+            cmd(&["ip", "netns", "add", &hub]),
+            cmd(&["ip", "-n", &hub, "link", "set", "lo", "up"]),
+            cmd(&["ip", "-n", &hub, "link", "add", "br0", "type", "bridge"]),
+            cmd(&["ip", "-n", &hub, "link", "set", "br0", "up"]),
+        ];
+        for i in 0..self.n {
+            let ns = self.ns(i);
+            let v = format!("v{i}");
+            let a = format!("{}/16", self.addr(i));
+            c.extend([
+                cmd(&["ip", "netns", "add", &ns]),
+                cmd(&["ip", "-n", &ns, "link", "set", "lo", "up"]),
+                // Created inside the hub with the peer end straight into the drone's namespace: the
+                // root namespace never sees either end, so parallel launches cannot clash on names.
+                cmd(&[
+                    "ip", "-n", &hub, "link", "add", &v, "type", "veth", "peer", "name", "eth0",
+                    "netns", &ns,
+                ]),
+                cmd(&["ip", "-n", &hub, "link", "set", &v, "master", "br0"]),
+                cmd(&["ip", "-n", &hub, "link", "set", &v, "up"]),
+                cmd(&["ip", "-n", &ns, "addr", "add", &a, "dev", "eth0"]),
+                cmd(&["ip", "-n", &ns, "link", "set", "eth0", "up"]),
+            ]);
+        }
+        c
+    }
+
+    /// Drops `percent`% of the packets drone `i` sends to the others (nftables, in its namespace).
+    pub fn loss(&self, i: usize, percent: f64) -> Cmd {
+        // numgen draws 0..10000, so the share has 0.01% resolution.
+        let below = (percent * 100.0).round().clamp(0.0, 10_000.0) as u32;
+        let script = format!(
+            "add table inet swarm_chaos; \
+             add chain inet swarm_chaos out {{ type filter hook output priority 0; policy accept; }}; \
+             add rule inet swarm_chaos out oifname \"eth0\" numgen random mod 10000 < {below} drop"
+        );
+        cmd(&["ip", "netns", "exec", &self.ns(i), "nft", &script])
+    }
+
+    /// Delays every packet drone `i` sends by `ms` (plus up to `jitter_ms`), netem on its `eth0`.
+    pub fn delay(&self, i: usize, ms: u64, jitter_ms: u64) -> Cmd {
+        let mut c = cmd(&[
+            "tc",
+            "-n",
+            &self.ns(i),
+            "qdisc",
+            "add",
+            "dev",
+            "eth0",
+            "root",
+            "netem",
+            "limit",
+            "100000",
+            "delay",
+            &format!("{ms}ms"),
+        ]);
+        if jitter_ms > 0 {
+            c.push(format!("{jitter_ms}ms"));
+        }
+        c
+    }
+
+    /// Cuts (`cut`) or heals the links between groups `a` and `b`: a blackhole route for every address of
+    /// the other side in each drone's namespace. Ids beyond the launch are ignored.
+    pub fn partition(&self, a: &[u16], b: &[u16], cut: bool) -> Vec<Cmd> {
+        let verb = if cut { "add" } else { "del" };
+        let valid = |g: &[u16]| -> Vec<usize> {
+            g.iter()
+                .map(|&i| i as usize)
+                .filter(|&i| i < self.n)
+                .collect()
+        };
+        let (a, b) = (valid(a), valid(b));
+        let mut c = Vec::new();
+        for (from, to) in [(&a, &b), (&b, &a)] {
+            for &i in from {
+                for &j in to {
+                    let dst = format!("{}/32", self.addr(j));
+                    c.push(cmd(&[
+                        "ip",
+                        "-n",
+                        &self.ns(i),
+                        "route",
+                        verb,
+                        "blackhole",
+                        &dst,
+                    ]));
+                }
+            }
+        }
+        c
+    }
+
+    /// The command prefix that runs a program in drone `i`'s namespace (`ip netns exec` execs in place,
+    /// so the child's pid is the drone's: kill and stop reach it directly).
+    pub fn exec(&self, i: usize) -> Cmd {
+        cmd(&["ip", "netns", "exec", &self.ns(i)])
+    }
+}
+
+/// The namespace name prefix of the launcher with this pid.
+pub fn prefix_of(pid: u32) -> String {
+    format!("swarm{pid}")
+}
+
+/// Runs one command; the error names it and carries its stderr.
+pub fn run(c: &Cmd) -> Result<()> {
+    let (prog, args) = c.split_first().context("an empty command")?;
+    let out = Command::new(prog)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("running `{}`", c.join(" ")))?;
+    if !out.status.success() {
+        bail!(
+            "`{}` failed ({}): {}",
+            c.join(" "),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    Ok(())
+}
+
+/// Why `--netns` cannot work here, if it cannot: it needs root (to create namespaces) and iproute2's `ip`.
+pub fn check_possible() -> Result<()> {
+    let status = std::fs::read_to_string("/proc/self/status")
+        .context("--netns needs Linux: /proc/self/status is unreadable")?;
+    let euid = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Uid:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .unwrap_or("?");
+    if euid != "0" {
+        bail!(
+            "--netns needs root to create network namespaces (effective uid {euid}); run as root or without --netns"
+        );
+    }
+    let ok = Command::new("ip")
+        .args(["netns", "list"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    match ok {
+        Ok(s) if s.success() => Ok(()),
+        Ok(s) => bail!("--netns: `ip netns list` failed ({s}): network namespaces are unavailable"),
+        Err(e) => bail!("--netns needs iproute2's `ip` command: {e}"),
+    }
+}
+
+/// Namespace names from `ip netns list` (each line: `name` or `name (id: N)`).
+fn list_namespaces() -> Vec<String> {
+    Command::new("ip")
+        .args(["netns", "list"])
+        .stderr(Stdio::null())
+        .output()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Kills every process left in the namespaces named `<prefix>-*` and deletes them (their veths go
+/// with them). Best effort: it runs on error paths and from the signal handler.
+pub fn cleanup_prefix(prefix: &str) {
+    let want = format!("{prefix}-");
+    for ns in list_namespaces()
+        .into_iter()
+        .filter(|n| n.starts_with(&want))
+    {
+        if let Ok(o) = Command::new("ip").args(["netns", "pids", &ns]).output() {
+            for pid in String::from_utf8_lossy(&o.stdout).split_whitespace() {
+                let _ = Command::new("kill").args(["-9", pid]).status();
+            }
+        }
+        let _ = Command::new("ip")
+            .args(["netns", "del", &ns])
+            .stderr(Stdio::null())
+            .status();
+    }
+}
+
+/// Deletes the namespaces of earlier launchers that died without cleaning up (kill -9): names
+/// `swarm<pid>-*` whose pid no longer runs.
+pub fn sweep_stale() {
+    let mut dead = std::collections::BTreeSet::new();
+    for ns in list_namespaces() {
+        if let Some(pid) = ns
+            .strip_prefix("swarm")
+            .and_then(|r| r.split_once('-'))
+            .and_then(|(p, _)| p.parse::<u32>().ok())
+            && pid != std::process::id()
+            && !std::path::Path::new(&format!("/proc/{pid}")).exists()
+        {
+            dead.insert(pid);
+        }
+    }
+    for pid in dead {
+        tracing::warn!(
+            pid,
+            "removing network namespaces a dead launcher left behind"
+        );
+        cleanup_prefix(&prefix_of(pid));
+    }
+}
+
+/// The namespaces of one launch, deleted when dropped (processes in them are killed first).
+pub struct Netns {
+    /// Names and addresses.
+    pub plan: Plan,
+    /// Whether netem (sch_netem) worked here, once a delay was asked for.
+    pub netem: Option<bool>,
+}
+
+impl Netns {
+    /// Creates the namespaces, the bridge and the links for `n` drones. On failure, removes what it made.
+    pub fn create(n: usize) -> Result<Netns> {
+        check_possible()?;
+        sweep_stale();
+        let net = Netns {
+            plan: Plan::for_this_process(n),
+            netem: None,
+        };
+        // A leftover of an earlier launcher with this very pid (pids are reused).
+        cleanup_prefix(&net.plan.prefix);
+        for c in net.plan.setup() {
+            run(&c).context("setting up the drones' network namespaces")?;
+        }
+        Ok(net)
+    }
+
+    /// Loss on every drone's outgoing link.
+    pub fn set_loss(&self, percent: f64) -> Result<()> {
+        for i in 0..self.plan.n {
+            run(&self.plan.loss(i, percent)).context("loss: nftables in a drone's namespace")?;
+        }
+        Ok(())
+    }
+
+    /// Delay on every drone's outgoing link. `Ok(false)` when this kernel has no netem (the caller falls
+    /// back to the in-node delay); other failures are errors.
+    pub fn set_delay(&mut self, ms: u64, jitter_ms: u64) -> Result<bool> {
+        for i in 0..self.plan.n {
+            if let Err(e) = run(&self.plan.delay(i, ms, jitter_ms)) {
+                let msg = format!("{e:#}");
+                if i == 0 && msg.contains("qdisc kind is unknown") {
+                    self.netem = Some(false);
+                    return Ok(false);
+                }
+                return Err(e.context("delay: netem on a drone's link"));
+            }
+        }
+        self.netem = Some(true);
+        Ok(true)
+    }
+
+    /// Cuts or heals the links between two groups.
+    pub fn partition(&self, a: &[u16], b: &[u16], cut: bool) -> Result<()> {
+        for c in self.plan.partition(a, b, cut) {
+            run(&c).context(if cut {
+                "cutting a partition"
+            } else {
+                "healing a partition"
+            })?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        cleanup_prefix(&self.plan.prefix);
+    }
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: remove this launcher's namespaces (killing the drones in them) and
+/// exit 130, since a signal skips the destructors that normally do it. Installed once per process.
+pub fn cleanup_on_signal() -> Result<()> {
+    static INSTALLED: std::sync::OnceLock<()> = std::sync::OnceLock::new();
+    if INSTALLED.get().is_some() {
+        return Ok(());
+    }
+    use tokio::signal::unix::{SignalKind, signal};
+    let prefix = prefix_of(std::process::id());
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("a runtime for the signal handler")?;
+    let (mut int, mut term, mut hup) = {
+        let _in_rt = rt.enter();
+        let s = |k| signal(k).context("installing a signal handler");
+        (
+            s(SignalKind::interrupt())?,
+            s(SignalKind::terminate())?,
+            s(SignalKind::hangup())?,
+        )
+    };
+    std::thread::spawn(move || {
+        let which = rt.block_on(async {
+            tokio::select! {
+                _ = int.recv() => "SIGINT",
+                _ = term.recv() => "SIGTERM",
+                _ = hup.recv() => "SIGHUP",
+            }
+        });
+        eprintln!("{which}: removing the network namespaces {prefix}-* and their drones");
+        cleanup_prefix(&prefix);
+        std::process::exit(130);
+    });
+    let _ = INSTALLED.set(());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan() -> Plan {
+        Plan {
+            prefix: "swarm42".into(),
+            n: 3,
+        }
+    }
+
+    #[test]
+    fn names_and_addresses_are_unique_and_private() {
+        let p = plan();
+        assert_eq!(p.hub(), "swarm42-hub");
+        assert_eq!(p.ns(2), "swarm42-2");
+        assert_eq!(p.endpoint(0), "tcp/10.201.0.10:7447");
+        let big = Plan {
+            prefix: "s".into(),
+            n: 600,
+        };
+        let addrs: std::collections::BTreeSet<_> = (0..600).map(|i| big.addr(i)).collect();
+        assert_eq!(addrs.len(), 600);
+        assert!(addrs.iter().all(|a| a.is_private()));
+        assert_eq!(big.addr(300), Ipv4Addr::new(10, 201, 1, 54));
+    }
+
+    #[test]
+    fn setup_builds_a_bridge_in_the_hub_and_one_veth_per_drone() {
+        let c = plan().setup();
+        let s: Vec<String> = c.iter().map(|c| c.join(" ")).collect();
+        assert_eq!(s[0], "ip netns add swarm42-hub");
+        assert!(s.contains(&"ip -n swarm42-hub link add br0 type bridge".to_string()));
+        assert!(s.contains(
+            &"ip -n swarm42-hub link add v1 type veth peer name eth0 netns swarm42-1".to_string()
+        ));
+        assert!(s.contains(&"ip -n swarm42-2 addr add 10.201.0.12/16 dev eth0".to_string()));
+        // Nothing touches the root namespace, and nobody gets a default route.
+        assert!(c.iter().all(|c| c[1] == "-n" || c[1] == "netns"));
+        assert!(!s.iter().any(|c| c.contains("default")));
+        // The namespace of a drone exists before its veth end is moved into it.
+        let add = s.iter().position(|c| c == "ip netns add swarm42-1");
+        let veth = s
+            .iter()
+            .position(|c| c.contains("peer name eth0 netns swarm42-1"));
+        assert!(add < veth);
+    }
+
+    #[test]
+    fn faults_become_nft_tc_and_route_commands() {
+        let p = plan();
+        let l = p.loss(1, 10.0);
+        assert_eq!(&l[..5], &["ip", "netns", "exec", "swarm42-1", "nft"]);
+        assert!(l[5].ends_with("oifname \"eth0\" numgen random mod 10000 < 1000 drop"));
+        assert_eq!(
+            p.delay(0, 30, 0).join(" "),
+            "tc -n swarm42-0 qdisc add dev eth0 root netem limit 100000 delay 30ms"
+        );
+        assert!(p.delay(0, 30, 5).join(" ").ends_with("delay 30ms 5ms"));
+        let cut: Vec<String> = p
+            .partition(&[0], &[1, 2, 9], true)
+            .iter()
+            .map(|c| c.join(" "))
+            .collect();
+        assert_eq!(
+            cut,
+            [
+                "ip -n swarm42-0 route add blackhole 10.201.0.11/32",
+                "ip -n swarm42-0 route add blackhole 10.201.0.12/32",
+                "ip -n swarm42-1 route add blackhole 10.201.0.10/32",
+                "ip -n swarm42-2 route add blackhole 10.201.0.10/32",
+            ]
+        );
+        let heal = p.partition(&[0], &[1], false);
+        assert_eq!(heal[0][4], "del");
+        assert_eq!(p.exec(2).join(" "), "ip netns exec swarm42-2");
+    }
+
+    #[test]
+    fn a_failing_command_is_named_in_the_error() {
+        let e = run(&cmd(&["false", "--flag"])).expect_err("false fails");
+        assert!(format!("{e:#}").contains("`false --flag` failed"), "{e:#}");
+        let e = run(&cmd(&["/nonexistent/prog"])).expect_err("missing");
+        assert!(format!("{e:#}").contains("/nonexistent/prog"), "{e:#}");
+    }
+}

@@ -1,0 +1,63 @@
+//! Real network faults: `swarm-node launch --netns` puts every drone in its own network namespace and
+//! the kernel applies the chaos (nftables loss, tc netem delay, blackhole-route partitions). Needs root;
+//! without it each test prints `SKIPPED: ...` and passes.
+
+use swarm_tests::{chaos_launch, namespaces_named, netns_unavailable};
+
+/// The launcher's namespaces are named `swarm<pid>-*`: after a run none may be left, whoever made them.
+fn assert_no_namespace_left() {
+    let left: Vec<String> = namespaces_named("swarm")
+        .into_iter()
+        .filter(|n| {
+            n.strip_prefix("swarm")
+                .and_then(|r| r.split_once('-'))
+                .and_then(|(p, _)| p.parse::<u32>().ok())
+                .is_some_and(|pid| !std::path::Path::new(&format!("/proc/{pid}")).exists())
+        })
+        .collect();
+    assert!(left.is_empty(), "namespaces left behind: {left:?}");
+}
+
+fn skip() -> bool {
+    match netns_unavailable() {
+        Some(why) => {
+            println!("SKIPPED: network namespaces unavailable: {why}");
+            true
+        }
+        None => false,
+    }
+}
+
+#[test]
+fn six_drones_over_real_loss_and_delay() {
+    if skip() {
+        return;
+    }
+    let s = chaos_launch("netns-loss", 6, "loss:10%,delay:30", &["--netns"]);
+    let applied = s["faults_applied"].to_string();
+    assert!(applied.contains("in the kernel: loss 10%"), "{applied}");
+    assert!(applied.contains("delay 30~0 ms"), "{applied}");
+    assert_eq!(s["maps_identical"], true, "{s}");
+    assert_eq!(s["alive_at_end"], 6);
+    assert_no_namespace_left();
+}
+
+#[test]
+fn a_real_partition_heals_and_both_sides_repair() {
+    if skip() {
+        return;
+    }
+    let s = chaos_launch(
+        "netns-partition",
+        6,
+        "partition:0-2|3-5@10-30,loss:5%",
+        &["--netns"],
+    );
+    let applied = s["faults_applied"].to_string();
+    assert!(applied.contains("blackhole routes"), "{applied}");
+    assert!(applied.contains("healed the partition"), "{applied}");
+    assert!(s["repair_ms"].as_u64().is_some(), "no repair measured: {s}");
+    assert_eq!(s["maps_identical"], true, "{s}");
+    assert_eq!(s["alive_at_end"], 6);
+    assert_no_namespace_left();
+}
