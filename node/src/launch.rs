@@ -321,6 +321,7 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     }
     // With --netns, loss and delay go into the kernel before any drone starts; a delay the kernel cannot
     // apply (no sch_netem) falls back to the in-node one.
+    let chaos_seed = args.chaos_seed.unwrap_or(args.mission.seed);
     let mut kernel_notes = Vec::new();
     let mut node_delay = args.chaos.as_ref().and_then(|c| c.delay());
     if let (Some(n), Some(c)) = (net.as_mut(), &args.chaos) {
@@ -331,22 +332,27 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
             ));
         }
         if let Some((ms, j)) = c.delay() {
-            if n.set_delay(ms, j)? {
-                node_delay = None;
-                kernel_notes.push(format!(
-                    "in the kernel: delay {ms}~{j} ms on each drone's link (tc netem)"
-                ));
-            } else {
-                kernel_notes.push(format!(
-                    "delay {ms}~{j} ms simulated in each receiving node: this kernel has no sch_netem"
-                ));
+            match n.set_delay(ms, j, &exe, chaos_seed)? {
+                Ok(how) => {
+                    node_delay = None;
+                    kernel_notes.push(format!(
+                        "in the kernel: delay {ms}~{j} ms of the packets each drone sends ({})",
+                        match how {
+                            crate::netns::DelayHow::Netem => "tc netem",
+                            crate::netns::DelayHow::Queue =>
+                                "NFQUEUE + delay-queue helper: this kernel has no sch_netem",
+                        }
+                    ));
+                }
+                Err(why) => kernel_notes.push(format!(
+                    "delay {ms}~{j} ms simulated in each receiving node: {why}"
+                )),
             }
         }
     }
     let started = Instant::now();
     let mut children = Children(Vec::new());
     let mut paths = Vec::new();
-    let chaos_seed = args.chaos_seed.unwrap_or(args.mission.seed);
     let started_files: Vec<PathBuf> = (0..args.agents)
         .map(|id| dir.join(format!("started-{id}")))
         .collect();

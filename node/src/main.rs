@@ -2,6 +2,7 @@
 
 mod bench;
 mod chaos;
+mod delayq;
 mod inject;
 mod launch;
 mod mission;
@@ -38,6 +39,9 @@ enum Cmd {
     /// Publish every kind of bad input into a mission (for testing the drones' defences).
     #[command(hide = true)]
     Inject(Box<inject::InjectArgs>),
+    /// Delay the packets of netfilter queue 0 (`launch --netns` without sch_netem; needs root).
+    #[command(hide = true)]
+    DelayQueue(delayq::DelayQueueArgs),
     /// Summarise the JSON reports drones wrote with `run --report` (e.g. from containers).
     Summary(summary::SummaryArgs),
 }
@@ -63,6 +67,7 @@ fn main() -> ExitCode {
         }),
         Some(Cmd::Bench(a)) => bench::bench(&a).map(|()| true),
         Some(Cmd::Inject(a)) => tokio_main(async move { inject::inject(*a).await.map(|()| true) }),
+        Some(Cmd::DelayQueue(a)) => delayq::delay_queue(&a).map(|()| true),
         Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());

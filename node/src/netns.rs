@@ -8,8 +8,10 @@
 //! Faults, all applied inside the drones' namespaces:
 //! - loss: an nftables rule on the drone's output, `numgen random` drops P% of the packets it sends on
 //!   `eth0` (each drone-to-drone packet leaves through exactly one such rule);
-//! - delay: `tc qdisc ... netem delay MS JITTER` on each drone's `eth0` (when the kernel has sch_netem;
-//!   the launcher falls back to the in-node delay otherwise and says so in the summary);
+//! - delay: `tc qdisc ... netem delay MS JITTER` on each drone's `eth0` when the kernel has sch_netem;
+//!   otherwise an iptables `NFQUEUE` rule on the drone's output and a `swarm-node delay-queue` helper in
+//!   its namespace that accepts each queued packet once its delay is over (`crate::delayq`); only if
+//!   both fail, the in-node delay, and the summary says so;
 //! - partition: `ip route add blackhole <peer>/32` in every namespace of one group for every address of
 //!   the other, removed at the heal; TCP links across the cut stall until zenoh's lease closes them.
 //!
@@ -134,6 +136,46 @@ impl Plan {
         if jitter_ms > 0 {
             c.push(format!("{jitter_ms}ms"));
         }
+        c
+    }
+
+    /// Hands every packet drone `i` sends to netfilter queue 0 (iptables, in its namespace); with
+    /// `--queue-bypass` packets pass undelayed while no helper holds the queue.
+    pub fn queue_rule(&self, i: usize) -> Cmd {
+        cmd(&[
+            "ip",
+            "netns",
+            "exec",
+            &self.ns(i),
+            "iptables",
+            "-w",
+            "-A",
+            "OUTPUT",
+            "-o",
+            "eth0",
+            "-j",
+            "NFQUEUE",
+            "--queue-num",
+            "0",
+            "--queue-bypass",
+        ])
+    }
+
+    /// The helper that delays drone `i`'s queued packets (`swarm-node delay-queue`, in its namespace).
+    pub fn queue_helper(&self, i: usize, exe: &str, ms: u64, jitter_ms: u64, seed: u64) -> Cmd {
+        let mut c = self.exec(i);
+        c.extend(cmd(&[
+            exe,
+            "delay-queue",
+            "--queue",
+            "0",
+            "--ms",
+            &ms.to_string(),
+            "--jitter-ms",
+            &jitter_ms.to_string(),
+            "--seed",
+            &seed.wrapping_add(i as u64).to_string(),
+        ]));
         c
     }
 
@@ -284,12 +326,21 @@ pub fn sweep_stale() {
     }
 }
 
+/// How a delay was applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DelayHow {
+    /// tc netem on each drone's link.
+    Netem,
+    /// NFQUEUE and a `delay-queue` helper per drone.
+    Queue,
+}
+
 /// The namespaces of one launch, deleted when dropped (processes in them are killed first).
 pub struct Netns {
     /// Names and addresses.
     pub plan: Plan,
-    /// Whether netem (sch_netem) worked here, once a delay was asked for.
-    pub netem: Option<bool>,
+    /// The `delay-queue` helpers, one per drone when they delay.
+    helpers: Vec<std::process::Child>,
 }
 
 impl Netns {
@@ -299,7 +350,7 @@ impl Netns {
         sweep_stale();
         let net = Netns {
             plan: Plan::for_this_process(n),
-            netem: None,
+            helpers: Vec::new(),
         };
         // A leftover of an earlier launcher with this very pid (pids are reused).
         cleanup_prefix(&net.plan.prefix);
@@ -317,21 +368,68 @@ impl Netns {
         Ok(())
     }
 
-    /// Delay on every drone's outgoing link. `Ok(false)` when this kernel has no netem (the caller falls
-    /// back to the in-node delay); other failures are errors.
-    pub fn set_delay(&mut self, ms: u64, jitter_ms: u64) -> Result<bool> {
-        for i in 0..self.plan.n {
-            if let Err(e) = run(&self.plan.delay(i, ms, jitter_ms)) {
-                let msg = format!("{e:#}");
-                if i == 0 && msg.contains("qdisc kind is unknown") {
-                    self.netem = Some(false);
-                    return Ok(false);
+    /// Delay on every drone's outgoing link: netem, or where the kernel has no sch_netem, NFQUEUE and a
+    /// helper per drone. `Ok(None)` when neither works (the caller falls back to the in-node delay and
+    /// says why: the returned text).
+    pub fn set_delay(
+        &mut self,
+        ms: u64,
+        jitter_ms: u64,
+        exe: &std::path::Path,
+        seed: u64,
+    ) -> Result<std::result::Result<DelayHow, String>> {
+        match run(&self.plan.delay(0, ms, jitter_ms)) {
+            Ok(()) => {
+                for i in 1..self.plan.n {
+                    run(&self.plan.delay(i, ms, jitter_ms))
+                        .context("delay: netem on a drone's link")?;
                 }
-                return Err(e.context("delay: netem on a drone's link"));
+                return Ok(Ok(DelayHow::Netem));
+            }
+            Err(e) if format!("{e:#}").contains("qdisc kind is unknown") => {}
+            Err(e) => return Err(e.context("delay: netem on a drone's link")),
+        }
+        let exe = exe.display().to_string();
+        for i in 0..self.plan.n {
+            if let Err(e) = self.start_helper(i, &exe, ms, jitter_ms, seed) {
+                return Ok(Err(format!(
+                    "this kernel has no sch_netem and the NFQUEUE delay failed: {e:#}"
+                )));
             }
         }
-        self.netem = Some(true);
-        Ok(true)
+        Ok(Ok(DelayHow::Queue))
+    }
+
+    /// Starts drone `i`'s delay helper, waits until it holds the queue, then queues the drone's packets.
+    fn start_helper(
+        &mut self,
+        i: usize,
+        exe: &str,
+        ms: u64,
+        jitter_ms: u64,
+        seed: u64,
+    ) -> Result<()> {
+        use std::io::BufRead;
+        let c = self.plan.queue_helper(i, exe, ms, jitter_ms, seed);
+        let mut child = Command::new(&c[0])
+            .args(&c[1..])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting `{}`", c.join(" ")))?;
+        let mut line = String::new();
+        if let Some(out) = child.stdout.take() {
+            let _ = std::io::BufReader::new(out).read_line(&mut line);
+        }
+        let bound = line.trim() == "bound";
+        self.helpers.push(child);
+        if !bound {
+            bail!(
+                "`{}` did not bind its queue (its error is above)",
+                c.join(" ")
+            );
+        }
+        run(&self.plan.queue_rule(i)).context("delay: the NFQUEUE rule in a drone's namespace")
     }
 
     /// Cuts or heals the links between two groups.
@@ -349,6 +447,10 @@ impl Netns {
 
 impl Drop for Netns {
     fn drop(&mut self) {
+        for h in &mut self.helpers {
+            let _ = h.kill();
+            let _ = h.wait();
+        }
         cleanup_prefix(&self.plan.prefix);
     }
 }
@@ -450,6 +552,14 @@ mod tests {
             "tc -n swarm42-0 qdisc add dev eth0 root netem limit 100000 delay 30ms"
         );
         assert!(p.delay(0, 30, 5).join(" ").ends_with("delay 30ms 5ms"));
+        assert_eq!(
+            p.queue_rule(1).join(" "),
+            "ip netns exec swarm42-1 iptables -w -A OUTPUT -o eth0 -j NFQUEUE --queue-num 0 --queue-bypass"
+        );
+        assert_eq!(
+            p.queue_helper(2, "/bin/swarm-node", 30, 5, 7).join(" "),
+            "ip netns exec swarm42-2 /bin/swarm-node delay-queue --queue 0 --ms 30 --jitter-ms 5 --seed 9"
+        );
         let cut: Vec<String> = p
             .partition(&[0], &[1, 2, 9], true)
             .iter()

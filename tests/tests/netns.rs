@@ -1,6 +1,7 @@
 //! Real network faults: `swarm-node launch --netns` puts every drone in its own network namespace and
-//! the kernel applies the chaos (nftables loss, tc netem delay, blackhole-route partitions). Needs root;
-//! without it each test prints `SKIPPED: ...` and passes.
+//! the kernel applies the chaos (nftables loss; tc netem delay, or NFQUEUE + `swarm-node delay-queue`
+//! where the kernel has no netem; blackhole-route partitions). Needs root; without it each test prints
+//! `SKIPPED: ...` and passes.
 
 use swarm_tests::{chaos_launch, namespaces_named, netns_unavailable};
 
@@ -36,7 +37,12 @@ fn six_drones_over_real_loss_and_delay() {
     let s = chaos_launch("netns-loss", 6, "loss:10%,delay:30", &["--netns"]);
     let applied = s["faults_applied"].to_string();
     assert!(applied.contains("in the kernel: loss 10%"), "{applied}");
-    assert!(applied.contains("delay 30~0 ms"), "{applied}");
+    assert!(
+        applied.contains("in the kernel: delay 30~0 ms"),
+        "{applied}"
+    );
+    // Every delta crossed a link 30 ms long (netem, or NFQUEUE where the kernel has no netem).
+    assert!(s["latency_p50_ms"].as_f64().expect("p50") >= 30.0, "{s}");
     assert_eq!(s["maps_identical"], true, "{s}");
     assert_eq!(s["alive_at_end"], 6);
     assert_no_namespace_left();
