@@ -5,6 +5,7 @@ cd "$(dirname "$0")/.."
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 # The multi-process tests (tests/) start the real swarm-node binary: build it first, same profile.
+# tests/tests/netns.rs needs root (network namespaces); without it, it prints "SKIPPED: ..." and passes.
 cargo build --release --workspace --bins
 if cargo nextest --version >/dev/null 2>&1; then
   cargo nextest run --release --workspace --no-fail-fast

@@ -51,8 +51,9 @@ pub struct LaunchArgs {
     /// Kill, stop and restart are always real signals and processes. Without --netns, partition, loss
     /// and delay are simulated inside each receiving node (it drops or holds the samples itself; the
     /// links stay up). With --netns they are real kernel faults on the drones' links: loss by nftables,
-    /// delay by tc netem (in-node if the kernel lacks sch_netem; the summary says so), partition by
-    /// blackhole routes, healed at round B.
+    /// delay by tc netem (where the kernel lacks sch_netem: an NFQUEUE rule and a helper that holds
+    /// each packet in the kernel for the delay; `faults_applied` says which), partition by blackhole
+    /// routes, healed at round B.
     /// Example: kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%,delay:30~10
     #[arg(long, value_name = "SPEC", verbatim_doc_comment)]
     pub chaos: Option<crate::chaos::Chaos>,
