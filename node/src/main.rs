@@ -2,10 +2,12 @@
 
 mod bench;
 mod chaos;
+mod delayq;
 mod inject;
 mod keys;
 mod launch;
 mod mission;
+mod netns;
 mod report;
 mod run;
 mod secure;
@@ -31,7 +33,8 @@ struct Cli {
 enum Cmd {
     /// Run one drone: wait for the expected peers, search until the merged map reaches the target.
     Run(Box<run::RunArgs>),
-    /// Start N drones as separate processes on free loopback ports, wait, and summarise.
+    /// Start N drones as separate processes on free loopback ports (or in network namespaces), wait, and
+    /// summarise.
     Launch(Box<launch::LaunchArgs>),
     /// Measure the swarm runtime: parity with the simulator, bytes, latency, CPU, swarm sizes.
     Bench(bench::BenchArgs),
@@ -40,6 +43,9 @@ enum Cmd {
     Inject(Box<inject::InjectArgs>),
     /// Create a mission CA and credentials for N drones and the observer (for `--secure DIR`).
     Keys(keys::KeysArgs),
+    /// Delay the packets of netfilter queue 0 (`launch --netns` without sch_netem; needs root).
+    #[command(hide = true)]
+    DelayQueue(delayq::DelayQueueArgs),
     /// Summarise the JSON reports drones wrote with `run --report` (e.g. from containers).
     Summary(summary::SummaryArgs),
 }
@@ -69,6 +75,7 @@ fn main() -> ExitCode {
             keys::print_keys(&a, &r);
             true
         }),
+        Some(Cmd::DelayQueue(a)) => delayq::delay_queue(&a).map(|()| true),
         Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
