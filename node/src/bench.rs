@@ -25,9 +25,25 @@ pub struct BenchArgs {
     /// Write every summary as JSON lines here.
     #[arg(long)]
     pub json: Option<std::path::PathBuf>,
+    /// Measure the cost of secure mode instead: each of --sizes, open and secure (mutual TLS + access
+    /// control) alternately, --tls-repeats times each; prints medians of latency and CPU.
+    #[arg(long)]
+    pub tls: bool,
+    /// Missions per size and mode with --tls.
+    #[arg(long, default_value_t = 3)]
+    pub tls_repeats: u32,
 }
 
 fn one(b: &BenchArgs, agents: usize, seed: u64) -> Result<Summary> {
+    one_in(b, agents, seed, None)
+}
+
+fn one_in(
+    b: &BenchArgs,
+    agents: usize,
+    seed: u64,
+    secure: Option<&std::path::Path>,
+) -> Result<Summary> {
     let mut mission: MissionArgs = b.mission.clone();
     mission.seed = seed;
     let mut a = LaunchArgs::default_mission();
@@ -35,6 +51,9 @@ fn one(b: &BenchArgs, agents: usize, seed: u64) -> Result<Summary> {
     a.mission = mission;
     a.tick_ms = b.tick_ms;
     a.timeout_s = 240;
+    a.secure = secure.map(std::path::Path::to_path_buf);
+    // The launcher then prints its observer line on stderr, keeping stdout for the tables.
+    a.json = true;
     launch(&a)
 }
 
@@ -53,6 +72,9 @@ fn median(v: &mut [f64]) -> Option<f64> {
 
 /// Runs the measurements and prints them.
 pub fn bench(b: &BenchArgs) -> Result<()> {
+    if b.tls {
+        return bench_tls(b);
+    }
     let mut lines = Vec::new();
     let mut rounds = Vec::new();
     let mut rows = Vec::new();
@@ -111,6 +133,73 @@ pub fn bench(b: &BenchArgs) -> Result<()> {
             s.wall_s
         );
         lines.push(serde_json::to_string(&strip(s))?);
+    }
+    if let Some(p) = &b.json {
+        std::fs::write(p, lines.join("\n") + "\n")?;
+    }
+    Ok(())
+}
+
+/// Open against secure mode, same missions: median propagation latency and CPU per drone.
+fn bench_tls(b: &BenchArgs) -> Result<()> {
+    let keys = tempfile::tempdir()?;
+    let dir = keys.path().join("keys");
+    let most = b.sizes.iter().copied().max().unwrap_or(4);
+    crate::keys::keys(&crate::keys::KeysArgs {
+        out: dir.clone(),
+        agents: u16::try_from(most)?,
+        days: 1,
+    })?;
+    println!(
+        "### Secure mode cost ({} missions per row, medians)",
+        b.tls_repeats
+    );
+    println!();
+    println!(
+        "| drones | mode | success | latency p50 ms | latency p99 ms | CPU/drone (% core) | rounds to target | wall s |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    let mut lines = Vec::new();
+    for &n in &b.sizes {
+        let mut rows: [Vec<Summary>; 2] = [Vec::new(), Vec::new()];
+        for k in 0..b.tls_repeats {
+            // Alternate, so drift in the machine's load spreads over both modes alike.
+            for (m, secure) in [None, Some(dir.as_path())].into_iter().enumerate() {
+                let s = one_in(b, n, b.mission.seed + k as u64, secure)?;
+                eprintln!(
+                    "{n} drones, {}, run {k}: success {} p50 {:?} cpu {:?}",
+                    if m == 0 { "open" } else { "secure" },
+                    s.success,
+                    s.latency_p50_ms,
+                    s.cpu_per_drone
+                );
+                rows[m].push(s);
+            }
+        }
+        for (m, runs) in rows.into_iter().enumerate() {
+            let med = |f: &dyn Fn(&Summary) -> Option<f64>| {
+                let mut v: Vec<f64> = runs.iter().filter_map(f).collect();
+                median(&mut v).map_or("-".into(), |x| format!("{x:.2}"))
+            };
+            println!(
+                "| {n} | {} | {}/{} | {} | {} | {} | {} | {} |",
+                if m == 0 {
+                    "open"
+                } else {
+                    "secure (mTLS + ACL)"
+                },
+                runs.iter().filter(|s| s.success).count(),
+                runs.len(),
+                med(&|s| s.latency_p50_ms),
+                med(&|s| s.latency_p99_ms),
+                med(&|s| s.cpu_per_drone.map(|c| c * 100.0)),
+                med(&|s| s.rounds_to_target.map(f64::from)),
+                med(&|s| Some(s.wall_s)),
+            );
+            for s in runs {
+                lines.push(serde_json::to_string(&strip(s))?);
+            }
+        }
     }
     if let Some(p) = &b.json {
         std::fs::write(p, lines.join("\n") + "\n")?;
