@@ -156,9 +156,9 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
     );
     println!();
     println!(
-        "| drones | mode | success | latency p50 ms | latency p99 ms | CPU/drone (% core) | rounds to target | wall s |"
+        "| drones | mode | success | latency p50 ms | latency p99 ms | CPU/drone (% core) | peer wait ms | rounds to target | wall s |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let mut lines = Vec::new();
     for &n in &b.sizes {
         let mut rows: [Vec<Summary>; 2] = [Vec::new(), Vec::new()];
@@ -182,7 +182,7 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
                 median(&mut v).map_or("-".into(), |x| format!("{x:.2}"))
             };
             println!(
-                "| {n} | {} | {}/{} | {} | {} | {} | {} | {} |",
+                "| {n} | {} | {}/{} | {} | {} | {} | {} | {} | {} |",
                 if m == 0 {
                     "open"
                 } else {
@@ -193,6 +193,11 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
                 med(&|s| s.latency_p50_ms),
                 med(&|s| s.latency_p99_ms),
                 med(&|s| s.cpu_per_drone.map(|c| c * 100.0)),
+                // Start-up until the mission starts: opening the mesh (TLS handshakes) and the barrier.
+                med(&|s| {
+                    let w: Vec<f64> = s.drones.iter().map(|d| d.wait_ms as f64).collect();
+                    (!w.is_empty()).then(|| w.iter().sum::<f64>() / w.len() as f64)
+                }),
                 med(&|s| s.rounds_to_target.map(f64::from)),
                 med(&|s| Some(s.wall_s)),
             );

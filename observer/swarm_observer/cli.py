@@ -85,7 +85,7 @@ def _feed(st: MissionState, ev: Any, rec: Recorder | None) -> None:
             rec.write({"type": ev.kind, "t": ev.t, "key": ev.key})
         return
     before = dict(st.dropped)
-    msg = st.on_payload(ev.payload, ev.t)
+    msg = st.on_payload(ev.payload, ev.t, ev.key)
     if rec is None:
         return
     if msg is not None:

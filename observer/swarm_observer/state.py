@@ -128,8 +128,10 @@ class MissionState:
                 self._mark(i)
         return True
 
-    def on_payload(self, data: bytes, now: float) -> Message | None:
-        """Decodes and applies one payload; returns the message, or None when it was counted and skipped."""
+    def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
+        """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
+        was counted and skipped. As in the drones, a message must come under its own sender's key
+        (`swarm/v1/<mission>/<kind>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
         try:
@@ -139,6 +141,9 @@ class MissionState:
             return None
         except DecodeError:
             self.dropped["undecodable"] += 1
+            return None
+        if key is not None and key != expected_key(msg):
+            self.dropped["impersonation"] += 1
             return None
         return msg if self.apply(msg, now) else None
 
@@ -252,6 +257,16 @@ class MissionState:
             d.alive = False
             self.claims.pop(d.id, None)
         return True
+
+
+TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim"}
+
+
+def expected_key(msg: Message) -> str:
+    """The key a message's sender publishes it under (`swarm_proto::topics::of`)."""
+    h = msg["header"]
+    (kind,) = msg["body"]
+    return f"swarm/v1/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
 
 
 def now() -> float:

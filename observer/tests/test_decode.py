@@ -109,6 +109,17 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
     assert st.searched[3 * 30 + 2] == 1
 
 
+def test_a_message_under_another_drones_key_is_impersonation() -> None:
+    st = MissionState(heatmap.load(), mission=7)
+    msg = encode(_state_msg(sender=1))
+    assert st.on_payload(msg, 1.0, "swarm/v1/0000000000000007/state/2") is None
+    assert st.on_payload(msg, 1.0, "swarm/v1/0000000000000007/digest/1") is None
+    assert st.dropped == {"impersonation": 2} and not st.drones
+    assert st.on_payload(msg, 1.0, "swarm/v1/0000000000000007/state/1") is not None
+    claim = {"header": _state_msg()["header"], "body": {"Claim": {"round": 5, "cell": 23}}}
+    assert st.on_payload(encode(claim), 1.0, "swarm/v1/0000000000000007/claim/1") is not None
+
+
 def test_the_first_mission_heard_is_followed_when_none_is_given() -> None:
     st = MissionState(heatmap.load())
     st.on_payload(encode(_state_msg(mission=11)), 1.0)
