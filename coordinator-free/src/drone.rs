@@ -7,6 +7,7 @@
 //! it did. Every input from the network is validated here; anything bad is dropped and counted, and never
 //! changes the merged map.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use rand::SeedableRng;
@@ -25,6 +26,22 @@ use crate::membership::{Membership, Refusal};
 use crate::merged_map::MergedMap;
 use crate::observation::observe;
 use crate::policy::Policy;
+
+/// How long a done drone waits for a peer it no longer hears before it may stop without that peer's
+/// confirmation, in leases (see [`DroneCore::may_stop`]). A killed drone never comes back; one cut off
+/// by a stalled link or a partition usually does: zenoh closes the link after one lease and retries the
+/// connection at least once a second, but under heavy loss (20% of the packets, `--netns`) getting a TCP
+/// connection and zenoh's handshake through took up to 3-4 s, so the grace is 5 leases.
+pub const STOP_GRACE_LEASES: u64 = 5;
+
+/// The latest digest (or snapshot) a peer incarnation sent: its round and its whole searched set.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct PeerDigest {
+    incarnation: u64,
+    round: u32,
+    searched: u32,
+    bits: Vec<u8>,
+}
 
 /// Parameters every drone of a mission shares, plus this drone's identity.
 #[derive(Clone, Debug)]
@@ -214,6 +231,14 @@ pub struct DroneCore {
     last_tick: Option<u64>,
     idle_ticks: u32,
     rejoins: u32,
+    /// Per peer, its latest digest or snapshot (see [`DroneCore::may_stop`]).
+    digests: BTreeMap<DroneId, PeerDigest>,
+    /// A done drone owes its peers a snapshot: its map grew, or a peer's digest differed from it.
+    answer: bool,
+    /// Searched cells in the last snapshot this drone sent.
+    sent_searched: u32,
+    /// Local time (ms) at which this drone first ticked as done.
+    done_at: Option<u64>,
 }
 
 impl DroneCore {
@@ -252,6 +277,10 @@ impl DroneCore {
             last_tick: None,
             idle_ticks: 0,
             rejoins: 0,
+            digests: BTreeMap::new(),
+            answer: false,
+            sent_searched: 0,
+            done_at: None,
         }
     }
 
@@ -389,6 +418,7 @@ impl DroneCore {
                     }
                     Body::Digest(d) => {
                         self.map.merge_bits(&d.bits);
+                        self.note_digest(h, d.round, d.searched, d.bits);
                     }
                     _ => return Err(DropReason::Stale),
                 }
@@ -431,9 +461,12 @@ impl DroneCore {
             }
             Body::Digest(d) => {
                 self.map.merge_bits(&d.bits);
+                self.note_digest(h, d.round, d.searched, d.bits);
             }
             Body::Snapshot(s) => {
                 self.map.merge_bits(&s.bits);
+                let searched = s.bits.iter().map(|b| b.count_ones()).sum();
+                self.note_digest(h, s.round, searched, s.bits.clone());
                 for d in s.counts {
                     for v in d.visits {
                         self.map.merge_visit(d.drone, v);
@@ -456,6 +489,73 @@ impl DroneCore {
         }
         self.check_done();
         Ok(())
+    }
+
+    /// Keeps a peer's digest (or snapshot) if it is its current incarnation's newest: a later round, or
+    /// the same round with more cells (a map only grows). A done peer's round no longer changes, so a
+    /// digest of the round of its `done` state was sent after its last move. When this drone's map
+    /// differs from it, a done drone answers with its own snapshot on its next tick.
+    fn note_digest(&mut self, h: Header, round: u32, searched: u32, bits: Vec<u8>) {
+        if self
+            .members
+            .all()
+            .all(|(id, p)| id != h.sender || p.incarnation != h.incarnation)
+        {
+            return;
+        }
+        if bits != self.map.bits() {
+            self.answer = true;
+        }
+        let newer = self.digests.get(&h.sender).is_none_or(|d| {
+            d.incarnation != h.incarnation || (round, searched) >= (d.round, d.searched)
+        });
+        if newer {
+            self.digests.insert(
+                h.sender,
+                PeerDigest {
+                    incarnation: h.incarnation,
+                    round,
+                    searched,
+                    bits,
+                },
+            );
+        }
+    }
+
+    /// Whether this drone, done, may stop now without taking a searched cell away from the swarm.
+    ///
+    /// The rule, for every peer ever heard (its current incarnation):
+    /// - it is *synced*: its latest state is `done`, and its latest digest or snapshot, of that state's
+    ///   round or later (so sent after its last move), holds exactly this drone's searched set: each
+    ///   holds every cell the other has; or
+    /// - it has not been heard for [`STOP_GRACE_LEASES`] leases (killed, or cut off for that long).
+    ///
+    /// A peer whose token comes back (a healed partition, a resumed process) must send a new digest
+    /// first: what it sent before it went no longer counts ([`DroneCore::peer_alive`]). A peer that is
+    /// live but not done, or done with a different map, holds this drone back; a done drone answers a
+    /// differing digest with its snapshot (see [`DroneCore::tick`]), so two done drones that can talk
+    /// converge within a tick or two. The wait is not bounded here: the caller stops anyway some time
+    /// after [`DroneCore::done_for`] (the node: `--linger-ticks`).
+    pub fn may_stop(&self, now: u64) -> bool {
+        if !self.done {
+            return false;
+        }
+        let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
+        let ours = self.map.bits();
+        self.members.all().all(|(id, p)| {
+            let synced = p.state.is_some_and(|s| {
+                s.mode == Mode::Done
+                    && self.digests.get(&id).is_some_and(|d| {
+                        d.incarnation == p.incarnation && d.round >= s.round && d.bits == ours
+                    })
+            });
+            synced || now.saturating_sub(p.last_heard) > grace
+        })
+    }
+
+    /// How long (ms) this drone has been done, counted from its first tick as done.
+    pub fn done_for(&self, now: u64) -> Option<u64> {
+        self.done_at.map(|t| now.saturating_sub(t))
     }
 
     fn apply_claim(&mut self, h: Header, kind: ClaimKind, c: ClaimMsg) {
@@ -485,11 +585,19 @@ impl DroneCore {
                 Err(DropReason::Conflict)
             };
         }
+        let revived = self.members.went(id, incarnation);
         self.members.confirm(id, incarnation, now).map_err(|r| {
             let r = Self::refusal(r);
             self.dropped.count(&r);
             r
-        })
+        })?;
+        if revived {
+            // Back from a partition or a hang: it may hold cells this drone never saw, so only a digest
+            // sent from now on says whether the two maps agree.
+            self.digests.remove(&id);
+            self.answer = true;
+        }
+        Ok(())
     }
 
     /// A peer's liveliness token was withdrawn: it is gone and its claims lapse at once.
@@ -597,6 +705,7 @@ impl DroneCore {
             self.done = true;
         }
         if self.done {
+            self.done_at.get_or_insert(now);
             if !self.finished {
                 // Once, on stopping: give the claim up and send the whole map, which repairs any delta
                 // (and visit counter) a peer missed, so the final maps agree.
@@ -608,13 +717,18 @@ impl DroneCore {
             } else {
                 // A stopped drone keeps repairing its peers: a peer cut off when this drone stopped
                 // (or that missed the final snapshot) still gets every cell and counter it searched.
+                // It also answers at once when its map grew since its last snapshot, when a peer's
+                // digest differed from its map, or when a peer came back: that is what lets two done
+                // drones confirm they hold the same map (see `may_stop`).
                 self.idle_ticks += 1;
-                if self.cfg.digest_every > 0
-                    && self.idle_ticks.is_multiple_of(self.cfg.digest_every)
-                {
+                let periodic = self.cfg.digest_every > 0
+                    && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
+                if periodic || self.answer || self.map.searched_count() > self.sent_searched {
                     out.push(self.snapshot(now));
                 }
             }
+            self.answer = false;
+            self.sent_searched = self.map.searched_count();
             out.push(self.state());
             return Tick {
                 action: None,

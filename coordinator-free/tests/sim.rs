@@ -576,3 +576,217 @@ fn one_schedule_replays_exactly() {
         assert_eq!(format!("{a:?}"), format!("{b:?}"));
     }
 }
+
+/// How a done drone decides to leave, in [`stall_mission`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum StopRule {
+    /// The rule `swarm-node run` had until 2026-12-13: every peer it considers live reports done for
+    /// `LINGER` ticks in a row (a peer that lapsed no longer holds it back).
+    LivePeersDone,
+    /// [`DroneCore::may_stop`], after `MIN_LINGER` ticks done, as `swarm-node run` does now.
+    Core,
+}
+
+/// What [`stall_mission`] saw.
+#[derive(Debug, Default)]
+struct StallStats {
+    /// Cells published by some drone but missing from some drone's map when it left.
+    lost: usize,
+    /// Drones that left on the node's hard cap rather than on their stopping rule.
+    capped: usize,
+    /// The tick at which the last drone left.
+    ended: u64,
+}
+
+/// The failure of the `--netns` runs, scripted: real loss made one drone's TCP links stall past zenoh's
+/// lease. For the lease the messages it sends and receives queue up; then zenoh closes the links (what was
+/// queued is lost) and each side sees the other's liveliness token go; `back` ticks after the stall began
+/// the links reconnect and the tokens return (the same incarnation). Meanwhile the others reach the target
+/// and become done. Every drone leaves when its stopping rule says so (or on the node's hard cap), and
+/// then closes its session: its token goes at once for everyone. No drone is killed, so every cell any
+/// drone published must be in every drone's map when it leaves.
+#[allow(clippy::needless_range_loop)]
+fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
+    const LINGER: u32 = 10;
+    const MIN_LINGER: u32 = 2;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x57a11);
+    let drones = rng.random_range(3..=5usize);
+    let (w, h) = (rng.random_range(8..=12), rng.random_range(8..=12));
+    let plan = Plan {
+        width: w,
+        height: h,
+        drones,
+        heal: 0,
+        loss: 0.0,
+        dup: 0.0,
+        max_delay_ms: 0,
+        partition: None,
+        kills: Vec::new(),
+        restart: None,
+        hang: None,
+        late: None,
+    };
+    let g = grid(&plan, &mut rng);
+    let policy = Arc::new(coordinator_free::bundled::policy().expect("policy").0);
+    let spawn = Cell::new(rng.random_range(0..w as i32), rng.random_range(0..h as i32));
+    let stalled = rng.random_range(0..drones);
+    let from = rng.random_range(3..20u64);
+    let lease_ticks = LEASE_MS / TICK_MS;
+    // Back after 1.2 to 4 leases: longer than the lease, shorter than the grace.
+    let back = from + rng.random_range(lease_ticks + 2..=lease_ticks * 4);
+    let loss = [0.0, 0.05, 0.1][rng.random_range(0..3)];
+    let mut cores: Vec<DroneCore> = (0..drones)
+        .map(|id| {
+            DroneCore::new(
+                DroneConfig {
+                    id: id as u16,
+                    incarnation: 1000 + id as u64,
+                    mission: MISSION,
+                    spawn,
+                    target_found: 0.8,
+                    cap_rounds: (w * h) as u32,
+                    lease_ms: LEASE_MS,
+                    digest_every: DIGEST_EVERY,
+                    battery: None,
+                },
+                Arc::clone(&g),
+                Arc::clone(&policy),
+            )
+        })
+        .collect();
+    let inc = |d: usize| 1000 + d as u64;
+    for (j, c) in cores.iter_mut().enumerate() {
+        for i in (0..drones).filter(|&i| i != j) {
+            c.peer_alive(i as u16, inc(i), 0).expect("token");
+        }
+    }
+    let cut =
+        |a: usize, b: usize, t: u64| (a == stalled) != (b == stalled) && t >= from && t < back;
+    let mut left: Vec<Option<BTreeSet<u32>>> = vec![None; drones];
+    let mut published = BTreeSet::new();
+    let mut linger = vec![0u32; drones];
+    let mut settled = vec![0u32; drones];
+    // Messages in flight, one tick of latency: (to, from, bytes); a stalled link's wait in `queued`.
+    let mut inflight: Vec<(usize, usize, Vec<u8>)> = Vec::new();
+    let mut queued: Vec<(usize, usize, Vec<u8>)> = Vec::new();
+    let mut stats = StallStats::default();
+    let cap_ms = (u64::from(LINGER) * 10 * TICK_MS)
+        .max(2 * LEASE_MS * coordinator_free::drone::STOP_GRACE_LEASES);
+    for t in 0..2000u64 {
+        let now = t * TICK_MS;
+        // The stalled links: at the lease zenoh closes them (the queue is lost, the tokens go); at `back`
+        // they reconnect and the tokens come back.
+        if t == from + lease_ticks {
+            queued.clear();
+            for j in 0..drones {
+                for i in (0..drones).filter(|&i| cut(i, j, t) && left[i].is_none()) {
+                    cores[j].peer_gone(i as u16, inc(i));
+                }
+            }
+        }
+        if t == back {
+            for j in (0..drones).filter(|&j| left[j].is_none()) {
+                for i in (0..drones).filter(|&i| cut(i, j, from) && left[i].is_none()) {
+                    let _ = cores[j].peer_alive(i as u16, inc(i), now);
+                }
+            }
+        }
+        for (to, from_d, bytes) in std::mem::take(&mut inflight) {
+            if left[to].is_some() {
+                continue;
+            }
+            if cut(from_d, to, t) {
+                if t < from + lease_ticks {
+                    queued.push((to, from_d, bytes));
+                }
+                continue;
+            }
+            let _ = cores[to].handle_bytes(&bytes, now);
+        }
+        if t == back {
+            // Nothing queued survives the closed links.
+            queued.clear();
+        }
+        for d in 0..drones {
+            if left[d].is_some() {
+                continue;
+            }
+            let tick = cores[d].tick(now);
+            for env in &tick.out {
+                if let Body::Searched(s) = &env.body {
+                    published.extend(s.visits.iter().map(|v| v.cell));
+                }
+                let bytes = env.encode();
+                for to in (0..drones).filter(|&to| to != d && left[to].is_none()) {
+                    if !rng.random_bool(loss) {
+                        inflight.push((to, d, bytes.clone()));
+                    }
+                }
+            }
+            let c = &cores[d];
+            if !c.is_done() {
+                continue;
+            }
+            linger[d] += 1;
+            let stop = match rule {
+                StopRule::LivePeersDone => {
+                    let all_done = c
+                        .members()
+                        .live(now)
+                        .all(|(_, p)| p.state.is_some_and(|s| s.mode == swarm_proto::Mode::Done));
+                    settled[d] = if all_done { settled[d] + 1 } else { 0 };
+                    settled[d] > LINGER
+                }
+                StopRule::Core => c.may_stop(now) && linger[d] > MIN_LINGER,
+            };
+            let capped = c.done_for(now).is_some_and(|x| x >= cap_ms);
+            if stop || capped {
+                stats.capped += usize::from(!stop);
+                left[d] = Some(searched(c));
+                // Its session closes: every peer sees its token go.
+                for j in (0..drones).filter(|&j| j != d && left[j].is_none()) {
+                    cores[j].peer_gone(d as u16, inc(d));
+                }
+            }
+        }
+        if left.iter().all(Option::is_some) {
+            stats.ended = t;
+            break;
+        }
+    }
+    assert!(
+        left.iter().all(Option::is_some),
+        "seed {seed}: the mission did not end"
+    );
+    for m in left.iter().flatten() {
+        stats.lost = stats.lost.max(published.difference(m).count());
+    }
+    stats
+}
+
+/// Issue 6's invariant across a link stall past the lease while the others finish: with the old rule
+/// (stop once every *live* peer is done) survivors leave without cells the stalled drone searched; with
+/// `DroneCore::may_stop` none is ever lost, and no drone needs the hard cap.
+#[test]
+fn a_link_stalled_past_the_lease_while_peers_finish_loses_no_cell() {
+    // Seed 4 is the schedule named in docs/reliability.md: the old rule loses 13 cells in it.
+    let old = stall_mission(4, StopRule::LivePeersDone);
+    assert!(old.lost > 0, "seed 4 reproduces the loss: {old:?}");
+    let n: u64 = std::env::var("SIM_STALLS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100);
+    let (mut old_lost, mut longest) = (0, 0);
+    for seed in 0..n {
+        let s = stall_mission(seed, StopRule::Core);
+        assert_eq!(s.lost, 0, "seed {seed}: {s:?}");
+        assert_eq!(s.capped, 0, "seed {seed}: {s:?}");
+        let o = stall_mission(seed, StopRule::LivePeersDone);
+        old_lost += usize::from(o.lost > 0);
+        longest = longest.max(s.ended.saturating_sub(o.ended));
+    }
+    eprintln!(
+        "{n} stall schedules: the old stopping rule lost cells in {old_lost}, the core's in none \
+         (at most {longest} ticks longer)"
+    );
+}

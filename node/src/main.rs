@@ -60,7 +60,12 @@ fn main() -> ExitCode {
         )
         .init();
     let result = match cli.command {
-        Some(Cmd::Run(a)) => tokio_main(async move { run::run(*a).await.map(|r| r.success) }),
+        Some(Cmd::Run(a)) => tokio_main(async move {
+            // Every log line of the drone names it, so the logs of a launch's drones can be told apart.
+            use tracing::Instrument;
+            let span = tracing::info_span!("drone", id = a.id);
+            run::run(*a).instrument(span).await.map(|r| r.success)
+        }),
         Some(Cmd::Launch(a)) => launch::launch(&a).map(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());

@@ -96,6 +96,10 @@ pub struct DroneReport {
     pub peers_seen: usize,
     /// Peers live when it stopped.
     pub peers_live_at_end: usize,
+    /// Why it left: `synced` (every peer holds its map or was silent for 5 leases), `cap` (done for the
+    /// longest wait without that), `deadline` (--max-seconds); empty in older reports.
+    #[serde(default)]
+    pub stopped_by: String,
     /// Milliseconds spent waiting for the expected peers.
     pub wait_ms: u64,
     /// Milliseconds from the first tick to the end.

@@ -51,9 +51,10 @@ pub struct RunArgs {
     /// Publish a digest of the searched set every this many rounds.
     #[arg(long, default_value_t = 10)]
     pub digest_every: u32,
-    /// Ticks to keep listening (without moving) after every live peer reported done, so the last deltas
-    /// and final snapshots merge.
-    #[arg(long, default_value_t = 10)]
+    /// Ticks a done drone keeps listening (without moving) at least, even once every peer holds its map
+    /// (or is gone for a few leases); it stops anyway after ten times as many ticks (or two grace
+    /// periods of 5 leases, if longer) without that confirmation.
+    #[arg(long, default_value_t = 2)]
     pub linger_ticks: u32,
     /// Stop after this many seconds whatever happens (a safety net for tests and launchers).
     #[arg(long, env = "SWARM_MAX_SECONDS")]
@@ -421,7 +422,7 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
         Duration::from_millis(tick),
     );
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let (mut linger, mut settled) = (0u32, 0u32);
+    let (mut linger, mut synced, mut stopped_by) = (0u32, false, "deadline");
     loop {
         tokio::select! {
             _ = ticker.tick() => {
@@ -438,17 +439,31 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
                 }
                 debug!(round = core.round(), action = ?t.action, found = core.found(), "tick");
                 if core.is_done() {
-                    // Stop once every live peer has reported done for --linger-ticks ticks in a row:
-                    // nobody moves any more and every final snapshot had time to arrive. A peer that
-                    // never reports done holds this drone at most ten times as long.
+                    // Stop once the core says no cell would leave with this drone or be missed by it
+                    // (every peer done with the same map, or unheard for a few leases: see
+                    // `DroneCore::may_stop`), after at least --linger-ticks ticks; in any case once done
+                    // for ten times that or twice the grace, whichever is longer, so a peer that never
+                    // answers cannot hold this drone forever (--max-seconds stays the last resort).
                     linger += 1;
                     let now = now_ms();
-                    let all_done = core
-                        .members()
-                        .live(now)
-                        .all(|(_, p)| p.state.is_some_and(|s| s.mode == Mode::Done));
-                    settled = if all_done { settled + 1 } else { 0 };
-                    if settled > args.linger_ticks || linger > args.linger_ticks.saturating_mul(10) {
+                    let may_stop = core.may_stop(now);
+                    if may_stop && !synced {
+                        info!(ticks_done = linger, "every peer holds this map or is gone; stopping");
+                    }
+                    synced = may_stop;
+                    let cap_ms = (u64::from(args.linger_ticks) * 10 * tick).max(
+                        2 * args.lease_ms * coordinator_free::drone::STOP_GRACE_LEASES,
+                    );
+                    if may_stop && linger > args.linger_ticks {
+                        stopped_by = "synced";
+                        break;
+                    }
+                    if core.done_for(now).is_some_and(|d| d >= cap_ms) {
+                        warn!(
+                            live = core.live_peers(now),
+                            "peers still unconfirmed after {cap_ms} ms done; stopping anyway"
+                        );
+                        stopped_by = "cap";
                         break;
                     }
                 }
@@ -506,6 +521,7 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
             .collect(),
         peers_seen: node.seen.len(),
         peers_live_at_end: core.live_peers(now),
+        stopped_by: stopped_by.to_string(),
         wait_ms,
         mission_ms,
         cpu_ms: cpu_ms(),
