@@ -1248,6 +1248,30 @@ mod tests {
         assert_eq!(live_now(&drones[1], 0), None);
     }
 
+    #[test]
+    fn a_done_drone_waits_for_every_peer_to_hold_its_map_or_fall_silent() {
+        let mut drones = swarm(4);
+        play(&mut drones, 100);
+        assert!(drones.iter().all(DroneCore::is_done));
+        let now = 100 * 100;
+        // Every message reached every drone: the maps agree and each holds the others' post-done snapshots.
+        assert!(drones.iter().all(|d| d.may_stop(now)));
+        // Another drone was heard once and then went silent: it holds drone 0 back for the grace.
+        let (g, t) = (grid(), Arc::new(Policy::default()));
+        let silent = DroneCore::new(cfg(9), g, t);
+        drones[0].handle(silent.state(), now).expect("a state");
+        let grace = 1000 * STOP_GRACE_LEASES;
+        assert!(!drones[0].may_stop(now + grace));
+        assert!(drones[0].may_stop(now + grace + 1));
+        // Drone 1's token goes and comes back: only a digest sent since then counts.
+        drones[0].peer_gone(1, 101);
+        drones[0].peer_alive(1, 101, now + 10).expect("token back");
+        assert!(!drones[0].may_stop(now + grace + 1));
+        let snap = drones[1].snapshot(now + 20);
+        drones[0].handle(snap, now + 20).expect("snapshot");
+        assert!(drones[0].may_stop(now + grace + 1));
+    }
+
     proptest! {
         /// Two drones that received the same messages in any order hold the same map and claims.
         #[test]
