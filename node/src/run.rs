@@ -56,7 +56,8 @@ pub struct RunArgs {
     /// periods of 5 leases, if longer) without that confirmation.
     #[arg(long, default_value_t = 2)]
     pub linger_ticks: u32,
-    /// Stop after this many seconds whatever happens (a safety net for tests and launchers).
+    /// Stop after this many seconds whatever happens (a safety net for tests and launchers); a drone
+    /// stuck past it (before its first tick, say) is ended 10 s later by a watchdog, exit code 3.
     #[arg(long, env = "SWARM_MAX_SECONDS")]
     pub max_seconds: Option<u64>,
     /// Write this drone's JSON report here.
@@ -74,6 +75,10 @@ pub struct RunArgs {
     #[command(flatten)]
     pub chaos: crate::chaos::NodeChaos,
 }
+
+/// How long past `--max-seconds` a stuck drone process is ended by its watchdog (exit code 3); the
+/// normal deadline check stops a ticking drone sooner, with its report.
+const WATCHDOG_SLACK: Duration = Duration::from_secs(10);
 
 /// What the zenoh callbacks hand to the main task.
 enum Event {
@@ -184,6 +189,19 @@ pub fn zenoh_config(
 pub async fn run(args: RunArgs) -> Result<DroneReport> {
     let started = Instant::now();
     let deadline = args.max_seconds.map(|s| started + Duration::from_secs(s));
+    if let Some(s) = args.max_seconds {
+        // The loop checks the deadline once per tick; a drone stuck before its first tick, or a zenoh
+        // call that never returns, would outlive it. This thread, outside tokio and zenoh, cannot be.
+        let id = args.id;
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_secs(s) + WATCHDOG_SLACK);
+            tracing::error!(
+                id,
+                "still running {WATCHDOG_SLACK:?} after --max-seconds {s}: exiting"
+            );
+            std::process::exit(3);
+        });
+    }
     let mission = args.mission.load()?;
     let fp = mission.fingerprint;
     // Later starts get greater incarnations; the pid tells apart two starts in one millisecond.
