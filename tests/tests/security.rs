@@ -33,6 +33,29 @@ struct Intruder<'a> {
     scheme: &'a str,
 }
 
+impl Intruder<'_> {
+    /// No credential: plain TCP to the drones' ports.
+    fn plain() -> Self {
+        Intruder {
+            args: vec![],
+            scheme: "tcp",
+        }
+    }
+
+    /// With the credential of `who` (`drone:ID` or `observer`) from `keys`, over TLS.
+    fn holding(keys: &Path, who: &str) -> Self {
+        Intruder {
+            args: vec![
+                "--secure".into(),
+                keys.display().to_string(),
+                "--as".into(),
+                who.into(),
+            ],
+            scheme: "tls",
+        }
+    }
+}
+
 /// Runs `DRONES` drones (secure when `keys` is given) with the intruders attacking during the mission;
 /// returns the drones' reports and the intruders'.
 fn mission(name: &str, keys: Option<&Path>, intruders: &[Intruder]) -> (Vec<Value>, Vec<Value>) {
@@ -125,14 +148,7 @@ fn assert_uncorrupted(drones: &[Value]) {
 #[test]
 fn the_forging_intruder_corrupts_an_open_mission() {
     // The control: without secure mode the very same attack succeeds, so the tests below can fail.
-    let (drones, intruders) = mission(
-        "sec-open",
-        None,
-        &[Intruder {
-            args: vec![],
-            scheme: "tcp",
-        }],
-    );
+    let (drones, intruders) = mission("sec-open", None, &[Intruder::plain()]);
     assert!(n(&intruders[0], "received") > 0);
     let corrupted = drones.iter().any(|r| n(r, "searched_cells") == CELLS);
     assert!(corrupted, "the forged digests were not merged: {drones:?}");
@@ -147,21 +163,7 @@ fn intruders_without_mission_credentials_cannot_join() {
     let (drones, intruders) = mission(
         "sec-nocred",
         Some(&keys),
-        &[
-            Intruder {
-                args: vec![
-                    "--secure".into(),
-                    foreign.display().to_string(),
-                    "--as".into(),
-                    "drone:1".into(),
-                ],
-                scheme: "tls",
-            },
-            Intruder {
-                args: vec![],
-                scheme: "tcp",
-            },
-        ],
+        &[Intruder::holding(&foreign, "drone:1"), Intruder::plain()],
     );
     assert_uncorrupted(&drones);
     for i in &intruders {
@@ -183,15 +185,7 @@ fn a_stolen_drone_credential_cannot_speak_for_another_drone() {
     let (drones, intruders) = mission(
         "sec-stolen",
         Some(&keys),
-        &[Intruder {
-            args: vec![
-                "--secure".into(),
-                keys.display().to_string(),
-                "--as".into(),
-                "drone:3".into(),
-            ],
-            scheme: "tls",
-        }],
+        &[Intruder::holding(&keys, "drone:3")],
     );
     assert_uncorrupted(&drones);
     let i = &intruders[0];
@@ -218,15 +212,7 @@ fn the_observer_credential_reads_but_cannot_publish() {
     let (drones, intruders) = mission(
         "sec-observer",
         Some(&keys),
-        &[Intruder {
-            args: vec![
-                "--secure".into(),
-                keys.display().to_string(),
-                "--as".into(),
-                "observer".into(),
-            ],
-            scheme: "tls",
-        }],
+        &[Intruder::holding(&keys, "observer")],
     );
     assert_uncorrupted(&drones);
     let i = &intruders[0];
