@@ -66,6 +66,25 @@ pub struct DroneConfig {
     pub battery: Option<BatteryConfig>,
 }
 
+/// Why a done drone may stop (see [`DroneCore::stop_check`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// Every peer it heard is done with exactly its map.
+    Synced,
+    /// Some peer was only silent for the grace (killed, or cut off that long): its map is unconfirmed.
+    Grace,
+}
+
+impl StopReason {
+    /// The name reports use (`stopped_by`).
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Synced => "synced",
+            StopReason::Grace => "grace",
+        }
+    }
+}
+
 /// Why an input was dropped; every variant is counted in [`Dropped`].
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum DropReason {
@@ -537,20 +556,33 @@ impl DroneCore {
     /// converge within a tick or two. The wait is not bounded here: the caller stops anyway some time
     /// after [`DroneCore::done_for`] (the node: `--linger-ticks`).
     pub fn may_stop(&self, now: u64) -> bool {
+        self.stop_check(now).is_some()
+    }
+
+    /// [`DroneCore::may_stop`], saying why: `Some(Synced)` when every peer holds exactly this map,
+    /// `Some(Grace)` when some peer counted only by having been silent for the grace.
+    pub fn stop_check(&self, now: u64) -> Option<StopReason> {
         if !self.done {
-            return false;
+            return None;
         }
         let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
         let ours = self.map.bits();
-        self.members.all().all(|(id, p)| {
+        let mut reason = StopReason::Synced;
+        for (id, p) in self.members.all() {
             let synced = p.state.is_some_and(|s| {
                 s.mode == Mode::Done
                     && self.digests.get(&id).is_some_and(|d| {
                         d.incarnation == p.incarnation && d.round >= s.round && d.bits == ours
                     })
             });
-            synced || now.saturating_sub(p.last_heard) > grace
-        })
+            if !synced {
+                if now.saturating_sub(p.last_heard) <= grace {
+                    return None;
+                }
+                reason = StopReason::Grace;
+            }
+        }
+        Some(reason)
     }
 
     /// How long (ms) this drone has been done, counted from its first tick as done.
@@ -1256,13 +1288,17 @@ mod tests {
         let now = 100 * 100;
         // Every message reached every drone: the maps agree and each holds the others' post-done snapshots.
         assert!(drones.iter().all(|d| d.may_stop(now)));
+        assert_eq!(drones[0].stop_check(now), Some(StopReason::Synced));
         // Another drone was heard once and then went silent: it holds drone 0 back for the grace.
         let (g, t) = (grid(), Arc::new(Policy::default()));
         let silent = DroneCore::new(cfg(9), g, t);
         drones[0].handle(silent.state(), now).expect("a state");
         let grace = 1000 * STOP_GRACE_LEASES;
         assert!(!drones[0].may_stop(now + grace));
-        assert!(drones[0].may_stop(now + grace + 1));
+        assert_eq!(
+            drones[0].stop_check(now + grace + 1),
+            Some(StopReason::Grace)
+        );
         // Drone 1's token goes and comes back: only a digest sent since then counts.
         drones[0].peer_gone(1, 101);
         drones[0].peer_alive(1, 101, now + 10).expect("token back");

@@ -96,8 +96,9 @@ pub struct DroneReport {
     pub peers_seen: usize,
     /// Peers live when it stopped.
     pub peers_live_at_end: usize,
-    /// Why it left: `synced` (every peer holds its map or was silent for 5 leases), `cap` (done for the
-    /// longest wait without that), `deadline` (--max-seconds); empty in older reports.
+    /// Why it left: `synced` (every peer holds its map), `grace` (some peer only silent for 5 leases: its
+    /// map unconfirmed), `cap` (done for the longest wait without either), `deadline` (--max-seconds);
+    /// empty in older reports (whose `synced` also covered `grace`).
     #[serde(default)]
     pub stopped_by: String,
     /// Milliseconds spent waiting for the expected peers.

@@ -464,16 +464,16 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
                     // answers cannot hold this drone forever (--max-seconds stays the last resort).
                     linger += 1;
                     let now = now_ms();
-                    let may_stop = core.may_stop(now);
-                    if may_stop && !synced {
-                        info!(ticks_done = linger, "every peer holds this map or is gone; stopping");
+                    let check = core.stop_check(now);
+                    if let Some(r) = check.filter(|_| !synced) {
+                        info!(ticks_done = linger, why = r.name(), "every peer holds this map or is gone; stopping");
                     }
-                    synced = may_stop;
+                    synced = check.is_some();
                     let cap_ms = (u64::from(args.linger_ticks) * 10 * tick).max(
                         2 * args.lease_ms * coordinator_free::drone::STOP_GRACE_LEASES,
                     );
-                    if may_stop && linger > args.linger_ticks {
-                        stopped_by = "synced";
+                    if let Some(r) = check.filter(|_| linger > args.linger_ticks) {
+                        stopped_by = r.name();
                         break;
                     }
                     if core.done_for(now).is_some_and(|d| d >= cap_ms) {
