@@ -34,11 +34,8 @@ pub struct BenchArgs {
     pub tls_repeats: u32,
 }
 
-fn one(b: &BenchArgs, agents: usize, seed: u64) -> Result<Summary> {
-    one_in(b, agents, seed, None)
-}
-
-fn one_in(
+/// One launch of `agents` drones with the bench's mission under `seed`, secure with `secure`'s keys.
+fn one(
     b: &BenchArgs,
     agents: usize,
     seed: u64,
@@ -79,7 +76,7 @@ pub fn bench(b: &BenchArgs) -> Result<()> {
     let mut rounds = Vec::new();
     let mut rows = Vec::new();
     for k in 0..b.launches {
-        let s = one(b, 4, b.mission.seed + k as u64)?;
+        let s = one(b, 4, b.mission.seed + k as u64, None)?;
         eprintln!(
             "parity launch {k}: success {} rounds {:?} identical {}",
             s.success, s.rounds_to_target, s.maps_identical
@@ -119,7 +116,7 @@ pub fn bench(b: &BenchArgs) -> Result<()> {
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for &n in &b.sizes {
-        let s = one(b, n, b.mission.seed)?;
+        let s = one(b, n, b.mission.seed, None)?;
         let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.2}"));
         println!(
             "| {n} | {} | {} | {:.1} | {} | {} | {} | {} | {:.1} |",
@@ -165,7 +162,7 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
         for k in 0..b.tls_repeats {
             // Alternate, so drift in the machine's load spreads over both modes alike.
             for (m, secure) in [None, Some(dir.as_path())].into_iter().enumerate() {
-                let s = one_in(b, n, b.mission.seed + k as u64, secure)?;
+                let s = one(b, n, b.mission.seed + k as u64, secure)?;
                 eprintln!(
                     "{n} drones, {}, run {k}: success {} p50 {:?} cpu {:?}",
                     if m == 0 { "open" } else { "secure" },

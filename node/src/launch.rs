@@ -76,16 +76,6 @@ pub struct LaunchArgs {
     pub netns: bool,
 }
 
-/// Turns a launch's `run` arguments secure: the same endpoints speak TLS, with the credentials in `dir`.
-pub fn secure_args(a: &mut Vec<String>, dir: &Path) {
-    for s in a.iter_mut() {
-        if s.starts_with("tcp/") {
-            *s = s.replace("tcp/", "tls/");
-        }
-    }
-    a.extend(["--secure".into(), dir.display().to_string()]);
-}
-
 /// Child processes killed when dropped, so no drone outlives a failed launcher or test.
 pub struct Children(pub Vec<Child>);
 
@@ -315,16 +305,21 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
         }
         false => None,
     };
-    let endpoints = match &net {
+    let endpoints: Vec<String> = match &net {
         Some(n) => (0..args.agents).map(|i| n.plan.endpoint(i)).collect(),
         None => loopback_endpoints(&free_ports(args.agents)?),
     };
+    // Secure drones speak TLS on the same addresses (listen, seeds and the observer's endpoint alike).
+    let endpoints: Vec<String> = match &args.secure {
+        Some(_) => endpoints
+            .iter()
+            .map(|e| e.replacen("tcp/", "tls/", 1))
+            .collect(),
+        None => endpoints,
+    };
     // Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any drone
     // starts: drone 0's address; the mission fingerprint tells this mission apart from others on the network.
-    let shown = match &args.secure {
-        Some(_) => endpoints[0].replace("tcp/", "tls/"),
-        None => endpoints[0].clone(),
-    };
+    let shown = &endpoints[0];
     let credentials = match &args.secure {
         Some(d) => format!(", credentials --secure {}", d.display()),
         None => String::new(),
@@ -398,7 +393,7 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
             args.timeout_s,
         );
         if let Some(d) = &args.secure {
-            secure_args(&mut a, d);
+            a.extend(["--secure".into(), d.display().to_string()]);
         } else if net.is_some() {
             a.push("--insecure".into());
         }
