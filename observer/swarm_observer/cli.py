@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import queue
 import re
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from . import heatmap as heatmaps
 from .decode import DecodeError, decode
+from .outputs import OutputError, prepare, write_atomic
 from .record import Recorder, RecordingError, read
 from .state import MissionState
 
@@ -35,31 +37,104 @@ def parse_mission(text: str | None) -> int | None:
     return int(text, 16)
 
 
+class SuggestingParser(argparse.ArgumentParser):
+    """argparse that names the nearest option for a mistyped one, as the Rust CLIs do (argparse's own
+    `suggest_on_error` exists only from Python 3.14, and not for options)."""
+
+    commands: tuple[str, ...] = ()
+
+    def parse_args(self, args: Any = None, namespace: Any = None) -> Any:  # type: ignore[override]
+        self._argv = [str(a) for a in (sys.argv[1:] if args is None else args)]
+        return super().parse_args(self._argv, namespace)
+
+    def error(self, message: str) -> NoReturn:  # type: ignore[override]
+        hints = suggestions(getattr(self, "_argv", []), self._option_names(), self.commands)
+        super().error(f"{'; '.join(hints)} ({message})" if hints else message)
+
+    def _option_names(self) -> list[str]:
+        return [s for action in self._actions for s in action.option_strings]
+
+
+def suggestions(argv: list[str], options: list[str], commands: tuple[str, ...] = ()) -> list[str]:
+    """"unknown option --conect: did you mean --connect?" for every option in `argv` that is neither an
+    option nor an abbreviation of one; the same for a first word close to a subcommand."""
+    hints = []
+    if argv and commands and not argv[0].startswith("-") and argv[0] not in commands:
+        near = difflib.get_close_matches(argv[0], commands, n=1)
+        if near:
+            hints.append(f"unknown command {argv[0]!r}: did you mean {near[0]!r}?")
+    for arg in argv:
+        if arg == "--":
+            break  # the rest are values
+        if not arg.startswith("--"):
+            continue
+        name = arg.split("=", 1)[0]
+        if any(o.startswith(name) for o in options):
+            continue  # an option or an abbreviation of one (argparse itself reports an ambiguous one)
+        near = difflib.get_close_matches(name, options, n=1, cutoff=0.6)
+        hints.append(f"unknown option {name}: did you mean {near[0]}?" if near else f"unknown option {name}")
+    return hints
+
+
+def _number(kind: type, test: Any, what: str) -> Any:
+    """An argparse type: `kind(text)` that passes `test`, else an error saying what is wanted."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not test(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}")
+        return value
+
+    return parse
+
+
 def watch_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = SuggestingParser(
         prog="python -m swarm_observer",
         description="Watch a live swarm mission (subscribe only; never publishes). "
-        "`python -m swarm_observer replay FILE --out PNG` draws a recording.",
+        "`python -m swarm_observer replay FILE --out PNG` draws a recording. "
+        "Output files' missing folders are created; a path that cannot be written is refused before joining.",
     )
+    p.commands = ("replay",)
+    seconds = _number(float, lambda v: v >= 0 and v == v and v != float("inf"), "a number of seconds >= 0")
     p.add_argument("--connect", required=True, metavar="ENDPOINT", help="a drone's zenoh endpoint, e.g. tcp/127.0.0.1:7500")
     p.add_argument("--secure", type=Path, metavar="DIR", help="a secure mission: connect over mutual TLS with DIR/observer/ (from `swarm-node keys`)")
     p.add_argument("--mission", metavar="FINGERPRINT", help="only this mission (16 hex digits); default: the first one heard")
     p.add_argument("--heatmap", type=Path, help="the mission's heatmap file (.csv/.npy); default: the bundled map")
+    p.add_argument("--target", type=_number(float, lambda v: 0 < v <= 1, "a share in (0, 1]"), default=0.8,
+                   help="the mission's target found share, drawn on the found plot (default 0.8, as launch's)")
     p.add_argument("--text", action="store_true", help="no window: print one status line a second")
     p.add_argument("--record", type=Path, metavar="FILE.jsonl", help="record every decoded message with a timestamp")
     p.add_argument("--snapshot", type=Path, metavar="OUT.png", help="write the final picture when the mission ends")
-    p.add_argument("--timeout", type=float, default=0.0, metavar="SECONDS", help="stop after this long (0: at the mission's end)")
-    p.add_argument("--connect-timeout", type=float, default=15.0, metavar="SECONDS", help="give up joining after this long")
+    p.add_argument("--exit-when-done", action="store_true",
+                   help="close the live window when the mission ends (default: it stays open on the final state)")
+    p.add_argument("--timeout", type=seconds, default=0.0, metavar="SECONDS", help="stop after this long (0: at the mission's end)")
+    p.add_argument("--connect-timeout", type=seconds, default=15.0, metavar="SECONDS", help="give up joining after this long")
     return p
 
 
 def replay_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m swarm_observer replay", description="Draw a recorded mission.")
+    p = SuggestingParser(prog="python -m swarm_observer replay", description="Draw a recorded mission. "
+                         "Output files' missing folders are created.")
     p.add_argument("recording", type=Path, help="a file written by --record")
     p.add_argument("--out", type=Path, required=True, metavar="PNG", help="the final picture")
     p.add_argument("--gif", type=Path, metavar="GIF", help="also an animated GIF of the mission")
-    p.add_argument("--frames", type=int, default=40, help="GIF frames (default 40)")
+    p.add_argument("--frames", type=_number(int, lambda v: v >= 2, "a whole number >= 2"), default=40,
+                   help="GIF frames (default 40)")
     return p
+
+
+def picture_output(path: Path, flag: str) -> Path:
+    """`prepare` for a picture, which must also have a file type matplotlib writes."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    if not path.is_dir() and path.suffix.lower().lstrip(".") not in kinds:
+        raise OutputError(f"{flag} {path}: give a picture file ending in .png (or .svg, .pdf, .jpg, ...)")
+    return prepare(path, flag)
 
 
 def gui_pyplot() -> Any:
@@ -106,14 +181,40 @@ def watch(argv: list[str]) -> int:
     a = watch_parser().parse_args(argv)
     mission = parse_mission(a.mission)
     hm = heatmaps.load(a.heatmap)
+    # Outputs before joining: a bad path is one line now, not a lost mission later.
+    record = prepare(a.record, "--record") if a.record else None
+    snapshot = picture_output(a.snapshot, "--snapshot") if a.snapshot else None
     plt = None if a.text else gui_pyplot()
     from .net import Link
 
+    st = MissionState(hm, mission, a.target)
     link = Link(a.connect, mission, a.connect_timeout, a.secure)
-    st = MissionState(hm, mission)
-    rec = Recorder(a.record, hm) if a.record else None
+    rec = None
+    try:
+        rec = Recorder(record, hm, a.target) if record else None
+        fig, how = _follow(a, link, st, rec, plt)
+    finally:
+        link.close()
+        if rec:
+            rec.close()
+    if link.overflow:
+        st.dropped["overflow"] += link.overflow
+    print(f"final: {st.status_line(time.time())}", flush=True)
+    if snapshot:
+        from .render import save_png
+
+        print(f"wrote {save_png(st, snapshot)}", flush=True)
+    if fig is not None and how in ("ended", "timeout") and not (a.exit_when_done or snapshot):
+        note = "mission over" if how == "ended" else f"observer stopped after --timeout {a.timeout:g} s"
+        hold_window(plt, fig, st, f"{note}: this is the final state; close the window to exit")
+    return 0 if st.drones else 1
+
+
+def _follow(a: argparse.Namespace, link: Any, st: MissionState, rec: Recorder | None, plt: Any) -> tuple[Any, str]:
+    """Feeds the network into the state until the mission ends ("ended"), `--timeout` ("timeout"), the
+    window is closed ("closed") or Ctrl-C ("interrupted"); returns the live figure (None in text mode) and how."""
     started = time.monotonic()
-    link.query_snapshots(mission)
+    link.query_snapshots(st.mission)
     requeried = False
     fig = None
     if plt is not None:
@@ -139,41 +240,47 @@ def watch(argv: list[str]) -> int:
                 requeried = True
             if now >= next_line:
                 next_line += 1.0
-                if a.text:
+                if fig is None:
                     print(st.status_line(time.time()), flush=True)
-                elif fig is not None:
+                else:
                     if not plt.fignum_exists(fig.number):
-                        break
+                        return fig, "closed"
                     draw(fig, st)
                     plt.pause(0.01)
             if st.ended() and ended_at is None:
                 ended_at = now
+            # The last messages (final digests, snapshot puts) trail the tokens by a moment.
             if ended_at is not None and now - ended_at > 0.5:
-                break
+                return fig, "ended"
             if a.timeout and now - started > a.timeout:
-                break
+                return fig, "timeout"
+    except KeyboardInterrupt:
+        return fig, "interrupted"
+
+
+def hold_window(plt: Any, fig: Any, st: MissionState, note: str) -> None:
+    """Shows the final state with `note` until the user closes the window (or presses Ctrl-C)."""
+    from .render import draw
+
+    if not plt.fignum_exists(fig.number):
+        return
+    draw(fig, st, note)
+    try:
+        fig.canvas.manager.set_window_title(f"swarm observer: {note.split(':')[0]}")
+    except AttributeError:  # a canvas without a window manager
+        pass
+    try:
+        while plt.fignum_exists(fig.number):
+            plt.pause(0.2)
     except KeyboardInterrupt:
         pass
-    finally:
-        link.close()
-        if rec:
-            rec.close()
-    if link.overflow:
-        st.dropped["overflow"] += link.overflow
-    print(f"final: {st.status_line(time.time())}", flush=True)
-    if a.snapshot:
-        from .render import save_png
-
-        save_png(st, str(a.snapshot))
-        print(f"wrote {a.snapshot}", flush=True)
-    return 0 if st.drones else 1
 
 
 def replay_state(path: Path) -> tuple[MissionState, list[dict[str, Any]]]:
     """Rebuilds the mission from a recording; also returns its events (for animation)."""
-    hm, events = read(path)
-    evs = list(events)
-    st = MissionState(hm)
+    r = read(path)
+    evs = list(r.events)
+    st = MissionState(r.heatmap, target=r.target)
     for e in evs:
         _apply_recorded(st, e)
     return st, evs
@@ -190,7 +297,9 @@ def _apply_recorded(st: MissionState, e: dict[str, Any]) -> None:
             st.dropped["undecodable"] += 1
     elif kind == "bad":
         st.messages += 1
-        st.dropped["recorded_bad"] += 1
+        # The live observer's cause comes first in `reason` ("off_grid" or "undecodable: <why>").
+        cause = str(e.get("reason", "")).split(":", 1)[0].split(",")[0].strip()
+        st.dropped[cause or "unusable"] += 1
     elif kind in ("alive", "gone"):
         st.on_liveliness(str(e.get("key", "")), kind == "alive", t)
 
@@ -203,28 +312,31 @@ def replay(argv: list[str]) -> int:
     matplotlib.use("Agg")
     from .render import save_png
 
+    out = picture_output(a.out, "--out")
+    gif = prepare(a.gif, "--gif") if a.gif else None
     st, evs = replay_state(a.recording)
-    save_png(st, str(a.out))
-    print(f"wrote {a.out}: {st.status_line(st.found_history[-1][0] if st.found_history else 0.0)}")
-    if a.gif:
-        write_gif(a.recording, evs, a.gif, max(2, a.frames))
-        print(f"wrote {a.gif}")
+    note = "mission over" if st.ended() else "recording ends here"
+    wrote = save_png(st, out, note)
+    print(f"wrote {wrote}: {st.status_line(st.found_history[-1][0] if st.found_history else 0.0)}")
+    if gif:
+        print(f"wrote {write_gif(a.recording, evs, gif, a.frames, st.round)}")
     return 0
 
 
-def write_gif(path: Path, evs: list[dict[str, Any]], out: Path, frames: int) -> None:
-    """An animated GIF: the mission redrawn at `frames` evenly spaced moments (Pillow, matplotlib's dependency)."""
+def write_gif(path: Path, evs: list[dict[str, Any]], out: Path, frames: int, last_round: int) -> Path:
+    """An animated GIF: the mission redrawn at `frames` evenly spaced moments (Pillow, matplotlib's
+    dependency), every frame on the same round axis (0 to `last_round`)."""
     import matplotlib.pyplot as plt
     from PIL import Image
 
     from .render import draw, new_figure
 
-    hm, _ = read(path)
+    r = read(path)
     times = [float(e["t"]) for e in evs if "t" in e]
     if not times:
         raise RecordingError(f"{path}: no events to animate")
     t0, t1 = min(times), max(times)
-    st = MissionState(hm)
+    st = MissionState(r.heatmap, target=r.target)
     fig = new_figure()
     images = []
     i = 0
@@ -233,11 +345,20 @@ def write_gif(path: Path, evs: list[dict[str, Any]], out: Path, frames: int) -> 
         while i < len(evs) and float(evs[i].get("t", t0)) <= until:
             _apply_recorded(st, evs[i])
             i += 1
-        draw(fig, st, f"t = {until - t0:.1f} s, round {st.round}, found {st.found * 100:.1f}%")
+        over = ": mission over" if k == frames and st.ended() else ""
+        draw(fig, st, f"replay: {until - t0:.1f} s of {t1 - t0:.1f} s{over}", max_round=last_round)
         fig.canvas.draw()
-        images.append(Image.frombuffer("RGBA", fig.canvas.get_width_height(), fig.canvas.buffer_rgba()).convert("P"))
+        frame = Image.frombuffer("RGBA", fig.canvas.get_width_height(), fig.canvas.buffer_rgba())
+        # An adaptive palette per frame: the fixed web palette bands the heatmap and its colour bar.
+        images.append(frame.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT))
     plt.close(fig)
-    images[0].save(out, save_all=True, append_images=images[1:], duration=150, loop=0)
+    # The last frame lingers so the final state can be read before the loop starts again.
+    durations = [150] * (len(images) - 1) + [2000]
+    return write_atomic(
+        out,
+        lambda tmp: images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations,
+                                   loop=0),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -247,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] == "replay":
             return replay(argv[1:])
         return watch(argv)
-    except (UsageError, heatmaps.HeatmapError, RecordingError) as e:
+    except (UsageError, OutputError, heatmaps.HeatmapError, RecordingError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except Exception as e:  # noqa: BLE001 - one line naming the cause beats a traceback for a user

@@ -1,7 +1,8 @@
 """Recordings: one JSON object per line.
 
 The first line describes the map (`{"type": "meta", "heatmap": ..., "width": ..., "height": ...,
-"weights": [...]}`) so a replay needs no other file. Then, stamped with wall-clock seconds `t`:
+"weights": [...], "target": 0.8}`) so a replay needs no other file (`target`, the found share that ends the
+mission as given to the observer, is absent in older recordings: 0.8). Then, stamped with wall-clock seconds `t`:
 - `{"type": "msg", "t", "key", "via": "data"|"reply", "msg": <decoded message, as the golden .json files>}`
 - `{"type": "bad", "t", "key", "reason", "hex"}` for payloads that were counted and skipped,
 - `{"type": "alive" | "gone", "t", "key"}` for liveliness tokens.
@@ -10,6 +11,7 @@ The first line describes the map (`{"type": "meta", "heatmap": ..., "width": ...
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, TextIO
 
@@ -19,7 +21,7 @@ from .heatmap import Heatmap
 class Recorder:
     """Appends events to a `.jsonl` file, line-buffered so a killed observer leaves a usable file."""
 
-    def __init__(self, path: str | Path, heatmap: Heatmap) -> None:
+    def __init__(self, path: str | Path, heatmap: Heatmap, target: float = 0.8) -> None:
         self.path = Path(path)
         self.f: TextIO = self.path.open("w", buffering=1)
         self.write(
@@ -29,6 +31,7 @@ class Recorder:
                 "width": heatmap.width,
                 "height": heatmap.height,
                 "weights": heatmap.weights,
+                "target": target,
             }
         )
 
@@ -43,8 +46,17 @@ class RecordingError(ValueError):
     """A recording that cannot be replayed; the message names the file and line."""
 
 
-def read(path: str | Path) -> tuple[Heatmap, Iterator[dict[str, Any]]]:
-    """The map of a recording and an iterator over its events (the lines after the first)."""
+@dataclass
+class Recording:
+    """A recording opened for reading: its map, the mission's target share, and its events."""
+
+    heatmap: Heatmap
+    target: float
+    events: Iterator[dict[str, Any]]
+
+
+def read(path: str | Path) -> Recording:
+    """The map of a recording, its target and an iterator over its events (the lines after the first)."""
     p = Path(path)
     try:
         f = p.open()
@@ -54,6 +66,7 @@ def read(path: str | Path) -> tuple[Heatmap, Iterator[dict[str, Any]]]:
     try:
         meta = json.loads(first)
         hm = Heatmap(int(meta["width"]), int(meta["height"]), [float(v) for v in meta["weights"]], meta["heatmap"])
+        target = float(meta.get("target", 0.8))
     except (ValueError, KeyError, TypeError) as e:
         f.close()
         raise RecordingError(f"{p}: line 1 is not a recording header ({e})") from None
@@ -72,4 +85,4 @@ def read(path: str | Path) -> tuple[Heatmap, Iterator[dict[str, Any]]]:
                     # A line cut short by a killed observer: the rest of the file is still useful.
                     continue
 
-    return hm, events()
+    return Recording(hm, target, events())

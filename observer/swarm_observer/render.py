@@ -1,14 +1,22 @@
-"""Drawing a mission with matplotlib: heatmap, searched cells, drones and trails, POIs, found % over time.
+"""Drawing a mission with matplotlib: heatmap, searched cells, drones and trails, targets, found share by round.
 
 POIs in the claims sense (docs/protocol.md): every unsearched cell of positive weight is a free target (the
-bright heatmap cells); claimed ones are outlined in the holder's colour; reached ones carry a star.
+coloured heatmap cells); claimed ones are outlined in the holder's colour. Drones claim the cell they step
+on next every round, so a star marks only a trip: a target claimed in an earlier round than it was reached.
+Layers, bottom to top: heatmap, searched cells (hatched grey), trails, claims, stars, drones.
 """
 
 from __future__ import annotations
 
+import textwrap
+from pathlib import Path
 from typing import Any
 
+from .outputs import write_atomic
 from .state import MissionState
+
+HEAT_CMAP = "YlOrRd"  # no greys in it, so the grey of searched cells stands out on every weight
+SEARCHED_RGBA = (0.45, 0.45, 0.45, 0.6)
 
 
 def _colour(i: int) -> Any:
@@ -21,84 +29,144 @@ def new_figure() -> Any:
     """A figure of the layout `draw` fills."""
     import matplotlib.pyplot as plt
 
-    return plt.figure(figsize=(11, 6.5))
+    return plt.figure(figsize=(12, 7))
 
 
-def draw(fig: Any, st: MissionState, title: str = "") -> None:
-    """Redraws the whole figure from the state (cheap enough at a few frames a second for 30x30 grids)."""
+def title_of(st: MissionState) -> str:
+    """The map file, the mission fingerprint, the round and the found share."""
+    mission = f"{st.mission:016x}" if st.mission is not None else "(none heard yet)"
+    return (
+        f"map {Path(st.heatmap.name).name}, mission {mission}: "
+        f"round {st.round}, found {st.found * 100:.1f}% (target {st.target * 100:.0f}%)"
+    )
+
+
+def draw(fig: Any, st: MissionState, note: str = "", max_round: int | None = None) -> None:
+    """Redraws the whole figure from the state (cheap enough at a few frames a second for 30x30 grids).
+
+    `note` is a second title line (e.g. "mission over"); `max_round` fixes the found plot's round axis (an
+    animation passes the recording's last round so the axis does not rescale from frame to frame)."""
+    fig.clear()
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.5, 1], height_ratios=[1, 1])
+    ax = fig.add_subplot(gs[:, 0])
+    _draw_map(fig, ax, st)
+    fig.suptitle(title_of(st), fontsize=11)
+    if note:
+        ax.set_title(note, fontsize=10, color="tab:red" if "over" in note or "stopped" in note else "black")
+    _draw_found(fig.add_subplot(gs[0, 1]), st, max_round)
+    _draw_table(fig.add_subplot(gs[1, 1]), st)
+    fig.tight_layout()
+
+
+def _draw_map(fig: Any, ax: Any, st: MissionState) -> None:
     import numpy as np
+    from matplotlib.collections import PolyCollection
     from matplotlib.patches import Rectangle
 
-    fig.clear()
-    gs = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[1, 1])
-    ax = fig.add_subplot(gs[:, 0])
-    ax_found = fig.add_subplot(gs[0, 1])
-    ax_list = fig.add_subplot(gs[1, 1])
     hm = st.heatmap
     w, h = hm.width, hm.height
     weights = np.array(hm.weights, dtype=float).reshape(h, w)
-    ax.imshow(weights, origin="lower", cmap="magma", vmin=0, vmax=10, interpolation="nearest")
-    searched = np.array(st.searched, dtype=float).reshape(h, w)
-    overlay = np.zeros((h, w, 4))
-    overlay[..., :3] = 0.55
-    overlay[..., 3] = searched * 0.65
-    ax.imshow(overlay, origin="lower", interpolation="nearest")
-    for cell, who in st.reached.items():
-        ax.plot(cell % w, cell // w, marker="*", ms=5, color=_colour(who), ls="", alpha=0.9)
+    im = ax.imshow(weights, origin="lower", cmap=HEAT_CMAP, vmin=0, vmax=10, interpolation="nearest", zorder=0)
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="cell weight (map rescaled to 0-10)")
+    cells = [c for c, s in enumerate(st.searched) if s]
+    boxes = [[(c % w - 0.5, c // w - 0.5), (c % w + 0.5, c // w - 0.5), (c % w + 0.5, c // w + 0.5),
+              (c % w - 0.5, c // w + 0.5)] for c in cells]
+    ax.add_collection(
+        PolyCollection(boxes, facecolors=[SEARCHED_RGBA], edgecolors=["white"], linewidths=0, hatch="////",
+                       zorder=1)
+    )
+    for d in st.drones.values():
+        if len(d.trail) > 1:
+            xs, ys = zip(*d.trail)
+            ax.plot(xs, ys, color=_colour(d.id), lw=1.4, alpha=0.9, zorder=2)
     for holder, cell in st.claims.items():
-        ax.add_patch(Rectangle((cell % w - 0.5, cell // w - 0.5), 1, 1, fill=False, ec=_colour(holder), lw=2))
+        ax.add_patch(Rectangle((cell % w - 0.5, cell // w - 0.5), 1, 1, fill=False, ec=_colour(holder), lw=2,
+                               zorder=3))
         d = st.drones.get(holder)
         if d is not None and d.x is not None:
-            ax.plot([d.x, cell % w], [d.y, cell // w], color=_colour(holder), lw=0.8, ls=":")
+            ax.plot([d.x, cell % w], [d.y, cell // w], color=_colour(holder), lw=0.8, ls=":", zorder=3)
+    for cell, who in st.trips.items():
+        ax.plot(cell % w, cell // w, marker="*", ms=10, color=_colour(who), mec="black", mew=0.6, ls="",
+                zorder=4)
     for d in st.drones.values():
         if d.x is None:
             continue
-        if len(d.trail) > 1:
-            xs, ys = zip(*d.trail)
-            ax.plot(xs, ys, color=_colour(d.id), lw=1.2, alpha=0.8)
-        ax.plot(
-            d.x, d.y, marker="o" if d.alive else "X", ms=11, color=_colour(d.id), mec="white", ls="", zorder=5
-        )
-        ax.annotate(str(d.id), (d.x, d.y), color="white", fontsize=7, ha="center", va="center", zorder=6)
+        marker = "o" if d.alive else ("s" if d.done else "X")
+        ax.plot(d.x, d.y, marker=marker, ms=14 if marker == "X" else 12, color=_colour(d.id), mec="black",
+                mew=0.8, ls="", zorder=5)
+        ax.annotate(str(d.id), (d.x, d.y), color="white", fontsize=7, fontweight="bold", ha="center",
+                    va="center", zorder=6)
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(-0.5, h - 0.5)
-    ax.set_title(
-        title or f"round {st.round}, found {st.found * 100:.1f}% (grey: searched, box: claimed by, star: reached by)",
-        fontsize=9,
-    )
-    ts = st.found_history
-    if ts:
-        t0 = st.start if st.start is not None else ts[0][0]
-        ax_found.step([t - t0 for t, _ in ts], [f * 100 for _, f in ts], where="post")
-    ax_found.set_ylim(0, 100)
-    ax_found.set_xlabel("seconds")
-    ax_found.set_ylabel("found %")
-    ax_found.grid(alpha=0.3)
-    ax_list.axis("off")
-    lines = ["drone  alive  mode        round  battery  target"]
+    ax.set_xlabel("x (cells, east)")
+    ax.set_ylabel("y (cells, north)")
+
+
+def _legend_handles() -> list[Any]:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    grey, edge = "0.6", "black"
+
+    def marker(m: str, label: str, ms: float = 9) -> Any:
+        return Line2D([], [], marker=m, ls="", ms=ms, color=grey, mec=edge, label=label)
+
+    return [
+        Patch(facecolor=SEARCHED_RGBA, edgecolor="white", hatch="////", label="searched cell"),
+        Line2D([], [], color=grey, lw=1.4, label="trail"),
+        Patch(fill=False, edgecolor=grey, lw=2, label="claimed target (holder's colour)"),
+        marker("*", "target reached after a trip", 11),
+        marker("o", "drone flying (number = id)"),
+        marker("s", "drone done (mission over)"),
+        marker("X", "drone gone before done"),
+    ]
+
+
+def _draw_found(ax: Any, st: MissionState, max_round: int | None) -> None:
+    pts = st.found_rounds
+    if pts:
+        ax.step([r for r, _ in pts], [f * 100 for _, f in pts], where="post", color="tab:blue", label="found")
+    ax.axhline(st.target * 100, color="tab:red", ls="--", lw=1, label=f"target {st.target * 100:.0f}%")
+    last = max(max_round or 0, st.round, 10)
+    ax.set_xlim(0, last * 1.05)
+    ax.set_ylim(0, 100)
+    ax.set_xlabel("round (highest any drone reported)")
+    ax.set_ylabel("found (% of the map's weight)")
+    ax.set_title("found share by round", fontsize=10)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+
+
+def _draw_table(ax: Any, st: MissionState) -> None:
+    ax.axis("off")
+    w = st.heatmap.width
+    lines = ["drone  alive  mode        round  battery  target x,y"]
     for i in sorted(st.drones):
         d = st.drones[i]
         tgt = "-" if d.target is None else f"{d.target % w},{d.target // w}"
         bat = "-" if d.battery is None else str(d.battery)
         lines.append(f"{i:5d}  {'yes' if d.alive else 'no':5s}  {d.mode:10s}  {d.round:5d}  {bat:>7s}  {tgt}")
-    dropped = sum(st.dropped.values())
     lines.append("")
-    lines.append(f"messages {st.messages}, snapshots {st.snapshots}, dropped {dropped} {dict(st.dropped)}")
+    lines.append(f"messages {st.messages}, snapshots {st.snapshots}")
+    lines.extend(textwrap.wrap(st.dropped_summary(), 56, subsequent_indent="  "))
     ids = sorted(st.drones)
     for j, line in enumerate(lines[:24]):
         colour = _colour(ids[j - 1]) if 0 < j <= len(ids) else "black"
-        ax_list.text(0, 1 - j * 0.07, line, family="monospace", fontsize=8, va="top", color=colour)
-    fig.tight_layout()
+        ax.text(0, 1 - j * 0.07, line, family="monospace", fontsize=8, va="top", color=colour)
+    ax.legend(handles=_legend_handles(), loc="lower left", ncol=2, fontsize=8, title="map legend",
+              title_fontsize=8, borderaxespad=0)
 
 
-def save_png(st: MissionState, path: str, title: str = "") -> None:
-    """Writes the picture of the state to `path` (Agg, no display needed)."""
+def save_png(st: MissionState, path: Path, note: str = "") -> Path:
+    """Writes the picture of the state to `path` atomically (Agg, no display needed); returns where it went."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     fig = new_figure()
-    draw(fig, st, title)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        draw(fig, st, note)
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100))
+    finally:
+        plt.close(fig)

@@ -37,19 +37,30 @@ class Drone:
     last_heard: float = 0.0
     trail: deque[tuple[int, int]] = field(default_factory=lambda: deque(maxlen=TRAIL))
 
+    @property
+    def done(self) -> bool:
+        """It stopped because the mission reached its target (or its round cap), not because it was lost."""
+        return self.mode == "Done"
+
 
 class MissionState:
     """The observer's view of one mission, fed with decoded messages and liveliness events."""
 
-    def __init__(self, heatmap: Heatmap, mission: int | None = None) -> None:
+    def __init__(self, heatmap: Heatmap, mission: int | None = None, target: float = 0.8) -> None:
         self.heatmap = heatmap
+        self.target = target
         self.mission = mission
         self.pinned = mission is not None
         self.searched = bytearray(heatmap.width * heatmap.height)
         self.drones: dict[int, Drone] = {}
         self.claims: dict[int, int] = {}
         self.reached: dict[int, int] = {}
+        # Drones claim the neighbour they step on every round, so most `Reached` are plain steps; a trip is
+        # a target claimed in an earlier round than it was reached (the drone flew to it).
+        self.claimed_at: dict[int, tuple[int, int]] = {}
+        self.trips: dict[int, int] = {}
         self.found_history: list[tuple[float, float]] = []
+        self.found_rounds: list[tuple[int, float]] = []
         self.start: float | None = None
         self.messages = 0
         self.by_kind: Counter[str] = Counter()
@@ -63,7 +74,7 @@ class MissionState:
 
     @property
     def found(self) -> float:
-        """Share of the total weight searched, 0..1 (MODEL.md eq. 1)."""
+        """Share of the total weight searched, 0..1 (eq. 1 of docs/model.md)."""
         total = self.heatmap.total
         return self._found_weight / total if total > 0 else 0.0
 
@@ -85,6 +96,14 @@ class MissionState:
     def ended(self) -> bool:
         """Drones were seen and none is alive any more."""
         return self.ever_alive and not self.alive_ids()
+
+    def dropped_summary(self) -> str:
+        """The skipped input in words: "dropped: none" or "dropped: 3 (2 undecodable, 1 foreign)"."""
+        total = sum(self.dropped.values())
+        if total == 0:
+            return "dropped: none"
+        causes = ", ".join(f"{n} {cause}" for cause, n in self.dropped.most_common() if n)
+        return f"dropped: {total} ({causes})"
 
     def status_line(self, now: float) -> str:
         """One line for `--text`: round, found %, alive drones, messages per second."""
@@ -173,6 +192,7 @@ class MissionState:
             self.dropped[cause] += 1
         if not self.found_history or self.found_history[-1][1] != self.found:
             self.found_history.append((now, self.found))
+            self.found_rounds.append((self.round, self.found))
         return cause is None
 
     def _on_state(self, d: Drone, v: dict[str, Any]) -> str | None:
@@ -206,6 +226,8 @@ class MissionState:
             return cause
         if v["cell"] not in self.reached:
             self.claims[d.id] = v["cell"]
+            if self.claimed_at.get(d.id, (None, 0))[0] != v["cell"]:
+                self.claimed_at[d.id] = (v["cell"], v["round"])
         return None
 
     def _on_release(self, d: Drone, v: dict[str, Any]) -> str | None:
@@ -220,6 +242,9 @@ class MissionState:
         if (cause := self._poi(cell)) is not None:
             return cause
         self.reached.setdefault(cell, d.id)
+        claimed = self.claimed_at.get(d.id)
+        if claimed is not None and claimed[0] == cell and v["round"] > claimed[1]:
+            self.trips.setdefault(cell, d.id)
         self._mark(cell)
         for holder, c in list(self.claims.items()):
             if c == cell:
@@ -233,9 +258,10 @@ class MissionState:
         if not self._bits(v["bits"]):
             return "off_grid"
         self.snapshots += 1
-        for holder, _inc, _round, cell in v["claims"]:
+        for holder, _inc, round_, cell in v["claims"]:
             if self._cell_ok(cell) and cell not in self.reached and holder not in self.claims:
                 self.claims[holder] = cell
+                self.claimed_at.setdefault(holder, (cell, round_))
         return None
 
     def on_liveliness(self, key: str, put: bool, now: float) -> bool:
