@@ -123,8 +123,9 @@ def _legend_handles() -> list[Any]:
 
 
 def _draw_found(ax: Any, st: MissionState, max_round: int | None) -> None:
-    pts = st.found_rounds
+    pts = list(st.found_rounds)
     if pts:
+        pts.append((max(st.round, pts[-1][0]), pts[-1][1]))  # the line reaches the current round
         ax.step([r for r, _ in pts], [f * 100 for _, f in pts], where="post", color="tab:blue", label="found")
     ax.axhline(st.target * 100, color="tab:red", ls="--", lw=1, label=f"target {st.target * 100:.0f}%")
     last = max(max_round or 0, st.round, 10)

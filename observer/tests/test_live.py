@@ -34,6 +34,9 @@ ENV = {
     "ZENOH_RUNTIME": "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),"
     "app:(worker_threads:1,max_blocking_threads:2))",
 }
+# The launcher and the injector (`launch`, `inject`): today subcommands of swarm-node; they move to the lab
+# binary (`swarm-lab`) with the lab split, and then only this line changes.
+LAB = SWARM_NODE
 DRONES = 3
 LATE_AFTER_S = 3.0
 
@@ -57,6 +60,13 @@ class Procs:
                 except ProcessLookupError:
                     pass
             p.wait()
+
+
+def lab(*args: str) -> list[str]:
+    """A command line of the lab tool (`lab("launch", "--agents", "3")`)."""
+    if not LAB.exists():
+        pytest.fail(f"{LAB} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
+    return [str(LAB), *args]
 
 
 def observer(*args: str) -> list[str]:
@@ -84,13 +94,11 @@ class Mission:
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
-    if not SWARM_NODE.exists():
-        pytest.fail(f"{SWARM_NODE} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
     d = tmp_path_factory.mktemp("mission")
     procs = Procs()
     try:
         launch = procs.start(
-            [str(SWARM_NODE), "launch", "--agents", str(DRONES), "--tick-ms", "100", "--timeout-s", "60"],
+            lab("launch", "--agents", str(DRONES), "--tick-ms", "100", "--timeout-s", "60"),
             stdout=subprocess.PIPE,
         )
         assert launch.stdout is not None
@@ -98,7 +106,8 @@ def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
         m = re.match(r"observer endpoint: (tcp/127\.0\.0\.1:\d+) \(mission ([0-9a-f]{16})\)", first)
         assert m, f"launch did not print the observer endpoint first: {first!r}"
         endpoint, fingerprint = m.group(1), m.group(2)
-        early_record, late_record, snap = d / "early.jsonl", d / "late.jsonl", d / "early.png"
+        # The snapshot's folder does not exist yet: the observer creates it.
+        early_record, late_record, snap = d / "early.jsonl", d / "late.jsonl", d / "pictures" / "early.png"
         common = ["--connect", endpoint, "--text", "--timeout", "60"]
         early = procs.start(
             observer(*common, "--record", str(early_record), "--snapshot", str(snap)),
@@ -106,8 +115,7 @@ def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
             stderr=subprocess.PIPE,
         )
         inject = procs.start(
-            [str(SWARM_NODE), "inject", "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", endpoint,
-             "--rounds", "15"],
+            lab("inject", "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", endpoint, "--rounds", "15"),
             stdout=subprocess.DEVNULL,
         )
         time.sleep(LATE_AFTER_S)

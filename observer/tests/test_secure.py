@@ -16,7 +16,7 @@ import pytest
 from swarm_observer.decode import PROTOCOL_VERSION, encode
 from swarm_observer.net import ObserverError, config
 
-from test_live import DRONES, ENV, SWARM_NODE, Procs, observer
+from test_live import DRONES, ENV, SWARM_NODE, Procs, lab, observer
 
 CELLS = 900  # the bundled 30x30 map
 
@@ -67,8 +67,8 @@ def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_
     attacker: threading.Thread | None = None
     try:
         launch = procs.start(
-            [str(SWARM_NODE), "launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports),
-             "--tick-ms", "100", "--timeout-s", "60"],
+            lab("launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports), "--tick-ms",
+                "100", "--timeout-s", "60"),
             stdout=subprocess.PIPE,
         )
         assert launch.stdout is not None
