@@ -374,7 +374,13 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as e:  # noqa: BLE001 - one line naming the cause beats a traceback for a user
         from .net import ObserverError
 
+        if isinstance(e, OSError) and e.strerror:
+            print(f"error: {e.filename or 'I/O'}: {e.strerror}", file=sys.stderr)  # not the raw "[Errno 2]"
+            return 2
         if isinstance(e, (ObserverError, OSError)):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
+    except KeyboardInterrupt:  # Ctrl-C while joining: no traceback
+        print("interrupted", file=sys.stderr)
+        return 130

@@ -120,3 +120,58 @@ def test_the_live_window_stays_on_the_final_state_until_closed(recording: Path) 
     assert "mission over: this is the final state; close the window to exit" in texts(fig)
     assert fig.window_title == "swarm observer: mission over"
     matplotlib.pyplot.close(fig)
+
+
+class FakeLink:
+    """The zenoh link, replaced by the made-up mission's events, all waiting in the queue from the start."""
+
+    def __init__(self, *_args: Any) -> None:
+        import queue
+
+        from conftest import made_up_events
+        from swarm_observer.decode import encode
+        from swarm_observer.net import Event
+        from swarm_observer.state import expected_key
+
+        self.events: queue.Queue[Event] = queue.Queue()
+        self.overflow = 0
+        for e in made_up_events():
+            if e["type"] == "msg":
+                self.events.put(Event("data", expected_key(e["msg"]), encode(e["msg"]), e["t"]))
+            elif e["type"] in ("alive", "gone"):
+                self.events.put(Event(e["type"], e["key"], b"", e["t"]))
+
+    def query_snapshots(self, _mission: Any) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+class FakeGui(FakePyplot):
+    def ion(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("flags, held", [([], True), (["--exit-when-done"], False)])
+def test_the_live_observer_holds_the_final_state_unless_told_not_to(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], flags: list[str], held: bool
+) -> None:
+    import swarm_observer.net
+    import swarm_observer.render
+    from swarm_observer import cli
+
+    gui, notes = FakeGui(open_for=4), []
+    real_draw = swarm_observer.render.draw
+    monkeypatch.setattr(swarm_observer.net, "Link", FakeLink)
+    monkeypatch.setattr(cli, "gui_pyplot", lambda: gui)
+    monkeypatch.setattr(swarm_observer.render, "draw", lambda fig, st, note="", **kw: (notes.append(note),
+                                                                                      real_draw(fig, st, note, **kw)))
+    assert cli.main(["--connect", "tcp/127.0.0.1:7447", *flags]) == 0
+    assert "final:" in capsys.readouterr().out
+    if held:
+        assert notes[-1] == "mission over: this is the final state; close the window to exit"
+        assert gui.pauses >= 4, "the window stayed until it was closed"
+    else:
+        assert not any("mission over" in n for n in notes) and gui.pauses < 4
+    matplotlib.pyplot.close("all")
