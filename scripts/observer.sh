@@ -16,7 +16,9 @@ if ! "$py" -c 'import swarm_observer, zenoh, matplotlib' >/dev/null 2>&1; then
   started=$SECONDS
   # pip's own output goes to the log; one line per package it fetches is shown, so the wait is visible.
   if ! "$py" -m pip install --progress-bar off -e "$root/observer[test]" 2>&1 | tee "$log" |
-    sed -un 's/^Collecting \([^ ]*\).*/  fetching \1/p' >&2; then
+    while IFS= read -r line; do
+      case $line in Collecting\ *) name=${line#Collecting }; say "  fetching ${name%% *}" ;; esac
+    done; then
     say "error: pip could not install the observer; its output is in $log (last lines below)"
     tail -n 15 "$log" >&2
     exit 2
