@@ -14,10 +14,13 @@ if ! "$py" -c 'import swarm_observer, zenoh, matplotlib' >/dev/null 2>&1; then
   say "installing the observer and its packages (eclipse-zenoh 1.10.2, matplotlib) into .venv with pip..."
   log="$root/.venv/pip-install.log"
   started=$SECONDS
-  # pip's own output goes to the log; one line per package it fetches is shown, so the wait is visible.
-  if ! "$py" -m pip install --progress-bar off -e "$root/observer[test]" 2>&1 | tee "$log" |
+  # pip's own output goes to the log; one line per package it fetches is shown as it comes (unbuffered).
+  if ! PYTHONUNBUFFERED=1 "$py" -m pip install --progress-bar off -e "$root/observer[test]" 2>&1 | tee "$log" |
     while IFS= read -r line; do
-      case $line in Collecting\ *) name=${line#Collecting }; say "  fetching ${name%% *}" ;; esac
+      case $line in
+        Collecting\ *) name=${line#Collecting }; say "  fetching ${name%% *}" ;;
+        Installing\ collected\ packages:*) say "  installing them (the longest step, about 10 s)..." ;;
+      esac
     done; then
     say "error: pip could not install the observer; its output is in $log (last lines below)"
     tail -n 15 "$log" >&2
