@@ -1,13 +1,11 @@
-//! Heatmap files (CSV, NPY, PNG) and their conversion into search grids.
+//! Heatmaps (CSV, NPY, PNG bytes) and their conversion into search grids.
 //!
-//! Parsing keeps the file's values untouched (first row = northern edge); [`RawHeatmap::to_grid`] then
+//! Reading them from disk is `swarm-files`' job; this module only parses bytes. Parsing keeps the file's values untouched (first row = northern edge); [`RawHeatmap::to_grid`] then
 //! applies the thesis pipeline: optional resize, min-max rescale to [0, 10], optional half-to-even rounding.
 //! Every error names the file and, where it applies, the line/column, array index or header field.
 
 use std::fmt;
-use std::fs;
-use std::io::{self, Cursor};
-use std::path::Path;
+use std::io::Cursor;
 
 use image::codecs::png::PngDecoder;
 use image::{ColorType, DynamicImage, ImageDecoder, Limits};
@@ -77,27 +75,44 @@ impl fmt::Display for Position {
     }
 }
 
-/// Why a heatmap file could not be loaded or turned into a grid.
+/// The file formats a heatmap can come in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// One grid row per line, comma-separated.
+    Csv,
+    /// A numpy float array.
+    Npy,
+    /// A grayscale image.
+    Png,
+}
+
+impl Format {
+    /// Every format, in the order error messages list them.
+    pub const ALL: [Format; 3] = [Format::Csv, Format::Npy, Format::Png];
+
+    /// The format a file extension names (case-insensitive, without the dot).
+    pub fn from_extension(extension: &str) -> Option<Format> {
+        Format::ALL
+            .into_iter()
+            .find(|f| f.extension().eq_ignore_ascii_case(extension))
+    }
+
+    /// The file extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Csv => "csv",
+            Format::Npy => "npy",
+            Format::Png => "png",
+        }
+    }
+}
+
+/// Why heatmap bytes could not be parsed or turned into a grid.
+///
+/// Each message is complete on its own (it names the source and embeds the cause's text), so no variant
+/// also hands its cause out as `source()`: a printed error chain shows every cause once.
 #[derive(Debug, thiserror::Error)]
 pub enum HeatmapError {
-    /// The file could not be read.
-    #[error("{path}: cannot read file: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The underlying error.
-        source: io::Error,
-    },
-    /// The file extension is not one we can parse.
-    #[error(
-        "{path}: unsupported file extension {extension:?}: supported formats are .csv, .npy and .png"
-    )]
-    UnknownFormat {
-        /// The file.
-        path: String,
-        /// The extension found (empty if none).
-        extension: String,
-    },
     /// The heatmap has no rows or no columns.
     #[error("{path}: heatmap is empty ({height} rows x {width} columns)")]
     Empty {
@@ -193,52 +208,31 @@ pub enum HeatmapError {
         colour: String,
     },
     /// The PNG could not be decoded.
-    #[error("{path}: cannot decode PNG: {source}")]
+    #[error("{path}: cannot decode PNG: {cause}")]
     Png {
         /// The file.
         path: String,
-        /// The decoder's error.
-        source: image::ImageError,
+        /// The decoder's error (its text already includes its own causes).
+        cause: image::ImageError,
     },
     /// The resized weights do not make a valid grid.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Grid {
         /// The file.
         path: String,
         /// Why the grid was rejected.
-        source: GridError,
+        cause: GridError,
     },
 }
 
-/// Reads a heatmap, choosing the parser by extension (.csv, .npy, .png; case-insensitive).
-pub fn load(path: &Path) -> Result<RawHeatmap, HeatmapError> {
-    let source = path.display().to_string();
-    let extension = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    // Checked before reading so a wrong file type fails fast, even if the file is huge.
-    if !matches!(extension.as_str(), "csv" | "npy" | "png") {
-        return Err(HeatmapError::UnknownFormat {
-            path: source,
-            extension,
-        });
-    }
-    let bytes = fs::read(path).map_err(|e| HeatmapError::Io {
-        path: source.clone(),
-        source: e,
-    })?;
-    match extension.as_str() {
+/// Parses heatmap bytes in the given format; `source` names the file in error messages.
+pub fn parse(source: &str, format: Format, bytes: &[u8]) -> Result<RawHeatmap, HeatmapError> {
+    match format {
         // Lossy so stray non-UTF-8 bytes surface as a located "not a number" error.
-        "csv" => parse_csv(&source, &String::from_utf8_lossy(&bytes)),
-        "npy" => parse_npy(&source, &bytes),
-        _ => parse_png(&source, &bytes),
+        Format::Csv => parse_csv(source, &String::from_utf8_lossy(bytes)),
+        Format::Npy => parse_npy(source, bytes),
+        Format::Png => parse_png(source, bytes),
     }
-}
-
-/// Loads a heatmap file and converts it into a grid in one call.
-pub fn load_grid(path: &Path, spec: &GridSpec) -> Result<Grid, HeatmapError> {
-    load(path)?.to_grid(&path.display().to_string(), spec)
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -499,9 +493,9 @@ fn bad_shape(source: &str, shape: &[u64]) -> HeatmapError {
 
 /// Parses a grayscale PNG (8/16-bit, alpha ignored); brighter pixels are likelier.
 pub fn parse_png(source: &str, bytes: &[u8]) -> Result<RawHeatmap, HeatmapError> {
-    let png_error = |e| HeatmapError::Png {
+    let png_error = |cause| HeatmapError::Png {
         path: source.to_string(),
-        source: e,
+        cause,
     };
     let decoder =
         PngDecoder::with_limits(Cursor::new(bytes), Limits::default()).map_err(png_error)?;
@@ -610,9 +604,9 @@ fn grid_error(source: &str, error: GridError) -> HeatmapError {
         GridError::AllZero => HeatmapError::AllZero {
             path: source.to_string(),
         },
-        other => HeatmapError::Grid {
+        cause => HeatmapError::Grid {
             path: source.to_string(),
-            source: other,
+            cause,
         },
     }
 }
@@ -767,10 +761,10 @@ fn rescale_to_ten(values: &mut [f64]) {
 }
 
 // ---------------------------------------------------------------------------------------------------------
-// Writing
+// CSV text out
 
-/// Writes a grid as CSV, north row first; integers without a decimal point, others to 6 significant digits.
-pub fn write_csv(grid: &Grid, path: &Path) -> io::Result<()> {
+/// A grid as CSV text, north row first; integers without a decimal point, others to 6 significant digits.
+pub fn to_csv(grid: &Grid) -> String {
     let mut text = String::with_capacity(grid.len() * 3);
     for row in grid.rows_north_first() {
         for (i, &w) in row.iter().enumerate() {
@@ -781,7 +775,7 @@ pub fn write_csv(grid: &Grid, path: &Path) -> io::Result<()> {
         }
         text.push('\n');
     }
-    crate::atomic_file::write(path, text.as_bytes())
+    text
 }
 
 fn format_weight(w: f32) -> String {
@@ -911,18 +905,6 @@ mod tests {
         chunk(&mut out, b"IDAT", &zlib);
         chunk(&mut out, b"IEND", &[]);
         out
-    }
-
-    fn shared_heatmap(name: &str) -> Option<std::path::PathBuf> {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../shared/heatmaps")
-            .join(name);
-        if path.exists() {
-            Some(path)
-        } else {
-            eprintln!("skipping: {} is not present", path.display());
-            None
-        }
     }
 
     // --- errors -------------------------------------------------------------------------------------------
@@ -1121,27 +1103,6 @@ mod tests {
     }
 
     #[test]
-    fn unknown_extension_names_supported_formats() {
-        let msg = err_text(load(Path::new("maps/area.tif")));
-        assert_eq!(
-            msg,
-            r#"maps/area.tif: unsupported file extension "tif": supported formats are .csv, .npy and .png"#
-        );
-        assert!(err_text(load(Path::new("maps/noext"))).contains(r#"extension """#));
-    }
-
-    #[test]
-    fn missing_file_names_path() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join("gone.CSV");
-        let msg = err_text(load(&path));
-        assert!(
-            msg.starts_with(&format!("{}: cannot read file: ", path.display())),
-            "{msg}"
-        );
-    }
-
-    #[test]
     fn resize_to_zero_or_huge_is_a_grid_error() {
         let map = raw(2, 1, &[1.0, 2.0]);
         let spec = |size| GridSpec {
@@ -1173,35 +1134,21 @@ mod tests {
     }
 
     #[test]
-    fn csv_round_trips_through_write_csv() {
+    fn csv_text_round_trips_through_the_parser() {
         let rows = [0.0f32, 1.0, 10.0, 2.5, 0.125, 3.333_333_5];
         let grid = Grid::from_rows_north_first(3, 2, &rows).expect("grid");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join("map.csv");
-        write_csv(&grid, &path).expect("write");
-        let text = fs::read_to_string(&path).expect("read back");
+        let text = to_csv(&grid);
         assert_eq!(text, "0,1,10\n2.5,0.125,3.33333\n");
-        let back = load(&path).expect("load");
+        let back = parse_csv("map.csv", &text).expect("parse");
         assert_close(&back.values, &[0.0, 1.0, 10.0, 2.5, 0.125, 3.33333]);
-        let names: Vec<_> = fs::read_dir(dir.path()).expect("dir").collect();
-        assert_eq!(names.len(), 1, "temp file left behind");
     }
 
     #[test]
-    fn write_csv_keeps_six_significant_digits_of_tiny_values() {
+    fn to_csv_keeps_six_significant_digits_of_tiny_values() {
         assert_eq!(format_weight(1.0e-7), "0.0000001");
         assert_eq!(format_weight(1_234.567_9), "1234.57");
         assert_eq!(format_weight(-0.0), "0");
         assert_eq!(format_weight(42.0), "42");
-    }
-
-    #[test]
-    fn write_csv_failure_leaves_no_file() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let grid = Grid::from_rows_north_first(1, 1, &[1.0]).expect("grid");
-        let missing = dir.path().join("no/such/dir/map.csv");
-        assert!(write_csv(&grid, &missing).is_err());
-        assert_eq!(fs::read_dir(dir.path()).expect("dir").count(), 0);
     }
 
     #[test]
@@ -1276,6 +1223,31 @@ mod tests {
     }
 
     #[test]
+    fn csv_of_tiny_probabilities_resizes_to_30x30_with_max_10() {
+        // The shape and notation of the thesis's raw early map: 227 rows x 316 columns of `%e` floats.
+        let (rows, cols) = (227usize, 316usize);
+        let text: String = (0..rows)
+            .map(|y| {
+                let row: Vec<String> = (0..cols)
+                    .map(|x| format!("{:e}", ((x * y) % 17) as f64 * 1e-7))
+                    .collect();
+                row.join(",") + "\n"
+            })
+            .collect();
+        let map = parse_csv("early-raw.csv", &text).expect("raw probabilities");
+        assert_eq!((map.width, map.height), (cols, rows));
+        let spec = GridSpec {
+            size: Some((30, 30)),
+            round: true,
+            ..GridSpec::default()
+        };
+        let grid = map.to_grid("early-raw.csv", &spec).expect("grid");
+        assert_eq!((grid.width(), grid.height()), (30, 30));
+        let max = grid.weights().iter().copied().fold(0.0f32, f32::max);
+        assert_eq!(max, 10.0);
+    }
+
+    #[test]
     fn png_8_bit_loads_as_luma() {
         let img = ImageBuffer::from_fn(3, 2, |x, y| Luma([(x + 3 * y) as u8 * 40]));
         let map = parse_png("m.png", &png(DynamicImage::ImageLuma8(img))).expect("8-bit");
@@ -1297,11 +1269,57 @@ mod tests {
     }
 
     #[test]
-    fn load_dispatches_on_case_insensitive_extension() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join("MAP.NPY");
-        fs::write(&path, npy("<f8", &[1, 2], Order::C, &[1.0f64, 2.0])).expect("write");
-        assert_eq!(load(&path).expect("npy"), raw(2, 1, &[1.0, 2.0]));
+    fn format_from_extension_is_case_insensitive() {
+        assert_eq!(Format::from_extension("CSV"), Some(Format::Csv));
+        assert_eq!(Format::from_extension("Npy"), Some(Format::Npy));
+        assert_eq!(Format::from_extension("png"), Some(Format::Png));
+        assert_eq!(Format::from_extension("tif"), None);
+        assert_eq!(Format::from_extension(""), None);
+    }
+
+    #[test]
+    fn parse_dispatches_on_format() {
+        let bytes = npy("<f8", &[1, 2], Order::C, &[1.0f64, 2.0]);
+        assert_eq!(
+            parse("MAP.NPY", Format::Npy, &bytes).expect("npy"),
+            raw(2, 1, &[1.0, 2.0])
+        );
+        assert_eq!(
+            parse("m.csv", Format::Csv, b"1,2\n").expect("csv"),
+            raw(2, 1, &[1.0, 2.0])
+        );
+        // Not UTF-8: still a located error, not a decoding failure.
+        let msg = err_text(parse("m.csv", Format::Csv, b"1,\xff\n"));
+        assert!(msg.starts_with("m.csv: line 1, column 2: "), "{msg}");
+    }
+
+    // --- each cause printed once --------------------------------------------------------------------------
+
+    /// The error as a binary's `{:#}` prints it: every message of the source chain, joined by ": ".
+    fn printed_chain(e: HeatmapError) -> String {
+        format!("{:#}", anyhow::Error::from(e))
+    }
+
+    #[test]
+    fn png_decode_error_prints_its_cause_once() {
+        let chain = printed_chain(
+            parse_png("maps/junk.png", b"not a png at all").expect_err("not a png"),
+        );
+        assert_eq!(
+            chain,
+            "maps/junk.png: cannot decode PNG: Format error decoding Png: Invalid PNG signature."
+        );
+    }
+
+    #[test]
+    fn grid_error_prints_its_cause_once() {
+        let map = raw(2, 1, &[1.0, 2.0]);
+        let spec = GridSpec {
+            size: Some((0, 3)),
+            ..GridSpec::default()
+        };
+        let chain = printed_chain(map.to_grid("g.csv", &spec).expect_err("empty size"));
+        assert_eq!(chain, "g.csv: grid is empty (0x3)");
     }
 
     // --- grid conversion ----------------------------------------------------------------------------------
@@ -1387,40 +1405,6 @@ mod tests {
             .map(|v| v.round_ties_even())
             .collect();
         assert_close(&halves, &[0.0, 2.0, 2.0, 4.0]);
-    }
-
-    #[test]
-    fn shared_seed_default_loads_with_total_691() {
-        let Some(path) = shared_heatmap("seed-default-30x30.csv") else {
-            return;
-        };
-        let spec = GridSpec {
-            round: true,
-            ..GridSpec::default()
-        };
-        let grid = load_grid(&path, &spec).expect("seed-default");
-        assert_eq!(grid.len(), 900);
-        assert_eq!(grid.total_weight(), 691.0);
-    }
-
-    #[test]
-    fn shared_seed_early_raw_resizes_to_30x30_with_max_10() {
-        let Some(path) = shared_heatmap("seed-early-raw-227x316.csv") else {
-            return;
-        };
-        let map = load(&path).expect("seed-early raw");
-        assert_eq!((map.width, map.height), (316, 227));
-        let spec = GridSpec {
-            size: Some((30, 30)),
-            round: true,
-            ..GridSpec::default()
-        };
-        let grid = map
-            .to_grid(&path.display().to_string(), &spec)
-            .expect("grid");
-        assert_eq!((grid.width(), grid.height()), (30, 30));
-        let max = grid.weights().iter().copied().fold(0.0f32, f32::max);
-        assert_eq!(max, 10.0);
     }
 
     proptest! {

@@ -1,12 +1,11 @@
 //! The decentralised logic of one search drone, deterministic and free of I/O.
 //!
 //! Everything here takes inputs (weights, positions, messages, time) and returns decisions; nothing reads a
-//! socket or a clock. The trainer's simulator and the `swarm-node` process both build on it.
+//! socket, a file or a clock. The trainer's simulator and the `swarm-node` process both build on it; reading
+//! and writing files lives in `swarm-files`, the bundled map and policy in `swarm-assets`.
 
 pub mod action;
-pub mod atomic_file;
 pub mod battery;
-pub mod bundled;
 pub mod claims;
 pub mod drone;
 pub mod grid;

@@ -4,7 +4,7 @@ use rand::Rng;
 
 use crate::action::{Action, NUM_ACTIONS};
 use crate::observation::{Encoding, Observation};
-use crate::qtable::{QRow, QTable};
+use crate::qtable::{QRow, QTable, QTableError, QTableMeta};
 use crate::symmetry::Symmetry;
 
 /// How a decision's Q-values were found.
@@ -27,7 +27,36 @@ pub struct Policy {
     pub encoding: Encoding,
 }
 
+/// Why Q-table bytes are not a usable policy.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    /// The bytes are not a valid Q-table.
+    #[error(transparent)]
+    Table(#[from] QTableError),
+    /// The table's keys use an encoding this build does not know.
+    #[error(
+        "{name}: unknown observation encoding {encoding:?} (this build reads seed-v1 and sym-v1)"
+    )]
+    UnknownEncoding {
+        /// Source.
+        name: String,
+        /// Encoding found.
+        encoding: String,
+    },
+}
+
 impl Policy {
+    /// Parses a policy from Q-table bytes, checking its encoding; `name` names the source in errors.
+    pub fn from_bytes(name: &str, bytes: &[u8]) -> Result<(Policy, QTableMeta), PolicyError> {
+        let (table, meta) = QTable::from_bytes(name, bytes)?;
+        let encoding =
+            Encoding::from_name(&meta.encoding).ok_or_else(|| PolicyError::UnknownEncoding {
+                name: name.into(),
+                encoding: meta.encoding.clone(),
+            })?;
+        Ok((Policy { table, encoding }, meta))
+    }
+
     /// Q-values for an observation in the key's frame, with the symmetry from real moves to that frame.
     ///
     /// Backs off to the observation without nearby agents when the table never saw it: the agent bits

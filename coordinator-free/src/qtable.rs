@@ -6,8 +6,6 @@
 //! | entry count u64 | entries: key u32, q[8] f32 (keys strictly ascending) | CRC-32 of all bytes before it
 //! ```
 
-use std::path::Path;
-
 use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
 
@@ -73,17 +71,12 @@ pub struct QTable {
     rows: FxHashMap<ObsKey, QRow>,
 }
 
-/// Why a Q-table file could not be read or written.
+/// Why bytes are not a valid Q-table.
+///
+/// Each message names the source and embeds its cause's text, and no variant also hands the cause out as
+/// `source()`, so a printed error chain shows every cause once.
 #[derive(Debug, thiserror::Error)]
 pub enum QTableError {
-    /// The file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// File.
-        path: String,
-        /// Cause.
-        source: std::io::Error,
-    },
     /// The file does not start with the Q-table magic.
     #[error("{path}: not a Q-table file (bad magic)")]
     BadMagic {
@@ -111,12 +104,12 @@ pub enum QTableError {
         field: &'static str,
     },
     /// The JSON header is malformed.
-    #[error("{path}: header: {source}")]
+    #[error("{path}: header: {cause}")]
     BadHeader {
         /// File.
         path: String,
-        /// Cause.
-        source: serde_json::Error,
+        /// The JSON parser's error (it names line and column).
+        cause: serde_json::Error,
     },
     /// The checksum does not match: the file is corrupted.
     #[error(
@@ -235,10 +228,10 @@ impl QTable {
         }
         let header_len = r.u32("header length")? as usize;
         let meta: QTableMeta =
-            serde_json::from_slice(r.take(header_len, "header")?).map_err(|source| {
+            serde_json::from_slice(r.take(header_len, "header")?).map_err(|cause| {
                 QTableError::BadHeader {
                     path: path.into(),
-                    source,
+                    cause,
                 }
             })?;
         let count = r.u64("entry count")?;
@@ -280,24 +273,6 @@ impl QTable {
             rows.insert(key, row);
         }
         Ok((QTable { rows }, meta))
-    }
-
-    /// Writes the table to a file atomically (temp file + rename), so a failure never leaves half a table.
-    pub fn save(&self, path: &Path, meta: &QTableMeta) -> Result<(), QTableError> {
-        crate::atomic_file::write(path, &self.to_bytes(meta)).map_err(|source| QTableError::Io {
-            path: path.display().to_string(),
-            source,
-        })
-    }
-
-    /// Reads a table from a file.
-    pub fn load(path: &Path) -> Result<(QTable, QTableMeta), QTableError> {
-        let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| QTableError::Io {
-            path: name.clone(),
-            source,
-        })?;
-        Self::from_bytes(&name, &bytes)
     }
 }
 
@@ -387,14 +362,22 @@ mod tests {
     }
 
     #[test]
-    fn save_and_load_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("p.qtable");
-        table().save(&path, &meta()).unwrap();
-        let (t, _) = QTable::load(&path).unwrap();
-        assert_eq!(t, table());
-        let missing = QTable::load(&dir.path().join("nope")).unwrap_err();
-        assert!(missing.to_string().contains("nope"));
+    fn bad_header_prints_file_position_and_cause_once() {
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend(FORMAT_VERSION.to_le_bytes());
+        bytes.extend(3u32.to_le_bytes());
+        bytes.extend(b"{x}");
+        bytes.extend(0u64.to_le_bytes());
+        bytes.extend(crc32fast::hash(&bytes).to_le_bytes());
+        let err = QTable::from_bytes("p.qtable", &bytes).expect_err("bad header");
+        assert!(
+            std::error::Error::source(&err).is_none(),
+            "the cause is in the message"
+        );
+        assert_eq!(
+            format!("{:#}", anyhow::Error::from(err)),
+            "p.qtable: header: key must be a string at line 1 column 2"
+        );
     }
 
     #[test]

@@ -165,7 +165,7 @@ fn run(seed: u64) -> Result<Stats, String> {
     let plan = Plan::draw(&mut rng);
     let g = grid(&plan, &mut rng);
     let policy = Arc::new(
-        coordinator_free::bundled::policy()
+        swarm_assets::policy()
             .map_err(|e| e.to_string())?
             .0,
     );
@@ -627,7 +627,7 @@ fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
         late: None,
     };
     let g = grid(&plan, &mut rng);
-    let policy = Arc::new(coordinator_free::bundled::policy().expect("policy").0);
+    let policy = Arc::new(swarm_assets::policy().expect("policy").0);
     let spawn = Cell::new(rng.random_range(0..w as i32), rng.random_range(0..h as i32));
     let stalled = rng.random_range(0..drones);
     let from = rng.random_range(3..20u64);

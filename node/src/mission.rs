@@ -3,16 +3,17 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
-use coordinator_free::bundled;
 use coordinator_free::drone::mission_fingerprint;
 use coordinator_free::grid::{Cell, Grid};
-use coordinator_free::heatmap::{self, GridSpec};
+use coordinator_free::heatmap::GridSpec;
 use coordinator_free::policy::Policy;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
+use swarm_assets as bundled;
+use swarm_files::heatmap;
 
 /// Mission options shared by `run`, `launch` and `bench`; every drone of a mission must get the same.
 #[derive(Args, Clone, Debug)]
@@ -99,8 +100,7 @@ impl MissionArgs {
         let (heatmap_name, grid) = match &self.heatmap {
             Some(p) => (
                 p.display().to_string(),
-                heatmap::load_grid(p, &GridSpec::default())
-                    .with_context(|| format!("loading heatmap {}", p.display()))?,
+                heatmap::load_grid(p, &GridSpec::default())?,
             ),
             None => (
                 bundled::HEATMAP_NAME.to_string(),
@@ -108,16 +108,13 @@ impl MissionArgs {
             ),
         };
         let (policy_name, bytes) = match &self.policy {
-            Some(p) => (
-                p.display().to_string(),
-                std::fs::read(p).with_context(|| format!("reading policy {}", p.display()))?,
-            ),
+            Some(p) => (p.display().to_string(), swarm_files::read(p)?),
             None => (
                 bundled::POLICY_NAME.to_string(),
                 bundled::POLICY_BYTES.to_vec(),
             ),
         };
-        let (policy, meta) = bundled::policy_from_bytes(&policy_name, &bytes)?;
+        let (policy, meta) = Policy::from_bytes(&policy_name, &bytes)?;
         // A drone observes with claim guidance; a table trained on another guidance would see nonsense.
         if meta.training.guidance != coordinator_free::guidance::Guidance::Claims.name() {
             bail!(

@@ -565,7 +565,7 @@ pub async fn run(args: RunArgs) -> Result<DroneReport> {
 
 /// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.
 pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<()> {
-    coordinator_free::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
+    swarm_files::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
         .with_context(|| format!("writing {}", path.display()))
 }
 
@@ -637,7 +637,7 @@ impl Node {
             && !p.exists()
         {
             let _ =
-                coordinator_free::atomic_file::write(p, (wall_us() / 1000).to_string().as_bytes());
+                swarm_files::atomic_file::write(p, (wall_us() / 1000).to_string().as_bytes());
         }
         if let Some(j) = self.journal.as_mut() {
             use std::io::Write;

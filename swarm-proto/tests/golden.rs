@@ -1,7 +1,8 @@
 //! Golden wire-format vectors: one `.bin` (postcard bytes) and one `.json` (the same message as JSON) per
-//! message kind under `tests/golden/`, plus `index.txt` (name and hex per line). The test writes missing
-//! files (or all of them with `UPDATE_GOLDEN=1`) and otherwise checks the encoder still produces them, so an
-//! accidental layout change fails here; observers in other languages decode the same files.
+//! message kind under `tests/golden/`, plus `index.txt` (name and hex per line). The test checks the encoder
+//! still produces them, so an accidental layout change fails here; observers in other languages decode the
+//! same files. A missing file fails too; `UPDATE_GOLDEN=1 cargo test -p swarm-proto --test golden` writes
+//! them all.
 
 use std::path::{Path, PathBuf};
 
@@ -88,25 +89,39 @@ fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
-/// Writes `data` to `path` when it is missing or `UPDATE_GOLDEN` is set; otherwise checks it is unchanged.
+/// Whether this run rewrites the golden files instead of checking them.
+fn updating() -> bool {
+    std::env::var_os("UPDATE_GOLDEN").is_some_and(|v| v == "1")
+}
+
+/// With `UPDATE_GOLDEN=1` writes `data` to `path`; otherwise checks the file exists and is unchanged.
 fn golden(path: &Path, data: &[u8]) {
-    let update = std::env::var_os("UPDATE_GOLDEN").is_some();
+    if updating() {
+        std::fs::write(path, data).expect("write golden file");
+        return;
+    }
     match std::fs::read(path) {
-        Ok(old) if !update => assert_eq!(
+        Ok(old) => assert_eq!(
             old,
             data,
             "{} changed: the wire format moved (rerun with UPDATE_GOLDEN=1 if that is intended, and bump \
              PROTOCOL_VERSION if old drones cannot read it)",
             path.display()
         ),
-        _ => std::fs::write(path, data).expect("write golden file"),
+        Err(e) => panic!(
+            "{}: cannot read golden file: {e} (it belongs in the repository; regenerate with \
+             `UPDATE_GOLDEN=1 cargo test -p swarm-proto --test golden` and commit it)",
+            path.display()
+        ),
     }
 }
 
 #[test]
-fn golden_vectors_are_written_and_stable() {
+fn golden_vectors_are_stable() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
-    std::fs::create_dir_all(&dir).expect("create golden dir");
+    if updating() {
+        std::fs::create_dir_all(&dir).expect("create golden dir");
+    }
     let mut index = Vec::new();
     for (name, body) in vectors() {
         let env = Envelope {

@@ -4,7 +4,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use coordinator_free::action::valid_mask;
-use coordinator_free::bundled;
+use swarm_assets as bundled;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{CLAIM_EXPONENT, TargetScorer};
 use coordinator_free::observation::observe;

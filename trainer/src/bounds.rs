@@ -105,24 +105,11 @@ mod tests {
 
     #[test]
     fn seed_default_matches_model() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../shared/heatmaps/seed-default-30x30.csv"
-        );
-        let Ok(text) = std::fs::read_to_string(path) else {
-            eprintln!("skipping: {path} not found");
-            return;
-        };
-        let raw = coordinator_free::heatmap::parse_csv(path, &text).unwrap();
-        let g = raw
-            .to_grid(
-                path,
-                &coordinator_free::heatmap::GridSpec {
-                    round: true,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+        let g = swarm_assets::heatmap(&coordinator_free::heatmap::GridSpec {
+            round: true,
+            ..Default::default()
+        })
+        .unwrap();
         assert_eq!(g.total_weight(), 691.0);
         assert_eq!(cells_to_target(&g, 0.8), 181);
         assert_eq!(oracle_rounds(&g, 0.8, 4), 46);

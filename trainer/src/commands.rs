@@ -41,7 +41,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    coordinator_free::atomic_file::write(path, bytes)
+    swarm_files::atomic_file::write(path, bytes)
         .with_context(|| format!("writing {}", path.display()))
 }
 
@@ -125,7 +125,7 @@ pub fn train(
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    table.save(out, &meta)?;
+    swarm_files::qtable::save(&table, &meta, out)?;
     let found: Vec<f64> = history.iter().map(|s| s.found).collect();
     let reward: Vec<f64> = history.iter().map(|s| s.reward).collect();
     let tail = |v: &[f64]| {

@@ -462,7 +462,7 @@ mod tests {
                 ..EvalConfig::default()
             };
             let name = crate::planner::NAMES[planner];
-            let policy = coordinator_free::bundled::policy().unwrap().0;
+            let policy = swarm_assets::policy().unwrap().0;
             let mut p = planner::by_name(name, Some(&policy)).unwrap();
             let pois = poi::place(&g, g.weights(), cfg.pois);
             let r = run_episode(&g, &pois, p.as_mut(), &cfg, 0, false);

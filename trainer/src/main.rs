@@ -6,12 +6,13 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
-use coordinator_free::bundled::{self, PolicyError};
 use coordinator_free::grid::Grid;
-use coordinator_free::heatmap::{self, GridSpec, HeatmapError, Resample};
+use coordinator_free::heatmap::{GridSpec, HeatmapError, Resample};
 use coordinator_free::observation::Encoding;
-use coordinator_free::policy::Policy;
+use coordinator_free::policy::{Policy, PolicyError};
 use coordinator_free::qtable::{QTableError, QTableMeta};
+use swarm_assets as bundled;
+use swarm_files::{FileError, heatmap};
 use trainer::world::{Rules, Spawn};
 use trainer::{bench, commands};
 
@@ -329,7 +330,7 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
 }
 
 /// Loads a heatmap (or the bundled one) as a grid.
-fn load_map(path: Option<&Path>, map: &MapArgs) -> Result<(String, Grid), HeatmapError> {
+fn load_map(path: Option<&Path>, map: &MapArgs) -> Result<(String, Grid), FileError> {
     match path {
         Some(p) => Ok((p.display().to_string(), heatmap::load_grid(p, &map.spec())?)),
         None => Ok((bundled::HEATMAP_NAME.into(), bundled::heatmap(&map.spec())?)),
@@ -339,11 +340,7 @@ fn load_map(path: Option<&Path>, map: &MapArgs) -> Result<(String, Grid), Heatma
 /// Loads a policy file, or the bundled one, checking it observes the way this build does.
 fn load_policy(path: Option<&Path>) -> Result<(Policy, QTableMeta)> {
     Ok(match path {
-        Some(p) => {
-            let bytes =
-                std::fs::read(p).map_err(|e| UsageError(format!("{}: {e}", p.display())))?;
-            bundled::policy_from_bytes(&p.display().to_string(), &bytes)?
-        }
+        Some(p) => swarm_files::qtable::load_policy(p)?,
         None => bundled::policy()?,
     })
 }
@@ -356,7 +353,8 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             // Bad input (a file the user gave) exits 2, like a usage error; anything else 1.
             let bad_input = e.chain().any(|c| {
-                c.is::<HeatmapError>()
+                c.is::<FileError>()
+                    || c.is::<HeatmapError>()
                     || c.is::<QTableError>()
                     || c.is::<PolicyError>()
                     || c.is::<UsageError>()
@@ -478,8 +476,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir)?;
             }
-            heatmap::write_csv(&grid, &a.out)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+            heatmap::write_csv(&grid, &a.out)?;
             if let Some(plot) = &a.plot {
                 let pois = coordinator_free::poi::place(
                     &grid,

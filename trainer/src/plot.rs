@@ -14,7 +14,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 // Embedded so figures render the same on every machine, with no system font lookup.
-const FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+const FONT_BYTES: &[u8] = swarm_assets::FONT_BYTES;
 const FONT: &str = "sans-serif";
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
@@ -38,13 +38,12 @@ pub enum PlotError {
         message: String,
     },
     /// The output file or its folder could not be created or moved into place.
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}: {cause}", path.display())]
     Io {
         /// The figure being written.
         path: PathBuf,
-        /// The underlying failure.
-        #[source]
-        source: std::io::Error,
+        /// The underlying failure (in the message, not also a `source()`, so it prints once).
+        cause: std::io::Error,
     },
 }
 
@@ -176,9 +175,9 @@ fn render(
     size: (u32, u32),
     draw: impl FnOnce(&Area<'_>) -> DrawResult,
 ) -> Result<(), PlotError> {
-    let io_err = |source| PlotError::Io {
+    let io_err = |cause| PlotError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     };
     if !font_ready() {
         return Err(PlotError::Font {

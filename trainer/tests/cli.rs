@@ -95,6 +95,28 @@ fn npy_and_png_errors_name_the_problem() {
 }
 
 #[test]
+fn errors_print_each_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, err) = eval_on(&write(d, "junk.png", b"not a png at all"));
+    assert_eq!(err.matches("Invalid PNG signature").count(), 1, "{err}");
+    let missing = d.join("missing.csv");
+    let (_, err) = eval_on(&missing);
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    assert_eq!(err.matches(missing.to_str().unwrap()).count(), 1, "{err}");
+    let out = swarm_train(&[
+        "eval",
+        "--policy",
+        d.join("gone.qtable").to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    assert_eq!(err.matches("gone.qtable").count(), 1, "{err}");
+}
+
+#[test]
 fn bad_policy_files_are_rejected_with_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let bad = write(dir.path(), "bad.qtable", b"SWARMQT\0garbage");

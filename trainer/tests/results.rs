@@ -1,7 +1,7 @@
 //! The headline results, as regression tests: seed mode lands near the thesis, the default policy far
 //! beyond it. Small episode counts keep them fast; docs/benchmarks.md has the full measurements.
 
-use coordinator_free::bundled;
+use swarm_assets as bundled;
 use coordinator_free::heatmap::GridSpec;
 use coordinator_free::poi;
 use trainer::eval::{self, EvalConfig};
