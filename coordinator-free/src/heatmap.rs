@@ -1302,9 +1302,8 @@ mod tests {
 
     #[test]
     fn png_decode_error_prints_its_cause_once() {
-        let chain = printed_chain(
-            parse_png("maps/junk.png", b"not a png at all").expect_err("not a png"),
-        );
+        let chain =
+            printed_chain(parse_png("maps/junk.png", b"not a png at all").expect_err("not a png"));
         assert_eq!(
             chain,
             "maps/junk.png: cannot decode PNG: Format error decoding Png: Invalid PNG signature."

@@ -164,11 +164,7 @@ fn run(seed: u64) -> Result<Stats, String> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let plan = Plan::draw(&mut rng);
     let g = grid(&plan, &mut rng);
-    let policy = Arc::new(
-        swarm_assets::policy()
-            .map_err(|e| e.to_string())?
-            .0,
-    );
+    let policy = Arc::new(swarm_assets::policy().map_err(|e| e.to_string())?.0);
     let spawn = Cell::new(
         rng.random_range(0..plan.width as i32),
         rng.random_range(0..plan.height as i32),

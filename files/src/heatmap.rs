@@ -100,7 +100,10 @@ mod tests {
         let msg = err_text(load_grid(&path, &GridSpec::default()));
         assert_eq!(
             msg,
-            format!("{}: line 2, column 2: \"x\" is not a number", path.display())
+            format!(
+                "{}: line 2, column 2: \"x\" is not a number",
+                path.display()
+            )
         );
     }
 
@@ -134,7 +137,10 @@ mod tests {
         let grid = Grid::from_rows_north_first(1, 1, &[1.0]).expect("grid");
         let missing = dir.path().join("no/such/dir/map.csv");
         let msg = err_text(write_csv(&grid, &missing));
-        assert!(msg.contains("no/such/dir/map.csv: cannot write file: "), "{msg}");
+        assert!(
+            msg.contains("no/such/dir/map.csv: cannot write file: "),
+            "{msg}"
+        );
         assert_eq!(fs::read_dir(dir.path()).expect("dir").count(), 0);
     }
 

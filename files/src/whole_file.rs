@@ -30,7 +30,10 @@ mod tests {
         let path = dir.path().join("gone.csv");
         let err = read(&path).expect_err("missing");
         let chain = format!("{:#}", anyhow::Error::from(err));
-        let os_text = std::fs::read(&path).map(drop).expect_err("missing").to_string();
+        let os_text = std::fs::read(&path)
+            .map(drop)
+            .expect_err("missing")
+            .to_string();
         assert_eq!(
             chain,
             format!("{}: cannot read file: {os_text}", path.display())

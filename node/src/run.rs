@@ -636,8 +636,7 @@ impl Node {
             && core.round() <= 1
             && !p.exists()
         {
-            let _ =
-                swarm_files::atomic_file::write(p, (wall_us() / 1000).to_string().as_bytes());
+            let _ = swarm_files::atomic_file::write(p, (wall_us() / 1000).to_string().as_bytes());
         }
         if let Some(j) = self.journal.as_mut() {
             use std::io::Write;

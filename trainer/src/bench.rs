@@ -4,7 +4,6 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use coordinator_free::action::valid_mask;
-use swarm_assets as bundled;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{CLAIM_EXPONENT, TargetScorer};
 use coordinator_free::observation::observe;
@@ -13,6 +12,7 @@ use coordinator_free::policy::best_action;
 use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
+use swarm_assets as bundled;
 
 use crate::SimRng;
 use crate::train::{TrainConfig, TrainingMap, train};

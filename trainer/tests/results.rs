@@ -1,9 +1,9 @@
 //! The headline results, as regression tests: seed mode lands near the thesis, the default policy far
 //! beyond it. Small episode counts keep them fast; docs/benchmarks.md has the full measurements.
 
-use swarm_assets as bundled;
 use coordinator_free::heatmap::GridSpec;
 use coordinator_free::poi;
+use swarm_assets as bundled;
 use trainer::eval::{self, EvalConfig};
 use trainer::train::{TrainConfig, TrainingMap, train};
 use trainer::world::Rules;
