@@ -177,7 +177,7 @@ pub struct DroneCounts {
 /// Why bytes from the network were not accepted.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum DecodeError {
-    /// Not a well-formed message of any version.
+    /// Not a well-formed message of any version: which part (header or body) and postcard's reason.
     #[error("undecodable message: {0}")]
     Malformed(String),
     /// More bytes than [`MAX_MESSAGE_BYTES`].
@@ -213,7 +213,7 @@ impl Envelope {
             return Err(DecodeError::TooLarge(bytes.len()));
         }
         let (header, _) = postcard::take_from_bytes::<Header>(bytes)
-            .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+            .map_err(|e| DecodeError::Malformed(format!("header: {e}")))?;
         if header.version != PROTOCOL_VERSION {
             return Err(DecodeError::Version(header.version));
         }
@@ -224,7 +224,7 @@ impl Envelope {
             });
         }
         let (env, rest) = postcard::take_from_bytes::<Envelope>(bytes)
-            .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+            .map_err(|e| DecodeError::Malformed(format!("body: {e}")))?;
         if !rest.is_empty() {
             return Err(DecodeError::Trailing(rest.len()));
         }
@@ -351,6 +351,25 @@ mod tests {
             Err(DecodeError::Version(9))
         );
         assert!(Envelope::decode(&[], 42).is_err());
+    }
+
+    #[test]
+    fn decode_errors_name_the_part_and_print_their_cause_once() {
+        let env = Envelope {
+            header: header(),
+            body: Body::Claim(ClaimMsg { round: 5, cell: 99 }),
+        };
+        let bytes = env.encode();
+        for (cut, part) in [(1, "header"), (bytes.len() - 1, "body")] {
+            let err = Envelope::decode(&bytes[..cut], 42).expect_err("truncated");
+            let text = err.to_string();
+            assert!(
+                text.starts_with(&format!("undecodable message: {part}: ")),
+                "{text}"
+            );
+            // The cause is in the message only, so a printed error chain shows it once.
+            assert!(std::error::Error::source(&err).is_none(), "{text}");
+        }
     }
 
     #[test]
