@@ -1,8 +1,9 @@
 //! Heatmaps (CSV, NPY, PNG bytes) and their conversion into search grids.
 //!
-//! Reading them from disk is `swarm-files`' job; this module only parses bytes. Parsing keeps the file's values untouched (first row = northern edge); [`RawHeatmap::to_grid`] then
-//! applies the thesis pipeline: optional resize, min-max rescale to [0, 10], optional half-to-even rounding.
-//! Every error names the file and, where it applies, the line/column, array index or header field.
+//! Reading them from disk is `swarm-files`' job; this module only parses bytes. Parsing keeps the file's
+//! values untouched (first row = northern edge); [`RawHeatmap::to_grid`] then applies the thesis pipeline:
+//! optional resize, min-max rescale to [0, 10], optional half-to-even rounding. Every error names the file
+//! and, where it applies, the line/column, array index or header field.
 
 use std::fmt;
 use std::io::Cursor;
