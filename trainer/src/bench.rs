@@ -15,6 +15,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::SimRng;
+use crate::commands::thousands;
 use crate::train::{TrainConfig, TrainingMap, train};
 
 /// What the benchmark measured.
@@ -42,48 +43,88 @@ impl std::fmt::Display for BenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "training:  {:>12.0} drone-moves/s ({:.0} episodes/s)",
-            self.moves_per_second, self.episodes_per_second
+            "training:  {:>12} drone-moves/s ({} episodes/s)",
+            thousands(self.moves_per_second),
+            thousands(self.episodes_per_second)
         )?;
         writeln!(
             f,
-            "decision:  {:>12.1} ns (observe + choose, loaded table)",
+            "decision:  {:>12.1} ns (observe + choose, seed-mode table)",
             self.decide_ns
+        )?;
+        writeln!(
+            f,
+            "decision:  {:>12.1} ns (observe + choose, bundled default policy)",
+            self.decide_default_ns
+        )?;
+        writeln!(
+            f,
+            "target:    {:>12.1} ns (one drone picks its claimed target)",
+            self.claim_target_ns
         )?;
         write!(
             f,
             "table:     {:>12} entries, {} bytes, loads in {:.2} ms",
-            self.table_entries, self.table_bytes, self.table_load_ms
+            thousands(self.table_entries as f64),
+            thousands(self.table_bytes as f64),
+            self.table_load_ms
         )
     }
 }
 
-/// Runs both measurements on `grid` (single-threaded).
+/// Runs every measurement on `grid` (single-threaded).
 pub fn run(grid: &Grid, episodes: u64, decisions: u64) -> BenchReport {
     let maps = [TrainingMap::new(
         "bench".into(),
         grid.clone(),
         poi::DEFAULT_COUNT,
     )];
+    let (table, throughput) = training_throughput(&maps, episodes);
+    let (loaded, bytes, table_load_ms) = reload(&table, episodes);
+    let mut rng = SimRng::seed_from_u64(99);
+    let scene = Scene::new(grid, &mut rng);
+    let decisions = decisions.max(1);
+    BenchReport {
+        moves_per_second: throughput.0,
+        episodes_per_second: throughput.1,
+        decide_ns: seed_decision_ns(&scene, &maps[0].pois, &loaded, decisions, &mut rng),
+        decide_default_ns: default_decision_ns(&scene, decisions, &mut rng),
+        claim_target_ns: claim_target_ns(&scene, (decisions / 10).max(1)),
+        table_load_ms,
+        table_entries: loaded.len(),
+        table_bytes: bytes,
+    }
+}
+
+/// Trains a seed-mode table for `episodes` and returns it with (moves/s, episodes/s).
+fn training_throughput(maps: &[TrainingMap], episodes: u64) -> (QTable, (f64, f64)) {
     let cfg = TrainConfig {
         episodes: episodes.max(1),
         ..TrainConfig::default()
     };
     let mut table = QTable::new();
     let started = Instant::now();
-    let history = train(&maps, &cfg, &mut table, |_, _| {});
+    let history = train(maps, &cfg, &mut table, |_, _| {});
     let seconds = started.elapsed().as_secs_f64();
     let moves: u64 = history.iter().map(|s| s.moves).sum();
+    (
+        table,
+        (moves as f64 / seconds, cfg.episodes as f64 / seconds),
+    )
+}
 
+/// Serialises the table and times parsing it back: (the parsed table, file bytes, milliseconds).
+fn reload(table: &QTable, episodes: u64) -> (QTable, usize, f64) {
+    let cfg = TrainConfig::default();
     let meta = QTableMeta {
         encoding: coordinator_free::observation::ENCODING.into(),
         hyperparameters: Hyperparameters {
-            alpha: 0.1,
-            gamma: 0.9,
-            beta: 0.6,
+            alpha: cfg.alpha as f64,
+            gamma: cfg.gamma as f64,
+            beta: cfg.beta as f64,
         },
         training: TrainingInfo {
-            episodes: cfg.episodes,
+            episodes,
             agents: cfg.agents,
             seed: cfg.seed,
             heatmaps: vec!["bench".into()],
@@ -94,78 +135,102 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64) -> BenchReport {
         },
     };
     let bytes = table.to_bytes(&meta);
-    let load_started = Instant::now();
+    let started = Instant::now();
     let loaded = QTable::from_bytes("bench", &bytes)
         .map(|(t, _)| t)
         .unwrap_or_default();
-    let table_load_ms = load_started.elapsed().as_secs_f64() * 1e3;
+    (loaded, bytes.len(), started.elapsed().as_secs_f64() * 1e3)
+}
 
-    // Decisions on a half-searched map from many positions, with three other drones around.
-    let mut rng = SimRng::seed_from_u64(99);
-    let mut values = grid.weights().to_vec();
-    for v in values.iter_mut() {
-        if rng.random_bool(0.5) {
-            *v = -2.0;
+/// A half-searched map and 1024 positions, each with three other drones close by.
+struct Scene<'g> {
+    grid: &'g Grid,
+    values: Vec<f32>,
+    positions: Vec<[Cell; 4]>,
+}
+
+impl<'g> Scene<'g> {
+    fn new(grid: &'g Grid, rng: &mut SimRng) -> Self {
+        let mut values = grid.weights().to_vec();
+        for v in values.iter_mut() {
+            if rng.random_bool(0.5) {
+                *v = -2.0;
+            }
+        }
+        let positions = (0..1024)
+            .map(|_| {
+                let c = grid.cell(rng.random_range(0..grid.len()));
+                let near = |rng: &mut SimRng| {
+                    let n = Cell::new(
+                        c.x + rng.random_range(-2..=2),
+                        c.y + rng.random_range(-2..=2),
+                    );
+                    if grid.contains(n) { n } else { c }
+                };
+                [c, near(rng), near(rng), near(rng)]
+            })
+            .collect();
+        Scene {
+            grid,
+            values,
+            positions,
         }
     }
-    let pois = &maps[0].pois;
-    let positions: Vec<[Cell; 4]> = (0..1024)
-        .map(|_| {
-            let c = grid.cell(rng.random_range(0..grid.len()));
-            let near = |rng: &mut SimRng| {
-                let n = Cell::new(
-                    c.x + rng.random_range(-2..=2),
-                    c.y + rng.random_range(-2..=2),
-                );
-                if grid.contains(n) { n } else { c }
-            };
-            [c, near(&mut rng), near(&mut rng), near(&mut rng)]
-        })
-        .collect();
-    let decisions = decisions.max(1);
+
+    fn at(&self, i: u64) -> &[Cell; 4] {
+        &self.positions[(i as usize) & 1023]
+    }
+}
+
+/// Mean ns to observe (nearest-POI guidance) and choose a move with a seed-mode table.
+fn seed_decision_ns(
+    scene: &Scene<'_>,
+    pois: &[Cell],
+    table: &QTable,
+    decisions: u64,
+    rng: &mut SimRng,
+) -> f64 {
+    let grid = scene.grid;
     let started = Instant::now();
     for i in 0..decisions {
-        let p = &positions[(i as usize) & 1023];
-        let pos = p[0];
-        let guide = poi::nearest(pos, pois.iter().copied());
-        let key = observe(grid, &values, pos, guide, p[1..].iter().copied()).key();
-        black_box(best_action(
-            &loaded.get(key),
-            valid_mask(grid, pos),
-            &mut rng,
-        ));
+        let p = scene.at(i);
+        let guide = poi::nearest(p[0], pois.iter().copied());
+        let key = observe(grid, &scene.values, p[0], guide, p[1..].iter().copied()).key();
+        black_box(best_action(&table.get(key), valid_mask(grid, p[0]), rng));
     }
-    let decide_ns = started.elapsed().as_secs_f64() * 1e9 / decisions as f64;
+    started.elapsed().as_secs_f64() * 1e9 / decisions as f64
+}
 
-    let default_policy = bundled::policy().map(|(p, _)| p).unwrap_or_default();
+/// Mean ns to observe and decide with the bundled default policy, given the drone's target.
+fn default_decision_ns(scene: &Scene<'_>, decisions: u64, rng: &mut SimRng) -> f64 {
+    let grid = scene.grid;
+    let policy = bundled::policy().map(|(p, _)| p).unwrap_or_default();
     let started = Instant::now();
     for i in 0..decisions {
-        let p = &positions[(i as usize) & 1023];
-        let obs = observe(grid, &values, p[0], Some(p[1]), p[1..].iter().copied());
-        black_box(default_policy.decide(&obs, valid_mask(grid, p[0]), &mut rng));
+        let p = scene.at(i);
+        let obs = observe(
+            grid,
+            &scene.values,
+            p[0],
+            Some(p[1]),
+            p[1..].iter().copied(),
+        );
+        black_box(policy.decide(&obs, valid_mask(grid, p[0]), rng));
     }
-    let decide_default_ns = started.elapsed().as_secs_f64() * 1e9 / decisions as f64;
+    started.elapsed().as_secs_f64() * 1e9 / decisions as f64
+}
 
+/// Mean ns for one drone to pick its claimed target among the unsearched cells.
+fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
+    let grid = scene.grid;
     let scorer = TargetScorer::with_exponent(grid, CLAIM_EXPONENT);
     let candidates: Vec<u32> = (0..grid.len() as u32)
-        .filter(|&i| values[i as usize] > 0.0)
+        .filter(|&i| scene.values[i as usize] > 0.0)
         .collect();
-    let targets = (decisions / 10).max(1);
     let started = Instant::now();
     for i in 0..targets {
-        let p = &positions[(i as usize) & 1023];
+        let p = scene.at(i);
         black_box(scorer.best(grid, &candidates, p[0], &p[1..]));
     }
-    let claim_target_ns = started.elapsed().as_secs_f64() * 1e9 / targets as f64;
-
-    BenchReport {
-        moves_per_second: moves as f64 / seconds,
-        episodes_per_second: cfg.episodes as f64 / seconds,
-        decide_ns,
-        decide_default_ns,
-        claim_target_ns,
-        table_load_ms,
-        table_entries: loaded.len(),
-        table_bytes: bytes.len(),
-    }
+    started.elapsed().as_secs_f64() * 1e9 / targets as f64
 }

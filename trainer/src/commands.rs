@@ -1,33 +1,59 @@
 //! The work behind each `swarm-train` subcommand, kept out of `main.rs` so it can be tested.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use coordinator_free::grid::Grid;
+use coordinator_free::guidance::Guidance;
 use coordinator_free::observation::Encoding;
 use coordinator_free::poi;
 use coordinator_free::policy::Policy;
 use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use serde::Serialize;
 
 use crate::eval::{self, EvalConfig, EvalSummary};
 use crate::planner;
-use crate::plot::{self, FoundCurve, TrajectoryView};
+use crate::plot::{self, FoundCurve, Line, TrajectoryView};
 use crate::train::{self, EpisodeStats, TrainConfig, TrainingMap};
 use crate::world::Rules;
 
 /// A progress bar on stderr, hidden when `show` is false or stderr is not a terminal.
-fn progress(len: u64, show: bool, template: &str) -> ProgressBar {
+pub fn progress(len: u64, show: bool, template: &str) -> ProgressBar {
     if !show {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template(template) {
-        bar.set_style(style.progress_chars("=> "));
+    let style = ProgressStyle::with_template(template).map(|s| {
+        s.with_key(
+            "rate",
+            |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{}/s", thousands(state.per_sec()));
+            },
+        )
+        .progress_chars("=> ")
+    });
+    if let Ok(style) = style {
+        bar.set_style(style);
     }
     bar
+}
+
+/// A rate or count rounded to a whole number with thousands separators: 1268.75 -> "1,269".
+pub fn thousands(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    let digits = format!("{:.0}", v.abs());
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    if v < -0.5 { format!("-{out}") } else { out }
 }
 
 /// Writes `value` as pretty JSON, atomically.
@@ -59,6 +85,8 @@ struct TrainingSummary<'a> {
     pois: usize,
     spawn: String,
     rules: String,
+    encoding: &'static str,
+    shaping: f32,
     observations_seen: usize,
     seconds: f64,
     episodes_per_second: f64,
@@ -67,20 +95,71 @@ struct TrainingSummary<'a> {
     reward_last_100_mean: f64,
 }
 
+/// Where `train` writes the table, its training curve and its JSON summary.
+pub struct TrainOutputs {
+    /// The Q-table.
+    pub policy: PathBuf,
+    /// The training-curve PNG.
+    pub plot: PathBuf,
+    /// The JSON summary.
+    pub json: PathBuf,
+}
+
+/// Learning settings for `rules` when no preset is given: claim rules get the shipped policy's
+/// (a table `swarm-node` flies), the seed-guided rules keep the thesis's.
+pub fn rules_defaults(rules: Rules, seed: u64) -> TrainConfig {
+    match rules.guidance {
+        Guidance::Claims => TrainConfig {
+            episodes: TrainConfig::default().episodes,
+            ..general_preset(seed)
+        },
+        Guidance::SeedPois => TrainConfig {
+            rules,
+            seed,
+            ..TrainConfig::default()
+        },
+    }
+}
+
+/// The header written into a trained table: how it observes and how it was trained.
+fn training_meta(cfg: &TrainConfig, heatmaps: Vec<String>) -> QTableMeta {
+    QTableMeta {
+        encoding: cfg.encoding.name().into(),
+        hyperparameters: Hyperparameters {
+            alpha: cfg.alpha as f64,
+            gamma: cfg.gamma as f64,
+            beta: cfg.beta as f64,
+        },
+        training: TrainingInfo {
+            episodes: cfg.episodes,
+            agents: cfg.agents,
+            seed: cfg.seed,
+            heatmaps,
+            guidance: cfg.rules.guidance.to_string(),
+            spawn: cfg.spawn.to_string(),
+            writer: format!("swarm-train {}", env!("CARGO_PKG_VERSION")),
+            notes: serde_json::json!({
+                "pois": cfg.pois,
+                "cap_moves": cfg.cap_moves,
+                "rules": cfg.rules.to_string(),
+                "shaping": cfg.shaping,
+            }),
+        },
+    }
+}
+
 /// Trains a table on `maps` and writes it, its training curve and its JSON summary.
 pub fn train(
     maps: Vec<TrainingMap>,
     cfg: &TrainConfig,
-    out: &Path,
-    plot_path: &Path,
-    json_path: &Path,
+    out: &TrainOutputs,
     show_progress: bool,
 ) -> Result<Policy> {
     let names: Vec<String> = maps.iter().map(|m| m.name.clone()).collect();
     let bar = progress(
         cfg.episodes,
         show_progress,
-        "training {bar:40} {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
+        "training {bar:40} {pos}/{len} episodes  {rate}  eta {eta}  {msg}",
     );
     let mut table = QTable::new();
     let started = Instant::now();
@@ -93,39 +172,19 @@ pub fn train(
         };
         if e % 64 == 0 || e + 1 == cfg.episodes {
             bar.set_position(e + 1);
-            bar.set_message(format!("found {:.1}% (moving avg)", recent * 100.0));
+            bar.set_message(format!(
+                "found {:.1}% at episode end while exploring (moving mean)",
+                recent * 100.0
+            ));
         }
     });
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     let moves: u64 = history.iter().map(|s| s.moves).sum();
-    let meta = QTableMeta {
-        encoding: cfg.encoding.name().into(),
-        hyperparameters: Hyperparameters {
-            alpha: cfg.alpha as f64,
-            gamma: cfg.gamma as f64,
-            beta: cfg.beta as f64,
-        },
-        training: TrainingInfo {
-            episodes: cfg.episodes,
-            agents: cfg.agents,
-            seed: cfg.seed,
-            heatmaps: names.clone(),
-            guidance: cfg.rules.guidance.to_string(),
-            spawn: cfg.spawn.to_string(),
-            writer: format!("swarm-train {}", env!("CARGO_PKG_VERSION")),
-            notes: serde_json::json!({
-                "pois": cfg.pois,
-                "cap_moves": cfg.cap_moves,
-                "rules": cfg.rules.to_string(),
-                "shaping": cfg.shaping,
-            }),
-        },
-    };
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = out.policy.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    table.save(out, &meta)?;
+    table.save(&out.policy, &training_meta(cfg, names.clone()))?;
     let found: Vec<f64> = history.iter().map(|s| s.found).collect();
     let reward: Vec<f64> = history.iter().map(|s| s.reward).collect();
     let tail = |v: &[f64]| {
@@ -133,7 +192,7 @@ pub fn train(
         t.iter().sum::<f64>() / t.len().max(1) as f64
     };
     let summary = TrainingSummary {
-        policy: out.display().to_string(),
+        policy: out.policy.display().to_string(),
         heatmaps: names.iter().map(String::as_str).collect(),
         episodes: cfg.episodes,
         agents: cfg.agents,
@@ -144,6 +203,8 @@ pub fn train(
         pois: cfg.pois,
         spawn: cfg.spawn.to_string(),
         rules: cfg.rules.to_string(),
+        encoding: cfg.encoding.name(),
+        shaping: cfg.shaping,
         observations_seen: table.len(),
         seconds,
         episodes_per_second: cfg.episodes as f64 / seconds,
@@ -151,23 +212,18 @@ pub fn train(
         found_last_100_mean: tail(&found),
         reward_last_100_mean: tail(&reward),
     };
-    write_json(json_path, &summary)?;
-    let title = format!(
-        "Q-learning, {} agents, {} episodes",
-        cfg.agents, cfg.episodes
-    );
-    let window = (cfg.episodes as usize / 50).clamp(1, 200);
-    plot::training_figure(plot_path, &title, &found, &reward, window)?;
+    write_json(&out.json, &summary)?;
+    training_plot(&out.plot, cfg, &maps, &found, &reward)?;
     eprintln!(
-        "trained {} episodes in {:.1} s ({:.0} episodes/s, {:.0} moves/s), {} observations; wrote {}, {}, {}",
-        cfg.episodes,
+        "trained {} episodes in {:.1} s ({} episodes/s, {} moves/s), {} observations; wrote {}, {}, {}",
+        thousands(cfg.episodes as f64),
         seconds,
-        summary.episodes_per_second,
-        summary.moves_per_second,
-        table.len(),
-        out.display(),
-        plot_path.display(),
-        json_path.display()
+        thousands(summary.episodes_per_second),
+        thousands(summary.moves_per_second),
+        thousands(table.len() as f64),
+        out.policy.display(),
+        out.plot.display(),
+        out.json.display()
     );
     Ok(Policy {
         table,
@@ -175,44 +231,130 @@ pub fn train(
     })
 }
 
-/// Evaluates each named planner on the same episodes; writes the figure when asked.
-pub fn eval(
-    heatmap: &str,
-    grid: &Grid,
-    cfg: &EvalConfig,
-    names: &[&str],
-    table: Option<&Policy>,
-    plot_path: Option<&Path>,
-    show_progress: bool,
-) -> Result<Vec<EvalSummary>> {
-    let pois = poi::place(grid, grid.weights(), cfg.pois);
-    let bar = progress(
-        cfg.episodes as u64 * names.len() as u64,
-        show_progress,
-        "evaluating {bar:40} {pos}/{len} episodes  {msg}",
+/// The maps named for a title: the one map, or how many and of what.
+fn maps_label(maps: &[TrainingMap]) -> String {
+    match maps {
+        [one] => one.name.clone(),
+        _ => format!("{} maps", maps.len()),
+    }
+}
+
+/// Draws the training curves, saying what they show: the exploring policy at the cap, not the greedy one.
+fn training_plot(
+    path: &Path,
+    cfg: &TrainConfig,
+    maps: &[TrainingMap],
+    found: &[f64],
+    reward: &[f64],
+) -> Result<()> {
+    let title = format!(
+        "Q-learning on {}, rules {}, {} drones, {} episodes, seed {}",
+        maps_label(maps),
+        cfg.rules,
+        cfg.agents,
+        thousands(cfg.episodes as f64),
+        cfg.seed
     );
-    let mut summaries = Vec::with_capacity(names.len());
-    let mut curves = Vec::with_capacity(names.len());
+    let cap = match (maps, cfg.cap_moves) {
+        ([one], cap) => {
+            let n = one.agents.unwrap_or(cfg.agents) as u64;
+            let rounds = cap.unwrap_or(one.grid.len() as u64).div_ceil(n);
+            format!("at the {rounds}-round training cap")
+        }
+        (_, Some(moves)) => format!("at the {moves}-move training cap"),
+        (_, None) => "at the training cap (W*H moves)".to_string(),
+    };
+    let curves = plot::TrainingCurves {
+        title,
+        found_caption: format!(
+            "found % {cap} while exploring (Boltzmann, beta {}), not as eval flies it",
+            cfg.beta
+        ),
+        reward_caption: format!("total reward per episode, shaping {}", cfg.shaping),
+        found,
+        reward,
+    };
+    plot::training_figure(path, &curves)?;
+    Ok(())
+}
+
+/// One evaluation: the map, the settings, the planners, and the learned one's table and name.
+pub struct EvalRun<'a> {
+    /// The map's name, for titles and summaries.
+    pub heatmap: &'a str,
+    /// The map.
+    pub grid: &'a Grid,
+    /// Episode settings.
+    pub cfg: &'a EvalConfig,
+    /// Planners to run, in order.
+    pub planners: &'a [&'a str],
+    /// The learned planner's table and where it came from (a file name or the bundled default).
+    pub policy: Option<(&'a Policy, &'a str)>,
+}
+
+/// A progress bar for `run`'s episodes.
+pub fn eval_bar(run: &EvalRun<'_>, show: bool) -> ProgressBar {
+    progress(
+        run.cfg.episodes as u64 * run.planners.len() as u64,
+        show,
+        "evaluating {bar:40} {pos}/{len} episodes  eta {eta}  {msg}",
+    )
+}
+
+/// How an evaluation reports progress: `step` units per episode, the planner named after `prefix`.
+pub struct Ticker<'a> {
+    /// The bar that moves.
+    pub bar: &'a ProgressBar,
+    /// Units per finished episode.
+    pub step: u64,
+    /// Shown before the planner's name.
+    pub prefix: String,
+}
+
+impl<'a> Ticker<'a> {
+    /// One unit per episode, the planner's name alone.
+    pub fn episodes(bar: &'a ProgressBar) -> Self {
+        Ticker {
+            bar,
+            step: 1,
+            prefix: String::new(),
+        }
+    }
+}
+
+/// Evaluates each named planner on the same episodes, reporting to `ticker`; writes the figure when
+/// asked.
+pub fn eval(
+    run: &EvalRun<'_>,
+    plot_path: Option<&Path>,
+    ticker: &Ticker<'_>,
+) -> Result<Vec<EvalSummary>> {
+    let (grid, cfg) = (run.grid, run.cfg);
+    let pois = poi::place(grid, grid.weights(), cfg.pois);
+    let mut summaries = Vec::with_capacity(run.planners.len());
+    let mut curves = Vec::with_capacity(run.planners.len());
     let mut first_paths: Option<(String, Vec<Vec<coordinator_free::grid::Cell>>)> = None;
-    for &name in names {
-        bar.set_message(name.to_string());
-        let results = eval::run_episodes(grid, &pois, name, table, cfg, &|| bar.inc(1))
-            .map_err(anyhow::Error::msg)?;
+    let table = run.policy.map(|(t, _)| t);
+    for &name in run.planners {
+        ticker.bar.set_message(format!("{}{name}", ticker.prefix));
+        let tick = || ticker.bar.inc(ticker.step);
+        let results =
+            eval::run_episodes(grid, &pois, name, table, cfg, &tick).map_err(anyhow::Error::msg)?;
         let (median, low, high) = eval::found_bands(&results);
         curves.push(FoundCurve {
             label: name.to_string(),
             median,
             low,
             high,
+            line: curve_line(name),
         });
         if first_paths.is_none()
             && let Some(paths) = results.first().and_then(|r| r.paths.clone())
         {
             first_paths = Some((name.to_string(), paths));
         }
-        summaries.push(eval::summarize(name, heatmap, grid, cfg, &results));
+        summaries.push(eval::summarize(name, run.heatmap, grid, cfg, &results));
     }
-    bar.finish_and_clear();
     if let Some(path) = plot_path {
         let (who, paths) = first_paths.unwrap_or_default();
         let view = TrajectoryView {
@@ -220,18 +362,40 @@ pub fn eval(
             paths,
             // Static POIs only guide under seed guidance; under claims they would mislead.
             pois: match cfg.rules.guidance {
-                coordinator_free::guidance::Guidance::SeedPois => pois.clone(),
-                coordinator_free::guidance::Guidance::Claims => Vec::new(),
+                Guidance::SeedPois => pois.clone(),
+                Guidance::Claims => Vec::new(),
             },
             title: format!("episode 0 trajectories ({who})"),
         };
-        let title = format!(
-            "{heatmap}: {} drones, {} episodes, spawn {}",
-            cfg.agents, cfg.episodes, cfg.spawn
-        );
-        plot::eval_figure(path, &title, &curves, cfg.target, &view)?;
+        plot::eval_figure(path, &eval_title(run), &curves, cfg.target, &view)?;
     }
     Ok(summaries)
+}
+
+/// How a planner's curve is drawn: the learned policy on top in bold, the centralised reference dashed.
+fn curve_line(planner: &str) -> Line {
+    match planner {
+        "learned" => Line::Bold,
+        "claim-greedy" => Line::Dashed,
+        _ => Line::Solid,
+    }
+}
+
+/// The evaluation figure's title: the map, the policy, the rules and the episodes.
+fn eval_title(run: &EvalRun<'_>) -> String {
+    let cfg = run.cfg;
+    let policy = match run.policy {
+        Some((_, name)) if run.planners.contains(&"learned") => format!(", policy {name}"),
+        _ => String::new(),
+    };
+    let battery = cfg
+        .battery
+        .map(|b| format!(", battery {} moves", b.capacity))
+        .unwrap_or_default();
+    format!(
+        "{}{policy}, rules {}: {} drones, {} episodes (seed {}), spawn {}{battery}",
+        run.heatmap, cfg.rules, cfg.agents, cfg.episodes, cfg.seed, cfg.spawn
+    )
 }
 
 /// Formats an optional number with `digits` decimals, "-" when absent.
@@ -267,55 +431,71 @@ pub fn markdown_table(summaries: &[EvalSummary]) -> String {
     s
 }
 
-/// The thesis experiment on the bundled map, under the thesis code's rules (seed mode) and MODEL.md's:
+/// Training and evaluation seeds of the thesis table in docs/benchmarks.md.
+pub const REPRODUCE_SEEDS: (u64, u64) = (1, 7);
+
+/// What `reproduce` runs: the map, the episodes and the (training, evaluation) seeds.
+pub struct Reproduction<'a> {
+    /// The bundled map's name.
+    pub heatmap: &'a str,
+    /// Training episodes.
+    pub episodes: u64,
+    /// Evaluation episodes.
+    pub eval_episodes: u32,
+    /// Training seed, evaluation seed.
+    pub seeds: (u64, u64),
+}
+
+/// The thesis experiment on the bundled map, under the thesis code's rules (seed mode) and docs/model.md's:
 /// train the learned policy, then evaluate it and every baseline on the same episodes.
 pub fn reproduce(
-    heatmap: &str,
+    run: &Reproduction<'_>,
     grid: Grid,
     out: &Path,
-    episodes: u64,
-    eval_episodes: u32,
     show_progress: bool,
 ) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let heatmap = run.heatmap;
     let mut all = Vec::new();
     for (tag, rules) in [("seed", Rules::THESIS_CODE), ("model", Rules::default())] {
         let cfg = TrainConfig {
-            episodes,
+            episodes: run.episodes,
             rules,
+            seed: run.seeds.0,
             ..TrainConfig::default()
         };
-        let policy = out.join(format!("{tag}.qtable"));
-        let table = train(
-            vec![TrainingMap::new(
-                heatmap.to_string(),
-                grid.clone(),
-                cfg.pois,
-            )],
-            &cfg,
-            &policy,
-            &out.join(format!("{tag}.training.png")),
-            &out.join(format!("{tag}.training.json")),
-            show_progress,
-        )?;
+        let outputs = TrainOutputs {
+            policy: out.join(format!("{tag}.qtable")),
+            plot: out.join(format!("{tag}.training.png")),
+            json: out.join(format!("{tag}.training.json")),
+        };
+        let maps = vec![TrainingMap::new(
+            heatmap.to_string(),
+            grid.clone(),
+            cfg.pois,
+        )];
+        let table = train(maps, &cfg, &outputs, show_progress)?;
         let eval_cfg = EvalConfig {
-            episodes: eval_episodes,
+            episodes: run.eval_episodes,
+            seed: run.seeds.1,
             rules,
             ..EvalConfig::default()
         };
-        let plot_path = out.join(format!("{tag}.eval.png"));
-        let summaries = eval(
+        let policy_name = file_name(&outputs.policy);
+        let eval_run = EvalRun {
             heatmap,
-            &grid,
-            &eval_cfg,
-            &planner::NAMES,
-            Some(&table),
-            Some(&plot_path),
-            show_progress,
-        )?;
+            grid: &grid,
+            cfg: &eval_cfg,
+            planners: &planner::NAMES,
+            policy: Some((&table, &policy_name)),
+        };
+        let bar = eval_bar(&eval_run, show_progress);
+        let plot_path = out.join(format!("{tag}.eval.png"));
+        let summaries = eval(&eval_run, Some(&plot_path), &Ticker::episodes(&bar))?;
+        bar.finish_and_clear();
         println!(
-            "\n{heatmap}, rules {rules}, {} drones spawned together, {episodes} training episodes, {eval_episodes} evaluation episodes\n",
-            eval_cfg.agents
+            "\n{heatmap}, rules {rules}, {} drones spawned together, {} training episodes, {} evaluation episodes\n",
+            eval_cfg.agents, run.episodes, run.eval_episodes
         );
         print!("{}", markdown_table(&summaries));
         all.extend(summaries);
@@ -331,6 +511,13 @@ pub fn reproduce(
         json_path.display()
     );
     Ok(())
+}
+
+/// The last component of a path, for titles.
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
 }
 
 /// The rules a table was trained under (recorded in its header), so evaluation plays by the same ones.
@@ -364,71 +551,104 @@ pub struct SuiteRow {
     pub median_over_claim_greedy: Option<f64>,
 }
 
+/// What `suite` runs: the maps, the swarm size, the episode settings and the learned policy.
+pub struct Suite<'a> {
+    /// Map names and grids, in order.
+    pub maps: &'a [(String, Grid)],
+    /// Drones on every map, or `None` for [`auto_agents`].
+    pub agents: Option<usize>,
+    /// Episode settings (agents replaced per map).
+    pub base: &'a EvalConfig,
+    /// The learned planner's table and its name.
+    pub policy: Option<(&'a Policy, &'a str)>,
+}
+
 /// Every planner on every map of a folder: prints and writes a Markdown table, one PNG per map and JSON.
-pub fn suite(
-    maps: &[(String, Grid)],
-    agents: Option<usize>,
-    base: &EvalConfig,
-    table: Option<&Policy>,
-    out: &Path,
-    show_progress: bool,
-) -> Result<Vec<SuiteRow>> {
+pub fn suite(suite: &Suite<'_>, out: &Path, show_progress: bool) -> Result<Vec<SuiteRow>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let names: Vec<&str> = planner::NAMES
         .iter()
         .copied()
-        .filter(|&n| n != "learned" || table.is_some())
+        .filter(|&n| n != "learned" || suite.policy.is_some())
         .collect();
+    // Work is counted in cell-episodes, so a 128x128 map weighs 18x a 30x30 one and the ETA holds.
+    let weight = |g: &Grid| g.len() as u64;
+    let per_map = suite.base.episodes as u64 * names.len() as u64;
+    let total: u64 = suite.maps.iter().map(|(_, g)| weight(g) * per_map).sum();
+    let bar = progress(
+        total,
+        show_progress,
+        "suite {bar:30} {percent:>3}%  eta {eta}  {msg}",
+    );
     let mut rows = Vec::new();
-    for (name, grid) in maps {
+    for (i, (name, grid)) in suite.maps.iter().enumerate() {
         let cfg = EvalConfig {
-            agents: agents.unwrap_or_else(|| auto_agents(grid)),
-            ..base.clone()
+            agents: suite.agents.unwrap_or_else(|| auto_agents(grid)),
+            ..suite.base.clone()
         };
         let stem = Path::new(name)
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| name.clone());
-        let plot_path = out.join(format!("{stem}.png"));
-        if show_progress {
-            eprintln!(
-                "{name}: {}x{}, {} drones",
+        let ticker = Ticker {
+            bar: &bar,
+            step: weight(grid),
+            prefix: format!(
+                "map {}/{}: {stem} ({}x{}, {} drones), ",
+                i + 1,
+                suite.maps.len(),
                 grid.width(),
                 grid.height(),
                 cfg.agents
-            );
-        }
-        let summaries = eval(
-            name,
+            ),
+        };
+        let run = EvalRun {
+            heatmap: name,
             grid,
-            &cfg,
-            &names,
-            table,
-            Some(&plot_path),
-            show_progress,
-        )?;
-        let reference = summaries
-            .iter()
-            .find(|s| s.planner == "claim-greedy")
-            .and_then(|s| s.rounds_to_target.as_ref().map(|r| r.median));
-        for s in summaries {
+            cfg: &cfg,
+            planners: &names,
+            policy: suite.policy,
+        };
+        let summaries = eval(&run, Some(&out.join(format!("{stem}.png"))), &ticker)?;
+        rows.extend(suite_rows(&stem, summaries));
+    }
+    bar.finish_and_clear();
+    let md = suite_table(&rows);
+    print!("{md}");
+    let (md_path, json_path) = (out.join("suite.md"), out.join("suite.json"));
+    write_atomic(&md_path, md.as_bytes())?;
+    write_json(&json_path, &rows)?;
+    eprintln!(
+        "wrote {}, {} and {} figures to {}",
+        md_path.display(),
+        json_path.display(),
+        suite.maps.len(),
+        out.display()
+    );
+    Ok(rows)
+}
+
+/// One map's summaries as suite rows, each compared with claim-greedy's median.
+fn suite_rows(map: &str, summaries: Vec<EvalSummary>) -> Vec<SuiteRow> {
+    let reference = summaries
+        .iter()
+        .find(|s| s.planner == "claim-greedy")
+        .and_then(|s| s.rounds_to_target.as_ref().map(|r| r.median));
+    summaries
+        .into_iter()
+        .map(|s| {
             let ratio = s
                 .rounds_to_target
                 .as_ref()
                 .zip(reference)
                 .map(|(r, c)| r.median / c);
-            rows.push(SuiteRow {
-                map: stem.clone(),
+            SuiteRow {
+                map: map.to_string(),
                 summary: s,
                 median_over_claim_greedy: ratio,
-            });
-        }
-    }
-    let md = suite_table(&rows);
-    print!("{md}");
-    write_atomic(&out.join("suite.md"), md.as_bytes())?;
-    write_json(&out.join("suite.json"), &rows)?;
-    Ok(rows)
+            }
+        })
+        .collect()
 }
 
 /// The suite's Markdown table.

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
 use coordinator_free::bundled::{self, PolicyError};
@@ -49,8 +49,8 @@ struct GenerateArgs {
     /// Kind of map: ring, trail, river, peaks or mixed.
     #[arg(long)]
     kind: trainer::generate::MapKind,
-    /// Side of the square map in cells.
-    #[arg(long, default_value_t = 64)]
+    /// Side of the square map in cells (4 up to the largest grid side).
+    #[arg(long, default_value_t = 64, value_parser = map_side)]
     size: usize,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
@@ -73,12 +73,12 @@ struct SuiteArgs {
     policy: Option<PathBuf>,
     /// Drones per map, or auto (4 up to 32 cells a side, 8 up to 64, 16 beyond).
     #[arg(long, default_value = "auto")]
-    agents: String,
+    agents: SuiteDrones,
     /// Episodes per planner and map.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = at_least_one::<u32>)]
     episodes: u32,
-    /// Random seed.
-    #[arg(long, default_value_t = 7)]
+    /// Random seed (docs/benchmarks.md's suite table used --seed 7).
+    #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Output folder.
     #[arg(long, default_value = "out/suite")]
@@ -88,6 +88,26 @@ struct SuiteArgs {
     /// No progress output.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `--agents` of the suite: a fixed swarm, or one sized to each map.
+#[derive(Clone, Copy)]
+enum SuiteDrones {
+    Auto,
+    Count(usize),
+}
+
+impl std::str::FromStr for SuiteDrones {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "auto" {
+            return Ok(SuiteDrones::Auto);
+        }
+        at_least_one::<usize>(s)
+            .map(SuiteDrones::Count)
+            .map_err(|e| format!("{e}, or auto"))
+    }
 }
 
 /// How heatmaps become grids.
@@ -142,23 +162,24 @@ struct TrainArgs {
     #[command(flatten)]
     map: MapArgs,
     /// Drones per episode.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = at_least_one::<usize>)]
     agents: usize,
     /// Training episodes [default: 5000, or the preset's].
-    #[arg(long)]
+    #[arg(long, value_parser = at_least_one::<u64>)]
     episodes: Option<u64>,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Learning rate.
-    #[arg(long, default_value_t = 0.1)]
+    /// Learning rate, in (0, 1].
+    #[arg(long, default_value_t = 0.1, value_parser = unit_open_closed)]
     alpha: f32,
-    /// Discount factor.
-    #[arg(long, default_value_t = 0.9)]
-    gamma: f32,
-    /// Boltzmann inverse temperature.
-    #[arg(long, default_value_t = 0.6)]
-    beta: f32,
+    /// Discount factor, in [0, 1] [default: 0 under claims (the shipped policy's), 0.9 under model and
+    /// thesis-code (the thesis's)].
+    #[arg(long, value_parser = unit_closed)]
+    gamma: Option<f32>,
+    /// Boltzmann inverse temperature, >= 0 [default: 1 under claims, 0.6 under model and thesis-code].
+    #[arg(long, value_parser = non_negative)]
+    beta: Option<f32>,
     /// POIs placed per map.
     #[arg(long, default_value_t = 6)]
     pois: usize,
@@ -166,19 +187,19 @@ struct TrainArgs {
     #[arg(long, default_value = "together")]
     spawn: Spawn,
     /// Moves per episode summed over the swarm (default W*H, the thesis code's 900 on 30x30).
-    #[arg(long)]
+    #[arg(long, value_name = "MOVES", value_parser = at_least_one::<u64>)]
     cap_moves: Option<u64>,
-    /// Rules: model (MODEL.md), thesis-code (seed mode: sequential turns, POIs never removed) or claims
-    /// (MODEL.md's round, claim guidance).
-    #[arg(long, default_value = "model")]
+    /// Rules: claims (docs/model.md's round, claim guidance: what swarm-node flies), model (docs/model.md's
+    /// round, seed-POI guidance) or thesis-code (seed mode: sequential turns, POIs never removed).
+    #[arg(long, default_value = "claims")]
     rules: Rules,
     /// Observation encoding: seed-v1 (the thesis) or sym-v1 (folded onto one of the eight orientations)
-    /// [default: seed-v1, or the preset's].
+    /// [default: sym-v1 under claims, seed-v1 under model and thesis-code; or the preset's].
     #[arg(long)]
     encoding: Option<Encoding>,
-    /// Reward shaping: bonus per step toward the guidance point [default: 0 (the thesis's reward), or
-    /// the preset's].
-    #[arg(long)]
+    /// Reward shaping: bonus per step toward the guidance point, >= 0 [default: 50 under claims, 0 (the
+    /// thesis's reward) under model and thesis-code; or the preset's].
+    #[arg(long, value_parser = non_negative)]
     shaping: Option<f32>,
     /// Output Q-table.
     #[arg(long, default_value = "policy.qtable")]
@@ -194,6 +215,31 @@ struct TrainArgs {
     quiet: bool,
 }
 
+impl TrainArgs {
+    /// The learning settings: the rules' defaults (or the preset's), then every flag given.
+    fn config(&self) -> trainer::train::TrainConfig {
+        let mut cfg = match self.preset {
+            Some(Preset::General) => commands::general_preset(self.seed),
+            None => trainer::train::TrainConfig {
+                agents: self.agents,
+                alpha: self.alpha,
+                pois: self.pois,
+                spawn: self.spawn,
+                cap_moves: self.cap_moves,
+                ..commands::rules_defaults(self.rules, self.seed)
+            },
+        };
+        if self.preset.is_none() {
+            cfg.gamma = self.gamma.unwrap_or(cfg.gamma);
+            cfg.beta = self.beta.unwrap_or(cfg.beta);
+        }
+        cfg.episodes = self.episodes.unwrap_or(cfg.episodes);
+        cfg.encoding = self.encoding.unwrap_or(cfg.encoding);
+        cfg.shaping = self.shaping.unwrap_or(cfg.shaping);
+        cfg
+    }
+}
+
 #[derive(Args)]
 struct EvalArgs {
     /// Q-table for the learned planner (default: the bundled policy).
@@ -205,7 +251,7 @@ struct EvalArgs {
     #[command(flatten)]
     map: MapArgs,
     #[command(flatten)]
-    mission: MissionArgs,
+    episode: EpisodeArgs,
     /// Planner: learned, sweep, sweep-split, greedy, claim-greedy, random, or all.
     #[arg(long, default_value = "learned")]
     planner: String,
@@ -220,23 +266,23 @@ struct EvalArgs {
     quiet: bool,
 }
 
-/// Mission parameters shared by evaluation commands.
+/// How evaluation episodes are played: the swarm, the spawn, the target, the cap and the battery.
 #[derive(Args, Clone)]
-struct MissionArgs {
+struct EpisodeArgs {
     /// Drones.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = at_least_one::<usize>)]
     agents: usize,
     /// Evaluation episodes.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = at_least_one::<u32>)]
     episodes: u32,
     /// Random seed (episode e of every planner starts from the same spawn).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Found share that counts as mission success.
-    #[arg(long, default_value_t = 0.8)]
+    /// Found share that counts as mission success, in (0, 1].
+    #[arg(long, default_value_t = 0.8, value_parser = share)]
     target: f64,
     /// Round cap (default W*H rounds).
-    #[arg(long)]
+    #[arg(long, value_name = "N", value_parser = at_least_one::<u32>)]
     cap_rounds: Option<u32>,
     /// Spawn: together, random, or X,Y.
     #[arg(long, default_value = "together")]
@@ -245,29 +291,24 @@ struct MissionArgs {
     #[arg(long, default_value_t = 6)]
     pois: usize,
     /// Battery capacity in moves (default: no battery model).
-    #[arg(long, value_name = "MOVES")]
+    #[arg(long, value_name = "MOVES", value_parser = at_least_one::<u32>)]
     battery: Option<u32>,
     /// Rounds spent recharging at home.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, value_name = "R", default_value_t = 10)]
     recharge_rounds: u32,
     /// When to fly home: threshold:PERCENT (the thesis: threshold:15) or safe[:MARGIN].
     #[arg(long, default_value = "safe")]
     return_rule: ReturnRule,
-    /// Rules: model (MODEL.md), thesis-code (seed mode: sequential turns, POIs never removed) or claims
-    /// (MODEL.md's round, claim guidance). Default: the rules the policy was trained under.
+    /// Rules: claims (docs/model.md's round, claim guidance), model (docs/model.md's round, seed-POI
+    /// guidance) or thesis-code (seed mode: sequential turns, POIs never removed). Default: the rules the
+    /// policy was trained under.
     #[arg(long)]
     rules: Option<Rules>,
 }
 
-impl MissionArgs {
-    fn config(&self) -> Result<trainer::eval::EvalConfig> {
-        anyhow::ensure!(self.agents >= 1, "--agents must be at least 1");
-        anyhow::ensure!(self.episodes >= 1, "--episodes must be at least 1");
-        anyhow::ensure!(
-            self.target > 0.0 && self.target <= 1.0,
-            "--target must be in (0, 1]"
-        );
-        Ok(trainer::eval::EvalConfig {
+impl EpisodeArgs {
+    fn config(&self) -> trainer::eval::EvalConfig {
+        trainer::eval::EvalConfig {
             agents: self.agents,
             episodes: self.episodes,
             seed: self.seed,
@@ -281,7 +322,7 @@ impl MissionArgs {
                 rule: self.return_rule,
             }),
             rules: self.rules.unwrap_or_default(),
-        })
+        }
     }
 }
 
@@ -291,11 +332,15 @@ struct ReproduceArgs {
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// Training episodes.
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = 5000, value_parser = at_least_one::<u64>)]
     episodes: u64,
     /// Evaluation episodes.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = at_least_one::<u32>)]
     eval_episodes: u32,
+    /// Seed of both training and evaluation [default: training seed 1 and evaluation seed 7, the
+    /// thesis table of docs/benchmarks.md].
+    #[arg(long)]
+    seed: Option<u64>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -307,11 +352,62 @@ struct BenchArgs {
     #[arg(long)]
     json: bool,
     /// Training episodes to time.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = at_least_one::<u64>)]
     episodes: u64,
     /// Decisions to time.
-    #[arg(long, default_value_t = 2_000_000)]
+    #[arg(long, default_value_t = 2_000_000, value_parser = at_least_one::<u64>)]
     decisions: u64,
+}
+
+/// A whole number of at least 1 (drones, episodes, caps, batteries).
+fn at_least_one<T>(s: &str) -> Result<T, String>
+where
+    T: std::str::FromStr + PartialOrd + From<u8>,
+{
+    match s.trim().parse::<T>() {
+        Ok(n) if n >= T::from(1) => Ok(n),
+        _ => Err("must be a whole number of at least 1".into()),
+    }
+}
+
+/// A finite number parsed from `s` that `ok` accepts, or `what` as the complaint.
+fn number_in<T>(s: &str, ok: impl Fn(f64) -> bool, what: &str) -> Result<T, String>
+where
+    T: std::str::FromStr + Into<f64> + Copy,
+{
+    match s.trim().parse::<T>() {
+        Ok(v) if v.into().is_finite() && ok(v.into()) => Ok(v),
+        _ => Err(format!("must be {what}")),
+    }
+}
+
+/// A share of the map in (0, 1].
+fn share(s: &str) -> Result<f64, String> {
+    number_in(s, |v| v > 0.0 && v <= 1.0, "a number in (0, 1], e.g. 0.8")
+}
+
+/// A learning rate in (0, 1].
+fn unit_open_closed(s: &str) -> Result<f32, String> {
+    number_in(s, |v| v > 0.0 && v <= 1.0, "a number in (0, 1]")
+}
+
+/// A discount factor in [0, 1].
+fn unit_closed(s: &str) -> Result<f32, String> {
+    number_in(s, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")
+}
+
+/// A finite number >= 0.
+fn non_negative(s: &str) -> Result<f32, String> {
+    number_in(s, |v| v >= 0.0, "a finite number >= 0")
+}
+
+/// A generated map's side: big enough for every kind's features, small enough for a grid.
+fn map_side(s: &str) -> Result<usize, String> {
+    let max = coordinator_free::grid::MAX_SIDE;
+    match s.trim().parse::<usize>() {
+        Ok(n) if (4..=max).contains(&n) => Ok(n),
+        _ => Err(format!("must be a whole number from 4 to {max}")),
+    }
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
@@ -373,172 +469,11 @@ struct UsageError(String);
 
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Train(a) => {
-            if a.agents == 0 || a.episodes == Some(0) {
-                return Err(UsageError("--agents and --episodes must be at least 1".into()).into());
-            }
-            let named = if a.heatmap.is_empty() {
-                vec![load_map(None, &a.map)?]
-            } else {
-                a.heatmap
-                    .iter()
-                    .map(|p| load_map(Some(p), &a.map))
-                    .collect::<Result<Vec<_>, _>>()?
-            };
-            check_spawn(&a.spawn, named.iter().map(|(n, g)| (n.as_str(), g)))?;
-            let mut cfg = trainer::train::TrainConfig {
-                episodes: a.episodes.unwrap_or(5000),
-                agents: a.agents,
-                alpha: a.alpha,
-                gamma: a.gamma,
-                beta: a.beta,
-                pois: a.pois,
-                spawn: a.spawn,
-                seed: a.seed,
-                cap_moves: a.cap_moves,
-                rules: a.rules,
-                shaping: a.shaping.unwrap_or(0.0),
-                encoding: a.encoding.unwrap_or_default(),
-            };
-            let maps = match a.preset {
-                Some(Preset::General) => {
-                    cfg = commands::general_preset(a.seed);
-                    cfg.episodes = a.episodes.unwrap_or(cfg.episodes);
-                    cfg.encoding = a.encoding.unwrap_or(cfg.encoding);
-                    cfg.shaping = a.shaping.unwrap_or(cfg.shaping);
-                    commands::general_training_maps(cfg.pois)?
-                }
-                None => named
-                    .into_iter()
-                    .map(|(name, grid)| trainer::train::TrainingMap::new(name, grid, cfg.pois))
-                    .collect(),
-            };
-            let plot = a
-                .plot
-                .unwrap_or_else(|| with_suffix(&a.out, "training.png"));
-            let json = a
-                .json
-                .unwrap_or_else(|| with_suffix(&a.out, "training.json"));
-            commands::train(maps, &cfg, &a.out, &plot, &json, !a.quiet)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Eval(a) => {
-            let cfg = a.mission.config().map_err(|e| UsageError(e.to_string()))?;
-            let (name, grid) = load_map(a.heatmap.as_deref(), &a.map)?;
-            check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
-            let names = planner_names(&a.planner)?;
-            let mut cfg = cfg;
-            let table = if names.contains(&"learned") || a.policy.is_some() {
-                let (table, meta) = load_policy(a.policy.as_deref())?;
-                if a.mission.rules.is_none() {
-                    cfg.rules = commands::policy_rules(&meta);
-                }
-                Some(table)
-            } else {
-                None
-            };
-            let summaries = commands::eval(
-                &name,
-                &grid,
-                &cfg,
-                &names,
-                table.as_ref(),
-                a.plot.as_deref(),
-                !a.quiet,
-            )?;
-            print!("{}", commands::markdown_table(&summaries));
-            if let Some(path) = &a.json {
-                if a.planner == "all" {
-                    commands::write_json(path, &summaries)?;
-                } else {
-                    commands::write_json(path, &summaries[0])?;
-                }
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Reproduce(a) => {
-            let map = MapArgs {
-                grid: None,
-                round: true,
-                resample: ResampleArg::Auto,
-            };
-            let (name, grid) = load_map(None, &map)?;
-            commands::reproduce(&name, grid, &a.out, a.episodes, a.eval_episodes, !a.quiet)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Generate(a) => {
-            if !(4..=coordinator_free::grid::MAX_SIDE).contains(&a.size) {
-                return Err(UsageError(format!(
-                    "--size must be 4..={}",
-                    coordinator_free::grid::MAX_SIDE
-                ))
-                .into());
-            }
-            let grid = trainer::generate::generate(a.kind, a.size, a.seed)?;
-            if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir)?;
-            }
-            heatmap::write_csv(&grid, &a.out)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
-            if let Some(plot) = &a.plot {
-                let pois = coordinator_free::poi::place(
-                    &grid,
-                    grid.weights(),
-                    coordinator_free::poi::DEFAULT_COUNT,
-                );
-                let title = format!("{} {}x{} seed {}", a.kind.name(), a.size, a.size, a.seed);
-                trainer::plot::heatmap_figure(plot, &title, &grid, &pois)?;
-            }
-            eprintln!("wrote {}", a.out.display());
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Suite(a) => {
-            if a.episodes == 0 {
-                return Err(UsageError("--episodes must be at least 1".into()).into());
-            }
-            let agents = match a.agents.as_str() {
-                "auto" => None,
-                n => match n.parse::<usize>() {
-                    Ok(k) if k >= 1 => Some(k),
-                    _ => {
-                        return Err(UsageError(format!(
-                            "--agents must be a whole number >= 1 or auto (got {n:?})"
-                        ))
-                        .into());
-                    }
-                },
-            };
-            let mut files: Vec<PathBuf> = std::fs::read_dir(&a.maps)
-                .map_err(|e| UsageError(format!("{}: {e}", a.maps.display())))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    p.extension().and_then(|x| x.to_str()).is_some_and(|x| {
-                        ["csv", "npy", "png"].contains(&x.to_ascii_lowercase().as_str())
-                    })
-                })
-                .collect();
-            files.sort();
-            if files.is_empty() {
-                return Err(UsageError(format!(
-                    "{}: no .csv, .npy or .png heatmaps",
-                    a.maps.display()
-                ))
-                .into());
-            }
-            let maps = files
-                .iter()
-                .map(|p| load_map(Some(p), &a.map))
-                .collect::<Result<Vec<_>, _>>()?;
-            let (table, meta) = load_policy(a.policy.as_deref())?;
-            let base = trainer::eval::EvalConfig {
-                episodes: a.episodes,
-                seed: a.seed,
-                rules: commands::policy_rules(&meta),
-                ..Default::default()
-            };
-            commands::suite(&maps, agents, &base, Some(&table), &a.out, !a.quiet)?;
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Train(a) => run_train(a)?,
+        Command::Eval(a) => run_eval(a)?,
+        Command::Reproduce(a) => run_reproduce(a)?,
+        Command::Generate(a) => run_generate(a)?,
+        Command::Suite(a) => run_suite(a)?,
         Command::Bench(a) => {
             let grid = bundled::heatmap(&GridSpec::default())?;
             let report = bench::run(&grid, a.episodes, a.decisions);
@@ -547,9 +482,181 @@ fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 println!("{report}");
             }
-            Ok(ExitCode::SUCCESS)
         }
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_train(a: TrainArgs) -> Result<()> {
+    let named = if a.heatmap.is_empty() {
+        vec![load_map(None, &a.map)?]
+    } else {
+        a.heatmap
+            .iter()
+            .map(|p| load_map(Some(p), &a.map))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    check_spawn(&a.spawn, named.iter().map(|(n, g)| (n.as_str(), g)))?;
+    let cfg = a.config();
+    let maps = match a.preset {
+        Some(Preset::General) => commands::general_training_maps(cfg.pois)?,
+        None => named
+            .into_iter()
+            .map(|(name, grid)| trainer::train::TrainingMap::new(name, grid, cfg.pois))
+            .collect(),
+    };
+    let outputs = commands::TrainOutputs {
+        plot: a
+            .plot
+            .unwrap_or_else(|| with_suffix(&a.out, "training.png")),
+        json: a
+            .json
+            .unwrap_or_else(|| with_suffix(&a.out, "training.json")),
+        policy: a.out,
+    };
+    commands::train(maps, &cfg, &outputs, !a.quiet)?;
+    Ok(())
+}
+
+fn run_eval(a: EvalArgs) -> Result<()> {
+    let mut cfg = a.episode.config();
+    let (name, grid) = load_map(a.heatmap.as_deref(), &a.map)?;
+    check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
+    let names = planner_names(&a.planner)?;
+    let policy = if names.contains(&"learned") || a.policy.is_some() {
+        let (table, meta) = load_policy(a.policy.as_deref())?;
+        if a.episode.rules.is_none() {
+            cfg.rules = commands::policy_rules(&meta);
+        }
+        let label = match &a.policy {
+            Some(p) => file_name(p),
+            None => bundled::POLICY_NAME.to_string(),
+        };
+        Some((table, label))
+    } else {
+        None
+    };
+    let run = commands::EvalRun {
+        heatmap: &name,
+        grid: &grid,
+        cfg: &cfg,
+        planners: &names,
+        policy: policy.as_ref().map(|(t, l)| (t, l.as_str())),
+    };
+    let bar = commands::eval_bar(&run, !a.quiet);
+    let summaries = commands::eval(&run, a.plot.as_deref(), &commands::Ticker::episodes(&bar))?;
+    bar.finish_and_clear();
+    print!("{}", commands::markdown_table(&summaries));
+    if let Some(path) = &a.json {
+        if a.planner == "all" {
+            commands::write_json(path, &summaries)?;
+        } else {
+            commands::write_json(path, &summaries[0])?;
+        }
+    }
+    Ok(())
+}
+
+fn run_reproduce(a: ReproduceArgs) -> Result<()> {
+    let map = MapArgs {
+        grid: None,
+        round: true,
+        resample: ResampleArg::Auto,
+    };
+    let (name, grid) = load_map(None, &map)?;
+    let seeds = match a.seed {
+        Some(s) => (s, s),
+        None => commands::REPRODUCE_SEEDS,
+    };
+    let run = commands::Reproduction {
+        heatmap: &name,
+        episodes: a.episodes,
+        eval_episodes: a.eval_episodes,
+        seeds,
+    };
+    commands::reproduce(&run, grid, &a.out, !a.quiet)
+}
+
+fn run_generate(a: GenerateArgs) -> Result<()> {
+    let grid = trainer::generate::generate(a.kind, a.size, a.seed)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    heatmap::write_csv(&grid, &a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+    let mut wrote = a.out.display().to_string();
+    if let Some(plot) = &a.plot {
+        let pois = coordinator_free::poi::place(
+            &grid,
+            grid.weights(),
+            coordinator_free::poi::DEFAULT_COUNT,
+        );
+        let title = format!(
+            "generated {} map, {}x{}, seed {} (with its {} POIs)",
+            a.kind.name(),
+            a.size,
+            a.size,
+            a.seed,
+            pois.len()
+        );
+        trainer::plot::heatmap_figure(plot, &title, &grid, &pois)?;
+        wrote = format!("{wrote} and {}", plot.display());
+    }
+    eprintln!("wrote {wrote}");
+    Ok(())
+}
+
+fn run_suite(a: SuiteArgs) -> Result<()> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&a.maps)
+        .map_err(|e| UsageError(format!("{}: {e}", a.maps.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .and_then(|x| x.to_str())
+                .is_some_and(|x| ["csv", "npy", "png"].contains(&x.to_ascii_lowercase().as_str()))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(UsageError(format!(
+            "{}: no .csv, .npy or .png heatmaps",
+            a.maps.display()
+        ))
+        .into());
+    }
+    let maps = files
+        .iter()
+        .map(|p| load_map(Some(p), &a.map))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (table, meta) = load_policy(a.policy.as_deref())?;
+    let label = match &a.policy {
+        Some(p) => file_name(p),
+        None => bundled::POLICY_NAME.to_string(),
+    };
+    let base = trainer::eval::EvalConfig {
+        episodes: a.episodes,
+        seed: a.seed,
+        rules: commands::policy_rules(&meta),
+        ..Default::default()
+    };
+    let agents = match a.agents {
+        SuiteDrones::Auto => None,
+        SuiteDrones::Count(n) => Some(n),
+    };
+    let suite = commands::Suite {
+        maps: &maps,
+        agents,
+        base: &base,
+        policy: Some((&table, label.as_str())),
+    };
+    commands::suite(&suite, &a.out, !a.quiet)?;
+    Ok(())
+}
+
+/// The last component of a path, for titles.
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
 }
 
 fn planner_names(arg: &str) -> Result<Vec<&'static str>> {
@@ -620,5 +727,104 @@ mod tests {
         )
         .unwrap();
         assert_eq!(g.total_weight(), 691.0);
+    }
+
+    fn train_args(flags: &[&str]) -> TrainArgs {
+        let argv = ["swarm-train", "train"]
+            .into_iter()
+            .chain(flags.iter().copied());
+        match Cli::try_parse_from(argv).expect("flags parse").command {
+            Command::Train(a) => a,
+            _ => unreachable!("parsed a train command"),
+        }
+    }
+
+    #[test]
+    fn thesis_rules_keep_the_thesis_learning_settings() {
+        for rules in ["thesis-code", "model"] {
+            let cfg = train_args(&["--rules", rules]).config();
+            let thesis = trainer::train::TrainConfig::default();
+            assert_eq!(cfg.rules, rules.parse::<Rules>().expect("rules"));
+            assert_eq!(
+                (
+                    cfg.episodes,
+                    cfg.alpha,
+                    cfg.gamma,
+                    cfg.beta,
+                    cfg.shaping,
+                    cfg.encoding
+                ),
+                (
+                    thesis.episodes,
+                    thesis.alpha,
+                    thesis.gamma,
+                    thesis.beta,
+                    thesis.shaping,
+                    thesis.encoding
+                ),
+                "{rules}"
+            );
+        }
+        // A flag still wins over the rules' default.
+        assert_eq!(train_args(&["--gamma", "0.5"]).config().gamma, 0.5);
+    }
+
+    /// The first run of a new user: `swarm-train train` with no flag. A full 5000-episode run takes a
+    /// few seconds in a release build but far longer in a debug one, so this trains 300 episodes with
+    /// the same settings (which, measured, already evaluate at 100%), then checks what the drones
+    /// check and what `eval` measures.
+    #[test]
+    fn no_flag_training_gives_a_policy_the_drones_fly() {
+        let a = train_args(&[]);
+        let mut cfg = a.config();
+        assert_eq!(cfg.rules, Rules::CLAIMS);
+        assert_eq!(cfg.encoding, Encoding::Symmetric);
+        cfg.episodes = 300;
+        let (name, grid) = load_map(None, &a.map).expect("bundled map");
+        let maps = vec![trainer::train::TrainingMap::new(
+            name.clone(),
+            grid.clone(),
+            cfg.pois,
+        )];
+        let dir = tempfile::tempdir().expect("temp dir");
+        let outputs = commands::TrainOutputs {
+            policy: dir.path().join("p.qtable"),
+            plot: dir.path().join("p.png"),
+            json: dir.path().join("p.json"),
+        };
+        commands::train(maps, &cfg, &outputs, false).expect("trained");
+        let bytes = std::fs::read(&outputs.policy).expect("written");
+        let (policy, meta) = bundled::policy_from_bytes("p.qtable", &bytes).expect("loads");
+        // swarm-node refuses any table not trained with the guidance its drones observe with.
+        assert_eq!(
+            meta.training.guidance,
+            coordinator_free::guidance::Guidance::Claims.name()
+        );
+        let eval = match Cli::try_parse_from(["swarm-train", "eval", "--episodes", "40"])
+            .expect("eval parses")
+            .command
+        {
+            Command::Eval(e) => e,
+            _ => unreachable!("parsed an eval command"),
+        };
+        let eval_cfg = trainer::eval::EvalConfig {
+            rules: commands::policy_rules(&meta),
+            ..eval.episode.config()
+        };
+        let run = commands::EvalRun {
+            heatmap: &name,
+            grid: &grid,
+            cfg: &eval_cfg,
+            planners: &["learned"],
+            policy: Some((&policy, "p.qtable")),
+        };
+        let bar = indicatif::ProgressBar::hidden();
+        let summary =
+            commands::eval(&run, None, &commands::Ticker::episodes(&bar)).expect("evaluated");
+        assert!(
+            summary[0].success_rate >= 0.95,
+            "success {}",
+            summary[0].success_rate
+        );
     }
 }

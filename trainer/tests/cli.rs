@@ -183,3 +183,45 @@ fn eval_writes_json_and_plot() {
     assert_eq!(rows[0]["oracle_rounds"], 46);
     assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
 }
+
+#[test]
+fn numeric_flags_are_checked_before_any_work() {
+    for (args, flag) in [
+        (&["train", "--agents", "0"][..], "--agents"),
+        (&["train", "--episodes", "0"][..], "--episodes"),
+        (&["train", "--alpha", "0"][..], "--alpha"),
+        (&["train", "--gamma", "1.5"][..], "--gamma"),
+        (&["train", "--beta=-1"][..], "--beta"),
+        (&["train", "--shaping", "NaN"][..], "--shaping"),
+        (&["train", "--cap-moves", "0"][..], "--cap-moves"),
+        (&["eval", "--agents", "0"][..], "--agents"),
+        (&["eval", "--target", "0"][..], "--target"),
+        (&["eval", "--cap-rounds", "0"][..], "--cap-rounds"),
+        (&["eval", "--battery", "0"][..], "--battery"),
+        (&["eval", "--episodes=-3"][..], "--episodes"),
+        (&["suite", "--maps", ".", "--agents", "0"][..], "--agents"),
+        (
+            &[
+                "generate", "--kind", "ring", "--size", "2", "--out", "x.csv",
+            ][..],
+            "--size",
+        ),
+        (&["bench", "--decisions", "0"][..], "--decisions"),
+    ] {
+        let out = swarm_train(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?} names {flag}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn every_command_takes_a_seed() {
+    for command in ["train", "eval", "suite", "generate", "reproduce"] {
+        let out = swarm_train(&[command, "--help"]);
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(help.contains("--seed"), "{command} --help: {help}");
+        assert!(!help.contains("MODEL.md"), "{command} --help: {help}");
+    }
+}
