@@ -1,6 +1,7 @@
 //! The training figure's stacked panels: one value per episode, raw while the points stay readable,
 //! summarised per bucket of episodes once they would merge into a solid band.
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::axis::{TickedAxis, finite_runs, int_ticks, padded_range, span_decimals};
@@ -131,35 +132,7 @@ pub(super) fn draw_series_panel(area: &Area<'_>, panel: &SeriesPanel<'_>) -> Dra
     let colour = panel.colour;
     let line: Vec<(f64, f64)> = match &summary {
         Some((_, b)) => {
-            let band = b.iter().map(|b| {
-                (
-                    b.x,
-                    if b.low.is_finite() && b.high.is_finite() {
-                        0.0
-                    } else {
-                        f64::NAN
-                    },
-                )
-            });
-            for run in finite_runs(band) {
-                let xs: Vec<usize> = run
-                    .iter()
-                    .filter_map(|(x, _)| b.iter().position(|k| k.x == *x))
-                    .collect();
-                let mut outline: Vec<(f64, f64)> = xs
-                    .iter()
-                    .map(|&i| (b[i].x, b[i].high.clamp(y_lo, y_hi)))
-                    .collect();
-                outline.extend(
-                    xs.iter()
-                        .rev()
-                        .map(|&i| (b[i].x, b[i].low.clamp(y_lo, y_hi))),
-                );
-                chart.draw_series(std::iter::once(Polygon::new(
-                    outline,
-                    colour.mix(0.22).filled(),
-                )))?;
-            }
+            draw_band(&mut chart, b, colour, (y_lo, y_hi))?;
             b.iter().map(|b| (b.x, b.mean)).collect()
         }
         None => {
@@ -183,6 +156,30 @@ pub(super) fn draw_series_panel(area: &Area<'_>, panel: &SeriesPanel<'_>) -> Dra
             chart.draw_series(run.iter().map(|p| Circle::new(*p, 4, colour.filled())))?;
         }
         chart.draw_series(LineSeries::new(run, colour.stroke_width(3)))?;
+    }
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<TickedAxis, RangedCoordf64>>;
+
+/// The p10-p90 band of the buckets, one polygon per stretch of buckets that have values.
+fn draw_band(
+    chart: &mut Chart<'_, '_>,
+    buckets: &[Bucket],
+    colour: RGBColor,
+    (y_lo, y_hi): (f64, f64),
+) -> DrawResult {
+    let has_values = |b: &Bucket| b.low.is_finite() && b.high.is_finite();
+    for run in buckets.split(|b| !has_values(b)).filter(|r| !r.is_empty()) {
+        let mut outline: Vec<(f64, f64)> = run
+            .iter()
+            .map(|b| (b.x, b.high.clamp(y_lo, y_hi)))
+            .collect();
+        outline.extend(run.iter().rev().map(|b| (b.x, b.low.clamp(y_lo, y_hi))));
+        chart.draw_series(std::iter::once(Polygon::new(
+            outline,
+            colour.mix(0.22).filled(),
+        )))?;
     }
     Ok(())
 }
