@@ -62,11 +62,17 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     write_atomic(path, text.as_bytes())
 }
 
-/// Writes a file through a temp file + rename, so a failure never leaves half a file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+/// Creates the folder `path` goes in, if it names one.
+pub fn create_parent(path: &Path) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    Ok(())
+}
+
+/// Writes a file through a temp file + rename, so a failure never leaves half a file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    create_parent(path)?;
     coordinator_free::atomic_file::write(path, bytes)
         .with_context(|| format!("writing {}", path.display()))
 }
@@ -156,6 +162,10 @@ pub fn train(
     show_progress: bool,
 ) -> Result<Policy> {
     let names: Vec<String> = maps.iter().map(|m| m.name.clone()).collect();
+    // Folders are made before the work, so a bad output path costs nothing and loses no training.
+    for path in [&out.policy, &out.plot, &out.json] {
+        create_parent(path)?;
+    }
     let bar = progress(
         cfg.episodes,
         show_progress,
@@ -181,9 +191,6 @@ pub fn train(
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     let moves: u64 = history.iter().map(|s| s.moves).sum();
-    if let Some(dir) = out.policy.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
     table.save(&out.policy, &training_meta(cfg, names.clone()))?;
     let found: Vec<f64> = history.iter().map(|s| s.found).collect();
     let reward: Vec<f64> = history.iter().map(|s| s.reward).collect();

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
 use coordinator_free::bundled::{self, PolicyError};
@@ -543,6 +543,9 @@ fn run_eval(a: EvalArgs) -> Result<()> {
         planners: &names,
         policy: policy.as_ref().map(|(t, l)| (t, l.as_str())),
     };
+    for path in a.json.iter().chain(&a.plot) {
+        commands::create_parent(path)?;
+    }
     let bar = commands::eval_bar(&run, !a.quiet);
     let summaries = commands::eval(&run, a.plot.as_deref(), &commands::Ticker::episodes(&bar))?;
     bar.finish_and_clear();
@@ -579,9 +582,7 @@ fn run_reproduce(a: ReproduceArgs) -> Result<()> {
 
 fn run_generate(a: GenerateArgs) -> Result<()> {
     let grid = trainer::generate::generate(a.kind, a.size, a.seed)?;
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
+    commands::create_parent(&a.out)?;
     heatmap::write_csv(&grid, &a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
     let mut wrote = a.out.display().to_string();
     if let Some(plot) = &a.plot {

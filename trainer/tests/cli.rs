@@ -225,3 +225,52 @@ fn every_command_takes_a_seed() {
         assert!(!help.contains("MODEL.md"), "{command} --help: {help}");
     }
 }
+
+#[test]
+fn a_bad_output_path_fails_before_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(dir.path(), "taken", b"x");
+    let out = file.join("p.qtable");
+    // 10 million episodes would take an hour: the error must come first.
+    let started = std::time::Instant::now();
+    let run = swarm_train(&[
+        "train",
+        "--episodes",
+        "10000000",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    assert!(err.contains("taken"), "names the path: {err}");
+    assert!(
+        started.elapsed().as_secs() < 20,
+        "failed only after training"
+    );
+}
+
+#[test]
+fn default_training_writes_a_claims_table_and_says_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nested").join("p.qtable");
+    let run = swarm_train(&[
+        "train",
+        "--episodes",
+        "50",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(
+        err.contains("p.qtable") && err.contains("p.training.png"),
+        "{err}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("nested/p.training.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["rules"], "claims");
+    assert_eq!(json["encoding"], "sym-v1");
+}
