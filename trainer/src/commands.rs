@@ -1,5 +1,6 @@
 //! The work behind each `swarm-train` subcommand, kept out of `main.rs` so it can be tested.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -609,6 +610,10 @@ pub fn suite(suite: &Suite<'_>, out: &Path, show_progress: bool) -> Result<Vec<S
                 cfg.agents
             ),
         };
+        // Without a terminal there is no bar, so a log still shows which map the suite is on.
+        if show_progress && !std::io::stderr().is_terminal() {
+            eprintln!("{}", ticker.prefix.trim_end_matches([',', ' ']));
+        }
         let run = EvalRun {
             heatmap: name,
             grid,
