@@ -1,4 +1,4 @@
-//! Lower bounds on rounds to the target (MODEL.md "Metrics"): the oracle bound and the reach bound.
+//! Lower bounds on rounds to the target (docs/model.md, "Metrics"): the oracle and reach bounds.
 
 use coordinator_free::grid::{Cell, Grid};
 

@@ -137,8 +137,8 @@ pub(super) fn draw_curves(area: &Area<'_>, curves: &[FoundCurve], target: f64) -
 fn legend_label(curve: &FoundCurve, target: f64, last: usize) -> String {
     let len = curve.median.len();
     match reached(curve, target) {
-        Some(r) if r > last => format!("{} (target at round {r}, off the axis)", curve.label),
-        None if len > last + 1 => format!("{} (target not reached, off the axis)", curve.label),
+        Some(r) if r > last => format!("{} (median hits the target at round {r})", curve.label),
+        None if len > last + 1 => format!("{} (median never hits the target)", curve.label),
         _ => curve.label.clone(),
     }
 }
@@ -283,7 +283,7 @@ mod tests {
         assert_eq!(x_extent(&[fast.clone(), slow.clone()], 0.8), (1000, true));
         assert_eq!(
             legend_label(&slow, 0.8, 1000),
-            "at 14000 (target at round 14000, off the axis)"
+            "at 14000 (median hits the target at round 14000)"
         );
         assert_eq!(legend_label(&fast, 0.8, 1000), "at 100");
         // Within the cut-off ratio the whole run is shown.

@@ -1,5 +1,5 @@
 //! The training figure's stacked panels: one value per episode, raw while the points stay readable,
-//! summarised per bucket of episodes once they would merge into a solid band.
+//! summarized per bucket of episodes once they would merge into a solid band.
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -8,7 +8,7 @@ use super::axis::{TickedAxis, finite_runs, int_ticks, padded_range, span_decimal
 use super::style::FONT;
 use super::{Area, DrawResult};
 
-/// Up to this many episodes each one is drawn; beyond, episodes are summarised in buckets.
+/// Up to this many episodes each one is drawn; beyond, episodes are summarized in buckets.
 const MAX_RAW: usize = 500;
 /// About this many buckets across a long run.
 const BUCKETS: usize = 200;
@@ -197,7 +197,7 @@ mod tests {
     }
 
     #[test]
-    fn buckets_summarise_consecutive_episodes() {
+    fn buckets_summarize_consecutive_episodes() {
         let values: Vec<f64> = (1..=20).map(f64::from).collect();
         let b = buckets(&values, 10);
         assert_eq!(b.len(), 2);
