@@ -592,7 +592,7 @@ fn run_generate(a: GenerateArgs) -> Result<()> {
             coordinator_free::poi::DEFAULT_COUNT,
         );
         let title = format!(
-            "generated {} map, {}x{}, seed {} (with its {} POIs)",
+            "generated {} map, {}x{}, seed {} ({} POIs marked)",
             a.kind.name(),
             a.size,
             a.size,
