@@ -170,7 +170,7 @@ pub fn train(
     let bar = progress(
         cfg.episodes,
         show_progress,
-        "training {bar:40} {pos}/{len} episodes  {rate}  eta {eta}  {msg}",
+        "training {bar:30} {pos}/{len} episodes  {rate}  eta {eta}  {wide_msg}",
     );
     let mut table = QTable::new();
     let started = Instant::now();
@@ -184,7 +184,7 @@ pub fn train(
         if e % 64 == 0 || e + 1 == cfg.episodes {
             bar.set_position(e + 1);
             bar.set_message(format!(
-                "found {:.1}% at episode end while exploring (moving mean)",
+                "found {:.1}% at episode end (exploring, moving mean)",
                 recent * 100.0
             ));
         }
@@ -305,7 +305,7 @@ pub fn eval_bar(run: &EvalRun<'_>, show: bool) -> ProgressBar {
     progress(
         run.cfg.episodes as u64 * run.planners.len() as u64,
         show,
-        "evaluating {bar:40} {pos}/{len} episodes  eta {eta}  {msg}",
+        "evaluating {bar:30} {pos}/{len} episodes  eta {eta}  {wide_msg}",
     )
 }
 
@@ -586,7 +586,7 @@ pub fn suite(suite: &Suite<'_>, out: &Path, show_progress: bool) -> Result<Vec<S
     let bar = progress(
         total,
         show_progress,
-        "suite {bar:30} {percent:>3}%  eta {eta}  {msg}",
+        "suite {bar:30} {percent:>3}%  eta {eta}  {wide_msg}",
     );
     let mut rows = Vec::new();
     for (i, (name, grid)) in suite.maps.iter().enumerate() {
@@ -630,11 +630,14 @@ pub fn suite(suite: &Suite<'_>, out: &Path, show_progress: bool) -> Result<Vec<S
     let (md_path, json_path) = (out.join("suite.md"), out.join("suite.json"));
     write_atomic(&md_path, md.as_bytes())?;
     write_json(&json_path, &rows)?;
+    let figures = match suite.maps.len() {
+        1 => "1 figure".to_string(),
+        n => format!("{n} figures"),
+    };
     eprintln!(
-        "wrote {}, {} and {} figures to {}",
+        "wrote {}, {} and {figures} (one per map) to {}",
         md_path.display(),
         json_path.display(),
-        suite.maps.len(),
         out.display()
     );
     Ok(rows)

@@ -229,10 +229,11 @@ fn draw_key(area: &Area<'_>, x0: u32, drones: usize, pois: bool) -> DrawResult {
                 .step_by(COLOURS)
                 .map(|i| i.to_string())
                 .collect();
+            // A slash, not a comma, so "0/8" never reads as a decimal.
             let label = if ids.len() > 2 {
-                format!("{},{},..", ids[0], ids[1])
+                format!("{}/{}/..", ids[0], ids[1])
             } else {
-                ids.join(",")
+                ids.join("/")
             };
             if let Some(p) = key.entry(&label, true)? {
                 area.draw(&swatch(p, d))?;
