@@ -515,6 +515,17 @@ fn run_train(a: TrainArgs) -> Result<()> {
         policy: a.out,
     };
     commands::train(maps, &cfg, &outputs, !a.quiet)?;
+    let policy = outputs.policy.display();
+    let fly = match cfg.rules.guidance {
+        coordinator_free::guidance::Guidance::Claims => {
+            format!(", fly it: swarm-node launch --policy {policy}")
+        }
+        // swarm-node refuses seed-guided tables, so saying how to fly one would mislead.
+        coordinator_free::guidance::Guidance::SeedPois => String::new(),
+    };
+    if !a.quiet {
+        eprintln!("evaluate it: swarm-train eval --policy {policy}{fly}");
+    }
     Ok(())
 }
 
