@@ -221,7 +221,7 @@ pub fn train(
         reward_last_100_mean: tail(&reward),
     };
     write_json(&out.json, &summary)?;
-    training_plot(&out.plot, cfg, &maps, &found, &reward)?;
+    training_plot(&out.plot, cfg, &maps, &history)?;
     eprintln!(
         "trained {} episodes in {:.1} s ({} episodes/s, {} moves/s), {} observations; wrote {}, {}, {}",
         thousands(cfg.episodes as f64),
@@ -252,14 +252,18 @@ fn training_plot(
     path: &Path,
     cfg: &TrainConfig,
     maps: &[TrainingMap],
-    found: &[f64],
-    reward: &[f64],
+    history: &[EpisodeStats],
 ) -> Result<()> {
+    let drones = maps.iter().map(|m| m.agents.unwrap_or(cfg.agents));
+    let (fewest, most) = (drones.clone().min(), drones.max());
+    let drones = match (fewest, most) {
+        (Some(lo), Some(hi)) if lo != hi => format!("{lo}-{hi}"),
+        _ => cfg.agents.to_string(),
+    };
     let title = format!(
-        "Q-learning on {}, rules {}, {} drones, {} episodes, seed {}",
+        "Q-learning on {}, rules {}, {drones} drones, {} episodes, seed {}",
         maps_label(maps),
         cfg.rules,
-        cfg.agents,
         thousands(cfg.episodes as f64),
         cfg.seed
     );
@@ -270,17 +274,32 @@ fn training_plot(
             format!("at the {rounds}-round training cap")
         }
         (_, Some(moves)) => format!("at the {moves}-move training cap"),
-        (_, None) => "at the training cap (W*H moves)".to_string(),
+        (_, None) => "at the training cap".to_string(),
+    };
+    let found: Vec<f64> = history.iter().map(|s| s.found).collect();
+    // Across maps of different sizes an episode's total mostly measures the map; per move it compares.
+    let (reward, what): (Vec<f64>, _) = if maps.len() > 1 {
+        let per_move = |s: &EpisodeStats| s.reward / s.moves.max(1) as f64;
+        (
+            history.iter().map(per_move).collect(),
+            "reward per drone-move",
+        )
+    } else {
+        (
+            history.iter().map(|s| s.reward).collect(),
+            "total reward per episode",
+        )
     };
     let curves = plot::TrainingCurves {
         title,
         found_caption: format!(
-            "found % {cap} while exploring (Boltzmann, beta {}), not as eval flies it",
+            "found % {cap}, exploring (Boltzmann, beta {}): not what eval flies",
             cfg.beta
         ),
-        reward_caption: format!("total reward per episode, shaping {}", cfg.shaping),
-        found,
-        reward,
+        reward_caption: format!("{what}, shaping {}", cfg.shaping),
+        found: &found,
+        reward: &reward,
+        cycle: maps.len(),
     };
     plot::training_figure(path, &curves)?;
     Ok(())

@@ -113,11 +113,14 @@ pub struct TrainingCurves<'a> {
     pub found: &'a [f64],
     /// Total reward per episode.
     pub reward: &'a [f64],
+    /// Episodes per pass over the training maps (1 for one map): buckets span whole passes, so they
+    /// average over every map instead of rising and falling with the map order.
+    pub cycle: usize,
 }
 
 /// Training figure: found % and total reward per episode, each smoothed so a long run stays readable.
 pub fn training_figure(path: &Path, curves: &TrainingCurves<'_>) -> Result<(), PlotError> {
-    render(path, (1100, 720), |root| {
+    render(path, (1250, 720), |root| {
         let body = titled(root, &curves.title, 21)?;
         let (_, h) = body.dim_in_pixel();
         let (top, bottom) = body.split_vertically(h / 2);
@@ -129,6 +132,7 @@ pub fn training_figure(path: &Path, curves: &TrainingCurves<'_>) -> Result<(), P
             values: &found_pct,
             y_range: Some((0.0, 100.0)),
             colour: RGBColor(31, 119, 180),
+            cycle: curves.cycle,
         };
         training::draw_series_panel(&top, &found_panel)?;
         let reward_panel = training::SeriesPanel {
@@ -138,6 +142,7 @@ pub fn training_figure(path: &Path, curves: &TrainingCurves<'_>) -> Result<(), P
             values: curves.reward,
             y_range: None,
             colour: RGBColor(214, 39, 40),
+            cycle: curves.cycle,
         };
         training::draw_series_panel(&bottom, &reward_panel)
     })
@@ -484,6 +489,7 @@ mod tests {
             reward_caption: "reward".into(),
             found,
             reward,
+            cycle: 7,
         }
     }
 

@@ -22,6 +22,8 @@ pub(super) struct SeriesPanel<'a> {
     pub(super) values: &'a [f64],
     pub(super) y_range: Option<(f64, f64)>,
     pub(super) colour: RGBColor,
+    /// Bucket sizes are rounded up to a multiple of this many episodes.
+    pub(super) cycle: usize,
 }
 
 /// Mean of the finite values among the last `window` episodes, per episode.
@@ -46,6 +48,21 @@ pub(super) struct Bucket {
     pub(super) mean: f64,
     pub(super) low: f64,
     pub(super) high: f64,
+}
+
+/// " = 2 passes over the 150 maps" when buckets span passes over several maps.
+fn passes(size: usize, cycle: usize) -> String {
+    match size / cycle.max(1) {
+        _ if cycle <= 1 => String::new(),
+        1 => format!(" = one pass over the {cycle} maps"),
+        n => format!(" = {n} passes over the {cycle} maps"),
+    }
+}
+
+/// Episodes per bucket: about [`BUCKETS`] of them, each a whole number of `cycle`s.
+pub(super) fn bucket_size(episodes: usize, cycle: usize) -> usize {
+    let cycle = cycle.max(1);
+    episodes.div_ceil(BUCKETS).div_ceil(cycle) * cycle
 }
 
 /// Summarises `values` in buckets of `size` episodes (finite values only; NaN where none is).
@@ -80,7 +97,7 @@ pub(super) fn buckets(values: &[f64], size: usize) -> Vec<Bucket> {
 pub(super) fn draw_series_panel(area: &Area<'_>, panel: &SeriesPanel<'_>) -> DrawResult {
     let n = panel.values.len().max(1);
     let summary = (panel.values.len() > MAX_RAW).then(|| {
-        let size = panel.values.len().div_ceil(BUCKETS);
+        let size = bucket_size(panel.values.len(), panel.cycle);
         (size, buckets(panel.values, size))
     });
     let window = (n / 50).clamp(1, 200);
@@ -89,8 +106,9 @@ pub(super) fn draw_series_panel(area: &Area<'_>, panel: &SeriesPanel<'_>) -> Dra
             let drawn: Vec<f64> = b.iter().flat_map(|b| [b.low, b.high, b.mean]).collect();
             (
                 format!(
-                    "{} (band: p10\u{2013}p90 per {size} episodes, line: mean)",
-                    panel.caption
+                    "{} (band: p10\u{2013}p90, line: mean, per {size} episodes{})",
+                    panel.caption,
+                    passes(*size, panel.cycle)
                 ),
                 padded_range(&drawn),
             )
@@ -205,6 +223,9 @@ mod tests {
         assert_eq!(b[0].mean, 5.5);
         assert_eq!((b[0].low, b[0].high), (2.0, 9.0));
         assert_eq!(b[1].x, 15.5);
+        assert_eq!(bucket_size(6000, 1), 30);
+        assert_eq!(bucket_size(6000, 150), 150);
+        assert_eq!(bucket_size(150_000, 150), 750);
         let gap = buckets(&[f64::NAN, f64::NAN, 1.0], 2);
         assert!(gap[0].mean.is_nan());
         assert_eq!(gap[1].mean, 1.0);
