@@ -118,6 +118,7 @@ pub fn rules_defaults(rules: Rules, seed: u64) -> TrainConfig {
     match rules.guidance {
         Guidance::Claims => TrainConfig {
             episodes: TrainConfig::default().episodes,
+            rules,
             ..general_preset(seed)
         },
         Guidance::SeedPois => TrainConfig {
@@ -756,4 +757,34 @@ pub fn general_training_maps(pois: usize) -> Result<Vec<TrainingMap>> {
         }
     }
     Ok(maps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_are_whole_numbers_with_separators() {
+        assert_eq!(thousands(1268.7515), "1,269");
+        assert_eq!(thousands(999.4), "999");
+        assert_eq!(thousands(4_700_000.0), "4,700,000");
+        assert_eq!(thousands(-1500.0), "-1,500");
+        assert_eq!(thousands(f64::NAN), "-");
+    }
+
+    #[test]
+    fn claims_rules_default_to_the_shipped_policys_learning() {
+        let claims = rules_defaults(Rules::CLAIMS, 3);
+        let preset = general_preset(3);
+        assert_eq!(claims.rules, Rules::CLAIMS);
+        assert_eq!(
+            (claims.gamma, claims.beta, claims.shaping, claims.encoding),
+            (preset.gamma, preset.beta, preset.shaping, preset.encoding)
+        );
+        assert_eq!(claims.episodes, TrainConfig::default().episodes);
+        assert_eq!(claims.seed, 3);
+        let thesis = rules_defaults(Rules::THESIS_CODE, 3);
+        assert_eq!(thesis.gamma, TrainConfig::default().gamma);
+        assert_eq!(thesis.encoding, Encoding::Seed);
+    }
 }

@@ -274,3 +274,42 @@ fn default_training_writes_a_claims_table_and_says_where() {
     assert_eq!(json["rules"], "claims");
     assert_eq!(json["encoding"], "sym-v1");
 }
+
+#[test]
+fn suite_names_each_map_and_where_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let maps = dir.path().join("maps");
+    std::fs::create_dir(&maps).unwrap();
+    let ramp = |w: usize| {
+        (0..w)
+            .map(|y| {
+                let row: Vec<String> = (0..w).map(|x| ((x + y) % 5).to_string()).collect();
+                row.join(",") + "\n"
+            })
+            .collect::<String>()
+    };
+    write(&maps, "a.csv", ramp(8).as_bytes());
+    write(&maps, "b.csv", ramp(10).as_bytes());
+    let out = dir.path().join("out");
+    let run = swarm_train(&[
+        "suite",
+        "--maps",
+        maps.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("map 1/2: a (8x8, 4 drones)"), "{err}");
+    assert!(err.contains("map 2/2: b (10x10, 4 drones)"), "{err}");
+    assert!(
+        err.contains("suite.md") && err.contains("2 figures"),
+        "{err}"
+    );
+    assert!(!err.contains("Some("), "no Debug text: {err}");
+    for f in ["suite.md", "suite.json", "a.png", "b.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}
