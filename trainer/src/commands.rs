@@ -522,8 +522,8 @@ pub fn reproduce(
         let summaries = eval(&eval_run, Some(&plot_path), &Ticker::episodes(&bar))?;
         bar.finish_and_clear();
         println!(
-            "\n{heatmap}, rules {rules}, {} drones spawned together, {} training episodes, {} evaluation episodes\n",
-            eval_cfg.agents, run.episodes, run.eval_episodes
+            "\n{heatmap}, rules {rules}, {} drones spawned together, {} training episodes (seed {}), {} evaluation episodes (seed {})\n",
+            eval_cfg.agents, run.episodes, run.seeds.0, run.eval_episodes, run.seeds.1
         );
         print!("{}", markdown_table(&summaries));
         all.extend(summaries);
