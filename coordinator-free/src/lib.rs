@@ -18,4 +18,5 @@ pub mod observation;
 pub mod poi;
 pub mod policy;
 pub mod qtable;
+pub mod round;
 pub mod symmetry;

@@ -170,21 +170,15 @@ impl MergedMap {
             .collect()
     }
 
-    /// Cell values as the simulator's reward rule leaves them: the weight until searched, then -2 per visit.
-    pub fn values(&self, grid: &Grid) -> Vec<f32> {
-        let mut v = grid.weights().to_vec();
+    /// Landings on every cell, summed over the drones' counters (see [`crate::round::map_values`]).
+    pub fn landings(&self) -> Vec<u32> {
         let mut sums = vec![0u32; self.searched.len()];
         for c in self.counts.values() {
             for (s, &n) in sums.iter_mut().zip(c) {
                 *s += n;
             }
         }
-        for (i, val) in v.iter_mut().enumerate() {
-            if self.searched[i] {
-                *val = -2.0 * sums[i].max(1) as f32;
-            }
-        }
-        v
+        sums
     }
 
     /// Share of the total weight searched (MODEL.md eq. 1).
@@ -262,14 +256,15 @@ mod tests {
     }
 
     #[test]
-    fn values_follow_the_reward_rule() {
+    fn landings_sum_the_drones_counters() {
         let g = Grid::new(3, 1, vec![5.0, 0.0, 2.0]).expect("grid");
         let mut m = MergedMap::new(3);
         assert_eq!(m.land(1, 0), 1);
         assert_eq!(m.land(1, 0), 2);
         m.merge_visit(2, Visit { cell: 0, count: 1 });
         m.mark(1);
-        assert_eq!(m.values(&g), vec![-6.0, -2.0, 2.0]);
+        assert_eq!(m.landings(), vec![3, 0, 0]);
+        assert_eq!(m.visits(1), 1, "searched from a digest: one visit");
         assert!((m.found(&g) - 5.0 / 7.0).abs() < 1e-9);
         assert_eq!(m.visits(0), 3);
         // Off-grid cells are ignored, never a panic.

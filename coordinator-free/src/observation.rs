@@ -5,7 +5,7 @@
 
 use crate::action::{DELTAS, NUM_ACTIONS, direction_of};
 use crate::grid::{Cell, Grid};
-use crate::symmetry::{Symmetry, canonical};
+use crate::symmetry::Symmetry;
 
 /// Number of distinct reward-nearby codes (`3^8`).
 pub const REWARD_CODES: u32 = 6561;
@@ -118,6 +118,33 @@ impl Observation {
             agents: (upper / POI_CODES) as u8,
         })
     }
+
+    /// The same observation seen from the orientation `s` turns the grid to.
+    pub fn turned(&self, s: Symmetry) -> Observation {
+        let mut rewards = [0u8; NUM_ACTIONS];
+        for d in 0..NUM_ACTIONS as u8 {
+            rewards[s.apply(d) as usize] = self.rewards[d as usize];
+        }
+        Observation {
+            rewards,
+            poi: self.poi.map(|p| s.apply(p)),
+            agents: s.apply_bits(self.agents),
+        }
+    }
+}
+
+/// The orientation of `obs` with the smallest key, and the symmetry that produces it (see
+/// [`crate::symmetry`]).
+pub fn canonical(obs: &Observation) -> (Observation, Symmetry) {
+    let mut best = (*obs, Symmetry::IDENTITY, obs.key());
+    for s in Symmetry::all().skip(1) {
+        let t = obs.turned(s);
+        let k = t.key();
+        if k < best.2 {
+            best = (t, s, k);
+        }
+    }
+    (best.0, best.1)
 }
 
 /// Reward-nearby level of a cell value.
@@ -237,6 +264,27 @@ mod tests {
             let key = obs.key();
             prop_assert!(key < KEY_SPACE);
             prop_assert_eq!(Observation::from_key(key), Some(obs));
+        }
+    }
+
+    proptest! {
+        /// All eight orientations of a situation fold onto one key, and the canonical move maps back to the
+        /// same real move the situation calls for.
+        #[test]
+        fn orientations_share_one_canonical_form(rewards in proptest::array::uniform8(0u8..3), poi in proptest::option::of(0u8..8), agents: u8, mv in 0u8..8) {
+            let obs = Observation { rewards, poi, agents };
+            let (canon, s) = canonical(&obs);
+            for t in Symmetry::all() {
+                let turned = obs.turned(t);
+                let (canon2, s2) = canonical(&turned);
+                prop_assert_eq!(canon2.key(), canon.key());
+                // The move `mv`, turned then canonicalised, is the same canonical move up to a symmetry
+                // of the canonical observation itself (which then is the same situation).
+                let a = s.apply(mv);
+                let b = s2.apply(t.apply(mv));
+                prop_assert!(Symmetry::all().any(|u| canon.turned(u) == canon && u.apply(a) == b));
+            }
+            prop_assert_eq!(s.invert(s.apply(mv)), mv);
         }
     }
 }

@@ -1,12 +1,11 @@
-//! The eight symmetries of the square grid, and observations folded onto one canonical orientation.
+//! The eight symmetries of the square grid, as permutations of the eight directions.
 //!
 //! Moving right with a POI to the right is the same situation as moving up with a POI above, turned by a
 //! quarter. Keying the Q-table on the canonical orientation (the turned or mirrored observation with the
-//! smallest key) lets one experience teach all eight, so a table trained on the same episodes has about an
-//! eighth as many states and leaves far fewer unseen on a new map.
+//! smallest key, `observation::canonical`) lets one experience teach all eight, so a table trained on the
+//! same episodes has about an eighth as many states and leaves far fewer unseen on a new map.
 
 use crate::action::{Action, DELTAS, NUM_ACTIONS};
-use crate::observation::Observation;
 
 /// The 2x2 integer matrices of the dihedral group D4: rotations by 0, 90, 180, 270 degrees and the
 /// four reflections.
@@ -81,39 +80,12 @@ impl Symmetry {
         }
         out
     }
-
-    /// An observation seen from the transformed orientation.
-    pub fn apply_obs(self, obs: &Observation) -> Observation {
-        let mut rewards = [0u8; NUM_ACTIONS];
-        for d in 0..NUM_ACTIONS as u8 {
-            rewards[self.apply(d) as usize] = obs.rewards[d as usize];
-        }
-        Observation {
-            rewards,
-            poi: obs.poi.map(|p| self.apply(p)),
-            agents: self.apply_bits(obs.agents),
-        }
-    }
-}
-
-/// The orientation of `obs` with the smallest key, and the symmetry that produces it.
-pub fn canonical(obs: &Observation) -> (Observation, Symmetry) {
-    let mut best = (*obs, Symmetry::IDENTITY, obs.key());
-    for s in Symmetry::all().skip(1) {
-        let t = s.apply_obs(obs);
-        let k = t.key();
-        if k < best.2 {
-            best = (t, s, k);
-        }
-    }
-    (best.0, best.1)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::action::direction_of;
-    use proptest::prelude::*;
 
     #[test]
     fn permutations_are_the_symmetries() {
@@ -137,27 +109,6 @@ mod tests {
                 seen[s.apply(d) as usize] = true;
             }
             assert!(seen.iter().all(|&x| x), "symmetry {s:?} is a permutation");
-        }
-    }
-
-    proptest! {
-        /// All eight orientations of a situation fold onto one key, and the canonical move maps back to the
-        /// same real move the situation calls for.
-        #[test]
-        fn orientations_share_one_canonical_form(rewards in proptest::array::uniform8(0u8..3), poi in proptest::option::of(0u8..8), agents: u8, mv in 0u8..8) {
-            let obs = Observation { rewards, poi, agents };
-            let (canon, s) = canonical(&obs);
-            for t in Symmetry::all() {
-                let turned = t.apply_obs(&obs);
-                let (canon2, s2) = canonical(&turned);
-                prop_assert_eq!(canon2.key(), canon.key());
-                // The move `mv`, turned then canonicalised, is the same canonical move up to a symmetry
-                // of the canonical observation itself (which then is the same situation).
-                let a = s.apply(mv);
-                let b = s2.apply(t.apply(mv));
-                prop_assert!(Symmetry::all().any(|u| u.apply_obs(&canon) == canon && u.apply(a) == b));
-            }
-            prop_assert_eq!(s.invert(s.apply(mv)), mv);
         }
     }
 }

@@ -1,0 +1,112 @@
+//! Why an input was dropped, and the counters of drops by reason.
+
+/// Why an input was dropped; every variant is counted in [`Dropped`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum DropReason {
+    /// Not a message (see [`DecodeError`]).
+    Undecodable(String),
+    /// Another protocol version.
+    Version(u16),
+    /// Another mission.
+    Mission(u64),
+    /// A cell off the grid, or a bitset of the wrong length.
+    OffGrid,
+    /// A claim of a cell that is no target: off the grid or of zero weight.
+    UnknownPoi,
+    /// One drone id at two positions (or two live incarnations) at once, or a message sent as this drone.
+    Conflict,
+    /// From a dead or superseded incarnation.
+    Stale,
+    /// Published under another drone's key than its header's sender: the key is what the network's access
+    /// control checks against the publisher's credential, so the header must agree with it.
+    Impersonation,
+}
+
+impl DropReason {
+    /// A short stable name, for counters and logs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DropReason::Undecodable(_) => "undecodable",
+            DropReason::Version(_) => "version",
+            DropReason::Mission(_) => "mission",
+            DropReason::OffGrid => "off_grid",
+            DropReason::UnknownPoi => "unknown_poi",
+            DropReason::Conflict => "conflict",
+            DropReason::Stale => "stale",
+            DropReason::Impersonation => "impersonation",
+        }
+    }
+}
+
+impl std::fmt::Display for DropReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DropReason::Undecodable(e) => write!(f, "undecodable: {e}"),
+            DropReason::Version(v) => write!(f, "protocol version {v}"),
+            DropReason::Mission(m) => write!(f, "mission {m:016x}"),
+            r => f.write_str(r.name()),
+        }
+    }
+}
+
+/// Counts of dropped inputs, by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Dropped {
+    /// Undecodable bytes.
+    pub undecodable: u64,
+    /// Another protocol version.
+    pub version: u64,
+    /// Another mission's fingerprint.
+    pub mission: u64,
+    /// Cells off the grid.
+    pub off_grid: u64,
+    /// Claims of cells that are no target.
+    pub unknown_poi: u64,
+    /// One id at two positions at once.
+    pub conflict: u64,
+    /// Dead or superseded incarnations.
+    pub stale: u64,
+    /// Header sender different from the drone id of the key it came under.
+    #[serde(default)]
+    pub impersonation: u64,
+}
+
+impl Dropped {
+    /// Total dropped.
+    pub fn total(&self) -> u64 {
+        self.undecodable
+            + self.version
+            + self.mission
+            + self.off_grid
+            + self.unknown_poi
+            + self.conflict
+            + self.stale
+            + self.impersonation
+    }
+
+    /// Adds another drone's counters.
+    pub fn add(&mut self, o: &Dropped) {
+        self.undecodable += o.undecodable;
+        self.version += o.version;
+        self.mission += o.mission;
+        self.off_grid += o.off_grid;
+        self.unknown_poi += o.unknown_poi;
+        self.conflict += o.conflict;
+        self.stale += o.stale;
+        self.impersonation += o.impersonation;
+    }
+
+    pub(super) fn count(&mut self, r: &DropReason) {
+        let c = match r {
+            DropReason::Undecodable(_) => &mut self.undecodable,
+            DropReason::Version(_) => &mut self.version,
+            DropReason::Mission(_) => &mut self.mission,
+            DropReason::OffGrid => &mut self.off_grid,
+            DropReason::UnknownPoi => &mut self.unknown_poi,
+            DropReason::Conflict => &mut self.conflict,
+            DropReason::Stale => &mut self.stale,
+            DropReason::Impersonation => &mut self.impersonation,
+        };
+        *c += 1;
+    }
+}

@@ -1,0 +1,293 @@
+//! Messages in: decoding, validation against the grid, and merging into the map, claims and membership.
+
+use swarm_proto::{Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, PROTOCOL_VERSION};
+
+use super::stop::PeerDigest;
+use super::{DropReason, DroneCore};
+use crate::claims::{ClaimEntry, ClaimKind};
+use crate::grid::Cell;
+use crate::membership::Refusal;
+
+impl DroneCore {
+    /// Decodes and handles bytes from the network; a drop is counted and returned.
+    pub fn handle_bytes(&mut self, bytes: &[u8], now: u64) -> Result<(), DropReason> {
+        let env = self.decode(bytes)?;
+        self.handle(env, now)
+    }
+
+    /// Decodes bytes from the network without handling them; a failure is counted and returned.
+    pub fn decode(&mut self, bytes: &[u8]) -> Result<Envelope, DropReason> {
+        Envelope::decode(bytes, self.cfg.mission).map_err(|e| {
+            let r = match e {
+                DecodeError::Version(v) => DropReason::Version(v),
+                DecodeError::Mission { got, .. } => DropReason::Mission(got),
+                e => DropReason::Undecodable(e.to_string()),
+            };
+            self.dropped.count(&r);
+            r
+        })
+    }
+
+    /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
+    /// header's sender publishes this kind under (`swarm/v1/<mission>/<kind>/<sender>`). In secure mode the
+    /// network lets a drone publish only under its own id, so this check binds the header to the
+    /// authenticated publisher; in open mode it still stops a sender from speaking under two names.
+    pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
+        let env = self.decode(bytes)?;
+        if key != swarm_proto::topics::of(self.cfg.mission, env.body.kind(), env.header.sender) {
+            self.dropped.count(&DropReason::Impersonation);
+            return Err(DropReason::Impersonation);
+        }
+        Ok(env)
+    }
+
+    /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.
+    pub fn handle(&mut self, env: Envelope, now: u64) -> Result<(), DropReason> {
+        let r = self.try_handle(env, now);
+        if let Err(e) = &r {
+            self.dropped.count(e);
+        }
+        r
+    }
+
+    fn refusal(r: Refusal) -> DropReason {
+        match r {
+            Refusal::Conflict => DropReason::Conflict,
+            Refusal::Stale => DropReason::Stale,
+        }
+    }
+
+    fn try_handle(&mut self, env: Envelope, now: u64) -> Result<(), DropReason> {
+        let h = env.header;
+        if h.version != PROTOCOL_VERSION {
+            return Err(DropReason::Version(h.version));
+        }
+        if h.mission != self.cfg.mission {
+            return Err(DropReason::Mission(h.mission));
+        }
+        if h.sender == self.cfg.id {
+            // Our own echo is harmless; another process using our id is a conflict.
+            return if h.incarnation == self.cfg.incarnation {
+                Ok(())
+            } else {
+                Err(DropReason::Conflict)
+            };
+        }
+        // Validate everything before touching any state, so a bad message changes nothing.
+        self.validate(&env.body)?;
+        // A snapshot relays others' knowledge; it does not speak for its sender's liveness.
+        if !matches!(env.body, Body::Snapshot(_))
+            && let Err(r) = self.members.accept(h.sender, h.incarnation, now)
+        {
+            // A message of an incarnation whose token went (killed or cut off, sent before that): what it
+            // searched still counts for the map, never for liveness, positions or claims.
+            if self.members.went(h.sender, h.incarnation) {
+                match env.body {
+                    Body::Searched(s) => {
+                        for v in s.visits {
+                            self.map.merge_visit(h.sender, v);
+                        }
+                    }
+                    Body::Reached(c) => {
+                        self.map.mark(c.cell as usize);
+                    }
+                    Body::Digest(d) => {
+                        self.map.merge_bits(&d.bits);
+                        self.note_digest(h, d.round, d.searched, d.bits);
+                    }
+                    _ => return Err(DropReason::Stale),
+                }
+                self.check_done();
+                return Ok(());
+            }
+            return Err(Self::refusal(r));
+        }
+        self.apply(h, env.body)?;
+        self.check_done();
+        Ok(())
+    }
+
+    /// Checks every cell and bitset of a message against the grid.
+    fn validate(&self, body: &Body) -> Result<(), DropReason> {
+        let n = self.grid.len();
+        let on_grid = |c: u32| (c as usize) < n;
+        let bits_ok = |b: &[u8]| b.len() == n.div_ceil(8);
+        match body {
+            Body::State(s) => {
+                let c = Cell::new(s.x as i32, s.y as i32);
+                if !self.grid.contains(c) || s.target.is_some_and(|t| !on_grid(t)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+            Body::Searched(s) => {
+                if !s.visits.iter().all(|v| on_grid(v.cell)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+            Body::Claim(c) | Body::Release(c) | Body::Reached(c) => {
+                if !on_grid(c.cell) || self.grid.weights()[c.cell as usize] <= 0.0 {
+                    return Err(DropReason::UnknownPoi);
+                }
+            }
+            Body::Digest(d) => {
+                if !bits_ok(&d.bits) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+            Body::Snapshot(s) => {
+                let cells_ok = s
+                    .counts
+                    .iter()
+                    .all(|d| d.visits.iter().all(|v| on_grid(v.cell)));
+                if !bits_ok(&s.bits) || !cells_ok || !s.claims.iter().all(|c| on_grid(c.3)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies a validated message of a live incarnation.
+    fn apply(&mut self, h: Header, body: Body) -> Result<(), DropReason> {
+        match body {
+            Body::State(s) => {
+                self.members.set_state(h.sender, s).map_err(Self::refusal)?;
+                // The state renews the claim's lease; it also carries the claim, for a drone that
+                // missed the claim message itself.
+                if let Some(t) = s.target
+                    && self.grid.weights()[t as usize] > 0.0
+                {
+                    self.claims.apply(
+                        h.sender,
+                        ClaimEntry {
+                            incarnation: h.incarnation,
+                            // The state of round r comes from the tick that played round r - 1, where
+                            // the claim was decided (and where a Release or new Claim would carry r - 1).
+                            round: s.round.saturating_sub(1),
+                            kind: ClaimKind::Claim,
+                            cell: t,
+                        },
+                    );
+                }
+            }
+            Body::Searched(s) => {
+                for v in s.visits {
+                    self.map.merge_visit(h.sender, v);
+                }
+            }
+            Body::Claim(c) => self.apply_claim(h, ClaimKind::Claim, c),
+            Body::Release(c) => self.apply_claim(h, ClaimKind::Release, c),
+            Body::Reached(c) => {
+                self.apply_claim(h, ClaimKind::Reached, c);
+                self.map.mark(c.cell as usize);
+            }
+            Body::Digest(d) => {
+                self.map.merge_bits(&d.bits);
+                self.note_digest(h, d.round, d.searched, d.bits);
+            }
+            Body::Snapshot(s) => {
+                self.map.merge_bits(&s.bits);
+                let searched = s.bits.iter().map(|b| b.count_ones()).sum();
+                self.note_digest(h, s.round, searched, s.bits.clone());
+                for d in s.counts {
+                    for v in d.visits {
+                        self.map.merge_visit(d.drone, v);
+                    }
+                }
+                for (holder, incarnation, round, cell) in s.claims {
+                    if holder != self.cfg.id && self.grid.weights()[cell as usize] > 0.0 {
+                        self.claims.apply(
+                            holder,
+                            ClaimEntry {
+                                incarnation,
+                                round,
+                                kind: ClaimKind::Claim,
+                                cell,
+                            },
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Keeps a peer's digest (or snapshot) if it is its current incarnation's newest: a later round, or
+    /// the same round with more cells (a map only grows). A done peer's round no longer changes, so a
+    /// digest of the round of its `done` state was sent after its last move. When this drone's map
+    /// differs from it, a done drone answers with its own snapshot on its next tick.
+    fn note_digest(&mut self, h: Header, round: u32, searched: u32, bits: Vec<u8>) {
+        if self
+            .members
+            .all()
+            .all(|(id, p)| id != h.sender || p.incarnation != h.incarnation)
+        {
+            return;
+        }
+        if bits != self.map.bits() {
+            self.answer = true;
+        }
+        let newer = self.digests.get(&h.sender).is_none_or(|d| {
+            d.incarnation != h.incarnation || (round, searched) >= (d.round, d.searched)
+        });
+        if newer {
+            self.digests.insert(
+                h.sender,
+                PeerDigest {
+                    incarnation: h.incarnation,
+                    round,
+                    searched,
+                    bits,
+                },
+            );
+        }
+    }
+
+
+    fn apply_claim(&mut self, h: Header, kind: ClaimKind, c: ClaimMsg) {
+        self.claims.apply(
+            h.sender,
+            ClaimEntry {
+                incarnation: h.incarnation,
+                round: c.round,
+                kind,
+                cell: c.cell,
+            },
+        );
+    }
+
+    /// A peer's liveliness token appeared.
+    pub fn peer_alive(
+        &mut self,
+        id: DroneId,
+        incarnation: u64,
+        now: u64,
+    ) -> Result<(), DropReason> {
+        if id == self.cfg.id {
+            return if incarnation == self.cfg.incarnation {
+                Ok(())
+            } else {
+                self.dropped.conflict += 1;
+                Err(DropReason::Conflict)
+            };
+        }
+        let revived = self.members.went(id, incarnation);
+        self.members.confirm(id, incarnation, now).map_err(|r| {
+            let r = Self::refusal(r);
+            self.dropped.count(&r);
+            r
+        })?;
+        if revived {
+            // Back from a partition or a hang: it may hold cells this drone never saw, so only a digest
+            // sent from now on says whether the two maps agree.
+            self.digests.remove(&id);
+            self.answer = true;
+        }
+        Ok(())
+    }
+
+    /// A peer's liveliness token was withdrawn: it is gone and its claims lapse at once.
+    pub fn peer_gone(&mut self, id: DroneId, incarnation: u64) {
+        self.members.gone(id, incarnation);
+    }
+}

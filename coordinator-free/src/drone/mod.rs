@@ -1,0 +1,199 @@
+//! One drone of the distributed swarm, free of I/O: messages and time in, messages and moves out.
+//!
+//! [`DroneCore`] is what a `swarm-node` process runs between its socket and its clock. Each tick plays the
+//! round of [`crate::round`] (the same functions the trainer's simulator calls) from its own merged map:
+//! it picks the best unclaimed unsearched target (drones with a lower id pick first and win conflicts),
+//! observes, takes the Q-table's best valid move, applies the battery rule and publishes what it did.
+//! Every input from the network is validated here; anything bad is dropped and counted, and never
+//! changes the merged map.
+//!
+//! By concept: `config` (mission parameters), `inbound` (messages in), `outbound` (messages out), `tick`
+//! (one round), `stop` (when a done drone may stop), `drops` (what was refused).
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use rand_xoshiro::Xoshiro256PlusPlus;
+use swarm_proto::DroneId;
+
+use crate::battery::Battery;
+use crate::claims::Claims;
+use crate::grid::{Cell, Grid};
+use crate::guidance::{CLAIM_EXPONENT, TargetScorer};
+use crate::membership::Membership;
+use crate::merged_map::MergedMap;
+use crate::policy::Policy;
+use crate::round;
+
+mod config;
+mod drops;
+mod inbound;
+mod outbound;
+mod stop;
+mod tick;
+
+pub use config::{DroneConfig, mission_fingerprint};
+pub use drops::{DropReason, Dropped};
+pub use stop::{STOP_GRACE_LEASES, StopReason};
+pub use tick::Tick;
+
+use stop::PeerDigest;
+
+/// One drone's decision logic and merged knowledge.
+#[derive(Clone, Debug)]
+pub struct DroneCore {
+    cfg: DroneConfig,
+    grid: Arc<Grid>,
+    policy: Arc<Policy>,
+    scorer: TargetScorer,
+    map: MergedMap,
+    claims: Claims,
+    members: Membership,
+    pos: Cell,
+    battery: Option<Battery>,
+    round: u32,
+    seq: u32,
+    target: Option<Cell>,
+    rng: Xoshiro256PlusPlus,
+    done: bool,
+    reached_round: Option<u32>,
+    dropped: Dropped,
+    moves: u32,
+    dead: bool,
+    finished: bool,
+    last_tick: Option<u64>,
+    idle_ticks: u32,
+    rejoins: u32,
+    /// Per peer, its latest digest or snapshot (see [`DroneCore::may_stop`]).
+    digests: BTreeMap<DroneId, PeerDigest>,
+    /// A done drone owes its peers a snapshot: its map grew, or a peer's digest differed from it.
+    answer: bool,
+    /// Searched cells in the last snapshot this drone sent.
+    sent_searched: u32,
+    /// Local time (ms) at which this drone first ticked as done.
+    done_at: Option<u64>,
+}
+
+impl DroneCore {
+    /// A drone at the mission's spawn, which counts as searched.
+    pub fn new(cfg: DroneConfig, grid: Arc<Grid>, policy: Arc<Policy>) -> Self {
+        let mut map = MergedMap::new(grid.len());
+        let spawn = if grid.contains(cfg.spawn) {
+            cfg.spawn
+        } else {
+            Cell::new(0, 0)
+        };
+        // Every drone knows the spawn, so every drone marks it searched itself (no message needed).
+        map.mark(grid.index(spawn));
+        let rng = round::drone_rng(cfg.mission, cfg.id);
+        DroneCore {
+            // The simulator's claim guidance scores targets with this exponent (trainer `World::new`).
+            scorer: TargetScorer::with_exponent(&grid, CLAIM_EXPONENT),
+            members: Membership::new(cfg.lease_ms),
+            battery: cfg.battery.as_ref().map(Battery::full),
+            cfg: DroneConfig { spawn, ..cfg },
+            grid,
+            policy,
+            map,
+            claims: Claims::default(),
+            pos: spawn,
+            round: 0,
+            seq: 0,
+            target: None,
+            rng,
+            done: false,
+            reached_round: None,
+            dropped: Dropped::default(),
+            moves: 0,
+            dead: false,
+            finished: false,
+            last_tick: None,
+            idle_ticks: 0,
+            rejoins: 0,
+            digests: BTreeMap::new(),
+            answer: false,
+            sent_searched: 0,
+            done_at: None,
+        }
+    }
+
+    fn check_done(&mut self) {
+        if !self.done && self.map.found(&self.grid) >= self.cfg.target_found {
+            self.done = true;
+            self.reached_round = Some(self.round);
+        }
+    }
+
+    /// The merged map.
+    pub fn map(&self) -> &MergedMap {
+        &self.map
+    }
+
+    /// The claims heard.
+    pub fn claims(&self) -> &Claims {
+        &self.claims
+    }
+
+    /// Membership as known here.
+    pub fn members(&self) -> &Membership {
+        &self.members
+    }
+
+    /// Found share of the merged map.
+    pub fn found(&self) -> f64 {
+        self.map.found(&self.grid)
+    }
+
+    /// Whether this drone stopped (target reached or cap).
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// The round at which the merged map first showed the target, if it did.
+    pub fn reached_round(&self) -> Option<u32> {
+        self.reached_round
+    }
+
+    /// Rounds played.
+    pub fn round(&self) -> u32 {
+        self.round
+    }
+
+    /// Moves made.
+    pub fn moves(&self) -> u32 {
+        self.moves
+    }
+
+    /// Current cell.
+    pub fn pos(&self) -> Cell {
+        self.pos
+    }
+
+    /// Current claimed target.
+    pub fn target(&self) -> Option<Cell> {
+        self.target
+    }
+
+    /// How often this drone found itself presumed dead (a tick more than a lease after the previous one).
+    pub fn rejoins(&self) -> u32 {
+        self.rejoins
+    }
+
+    /// Dropped inputs.
+    pub fn dropped(&self) -> Dropped {
+        self.dropped
+    }
+
+    /// Live peers at `now`.
+    pub fn live_peers(&self, now: u64) -> usize {
+        self.members.live(now).count()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DroneConfig {
+        &self.cfg
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,91 @@
+//! When a done drone may stop: every peer holds its map, or fell silent for the grace.
+
+use swarm_proto::Mode;
+
+use super::DroneCore;
+
+/// How long a done drone waits for a peer it no longer hears before it may stop without that peer's
+/// confirmation, in leases (see [`DroneCore::may_stop`]). A killed drone never comes back; one cut off
+/// by a stalled link or a partition usually does: zenoh closes the link after one lease and retries the
+/// connection at least once a second, but under heavy loss (20% of the packets, `--netns`) getting a TCP
+/// connection and zenoh's handshake through took up to 3-4 s, so the grace is 5 leases.
+pub const STOP_GRACE_LEASES: u64 = 5;
+
+/// The latest digest (or snapshot) a peer incarnation sent: its round and its whole searched set.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(super) struct PeerDigest {
+    pub(super) incarnation: u64,
+    pub(super) round: u32,
+    pub(super) searched: u32,
+    pub(super) bits: Vec<u8>,
+}
+
+/// Why a done drone may stop (see [`DroneCore::stop_check`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// Every peer it heard is done with exactly its map.
+    Synced,
+    /// Some peer was only silent for the grace (killed, or cut off that long): its map is unconfirmed.
+    Grace,
+}
+
+impl StopReason {
+    /// The name reports use (`stopped_by`).
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Synced => "synced",
+            StopReason::Grace => "grace",
+        }
+    }
+}
+
+impl DroneCore {
+    /// Whether this drone, done, may stop now without taking a searched cell away from the swarm.
+    ///
+    /// The rule, for every peer ever heard (its current incarnation):
+    /// - it is *synced*: its latest state is `done`, and its latest digest or snapshot, of that state's
+    ///   round or later (so sent after its last move), holds exactly this drone's searched set: each
+    ///   holds every cell the other has; or
+    /// - it has not been heard for [`STOP_GRACE_LEASES`] leases (killed, or cut off for that long).
+    ///
+    /// A peer whose token comes back (a healed partition, a resumed process) must send a new digest
+    /// first: what it sent before it went no longer counts ([`DroneCore::peer_alive`]). A peer that is
+    /// live but not done, or done with a different map, holds this drone back; a done drone answers a
+    /// differing digest with its snapshot (see [`DroneCore::tick`]), so two done drones that can talk
+    /// converge within a tick or two. The wait is not bounded here: the caller stops anyway some time
+    /// after [`DroneCore::done_for`] (the node: `--linger-ticks`).
+    pub fn may_stop(&self, now: u64) -> bool {
+        self.stop_check(now).is_some()
+    }
+
+    /// [`DroneCore::may_stop`], saying why: `Some(Synced)` when every peer holds exactly this map,
+    /// `Some(Grace)` when some peer counted only by having been silent for the grace.
+    pub fn stop_check(&self, now: u64) -> Option<StopReason> {
+        if !self.done {
+            return None;
+        }
+        let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
+        let ours = self.map.bits();
+        let mut reason = StopReason::Synced;
+        for (id, p) in self.members.all() {
+            let synced = p.state.is_some_and(|s| {
+                s.mode == Mode::Done
+                    && self.digests.get(&id).is_some_and(|d| {
+                        d.incarnation == p.incarnation && d.round >= s.round && d.bits == ours
+                    })
+            });
+            if !synced {
+                if now.saturating_sub(p.last_heard) <= grace {
+                    return None;
+                }
+                reason = StopReason::Grace;
+            }
+        }
+        Some(reason)
+    }
+
+    /// How long (ms) this drone has been done, counted from its first tick as done.
+    pub fn done_for(&self, now: u64) -> Option<u64> {
+        self.done_at.map(|t| now.saturating_sub(t))
+    }
+}

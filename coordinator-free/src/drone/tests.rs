@@ -1,0 +1,377 @@
+use super::*;
+use proptest::prelude::*;
+use swarm_proto::{
+    Body, ClaimMsg, Digest, DroneCounts, DroneId, Envelope, Header, Mode, PROTOCOL_VERSION, Searched,
+    Snapshot, State, Visit,
+};
+
+use crate::grid::{Cell, Grid};
+use crate::policy::Policy;
+
+const MISSION: u64 = 0xfeed;
+
+fn grid() -> Arc<Grid> {
+    let w: Vec<f32> = (0..100).map(|i| ((i * 7) % 11) as f32).collect();
+    Arc::new(Grid::new(10, 10, w).expect("grid"))
+}
+
+fn cfg(id: DroneId) -> DroneConfig {
+    DroneConfig {
+        id,
+        incarnation: 100 + id as u64,
+        mission: MISSION,
+        spawn: Cell::new(5, 5),
+        target_found: 0.8,
+        cap_rounds: 100,
+        lease_ms: 1000,
+        digest_every: 5,
+        battery: None,
+    }
+}
+
+fn swarm(n: u16) -> Vec<DroneCore> {
+    let (g, t) = (grid(), Arc::new(Policy::default()));
+    (0..n)
+        .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
+        .collect()
+}
+
+/// Plays rounds in-process: every drone ticks, then every message reaches every other drone.
+fn play(drones: &mut [DroneCore], rounds: u32) {
+    for r in 0..rounds {
+        let now = r as u64 * 100;
+        let mut sent = Vec::new();
+        for d in drones.iter_mut() {
+            sent.extend(d.tick(now).out);
+        }
+        for d in drones.iter_mut() {
+            for m in &sent {
+                // Through the wire format, as the node does.
+                let _ = d.handle_bytes(&m.encode(), now);
+            }
+        }
+    }
+}
+
+#[test]
+fn in_process_swarm_completes_with_identical_maps() {
+    let mut drones = swarm(4);
+    play(&mut drones, 100);
+    let h = drones[0].map().hash();
+    for d in &drones {
+        assert!(d.is_done(), "drone {} found {}", d.config().id, d.found());
+        assert!(d.found() >= 0.8);
+        assert_eq!(d.map().hash(), h);
+        assert_eq!(d.dropped().total(), 0);
+    }
+    // Each drone searched something: the work was shared.
+    assert!(drones.iter().all(|d| d.moves() > 0));
+}
+
+#[test]
+fn claims_resolve_to_the_lower_id() {
+    let mut drones = far_swarm(2);
+    play(&mut drones, 1);
+    // Both spawned on the same cell and picked the same target; drone 1 then heard drone 0's claim,
+    // lost the conflict and re-picked.
+    play(&mut drones, 1);
+    let (a, b) = (drones[0].target(), drones[1].target());
+    assert!(a.is_some() && b.is_some());
+    assert_ne!(a, b);
+}
+
+fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
+    let h = |sender, incarnation| Header {
+        version: PROTOCOL_VERSION,
+        mission: MISSION,
+        sender,
+        incarnation,
+    };
+    let env = |body| Envelope {
+        header: h(7, 1),
+        body,
+    };
+    let state = |round, x| State {
+        round,
+        x,
+        y: 0,
+        battery: None,
+        mode: Mode::Searching,
+        target: None,
+    };
+    let mut other_version = env(Body::State(state(0, 0)));
+    other_version.header.version = 2;
+    let mut other_mission = env(Body::State(state(0, 0)));
+    other_mission.header.mission = 1;
+    let zero_weight = (0..100u32)
+        .find(|&i| d.grid.weights()[i as usize] == 0.0)
+        .expect("a zero-weight cell");
+    vec![
+        (vec![0xff, 0xff, 0xff], "undecodable"),
+        (Vec::new(), "undecodable"),
+        (other_version.encode(), "version"),
+        (other_mission.encode(), "mission"),
+        (
+            env(Body::Searched(Searched {
+                seq: 1,
+                round: 0,
+                visits: vec![
+                    Visit { cell: 0, count: 1 },
+                    Visit {
+                        cell: 100,
+                        count: 1,
+                    },
+                ],
+            }))
+            .encode(),
+            "off_grid",
+        ),
+        (env(Body::State(state(1, 10))).encode(), "off_grid"),
+        (
+            env(Body::Digest(Digest {
+                round: 0,
+                searched: 0,
+                bits: vec![0xff; 3],
+            }))
+            .encode(),
+            "off_grid",
+        ),
+        (
+            env(Body::Snapshot(Snapshot {
+                round: 0,
+                bits: vec![0; 13],
+                counts: vec![DroneCounts {
+                    drone: 2,
+                    visits: vec![Visit {
+                        cell: 500,
+                        count: 1,
+                    }],
+                }],
+                claims: vec![],
+            }))
+            .encode(),
+            "off_grid",
+        ),
+        (
+            env(Body::Claim(ClaimMsg {
+                round: 0,
+                cell: 100,
+            }))
+            .encode(),
+            "unknown_poi",
+        ),
+        (
+            env(Body::Claim(ClaimMsg {
+                round: 0,
+                cell: zero_weight,
+            }))
+            .encode(),
+            "unknown_poi",
+        ),
+        // Drone 7 announces itself at (1,0) in round 3, then at (2,0) in round 3: the second is dropped.
+        (env(Body::State(state(3, 1))).encode(), "ok"),
+        (env(Body::State(state(3, 2))).encode(), "conflict"),
+        // A second live incarnation of drone 7.
+        (
+            Envelope {
+                header: h(7, 2),
+                body: Body::Searched(Searched {
+                    seq: 1,
+                    round: 0,
+                    visits: vec![Visit { cell: 1, count: 1 }],
+                }),
+            }
+            .encode(),
+            "conflict",
+        ),
+        // Someone else sending as this drone.
+        (
+            Envelope {
+                header: h(d.config().id, 999),
+                body: Body::Reached(ClaimMsg { round: 0, cell: 1 }),
+            }
+            .encode(),
+            "conflict",
+        ),
+    ]
+}
+
+#[test]
+fn every_bad_input_is_dropped_counted_and_harmless() {
+    let mut d = swarm(1).remove(0);
+    d.tick(0);
+    let before = d.map().clone();
+    let claims_before = d.claims().clone();
+    let inputs = bad_inputs(&d);
+    let mut expected = 0;
+    for (bytes, what) in &inputs {
+        let r = d.handle_bytes(bytes, 10);
+        match r {
+            Ok(()) => assert_eq!(*what, "ok"),
+            Err(e) => {
+                assert_eq!(e.name(), *what, "{e}");
+                expected += 1;
+            }
+        }
+    }
+    assert_eq!(
+        d.map(),
+        &before,
+        "a bad message never changes the merged map"
+    );
+    assert_eq!(d.claims(), &claims_before);
+    let dr = d.dropped();
+    assert_eq!(dr.total(), expected);
+    assert_eq!(
+        (
+            dr.undecodable,
+            dr.version,
+            dr.mission,
+            dr.off_grid,
+            dr.unknown_poi,
+            dr.conflict
+        ),
+        (2, 1, 1, 4, 2, 3)
+    );
+}
+
+#[test]
+fn a_message_under_another_drones_key_is_impersonation() {
+    let mut d = swarm(1).remove(0);
+    d.tick(0);
+    let before = d.map().clone();
+    let fp = d.config().mission;
+    let all = grid().len().div_ceil(8);
+    let forged = Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            mission: fp,
+            sender: 5,
+            incarnation: 1,
+        },
+        body: Body::Digest(Digest {
+            round: 1,
+            searched: (all * 8) as u32,
+            bits: vec![0xff; all],
+        }),
+    }
+    .encode();
+    // Drone 3's credential may publish only under .../3: a header claiming drone 5 is refused.
+    let key3 = swarm_proto::topics::of(fp, "digest", 3);
+    assert_eq!(
+        d.decode_from(&key3, &forged),
+        Err(DropReason::Impersonation)
+    );
+    // The kind in the key must match the body too.
+    let state5 = swarm_proto::topics::of(fp, "state", 5);
+    assert_eq!(
+        d.decode_from(&state5, &forged),
+        Err(DropReason::Impersonation)
+    );
+    assert_eq!(d.dropped().impersonation, 2);
+    assert_eq!(d.map(), &before);
+    let key5 = swarm_proto::topics::of(fp, "digest", 5);
+    assert!(d.decode_from(&key5, &forged).is_ok());
+}
+
+#[test]
+fn a_late_joiner_catches_up_from_a_snapshot() {
+    let mut drones = swarm(2);
+    play(&mut drones, 10);
+    let (g, t) = (grid(), Arc::new(Policy::default()));
+    let mut late = DroneCore::new(cfg(9), g, t);
+    late.handle(drones[0].snapshot(1000), 1000)
+        .expect("snapshot");
+    assert_eq!(late.map().searched_hash(), drones[0].map().searched_hash());
+    assert_eq!(late.map(), drones[0].map());
+}
+
+/// All the weight lies in the east column, far from the spawn: no target is reached within 2 rounds.
+fn far_swarm(n: u16) -> Vec<DroneCore> {
+    let w: Vec<f32> = (0..100)
+        .map(|i| if i % 10 == 9 { 5.0 } else { 0.0 })
+        .collect();
+    let g = Arc::new(Grid::new(10, 10, w).expect("grid"));
+    let t = Arc::new(Policy::default());
+    (0..n)
+        .map(|id| DroneCore::new(cfg(id), Arc::clone(&g), Arc::clone(&t)))
+        .collect()
+}
+
+#[test]
+fn a_dead_holders_claim_lapses() {
+    let mut drones = far_swarm(2);
+    play(&mut drones, 1);
+    let holder_target = drones[0].target().expect("target");
+    let live_now = |d: &DroneCore, now| {
+        let m = d.members();
+        d.claims()
+            .winner(d.grid.index(holder_target) as u32, |h| m.is_live(h, now))
+    };
+    assert_eq!(live_now(&drones[1], 0), Some(0));
+    drones[1].peer_gone(0, 100);
+    assert_eq!(live_now(&drones[1], 0), None);
+}
+
+#[test]
+fn a_done_drone_waits_for_every_peer_to_hold_its_map_or_fall_silent() {
+    let mut drones = swarm(4);
+    play(&mut drones, 100);
+    assert!(drones.iter().all(DroneCore::is_done));
+    let now = 100 * 100;
+    // Every message reached every drone: the maps agree and each holds the others' post-done snapshots.
+    assert!(drones.iter().all(|d| d.may_stop(now)));
+    assert_eq!(drones[0].stop_check(now), Some(StopReason::Synced));
+    // Another drone was heard once and then went silent: it holds drone 0 back for the grace.
+    let (g, t) = (grid(), Arc::new(Policy::default()));
+    let silent = DroneCore::new(cfg(9), g, t);
+    drones[0].handle(silent.state(), now).expect("a state");
+    let grace = 1000 * STOP_GRACE_LEASES;
+    assert!(!drones[0].may_stop(now + grace));
+    assert_eq!(
+        drones[0].stop_check(now + grace + 1),
+        Some(StopReason::Grace)
+    );
+    // Drone 1's token goes and comes back: only a digest sent since then counts.
+    drones[0].peer_gone(1, 101);
+    drones[0].peer_alive(1, 101, now + 10).expect("token back");
+    assert!(!drones[0].may_stop(now + grace + 1));
+    let snap = drones[1].snapshot(now + 20);
+    drones[0].handle(snap, now + 20).expect("snapshot");
+    assert!(drones[0].may_stop(now + grace + 1));
+}
+
+proptest! {
+    /// Two drones that received the same messages in any order hold the same map and claims.
+    #[test]
+    fn same_messages_any_order_same_state(seed: u64, rounds in 1u32..25) {
+        let mut drones = swarm(3);
+        let mut all = Vec::new();
+        for r in 0..rounds {
+            for d in drones.iter_mut() {
+                all.extend(d.tick(r as u64 * 100).out);
+            }
+        }
+        let (g, t) = (grid(), Arc::new(Policy::default()));
+        let mut a = DroneCore::new(cfg(8), Arc::clone(&g), Arc::clone(&t));
+        let mut b = DroneCore::new(cfg(9), g, t);
+        for m in &all {
+            a.handle(m.clone(), 0).expect("valid");
+        }
+        let mut order = all.clone();
+        let mut s = seed | 1;
+        for i in (1..order.len()).rev() {
+            s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+            order.swap(i, (s % (i as u64 + 1)) as usize);
+        }
+        for m in order {
+            // Out of order, an older state is ignored rather than refused.
+            b.handle(m, 0).expect("valid");
+        }
+        prop_assert_eq!(a.map(), b.map());
+        prop_assert_eq!(a.claims(), b.claims());
+        for cell in 0..100u32 {
+            prop_assert_eq!(a.claims().winner(cell, |_| true), b.claims().winner(cell, |_| true));
+        }
+    }
+}

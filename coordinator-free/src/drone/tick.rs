@@ -1,0 +1,225 @@
+//! One tick: the round of [`crate::round`] played from this drone's merged map, or what a done drone
+//! (or one back from a hang) sends instead.
+
+use swarm_proto::{Body, ClaimMsg, Envelope, Mode, Searched, Visit};
+
+use super::DroneCore;
+use crate::action::{Action, step};
+use crate::battery::Decision;
+use crate::claims::{ClaimEntry, ClaimKind};
+use crate::grid::Cell;
+use crate::round::{self, Claimant};
+
+/// What one tick decided.
+#[derive(Clone, Debug, Default)]
+pub struct Tick {
+    /// The move taken, if any.
+    pub action: Option<Action>,
+    /// The target this round was guided by, claimed at its start (even if the move reached it).
+    pub target: Option<Cell>,
+    /// Messages to publish, in order.
+    pub out: Vec<Envelope>,
+    /// More than a lease passed since the previous tick (the process was hung or cut off), so the peers
+    /// presumed it dead: this tick announced it again without moving, and the caller should fetch the
+    /// peers' snapshots before the next one.
+    pub rejoined: bool,
+}
+
+impl DroneCore {
+    /// Plays one round: returns the move taken (if any) and the messages to publish.
+    pub fn tick(&mut self, now: u64) -> Tick {
+        let gap = self.last_tick.map(|t| now.saturating_sub(t));
+        self.last_tick = Some(now);
+        if gap.is_some_and(|g| g > self.cfg.lease_ms) && !self.done {
+            return self.rejoin();
+        }
+        self.check_done();
+        if !self.done && self.round >= self.cfg.cap_rounds {
+            // The cap ends the mission for this drone, short of the target.
+            self.done = true;
+        }
+        if self.done {
+            return self.idle(now);
+        }
+        let mut out = Vec::new();
+        self.claim_target(now, &mut out);
+        let target = self.target;
+        let values = round::map_values(&self.grid, &self.map, self.cfg.spawn);
+        let decision = self.decide(&values, now);
+        let action = round::decided_move(&self.grid, self.pos, decision);
+        if let Some(a) = action {
+            self.make_move(a, &mut out);
+        }
+        self.round += 1;
+        self.check_done();
+        out.push(self.state());
+        if self.cfg.digest_every > 0 && self.round.is_multiple_of(self.cfg.digest_every) {
+            out.push(self.digest());
+        }
+        Tick {
+            action,
+            target,
+            out,
+            rejoined: false,
+        }
+    }
+
+    /// Hung (or cut off) for longer than the lease: every peer presumed this drone dead and may have
+    /// taken its targets. Announce it again (state and digest) and stay this tick; the peers accept it
+    /// back, and the caller merges their snapshots before it moves on.
+    fn rejoin(&mut self) -> Tick {
+        self.rejoins += 1;
+        Tick {
+            action: None,
+            target: None,
+            out: vec![self.state(), self.digest()],
+            rejoined: true,
+        }
+    }
+
+    /// The tick of a done drone: it no longer moves, and keeps its peers' maps whole.
+    fn idle(&mut self, now: u64) -> Tick {
+        let mut out = Vec::new();
+        self.done_at.get_or_insert(now);
+        if !self.finished {
+            // Once, on stopping: give the claim up and send the whole map, which repairs any delta
+            // (and visit counter) a peer missed, so the final maps agree.
+            self.finished = true;
+            if let Some(t) = self.target.take() {
+                out.push(self.release(t));
+            }
+            out.push(self.snapshot(now));
+        } else {
+            // A stopped drone keeps repairing its peers: a peer cut off when this drone stopped
+            // (or that missed the final snapshot) still gets every cell and counter it searched.
+            // It also answers at once when its map grew since its last snapshot, when a peer's
+            // digest differed from its map, or when a peer came back: that is what lets two done
+            // drones confirm they hold the same map (see `may_stop`).
+            self.idle_ticks += 1;
+            let periodic =
+                self.cfg.digest_every > 0 && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
+            if periodic || self.answer || self.map.searched_count() > self.sent_searched {
+                out.push(self.snapshot(now));
+            }
+        }
+        self.answer = false;
+        self.sent_searched = self.map.searched_count();
+        out.push(self.state());
+        Tick {
+            action: None,
+            target: None,
+            out,
+            rejoined: false,
+        }
+    }
+
+    /// Picks this round's target (the round rule's claim order, replayed from the merged map) and
+    /// announces a change.
+    fn claim_target(&mut self, now: u64, out: &mut Vec<Envelope>) {
+        let candidates = round::claim_candidates(&self.grid, |i| self.map.is_searched(i));
+        let mut targets = Vec::new();
+        let order = self.claim_order(now);
+        round::claim_targets(&self.scorer, &self.grid, &candidates, order, &mut targets);
+        let target = targets.last().copied().flatten();
+        if target != self.target {
+            if let Some(old) = self.target {
+                out.push(self.release(old));
+            }
+            if let Some(t) = target {
+                out.push(self.envelope(Body::Claim(ClaimMsg {
+                    round: self.round,
+                    cell: self.grid.index(t) as u32,
+                })));
+            }
+            self.target = target;
+        }
+    }
+
+    /// The live lower-id drones, then this one: the order in which the round's targets are claimed.
+    ///
+    /// The simulator's round lets drones claim in id order, each seeing the claims made before it in the
+    /// same round. A claim message arrives one tick late, so instead each drone replays that order itself:
+    /// for every live lower-id drone whose position it knows, it computes the pick that drone makes from
+    /// the same merged map (the same deterministic rule, so the same answer wherever maps agree). A lower-id
+    /// drone whose position is unknown yet is represented by the claim it announced.
+    fn claim_order(&self, now: u64) -> Vec<Claimant> {
+        let me = self.cfg.id;
+        let mut order: Vec<Claimant> = self
+            .members
+            .live(now)
+            .take_while(|&(id, _)| id < me)
+            .map(|(id, peer)| match peer.state {
+                Some(s) if s.mode == Mode::Done => Claimant::Out,
+                Some(s) => Claimant::At(Cell::new(s.x as i32, s.y as i32)),
+                None => Claimant::Announced(
+                    self.claims
+                        .claim_of(id)
+                        .map(|c| self.grid.cell(c as usize)),
+                ),
+            })
+            .collect();
+        order.push(Claimant::At(self.pos));
+        order
+    }
+
+    /// The policy's move from the merged map and the live peers' positions, then the battery's say.
+    fn decide(&mut self, values: &[f32], now: u64) -> Decision {
+        let others: Vec<Cell> = self
+            .members
+            .live(now)
+            .filter_map(|(_, p)| p.state)
+            .map(|s| Cell::new(s.x as i32, s.y as i32))
+            .collect();
+        let (proposed, _lookup) = round::propose(
+            &self.policy,
+            &self.grid,
+            values,
+            self.pos,
+            self.target,
+            others,
+            &mut self.rng,
+        );
+        let battery = self.cfg.battery.as_ref().zip(self.battery.as_mut());
+        round::battery_decision(battery, &self.grid, values, self.pos, self.cfg.spawn, proposed)
+    }
+
+    /// Makes move `a`: lands, publishes the visit, accounts the battery, and reports a reached target.
+    fn make_move(&mut self, a: Action, out: &mut Vec<Envelope>) {
+        let me = self.cfg.id;
+        self.pos = step(self.pos, a);
+        self.moves += 1;
+        let i = self.grid.index(self.pos);
+        let count = self.map.land(me, i);
+        self.seq += 1;
+        out.push(self.envelope(Body::Searched(Searched {
+            seq: self.seq,
+            round: self.round,
+            visits: vec![Visit {
+                cell: i as u32,
+                count,
+            }],
+        })));
+        if let (Some(cfg), Some(b)) = (self.cfg.battery, self.battery.as_mut())
+            && b.after_move(&cfg, self.pos, self.cfg.spawn)
+        {
+            self.dead = true;
+        }
+        if self.target == Some(self.pos) {
+            self.target = None;
+            let reached = ClaimMsg {
+                round: self.round,
+                cell: i as u32,
+            };
+            self.claims.apply(
+                me,
+                ClaimEntry {
+                    incarnation: self.cfg.incarnation,
+                    round: self.round,
+                    kind: ClaimKind::Reached,
+                    cell: i as u32,
+                },
+            );
+            out.push(self.envelope(Body::Reached(reached)));
+        }
+    }
+}

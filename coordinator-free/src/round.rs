@@ -1,0 +1,209 @@
+//! The rules of one round, written once for the trainer's simulator and for the drone (`DroneCore`).
+//!
+//! A round is: every drone claims its target in id order, observes, lets the policy propose a move,
+//! lets its battery override it, and lands. Both sides call these functions with what they know at the
+//! start of the round (a drone knows only its merged map, the positions it heard and its own move), so a
+//! swarm over a perfect network flies exactly the simulator's episode (`trainer/tests/lockstep.rs`).
+
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::action::{Action, step, valid_mask};
+use crate::battery::{Battery, BatteryConfig, Decision};
+use crate::grid::{Cell, Grid};
+use crate::guidance::TargetScorer;
+use crate::merged_map::MergedMap;
+use crate::observation::observe;
+use crate::policy::{Lookup, Policy};
+
+/// The reward rule: a cell is worth its weight until first searched, then -2 per visit (-2, -4, ...).
+pub fn cell_value(weight: f32, visits: u32) -> f32 {
+    if visits == 0 {
+        weight
+    } else {
+        -2.0 * visits as f32
+    }
+}
+
+/// Every cell's value as a drone reads it from its merged map. The spawn counts as one visit, as it
+/// does in the simulator, before any landing on it; a cell known searched only from a digest counts
+/// one visit until its counters arrive.
+pub fn map_values(grid: &Grid, map: &MergedMap, spawn: Cell) -> Vec<f32> {
+    let home = grid.contains(spawn).then(|| grid.index(spawn));
+    let landings = map.landings();
+    grid.weights()
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| {
+            if !map.is_searched(i) {
+                return w;
+            }
+            let visits = landings[i] + u32::from(home == Some(i));
+            cell_value(w, visits.max(1))
+        })
+        .collect()
+}
+
+/// The cells a drone may claim: unsearched cells of positive weight, in index order.
+pub fn claim_candidates(grid: &Grid, is_searched: impl Fn(usize) -> bool) -> Vec<u32> {
+    (0..grid.len() as u32)
+        .filter(|&i| grid.weights()[i as usize] > 0.0 && !is_searched(i as usize))
+        .collect()
+}
+
+/// One drone in the claim order, as the drone computing the targets knows it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Claimant {
+    /// Searching from this cell: it picks its own target.
+    At(Cell),
+    /// Position unknown: it holds the target it announced, if any.
+    Announced(Option<Cell>),
+    /// Done: it claims nothing.
+    Out,
+}
+
+/// The targets of drones in id order: each takes the best candidate the drones before it left.
+/// Every drone that computes this from the same map and positions gets the same answer.
+pub fn claim_targets(
+    scorer: &TargetScorer,
+    grid: &Grid,
+    candidates: &[u32],
+    claimants: impl IntoIterator<Item = Claimant>,
+    targets: &mut Vec<Option<Cell>>,
+) {
+    targets.clear();
+    let mut taken: Vec<Cell> = Vec::new();
+    for c in claimants {
+        let pick = match c {
+            Claimant::At(pos) => scorer.best(grid, candidates, pos, &taken),
+            Claimant::Announced(t) => t,
+            Claimant::Out => None,
+        };
+        taken.extend(pick);
+        targets.push(pick);
+    }
+}
+
+/// The policy's move for a drone at `pos`: observe `values`, the guide and the other drones, then take
+/// the best valid move (ties broken by the drone's own generator).
+pub fn propose(
+    policy: &Policy,
+    grid: &Grid,
+    values: &[f32],
+    pos: Cell,
+    guide: Option<Cell>,
+    others: impl IntoIterator<Item = Cell>,
+    rng: &mut impl Rng,
+) -> (Option<Action>, Lookup) {
+    let obs = observe(grid, values, pos, guide, others);
+    policy.decide(&obs, valid_mask(grid, pos), rng)
+}
+
+/// What the battery makes of a proposed move. On the way home it scores cells by `values`, which must be
+/// what the drone observed with (the map at the start of its turn), never moves made since by others.
+pub fn battery_decision(
+    battery: Option<(&BatteryConfig, &mut Battery)>,
+    grid: &Grid,
+    values: &[f32],
+    pos: Cell,
+    home: Cell,
+    proposed: Option<Action>,
+) -> Decision {
+    match battery {
+        Some((cfg, b)) => b.decide(cfg, pos, home, proposed, |c| {
+            if grid.contains(c) {
+                values[grid.index(c)]
+            } else {
+                f32::MIN
+            }
+        }),
+        None => proposed.map_or(Decision::Stay, Decision::Move),
+    }
+}
+
+/// The move a decision makes, if it stays on the grid.
+pub fn decided_move(grid: &Grid, pos: Cell, decision: Decision) -> Option<Action> {
+    match decision {
+        Decision::Move(a) if grid.contains(step(pos, a)) => Some(a),
+        _ => None,
+    }
+}
+
+/// The tie-breaking generator of drone `id` in a mission (or episode) seeded `seed`: every drone draws
+/// from its own, so no drone's choice depends on how many draws another made.
+pub fn drone_rng(seed: u64, id: u16) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(seed ^ (id as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::battery::ReturnRule;
+    use swarm_proto::Visit;
+
+    #[test]
+    fn values_follow_the_reward_rule() {
+        let g = Grid::new(3, 1, vec![5.0, 0.0, 2.0]).expect("grid");
+        let mut m = MergedMap::new(3);
+        assert_eq!(m.land(1, 0), 1);
+        assert_eq!(m.land(1, 0), 2);
+        m.merge_visit(2, Visit { cell: 0, count: 1 });
+        m.mark(1);
+        // Spawn elsewhere: three landings on cell 0, cell 1 known only as searched.
+        assert_eq!(map_values(&g, &m, Cell::new(2, 0)), vec![-6.0, -2.0, 2.0]);
+        // The spawn counts one visit before any landing.
+        m.mark(2);
+        assert_eq!(map_values(&g, &m, Cell::new(2, 0))[2], -2.0);
+        m.land(1, 2);
+        assert_eq!(map_values(&g, &m, Cell::new(2, 0))[2], -4.0);
+        assert_eq!(cell_value(3.0, 0), 3.0);
+        assert_eq!(cell_value(3.0, 2), -4.0);
+    }
+
+    #[test]
+    fn claims_go_in_id_order_and_skip_taken_cells() {
+        let g = Grid::new(4, 1, vec![1.0, 0.0, 0.0, 9.0]).expect("grid");
+        let scorer = TargetScorer::new(&g);
+        let cands = claim_candidates(&g, |i| i == 0);
+        assert_eq!(cands, vec![3]);
+        let mut t = Vec::new();
+        let at = Claimant::At(Cell::new(0, 0));
+        claim_targets(&scorer, &g, &cands, [Claimant::Out, at, at], &mut t);
+        assert_eq!(t, vec![None, Some(Cell::new(3, 0)), None]);
+        let held = Claimant::Announced(Some(Cell::new(3, 0)));
+        claim_targets(&scorer, &g, &cands, [held, at], &mut t);
+        assert_eq!(t, vec![Some(Cell::new(3, 0)), None]);
+    }
+
+    #[test]
+    fn the_way_home_prefers_valuable_cells() {
+        let g = Grid::new(3, 3, vec![1.0; 9]).expect("grid");
+        let cfg = BatteryConfig {
+            capacity: 4,
+            recharge_rounds: 2,
+            rule: ReturnRule::Safe { margin: 0 },
+        };
+        let (pos, home) = (Cell::new(2, 1), Cell::new(0, 0));
+        let mut values = vec![-2.0; 9];
+        // Two steps bring (2,1) closer to (0,0): down-left onto (1,0) and left onto (1,1).
+        values[1] = 5.0;
+        let mut b = Battery { level: 1, ..Battery::full(&cfg) };
+        let d = battery_decision(Some((&cfg, &mut b)), &g, &values, pos, home, Some(0));
+        assert_eq!(d, Decision::Move(6));
+        values[4] = 7.0;
+        let mut b = Battery { level: 1, ..Battery::full(&cfg) };
+        let d = battery_decision(Some((&cfg, &mut b)), &g, &values, pos, home, Some(0));
+        assert_eq!(d, Decision::Move(2));
+        assert_eq!(decided_move(&g, home, Decision::Move(2)), None);
+        assert_eq!(decided_move(&g, home, Decision::Move(0)), Some(0));
+        let free = battery_decision(None, &g, &values, pos, home, None);
+        assert_eq!(free, Decision::Stay);
+    }
+
+    #[test]
+    fn drone_generators_differ_by_id() {
+        let (mut a, mut b) = (drone_rng(5, 0), drone_rng(5, 1));
+        assert_ne!(a.random::<u64>(), b.random::<u64>());
+        assert_eq!(drone_rng(5, 3).random::<u64>(), drone_rng(5, 3).random::<u64>());
+    }
+}
