@@ -3,14 +3,16 @@
 use coordinator_free::action::Action;
 use coordinator_free::battery::BatteryConfig;
 use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::guidance::Guidance;
 use coordinator_free::poi;
-use rand::SeedableRng;
+use coordinator_free::round;
+use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::SimRng;
 use crate::bounds;
 use crate::planner::Planner;
-use crate::world::{Rules, Spawn, TurnOrder, World};
+use crate::world::{RoundDriver, Rules, Spawn, World};
 use coordinator_free::policy::Policy;
 
 /// Evaluation parameters.
@@ -91,6 +93,29 @@ pub fn episode_rngs(seed: u64, e: u32) -> (SimRng, SimRng) {
     )
 }
 
+/// Plays a planner's proposals through the world's round.
+struct PlannerDriver<'p, 'r> {
+    planner: &'p mut dyn Planner,
+    /// The episode's generator, shared by every drone when `own` is empty.
+    shared: &'r mut SimRng,
+    /// One generator per drone, when each draws from its own.
+    own: &'r mut [SimRng],
+}
+
+impl RoundDriver for PlannerDriver<'_, '_> {
+    fn begin(&mut self, world: &World) {
+        self.planner.begin_round(world);
+    }
+
+    fn propose(&mut self, world: &World, id: usize) -> Option<Action> {
+        let rng = match self.own.get_mut(id) {
+            Some(own) => own,
+            None => &mut *self.shared,
+        };
+        self.planner.choose(world, id, rng)
+    }
+}
+
 /// Runs episode `e` of `planner` on `grid`.
 pub fn run_episode(
     grid: &Grid,
@@ -106,31 +131,25 @@ pub fn run_episode(
     planner.reset(&world, &mut rng);
     let counts_before = planner.lookup_counts();
     let cap = cfg.cap_on(grid);
-    let mut proposed: Vec<Option<Action>> = vec![None; cfg.agents];
     let mut curve = vec![world.found() as f32];
     let mut paths: Option<Vec<Vec<Cell>>> =
         record_paths.then(|| spawns.iter().map(|&s| vec![s]).collect());
     let mut reached = (world.found() >= cfg.target).then_some(0);
+    // Under the drone's rules every drone breaks ties with its own generator, as a swarm-node does;
+    // the thesis's rule sets keep the one episode generator their figures were measured with.
+    let mut own: Vec<SimRng> = match cfg.rules.guidance {
+        Guidance::Claims => (0..cfg.agents)
+            .map(|id| round::drone_rng(rng.random(), id as u16))
+            .collect(),
+        Guidance::SeedPois => Vec::new(),
+    };
+    let mut driver = PlannerDriver {
+        planner,
+        shared: &mut rng,
+        own: &mut own,
+    };
     while reached.is_none() && world.round < cap {
-        world.begin_round();
-        planner.begin_round(&world);
-        match cfg.rules.turns {
-            TurnOrder::Simultaneous => {
-                for (id, p) in proposed.iter_mut().enumerate() {
-                    *p = planner.choose(&world, id, &mut rng);
-                }
-                for (id, &p) in proposed.iter().enumerate() {
-                    world.play_turn(id, p);
-                }
-            }
-            TurnOrder::Sequential => {
-                for id in 0..cfg.agents {
-                    let p = planner.choose(&world, id, &mut rng);
-                    world.play_turn(id, p);
-                }
-            }
-        }
-        world.round += 1;
+        world.play_round(&mut driver);
         curve.push(world.found() as f32);
         if let Some(p) = paths.as_mut() {
             for (path, d) in p.iter_mut().zip(&world.drones) {
@@ -143,6 +162,7 @@ pub fn run_episode(
             reached = Some(world.round);
         }
     }
+    let planner = driver.planner;
     EpisodeResult {
         rounds_to_target: reached,
         found_curve: curve,

@@ -11,7 +11,7 @@ use coordinator_free::symmetry::Symmetry;
 use rand::{Rng, SeedableRng};
 
 use crate::SimRng;
-use crate::world::{Rules, Spawn, TurnOrder, World};
+use crate::world::{RoundDriver, Rules, Spawn, Turn, World};
 
 /// Training parameters; the defaults are the thesis code's.
 #[derive(Clone, Debug)]
@@ -136,17 +136,14 @@ fn max_valid(q: &QRow, mask: u8) -> f32 {
     if m.is_finite() { m } else { 0.0 }
 }
 
-/// Plays drone `id`'s move and returns its reward plus the shaping bonus for approaching its guide.
-fn shaped_turn(cfg: &TrainConfig, world: &mut World, id: usize, proposed: Option<Action>) -> f32 {
-    let guide = (cfg.shaping != 0.0).then(|| world.guide(id)).flatten();
-    let before = world.drones[id].pos;
-    let r = world.play_turn(id, proposed);
-    match guide {
+/// A turn's reward plus the shaping bonus for the steps it took toward its guide.
+fn shaped_reward(cfg: &TrainConfig, world: &World, id: usize, turn: &Turn) -> f32 {
+    match turn.guide.filter(|_| cfg.shaping != 0.0) {
         Some(g) => {
-            let closer = before.chebyshev(g) - world.drones[id].pos.chebyshev(g);
-            r + cfg.shaping * closer as f32
+            let closer = turn.from.chebyshev(g) - world.drones[id].pos.chebyshev(g);
+            turn.reward + cfg.shaping * closer as f32
         }
-        None => r,
+        None => turn.reward,
     }
 }
 
@@ -170,6 +167,43 @@ fn act(
     (key, boltzmann(&table.get(key), mask, cfg.beta, rng), sym)
 }
 
+/// Q-learning played through the world's round: each drone observes and learns from its previous move
+/// just before it proposes the next, and keeps the move and its reward until its next observation.
+struct Learner<'a> {
+    cfg: &'a TrainConfig,
+    table: &'a mut QTable,
+    rng: SimRng,
+    /// Per drone: the observation and move of its last turn, and the reward it got, awaiting s'.
+    pending: Vec<Option<(ObsKey, Action, f32)>>,
+    /// Per drone: this round's key and its move in the key's frame.
+    chosen: Vec<(ObsKey, Option<Action>)>,
+    stats: EpisodeStats,
+}
+
+impl RoundDriver for Learner<'_> {
+    fn propose(&mut self, world: &World, id: usize) -> Option<Action> {
+        let (key, a, sym) = act(
+            self.cfg,
+            world,
+            id,
+            &mut self.pending[id],
+            self.table,
+            &mut self.rng,
+        );
+        self.chosen[id] = (key, a);
+        a.map(|a| sym.invert(a))
+    }
+
+    fn moved(&mut self, world: &World, id: usize, turn: Turn) {
+        let r = shaped_reward(self.cfg, world, id, &turn);
+        if let (key, Some(a)) = self.chosen[id] {
+            self.pending[id] = Some((key, a, r));
+            self.stats.moves += 1;
+            self.stats.reward += r as f64;
+        }
+    }
+}
+
 /// Runs Q-learning; `progress` is called after every episode with its index and stats.
 pub fn train(
     maps: &[TrainingMap],
@@ -177,70 +211,42 @@ pub fn train(
     table: &mut QTable,
     mut progress: impl FnMut(u64, &EpisodeStats),
 ) -> Vec<EpisodeStats> {
-    let mut rng = SimRng::seed_from_u64(cfg.seed);
     let mut history = Vec::with_capacity(cfg.episodes as usize);
-    // Per drone: the observation and move of its last turn, and the reward it got, awaiting s'.
-    let mut pending: Vec<Option<(ObsKey, Action, f32)>> = Vec::new();
-    let mut proposed: Vec<Option<Action>> = Vec::new();
-    let mut keys: Vec<ObsKey> = Vec::new();
-    let mut syms: Vec<Symmetry> = Vec::new();
+    let mut learner = Learner {
+        cfg,
+        table,
+        rng: SimRng::seed_from_u64(cfg.seed),
+        pending: Vec::new(),
+        chosen: Vec::new(),
+        stats: EpisodeStats::default(),
+    };
     for episode in 0..cfg.episodes {
         let map = &maps[(episode as usize) % maps.len()];
         let n = map.agents.unwrap_or(cfg.agents);
-        pending.resize(n, None);
-        proposed.resize(n, None);
-        keys.resize(n, 0);
-        syms.resize(n, Symmetry::IDENTITY);
+        learner.pending.clear();
+        learner.pending.resize(n, None);
+        learner.chosen.clear();
+        learner.chosen.resize(n, (0, None));
+        learner.stats = EpisodeStats::default();
         let grid = &map.grid;
-        let spawns = cfg.spawn.cells(grid, n, &mut rng);
+        let spawns = cfg.spawn.cells(grid, n, &mut learner.rng);
         let mut world = World::new(grid, &spawns, &map.pois, None, cfg.rules);
         let cap_rounds = cfg
             .cap_moves
             .unwrap_or(grid.len() as u64)
             .div_ceil(n as u64);
-        let mut stats = EpisodeStats::default();
-        pending.fill(None);
         for _ in 0..cap_rounds {
-            world.begin_round();
-            match cfg.rules.turns {
-                TurnOrder::Simultaneous => {
-                    for (id, (key, p)) in keys.iter_mut().zip(proposed.iter_mut()).enumerate() {
-                        let (k, a, sym) = act(cfg, &world, id, &mut pending[id], table, &mut rng);
-                        (*key, *p) = (k, a);
-                        syms[id] = sym;
-                    }
-                    for (id, slot) in pending.iter_mut().enumerate() {
-                        let real = proposed[id].map(|a| syms[id].invert(a));
-                        let r = shaped_turn(cfg, &mut world, id, real);
-                        if let Some(a) = proposed[id] {
-                            *slot = Some((keys[id], a, r));
-                            stats.moves += 1;
-                            stats.reward += r as f64;
-                        }
-                    }
-                }
-                TurnOrder::Sequential => {
-                    for (id, slot) in pending.iter_mut().enumerate() {
-                        let (key, p, sym) = act(cfg, &world, id, slot, table, &mut rng);
-                        let r = shaped_turn(cfg, &mut world, id, p.map(|a| sym.invert(a)));
-                        if let Some(a) = p {
-                            *slot = Some((key, a, r));
-                            stats.moves += 1;
-                            stats.reward += r as f64;
-                        }
-                    }
-                }
-            }
-            world.round += 1;
+            world.play_round(&mut learner);
         }
         // The cap is a time limit, not a terminal state: bootstrap the last moves from where they led.
         world.begin_round();
-        for (id, p) in pending.iter_mut().enumerate() {
-            act(cfg, &world, id, p, table, &mut rng);
+        let l = &mut learner;
+        for (id, p) in l.pending.iter_mut().enumerate() {
+            act(cfg, &world, id, p, l.table, &mut l.rng);
         }
-        stats.found = world.found();
-        progress(episode, &stats);
-        history.push(stats);
+        learner.stats.found = world.found();
+        progress(episode, &learner.stats);
+        history.push(learner.stats);
     }
     history
 }

@@ -1,11 +1,12 @@
 //! The simulated search world of MODEL.md: cell values, visits, POIs, drones and the round loop.
 
 use coordinator_free::action::{Action, step, valid_mask};
-use coordinator_free::battery::{Battery, BatteryConfig, Decision};
+use coordinator_free::battery::{Battery, BatteryConfig};
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{CLAIM_EXPONENT, Guidance, TargetScorer};
 use coordinator_free::observation::{Observation, observe};
 use coordinator_free::poi;
+use coordinator_free::round::{self, Claimant};
 use rand::Rng;
 
 /// Where the drones start.
@@ -172,6 +173,36 @@ pub struct World<'g> {
     candidates: Vec<u32>,
     scorer: Option<TargetScorer>,
     targets: Vec<Option<Cell>>,
+    /// With a battery and simultaneous turns: the values at the round's start, which is all a drone
+    /// knows when its battery picks the way home (the others' moves of the round reach it later).
+    round_values: Vec<f32>,
+    /// Moves proposed this round (simultaneous turns), kept to reuse the allocation.
+    proposed: Vec<Option<Action>>,
+}
+
+/// What one drone's turn did, for a [`RoundDriver`] that learns from it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Turn {
+    /// The move its driver proposed (the battery may have overridden it).
+    pub proposed: Option<Action>,
+    /// The reward it received (0 when it did not move).
+    pub reward: f32,
+    /// Where it stood before the turn.
+    pub from: Cell,
+    /// Its guidance point just before the move.
+    pub guide: Option<Cell>,
+}
+
+/// Who plays the drones of a round: proposes each move and hears what each turn did.
+pub trait RoundDriver {
+    /// Called once the round's targets are claimed, before the first proposal.
+    fn begin(&mut self, _world: &World) {}
+
+    /// Proposes drone `id`'s move (`None`: stay); the battery may override it.
+    fn propose(&mut self, world: &World, id: usize) -> Option<Action>;
+
+    /// Drone `id` played its turn.
+    fn moved(&mut self, _world: &World, _id: usize, _turn: Turn) {}
 }
 
 impl<'g> World<'g> {
@@ -199,12 +230,12 @@ impl<'g> World<'g> {
             candidates: Vec::new(),
             scorer: None,
             targets: vec![None; spawns.len()],
+            round_values: Vec::new(),
+            proposed: Vec::with_capacity(spawns.len()),
         };
         if rules.guidance == Guidance::Claims {
             w.scorer = Some(TargetScorer::with_exponent(grid, CLAIM_EXPONENT));
-            w.candidates = (0..grid.len() as u32)
-                .filter(|&i| grid.weights()[i as usize] > 0.0)
-                .collect();
+            w.candidates = round::claim_candidates(grid, |_| false);
         }
         for (id, &s) in spawns.iter().enumerate() {
             assert!(grid.contains(s), "spawn {s} is off the grid");
@@ -217,6 +248,9 @@ impl<'g> World<'g> {
             if w.visits[grid.index(s)] == 0 {
                 w.land(id, s);
             }
+        }
+        if battery.is_some() {
+            w.round_values.clone_from(&w.values);
         }
         w
     }
@@ -247,17 +281,21 @@ impl<'g> World<'g> {
 
     /// Starts a round: under claim guidance, every drone in id order claims its target.
     pub fn begin_round(&mut self) {
+        if self.battery.is_some() && self.rules.turns == TurnOrder::Simultaneous {
+            self.round_values.clone_from(&self.values);
+        }
         let Some(scorer) = &self.scorer else {
             return;
         };
         let visits = &self.visits;
         self.candidates.retain(|&i| visits[i as usize] == 0);
-        let mut taken: Vec<Cell> = Vec::with_capacity(self.drones.len());
-        for (id, d) in self.drones.iter().enumerate() {
-            let t = scorer.best(self.grid, &self.candidates, d.pos, &taken);
-            taken.extend(t);
-            self.targets[id] = t;
-        }
+        let order = self.drones.iter().map(|d| Claimant::At(d.pos));
+        round::claim_targets(scorer, self.grid, &self.candidates, order, &mut self.targets);
+    }
+
+    /// Drone `id`'s claimed target this round (claim guidance only).
+    pub fn target(&self, id: usize) -> Option<Cell> {
+        self.targets.get(id).copied().flatten()
     }
 
     /// The point drone `id`'s POI-direction observation points to.
@@ -288,8 +326,8 @@ impl<'g> World<'g> {
     fn land(&mut self, id: usize, c: Cell) -> f32 {
         let i = self.grid.index(c);
         let r = self.values[i];
-        self.values[i] = if r > 0.0 { -2.0 } else { r - 2.0 };
         self.visits[i] += 1;
+        self.values[i] = round::cell_value(self.grid.weights()[i], self.visits[i]);
         let tag = id as u16 + 1;
         if self.first_visitor[i] == 0 {
             self.first_visitor[i] = tag;
@@ -319,23 +357,15 @@ impl<'g> World<'g> {
     /// Plays drone `id`'s turn: its proposed move, overridden by its battery. Returns its reward
     /// (0 when it did not move).
     pub fn play_turn(&mut self, id: usize, proposed: Option<Action>) -> f32 {
-        let decision = match (self.battery, self.drones[id].battery) {
-            (Some(cfg), Some(mut b)) => {
-                let d = &self.drones[id];
-                let (values, grid) = (&self.values, self.grid);
-                let decision = b.decide(&cfg, d.pos, d.home, proposed, |c| {
-                    if grid.contains(c) {
-                        values[grid.index(c)]
-                    } else {
-                        f32::MIN
-                    }
-                });
-                self.drones[id].battery = Some(b);
-                decision
-            }
-            _ => proposed.map_or(Decision::Stay, Decision::Move),
+        // Simultaneous turns: the battery sees the map as the drone observed it, at the round's start.
+        let values = match self.rules.turns {
+            TurnOrder::Simultaneous => &self.round_values,
+            TurnOrder::Sequential => &self.values,
         };
-        let Decision::Move(a) = decision else {
+        let d = &mut self.drones[id];
+        let battery = self.battery.as_ref().zip(d.battery.as_mut());
+        let decision = round::battery_decision(battery, self.grid, values, d.pos, d.home, proposed);
+        let Some(a) = round::decided_move(self.grid, d.pos, decision) else {
             return 0.0;
         };
         let reward = self.move_drone(id, a);
@@ -348,14 +378,46 @@ impl<'g> World<'g> {
         reward
     }
 
-    /// Plays one round from moves proposed at its start, each drone in id order.
-    pub fn play_round(&mut self, proposed: &[Option<Action>], rewards: &mut Vec<f32>) {
-        rewards.clear();
-        for (id, &p) in proposed.iter().enumerate() {
-            let r = self.play_turn(id, p);
-            rewards.push(r);
+    /// Plays one round: targets are claimed, then every drone proposes and moves in id order, either
+    /// all proposing first from the round's start (simultaneous) or each just before its own move
+    /// (sequential, the thesis code).
+    pub fn play_round(&mut self, driver: &mut impl RoundDriver) {
+        self.begin_round();
+        driver.begin(self);
+        match self.rules.turns {
+            TurnOrder::Simultaneous => {
+                let mut proposed = std::mem::take(&mut self.proposed);
+                proposed.clear();
+                for id in 0..self.drones.len() {
+                    proposed.push(driver.propose(self, id));
+                }
+                for (id, &p) in proposed.iter().enumerate() {
+                    let turn = self.turn(id, p);
+                    driver.moved(self, id, turn);
+                }
+                self.proposed = proposed;
+            }
+            TurnOrder::Sequential => {
+                for id in 0..self.drones.len() {
+                    let p = driver.propose(self, id);
+                    let turn = self.turn(id, p);
+                    driver.moved(self, id, turn);
+                }
+            }
         }
         self.round += 1;
+    }
+
+    /// Plays drone `id`'s turn and records what it did.
+    fn turn(&mut self, id: usize, proposed: Option<Action>) -> Turn {
+        let (from, guide) = (self.drones[id].pos, self.guide(id));
+        let reward = self.play_turn(id, proposed);
+        Turn {
+            proposed,
+            reward,
+            from,
+            guide,
+        }
     }
 
     /// Sum over cells of (visits - 1): moves spent on already searched cells.
@@ -377,6 +439,17 @@ mod tests {
     use super::*;
     use proptest::prelude::{prop_assert, prop_assume, proptest};
     use rand::SeedableRng;
+
+    /// Proposes a uniformly random valid move for every drone.
+    struct Walk<'r>(&'r mut rand_xoshiro::Xoshiro256PlusPlus);
+
+    impl RoundDriver for Walk<'_> {
+        fn propose(&mut self, world: &World, id: usize) -> Option<Action> {
+            let mask = world.mask(id);
+            let valid: Vec<u8> = (0..8).filter(|a| mask & (1 << a) != 0).collect();
+            (!valid.is_empty()).then(|| valid[self.0.random_range(0..valid.len())])
+        }
+    }
 
     fn grid() -> Grid {
         // 3x2, south row [10, 0, 4], north row [1, 2, 3].
@@ -463,16 +536,9 @@ mod tests {
             let spawns = Spawn::Random.cells(&g, n, &mut rng);
             let mut world = World::new(&g, &spawns, &[], None, Rules::default());
             let mut last = world.found();
-            let mut rewards = Vec::new();
+            let mut walk = Walk(&mut rng);
             for _ in 0..60 {
-                let proposed: Vec<Option<Action>> = (0..n)
-                    .map(|id| {
-                        let mask = world.mask(id);
-                        let valid: Vec<u8> = (0..8).filter(|a| mask & (1 << a) != 0).collect();
-                        (!valid.is_empty()).then(|| valid[rng.random_range(0..valid.len())])
-                    })
-                    .collect();
-                world.play_round(&proposed, &mut rewards);
+                world.play_round(&mut walk);
                 for d in &world.drones {
                     prop_assert!(g.contains(d.pos));
                 }

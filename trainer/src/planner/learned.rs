@@ -2,6 +2,7 @@
 
 use coordinator_free::action::Action;
 use coordinator_free::policy::{Lookup, Policy};
+use coordinator_free::round;
 
 use super::Planner;
 use crate::SimRng;
@@ -31,7 +32,10 @@ impl Planner for Learned<'_> {
     }
 
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action> {
-        let (action, lookup) = self.policy.decide(&world.observe(id), world.mask(id), rng);
+        let d = &world.drones[id];
+        let others = world.others(id);
+        let (action, lookup) =
+            round::propose(self.policy, world.grid, &world.values, d.pos, world.guide(id), others, rng);
         self.decisions += 1;
         if lookup == Lookup::Unseen {
             // Never seen in training, even without the neighbours: every move ties, the choice is random.
