@@ -187,11 +187,17 @@ mod tests {
         let mut values = vec![-2.0; 9];
         // Two steps bring (2,1) closer to (0,0): down-left onto (1,0) and left onto (1,1).
         values[1] = 5.0;
-        let mut b = Battery { level: 1, ..Battery::full(&cfg) };
+        let mut b = Battery {
+            level: 1,
+            ..Battery::full(&cfg)
+        };
         let d = battery_decision(Some((&cfg, &mut b)), &g, &values, pos, home, Some(0));
         assert_eq!(d, Decision::Move(6));
         values[4] = 7.0;
-        let mut b = Battery { level: 1, ..Battery::full(&cfg) };
+        let mut b = Battery {
+            level: 1,
+            ..Battery::full(&cfg)
+        };
         let d = battery_decision(Some((&cfg, &mut b)), &g, &values, pos, home, Some(0));
         assert_eq!(d, Decision::Move(2));
         assert_eq!(decided_move(&g, home, Decision::Move(2)), None);
@@ -204,6 +210,9 @@ mod tests {
     fn drone_generators_differ_by_id() {
         let (mut a, mut b) = (drone_rng(5, 0), drone_rng(5, 1));
         assert_ne!(a.random::<u64>(), b.random::<u64>());
-        assert_eq!(drone_rng(5, 3).random::<u64>(), drone_rng(5, 3).random::<u64>());
+        assert_eq!(
+            drone_rng(5, 3).random::<u64>(),
+            drone_rng(5, 3).random::<u64>()
+        );
     }
 }

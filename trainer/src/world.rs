@@ -290,7 +290,13 @@ impl<'g> World<'g> {
         let visits = &self.visits;
         self.candidates.retain(|&i| visits[i as usize] == 0);
         let order = self.drones.iter().map(|d| Claimant::At(d.pos));
-        round::claim_targets(scorer, self.grid, &self.candidates, order, &mut self.targets);
+        round::claim_targets(
+            scorer,
+            self.grid,
+            &self.candidates,
+            order,
+            &mut self.targets,
+        );
     }
 
     /// Drone `id`'s claimed target this round (claim guidance only).

@@ -3,7 +3,7 @@
 use swarm_proto::{Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, PROTOCOL_VERSION};
 
 use super::stop::PeerDigest;
-use super::{DropReason, DroneCore};
+use super::{DroneCore, DropReason};
 use crate::claims::{ClaimEntry, ClaimKind};
 use crate::grid::Cell;
 use crate::membership::Refusal;
@@ -242,7 +242,6 @@ impl DroneCore {
             );
         }
     }
-
 
     fn apply_claim(&mut self, h: Header, kind: ClaimKind, c: ClaimMsg) {
         self.claims.apply(

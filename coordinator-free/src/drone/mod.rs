@@ -169,6 +169,11 @@ impl DroneCore {
         self.pos
     }
 
+    /// The battery, when the mission models one.
+    pub fn battery(&self) -> Option<Battery> {
+        self.battery
+    }
+
     /// Current claimed target.
     pub fn target(&self) -> Option<Cell> {
         self.target

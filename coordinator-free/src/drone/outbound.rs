@@ -1,6 +1,8 @@
 //! Messages out: this drone's state, digest, snapshot and claim releases.
 
-use swarm_proto::{Body, ClaimMsg, Digest, Envelope, Header, Mode, PROTOCOL_VERSION, Snapshot, State};
+use swarm_proto::{
+    Body, ClaimMsg, Digest, Envelope, Header, Mode, PROTOCOL_VERSION, Snapshot, State,
+};
 
 use super::DroneCore;
 use crate::battery::Mode as BatteryMode;

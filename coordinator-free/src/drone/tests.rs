@@ -1,8 +1,8 @@
 use super::*;
 use proptest::prelude::*;
 use swarm_proto::{
-    Body, ClaimMsg, Digest, DroneCounts, DroneId, Envelope, Header, Mode, PROTOCOL_VERSION, Searched,
-    Snapshot, State, Visit,
+    Body, ClaimMsg, Digest, DroneCounts, DroneId, Envelope, Header, Mode, PROTOCOL_VERSION,
+    Searched, Snapshot, State, Visit,
 };
 
 use crate::grid::{Cell, Grid};

@@ -152,9 +152,7 @@ impl DroneCore {
                 Some(s) if s.mode == Mode::Done => Claimant::Out,
                 Some(s) => Claimant::At(Cell::new(s.x as i32, s.y as i32)),
                 None => Claimant::Announced(
-                    self.claims
-                        .claim_of(id)
-                        .map(|c| self.grid.cell(c as usize)),
+                    self.claims.claim_of(id).map(|c| self.grid.cell(c as usize)),
                 ),
             })
             .collect();
@@ -180,7 +178,14 @@ impl DroneCore {
             &mut self.rng,
         );
         let battery = self.cfg.battery.as_ref().zip(self.battery.as_mut());
-        round::battery_decision(battery, &self.grid, values, self.pos, self.cfg.spawn, proposed)
+        round::battery_decision(
+            battery,
+            &self.grid,
+            values,
+            self.pos,
+            self.cfg.spawn,
+            proposed,
+        )
     }
 
     /// Makes move `a`: lands, publishes the visit, accounts the battery, and reports a reached target.

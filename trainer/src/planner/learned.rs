@@ -34,8 +34,15 @@ impl Planner for Learned<'_> {
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action> {
         let d = &world.drones[id];
         let others = world.others(id);
-        let (action, lookup) =
-            round::propose(self.policy, world.grid, &world.values, d.pos, world.guide(id), others, rng);
+        let (action, lookup) = round::propose(
+            self.policy,
+            world.grid,
+            &world.values,
+            d.pos,
+            world.guide(id),
+            others,
+            rng,
+        );
         self.decisions += 1;
         if lookup == Lookup::Unseen {
             // Never seen in training, even without the neighbours: every move ties, the choice is random.

@@ -1,0 +1,325 @@
+//! Lockstep: N `DroneCore`s over a perfect in-memory network fly exactly the simulator's episode.
+//!
+//! Every message a drone publishes in a tick reaches every other drone (through the wire format) before
+//! the next tick, and all drones tick with the same `now`. The simulator (`World` under the `claims`
+//! rules, the learned planner with the bundled default policy) plays the same spawns, each drone breaking
+//! ties with the generator its `DroneCore` uses. After every round both sides must agree on every
+//! position and battery, every claimed target (as chosen and as every drone heard it), the searched set
+//! and the cell values, and finally on the round the target was reached.
+
+use std::sync::Arc;
+
+use coordinator_free::action::Action;
+use coordinator_free::battery::{BatteryConfig, Mode, ReturnRule};
+use coordinator_free::bundled;
+use coordinator_free::drone::{DroneConfig, DroneCore};
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::heatmap::GridSpec;
+use coordinator_free::policy::Policy;
+use coordinator_free::round;
+use rand::SeedableRng;
+use trainer::SimRng;
+use trainer::generate::{MapKind, generate};
+use trainer::planner::{Learned, Planner};
+use trainer::world::{RoundDriver, Rules, Spawn, World};
+
+const TICK_MS: u64 = 100;
+const TARGET: f64 = 0.8;
+
+/// The simulator's side: the learned planner, each drone drawing from its own generator.
+struct Drones<'p> {
+    planner: Learned<'p>,
+    rngs: Vec<SimRng>,
+}
+
+impl RoundDriver for Drones<'_> {
+    fn propose(&mut self, world: &World, id: usize) -> Option<Action> {
+        self.planner.choose(world, id, &mut self.rngs[id])
+    }
+}
+
+/// One episode to fly both ways.
+struct Case {
+    name: String,
+    grid: Grid,
+    drones: usize,
+    seed: u64,
+    battery: Option<BatteryConfig>,
+}
+
+/// How both sides ended.
+#[derive(Debug, PartialEq)]
+struct Outcome {
+    /// Rounds played.
+    rounds: u32,
+    /// The round after which the target was reached.
+    reached: Option<u32>,
+    /// Whether some drone recharged at home.
+    recharged: bool,
+}
+
+fn spawn_of(case: &Case) -> Cell {
+    let mut rng = SimRng::seed_from_u64(case.seed);
+    Spawn::Together.cells(&case.grid, 1, &mut rng)[0]
+}
+
+fn swarm(case: &Case, grid: &Arc<Grid>, policy: &Arc<Policy>, spawn: Cell) -> Vec<DroneCore> {
+    (0..case.drones as u16)
+        .map(|id| {
+            let cfg = DroneConfig {
+                id,
+                incarnation: 1 + id as u64,
+                mission: case.seed,
+                spawn,
+                target_found: TARGET,
+                cap_rounds: grid.len() as u32,
+                lease_ms: 10 * TICK_MS,
+                digest_every: 5,
+                battery: case.battery,
+            };
+            DroneCore::new(cfg, Arc::clone(grid), Arc::clone(policy))
+        })
+        .collect()
+}
+
+/// Delivers every drone's messages to every other drone, through the wire format.
+fn deliver(drones: &mut [DroneCore], sent: &[Vec<Vec<u8>>], now: u64) {
+    for (from, msgs) in sent.iter().enumerate() {
+        for (to, d) in drones.iter_mut().enumerate() {
+            if to == from {
+                continue;
+            }
+            for m in msgs {
+                d.handle_bytes(m, now)
+                    .expect("a perfect network delivers only valid messages");
+            }
+        }
+    }
+}
+
+/// Checks one round's end: positions, batteries, targets chosen and heard, the searched set and the
+/// cell values.
+fn check_round(case: &Case, world: &World, drones: &[DroneCore], targets: &[Option<Cell>]) {
+    let r = world.round;
+    let name = &case.name;
+    for (id, d) in drones.iter().enumerate() {
+        let sim = &world.drones[id];
+        assert_eq!(
+            d.pos(),
+            sim.pos,
+            "{name}: drone {id} position after round {r}"
+        );
+        assert_eq!(
+            targets[id],
+            world.target(id),
+            "{name}: drone {id} target in round {r}"
+        );
+        assert_eq!(
+            d.battery(),
+            sim.battery,
+            "{name}: drone {id} battery after round {r}"
+        );
+    }
+    let grid = world.grid;
+    for (k, d) in drones.iter().enumerate() {
+        let values = round::map_values(grid, d.map(), d.config().spawn);
+        assert_eq!(
+            values, world.values,
+            "{name}: drone {k}'s cell values after round {r}"
+        );
+        for i in 0..grid.len() {
+            assert_eq!(
+                d.map().is_searched(i),
+                world.is_visited(grid.cell(i)),
+                "{name}: drone {k}'s map at cell {} after round {r}",
+                grid.cell(i)
+            );
+        }
+        // Every drone heard every other's claim: the target it still holds after its move.
+        for (j, sim) in world.drones.iter().enumerate() {
+            if j == k {
+                continue;
+            }
+            let held = world.target(j).filter(|&t| t != sim.pos);
+            let heard = d.claims().claim_of(j as u16).map(|c| grid.cell(c as usize));
+            assert_eq!(
+                heard, held,
+                "{name}: drone {k}'s view of drone {j}'s claim after round {r}"
+            );
+        }
+    }
+}
+
+/// Flies `case` on both sides in lockstep and returns how it ended.
+fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
+    let spawn = spawn_of(case);
+    let grid = Arc::new(case.grid.clone());
+    let mut drones = swarm(case, &grid, policy, spawn);
+    let spawns = vec![spawn; case.drones];
+    let mut world = World::new(&case.grid, &spawns, &[], case.battery, Rules::CLAIMS);
+    let mut sim = Drones {
+        planner: Learned::new(policy),
+        rngs: (0..case.drones as u16)
+            .map(|id| round::drone_rng(case.seed, id))
+            .collect(),
+    };
+    // Before the first move every drone hears every other one (the node waits for that).
+    let ready: Vec<Vec<Vec<u8>>> = drones
+        .iter()
+        .map(|d| vec![d.waiting_state(true).encode()])
+        .collect();
+    deliver(&mut drones, &ready, 0);
+    let cap = case.grid.len() as u32;
+    let mut reached = None;
+    let mut recharged = false;
+    while reached.is_none() && world.round < cap {
+        let now = (world.round as u64 + 1) * TICK_MS;
+        let mut sent = Vec::with_capacity(drones.len());
+        let mut targets = Vec::with_capacity(drones.len());
+        for d in drones.iter_mut() {
+            let t = d.tick(now);
+            targets.push(t.target);
+            sent.push(t.out.iter().map(|m| m.encode()).collect::<Vec<_>>());
+        }
+        world.play_round(&mut sim);
+        deliver(&mut drones, &sent, now);
+        check_round(case, &world, &drones, &targets);
+        recharged |= world.drones.iter().any(|d| {
+            d.battery
+                .is_some_and(|b| matches!(b.mode, Mode::Charging(_)))
+        });
+        if world.found() >= TARGET {
+            reached = Some(world.round);
+        }
+    }
+    for (id, d) in drones.iter().enumerate() {
+        assert_eq!(
+            d.reached_round(),
+            reached,
+            "{}: drone {id}'s rounds to target",
+            case.name
+        );
+        assert_eq!(
+            d.dropped().total(),
+            0,
+            "{}: drone {id} dropped a message",
+            case.name
+        );
+    }
+    Outcome {
+        rounds: world.round,
+        reached,
+        recharged,
+    }
+}
+
+fn battery(capacity: u32, rule: ReturnRule) -> Option<BatteryConfig> {
+    Some(BatteryConfig {
+        capacity,
+        recharge_rounds: 3,
+        rule,
+    })
+}
+
+/// The `w` x `h` window of a generated `n` x `n` map (anchored at the origin, sliding along one axis)
+/// that holds the most weight.
+fn cut(kind: MapKind, n: usize, seed: u64, w: usize, h: usize) -> Grid {
+    let g = generate(kind, n, seed).expect("a generated map");
+    let window = |dx: usize, dy: usize| -> Vec<f32> {
+        (0..w * h)
+            .map(|i| g.weights()[(dy + i / w) * n + dx + i % w])
+            .collect()
+    };
+    let offsets = (0..=n - w)
+        .map(|dx| (dx, 0))
+        .chain((0..=n - h).map(|dy| (0, dy)));
+    let best = offsets
+        .map(|(dx, dy)| window(dx, dy))
+        .max_by(|a, b| a.iter().sum::<f32>().total_cmp(&b.iter().sum::<f32>()))
+        .expect("a window");
+    Grid::new(w, h, best).expect("a cut map with weight")
+}
+
+fn maps() -> Vec<(String, Grid)> {
+    let bundled = bundled::heatmap(&GridSpec::default()).expect("the bundled heatmap");
+    vec![
+        ("bundled-30x30".into(), bundled),
+        (
+            "ring-16".into(),
+            generate(MapKind::Ring, 16, 3).expect("ring"),
+        ),
+        (
+            "peaks-24".into(),
+            generate(MapKind::Peaks, 24, 4).expect("peaks"),
+        ),
+        ("river-32x18".into(), cut(MapKind::River, 32, 5, 32, 18)),
+        ("trail-12x28".into(), cut(MapKind::Trail, 28, 6, 12, 28)),
+    ]
+}
+
+fn policy() -> Arc<Policy> {
+    Arc::new(bundled::policy().expect("the bundled policy").0)
+}
+
+#[test]
+fn lockstep_swarm_flies_the_simulators_episode() {
+    let policy = policy();
+    let mut flown = 0;
+    for (map, grid) in maps() {
+        for drones in [1, 2, 4, 8] {
+            for seed in [1u64, 2] {
+                let case = Case {
+                    name: format!("{map}, {drones} drones, seed {seed}, no battery"),
+                    grid: grid.clone(),
+                    drones,
+                    seed,
+                    battery: None,
+                };
+                let out = fly(&case, &policy);
+                // The default policy reaches the target on all of these: rounds to target compared.
+                assert!(out.reached.is_some(), "{}: hit the cap", case.name);
+                flown += 1;
+            }
+        }
+    }
+    assert_eq!(flown, 40);
+}
+
+#[test]
+fn lockstep_holds_with_batteries_that_recharge() {
+    let policy = policy();
+    let (mut flown, mut recharged, mut reached) = (0, 0, 0);
+    for (map, grid) in maps() {
+        let span = grid.width().max(grid.height()) as u32;
+        // One span of moves rarely lasts for the search; two spans always reach any cell and come back.
+        for capacity in [span, 2 * span] {
+            for (drones, seed, rule) in [
+                (1, 3, ReturnRule::Safe { margin: 2 }),
+                (2, 4, ReturnRule::Safe { margin: 0 }),
+                (4, 5, ReturnRule::Safe { margin: 2 }),
+                (8, 6, ReturnRule::Threshold(40.0)),
+            ] {
+                let case = Case {
+                    name: format!("{map}, {drones} drones, seed {seed}, battery {capacity} {rule}"),
+                    grid: grid.clone(),
+                    drones,
+                    seed,
+                    battery: battery(capacity, rule),
+                };
+                let out = fly(&case, &policy);
+                flown += 1;
+                recharged += u32::from(out.recharged);
+                reached += u32::from(out.reached.is_some());
+            }
+        }
+    }
+    assert_eq!(flown, 40);
+    assert!(
+        recharged >= 20,
+        "drones recharged in only {recharged} of 40 episodes"
+    );
+    assert!(
+        reached >= 20,
+        "only {reached} of 40 episodes reached the target"
+    );
+}
