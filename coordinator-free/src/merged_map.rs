@@ -181,7 +181,7 @@ impl MergedMap {
         sums
     }
 
-    /// Share of the total weight searched (MODEL.md eq. 1).
+    /// Share of the total weight searched (docs/model.md eq. 1).
     pub fn found(&self, grid: &Grid) -> f64 {
         let w: f64 = grid
             .weights()

@@ -1,4 +1,4 @@
-//! What one drone sees (MODEL.md "Observation"), and its packing into a Q-table key.
+//! What one drone sees (docs/model.md "Observation"), and its packing into a Q-table key.
 //!
 //! The observation is local: the values of the eight neighbouring cells, the direction of one guidance
 //! point (the nearest active POI in seed mode) and which directions hold another drone within distance 2.

@@ -1,4 +1,4 @@
-//! Evaluation: run a planner over seeded episodes and summarise MODEL.md's metrics.
+//! Evaluation: run a planner over seeded episodes and summarize docs/model.md's metrics.
 
 use coordinator_free::action::Action;
 use coordinator_free::battery::BatteryConfig;
@@ -34,7 +34,7 @@ pub struct EvalConfig {
     pub pois: usize,
     /// Battery model, if any.
     pub battery: Option<BatteryConfig>,
-    /// MODEL.md's rules or the thesis code's.
+    /// docs/model.md's rules or the thesis code's.
     pub rules: Rules,
 }
 
@@ -315,7 +315,7 @@ pub struct EvalSummary {
     pub battery_deaths: u64,
     /// Battery settings, if modelled.
     pub battery: Option<String>,
-    /// `model` (MODEL.md), `thesis-code` or `claims`.
+    /// `model` (docs/model.md), `thesis-code` or `claims`.
     pub rules: String,
     /// Learned planner only: share of decisions on observations never seen in training.
     pub unseen_observations: Option<f64>,

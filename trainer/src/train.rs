@@ -1,4 +1,4 @@
-//! Tabular Q-learning of the shared policy (MODEL.md "Policy and training").
+//! Tabular Q-learning of the shared policy (docs/model.md "Policy and training").
 
 use coordinator_free::action::{Action, NUM_ACTIONS};
 use coordinator_free::grid::{Cell, Grid};
@@ -34,7 +34,7 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Moves per episode summed over the swarm; `None` = W*H (the thesis code's 900 on 30x30).
     pub cap_moves: Option<u64>,
-    /// MODEL.md's rules or the thesis code's.
+    /// docs/model.md's rules or the thesis code's.
     pub rules: Rules,
     /// How observations become keys.
     pub encoding: Encoding,

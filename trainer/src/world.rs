@@ -1,4 +1,4 @@
-//! The simulated search world of MODEL.md: cell values, visits, POIs, drones and the round loop.
+//! The simulated search world of docs/model.md: cell values, visits, POIs, drones and the round loop.
 
 use coordinator_free::action::{Action, step, valid_mask};
 use coordinator_free::battery::{Battery, BatteryConfig};
@@ -61,7 +61,7 @@ impl Spawn {
 /// Whether drones observe together at the round's start or each just before its own move.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum TurnOrder {
-    /// MODEL.md: every drone observes, then every drone moves in id order.
+    /// docs/model.md: every drone observes, then every drone moves in id order.
     #[default]
     Simultaneous,
     /// The thesis code: each drone observes and moves in turn, seeing the moves of those before it.
@@ -96,7 +96,7 @@ impl Rules {
         pois: PoiRule::Persist,
         guidance: Guidance::SeedPois,
     };
-    /// The project's rules: MODEL.md's round, guided by claimed targets.
+    /// The project's rules: docs/model.md's round, guided by claimed targets.
     pub const CLAIMS: Rules = Rules {
         turns: TurnOrder::Simultaneous,
         pois: PoiRule::Reached,
@@ -107,7 +107,8 @@ impl Rules {
 impl std::str::FromStr for Rules {
     type Err = String;
 
-    /// Parses `model` (MODEL.md), `thesis-code` (seed mode) or `claims` (MODEL.md's round, claim guidance).
+    /// Parses `model` (docs/model.md), `thesis-code` (seed mode) or `claims` (docs/model.md's round,
+    /// claim guidance).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "model" => Ok(Rules::default()),
@@ -255,7 +256,7 @@ impl<'g> World<'g> {
         w
     }
 
-    /// Share of the total weight found so far (MODEL.md eq. 1).
+    /// Share of the total weight found so far (docs/model.md eq. 1).
     pub fn found(&self) -> f64 {
         self.found_weight / self.grid.total_weight()
     }

@@ -50,8 +50,6 @@ struct Case {
 /// How both sides ended.
 #[derive(Debug, PartialEq)]
 struct Outcome {
-    /// Rounds played.
-    rounds: u32,
     /// The round after which the target was reached.
     reached: Option<u32>,
     /// Whether some drone recharged at home.
@@ -206,11 +204,7 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
             case.name
         );
     }
-    Outcome {
-        rounds: world.round,
-        reached,
-        recharged,
-    }
+    Outcome { reached, recharged }
 }
 
 fn battery(capacity: u32, rule: ReturnRule) -> Option<BatteryConfig> {
