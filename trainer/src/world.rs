@@ -523,6 +523,47 @@ mod tests {
         assert_eq!(w.active_pois().collect::<Vec<_>>(), vec![Cell::new(2, 1)]);
     }
 
+    /// Proposes the same fixed move for each drone every round.
+    struct Fixed(Vec<Option<Action>>);
+
+    impl RoundDriver for Fixed {
+        fn propose(&mut self, _world: &World, id: usize) -> Option<Action> {
+            self.0[id]
+        }
+    }
+
+    /// Drone 1 must fly home from (2,1) to (0,0); (1,0) and (1,1) both bring it closer and both hold 5,
+    /// so it takes the lower move, left onto (1,1), unless it sees drone 0 search (1,1) first.
+    fn homeward_choice(turns: TurnOrder) -> Cell {
+        let g = Grid::new(3, 3, vec![5.0; 9]).unwrap();
+        let cfg = BatteryConfig {
+            capacity: 10,
+            recharge_rounds: 1,
+            rule: coordinator_free::battery::ReturnRule::Safe { margin: 0 },
+        };
+        let rules = Rules {
+            turns,
+            ..Rules::CLAIMS
+        };
+        let spawns = [Cell::new(1, 2), Cell::new(0, 0)];
+        let mut w = World::new(&g, &spawns, &[], Some(cfg), rules);
+        w.drones[1].pos = Cell::new(2, 1);
+        if let Some(b) = w.drones[1].battery.as_mut() {
+            b.level = 1;
+        }
+        w.play_round(&mut Fixed(vec![Some(3), Some(0)]));
+        assert_eq!(w.drones[0].pos, Cell::new(1, 1));
+        w.drones[1].pos
+    }
+
+    #[test]
+    fn battery_reads_the_map_the_drone_observed() {
+        // Simultaneous turns: drone 1 knows only the round's start, as a real drone does.
+        assert_eq!(homeward_choice(TurnOrder::Simultaneous), Cell::new(1, 1));
+        // Sequential turns (the thesis code): it observes after drone 0 moved.
+        assert_eq!(homeward_choice(TurnOrder::Sequential), Cell::new(1, 0));
+    }
+
     #[test]
     fn spawn_parsing() {
         assert_eq!("together".parse(), Ok(Spawn::Together));
