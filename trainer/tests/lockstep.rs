@@ -11,13 +11,13 @@ use std::sync::Arc;
 
 use coordinator_free::action::Action;
 use coordinator_free::battery::{BatteryConfig, Mode, ReturnRule};
-use coordinator_free::bundled;
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::heatmap::GridSpec;
 use coordinator_free::policy::Policy;
 use coordinator_free::round;
 use rand::SeedableRng;
+use swarm_assets as bundled;
 use trainer::SimRng;
 use trainer::generate::{MapKind, generate};
 use trainer::planner::{Learned, Planner};
