@@ -1,11 +1,11 @@
-//! The eight moves of MODEL.md and the mask of moves that stay on the grid.
+//! The eight moves of docs/model.md and the mask of moves that stay on the grid.
 
 use crate::grid::{Cell, Grid};
 
 /// Number of moves (and of directions in every observation part).
 pub const NUM_ACTIONS: usize = 8;
 
-/// Unit steps of the eight moves, in MODEL.md's order:
+/// Unit steps of the eight moves, in docs/model.md's order:
 /// 0 right, 1 up, 2 left, 3 down, 4 up-right, 5 up-left, 6 down-left, 7 down-right.
 pub const DELTAS: [(i32, i32); NUM_ACTIONS] = [
     (1, 0),

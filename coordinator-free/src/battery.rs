@@ -1,4 +1,4 @@
-//! Battery and the return-home rule (MODEL.md "Battery").
+//! Battery and the return-home rule (docs/model.md, "Battery").
 //!
 //! Every move costs one unit. A drone returns to its home cell (its spawn) when the rule says so, recharges
 //! there for a fixed number of rounds and resumes. The `safe` rule keeps "moves left >= moves home" true

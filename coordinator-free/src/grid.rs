@@ -1,6 +1,6 @@
 //! The search area: a W x H grid of cells, each with a likelihood weight.
 //!
-//! Coordinates follow MODEL.md: x grows east, y grows north, (0, 0) is the south-west corner.
+//! Coordinates follow docs/model.md: x grows east, y grows north, (0, 0) is the south-west corner.
 //! Cells are stored row-major from the southern row up, so `index = y * width + x`.
 
 use serde::{Deserialize, Serialize};

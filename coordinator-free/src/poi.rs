@@ -1,4 +1,4 @@
-//! Points of interest: automatic placement (MODEL.md) and the choice of the one a drone heads for.
+//! Points of interest: automatic placement (docs/model.md) and the choice of the one a drone heads for.
 
 use crate::grid::{Cell, Grid};
 

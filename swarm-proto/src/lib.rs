@@ -15,7 +15,7 @@ pub const PROTOCOL_VERSION: u16 = 1;
 /// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
 pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
 
-/// Index of a grid cell: `y * width + x`, with y growing north (MODEL.md).
+/// Index of a grid cell: `y * width + x`, with y growing north (docs/model.md).
 pub type CellIndex = u32;
 
 /// Identity of a drone within a mission.
