@@ -14,7 +14,7 @@ use coordinator_free::policy::Policy;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-/// Mission options shared by `run`, `launch` and `bench`; every drone of a mission must get the same.
+/// Mission options shared by `swarm-node run` and the lab's `launch`, `bench` and `inject`; every drone of a mission must get the same.
 #[derive(Args, Clone, Debug)]
 pub struct MissionArgs {
     /// Heatmap file (csv, npy or png); default: the bundled thesis map.
@@ -36,38 +36,27 @@ pub struct MissionArgs {
     #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET")]
     pub target: f64,
     /// Round cap; default: W*H rounds.
-    #[arg(long, env = "SWARM_CAP")]
-    pub cap: Option<u32>,
-    /// Battery model CAPACITY[:RECHARGE_ROUNDS[:RULE]], RULE = safe[:MARGIN] or threshold:PERCENT
-    /// (e.g. 200:10:safe); default: no battery.
-    #[arg(long, value_name = "SPEC", value_parser = parse_battery, env = "SWARM_BATTERY")]
-    pub battery: Option<BatteryConfig>,
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), env = "SWARM_CAP_ROUNDS")]
+    pub cap_rounds: Option<u32>,
+    /// Battery capacity in moves; absent: no battery model.
+    #[arg(long, value_name = "MOVES", value_parser = clap::value_parser!(u32).range(1..), env = "SWARM_BATTERY")]
+    pub battery: Option<u32>,
+    /// Rounds spent at home to recharge (with --battery).
+    #[arg(
+        long,
+        value_name = "R",
+        default_value_t = 10,
+        requires = "battery",
+        env = "SWARM_RECHARGE_ROUNDS"
+    )]
+    pub recharge_rounds: u32,
+    /// When a drone heads home (with --battery): `threshold:PERCENT` or `safe[:MARGIN]`.
+    #[arg(long, value_name = "RULE", default_value = "safe", value_parser = parse_rule, requires = "battery", env = "SWARM_RETURN_RULE")]
+    pub return_rule: ReturnRule,
 }
 
-fn parse_battery(s: &str) -> Result<BatteryConfig, String> {
-    let mut parts = s.splitn(3, ':');
-    let capacity = parts
-        .next()
-        .unwrap_or_default()
-        .parse::<u32>()
-        .map_err(|_| format!("battery capacity must be a whole number of moves (got {s:?})"))?;
-    let recharge_rounds = match parts.next() {
-        Some(r) => r
-            .parse::<u32>()
-            .map_err(|_| format!("recharge rounds must be a whole number (got {r:?})"))?,
-        None => 10,
-    };
-    let rule = match parts.next() {
-        Some(r) => r.parse::<ReturnRule>()?,
-        None => ReturnRule::Safe {
-            margin: coordinator_free::battery::DEFAULT_SAFE_MARGIN,
-        },
-    };
-    Ok(BatteryConfig {
-        capacity,
-        recharge_rounds,
-        rule,
-    })
+fn parse_rule(s: &str) -> Result<ReturnRule, String> {
+    s.parse()
 }
 
 /// A loaded mission.
@@ -82,7 +71,7 @@ pub struct Mission {
     /// Where every drone starts.
     pub spawn: Cell,
     /// Round cap.
-    pub cap: u32,
+    pub cap_rounds: u32,
     /// Found share that ends the mission.
     pub target: f64,
     /// Battery, if modelled.
@@ -146,8 +135,8 @@ impl MissionArgs {
                 grid.cell(rng.random_range(0..grid.len()))
             }
         };
-        let cap = self.cap.unwrap_or(grid.len() as u32);
-        let battery = self.battery;
+        let cap = self.cap_rounds.unwrap_or(grid.len() as u32);
+        let battery = self.battery_config();
         let params = format!(
             "mission={};spawn={},{};target={};cap={cap};battery={:?}",
             self.mission, spawn.x, spawn.y, self.target, battery
@@ -158,7 +147,7 @@ impl MissionArgs {
             policy: Arc::new(policy),
             fingerprint,
             spawn,
-            cap,
+            cap_rounds: cap,
             target: self.target,
             battery,
             heatmap_name,
@@ -185,15 +174,28 @@ impl MissionArgs {
         if let Some(c) = self.spawn {
             a.extend(["--spawn".into(), format!("{},{}", c.x, c.y)]);
         }
-        if let Some(c) = self.cap {
-            a.extend(["--cap".into(), c.to_string()]);
+        if let Some(c) = self.cap_rounds {
+            a.extend(["--cap-rounds".into(), c.to_string()]);
         }
         if let Some(b) = self.battery {
             a.extend([
                 "--battery".into(),
-                format!("{}:{}:{}", b.capacity, b.recharge_rounds, b.rule),
+                b.to_string(),
+                "--recharge-rounds".into(),
+                self.recharge_rounds.to_string(),
+                "--return-rule".into(),
+                self.return_rule.to_string(),
             ]);
         }
         a
+    }
+
+    /// The battery model the three battery options describe, if any.
+    pub fn battery_config(&self) -> Option<BatteryConfig> {
+        self.battery.map(|capacity| BatteryConfig {
+            capacity,
+            recharge_rounds: self.recharge_rounds,
+            rule: self.return_rule,
+        })
     }
 }

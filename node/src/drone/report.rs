@@ -1,4 +1,4 @@
-//! The JSON reports: one per drone (`run --report`) and the swarm summary (`launch --report`).
+//! The JSON report one drone writes when it stops (`run --report`).
 
 use coordinator_free::drone::Dropped;
 use serde::{Deserialize, Serialize};
@@ -9,7 +9,7 @@ pub struct DropCounts {
     /// Drops the core counted (undecodable, version, mission, off_grid, unknown_poi, conflict, stale).
     #[serde(flatten)]
     pub core: Dropped,
-    /// Messages dropped because the local queue was full.
+    /// Messages dropped because a local queue was full (the inbox, or the samples the fault seam holds).
     pub overflow: u64,
 }
 
@@ -82,13 +82,9 @@ pub struct DroneReport {
     /// Times it found itself presumed dead (hung past the lease) and rejoined.
     #[serde(default)]
     pub rejoins: u32,
-    /// Received messages dropped by injected chaos (loss, partition).
-    #[serde(default)]
-    pub chaos_dropped: u64,
-    /// After an injected partition healed: ms until a digest or snapshot of every peer of the other side
-    /// merged here.
-    #[serde(default)]
-    pub repair_ms: Option<u64>,
+    /// What the fault seam reports (`null` for a drone without faults).
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
+    pub faults: serde_json::Value,
     /// Its final merged searched set, as the digest bitset in hex.
     #[serde(default)]
     pub searched_bits: String,
@@ -107,54 +103,20 @@ pub struct DroneReport {
     pub mission_ms: u64,
     /// CPU time (user + system) of the whole process, ms, when the platform tells.
     pub cpu_ms: Option<u64>,
-    /// Its searched deltas: (seq, wall-clock microseconds when published).
+    /// Its searched deltas: (seq, wall-clock microseconds when published); the first
+    /// `shell::TRACE` of them.
     pub sent_at: Vec<(u32, u64)>,
-    /// Deltas merged from others: (sender, seq, wall-clock microseconds when merged).
+    /// Deltas merged from others: (sender, seq, wall-clock microseconds when merged); the first
+    /// `shell::TRACE` of them.
     pub merged_at: Vec<(u16, u32, u64)>,
+    /// Entries of `sent_at` and `merged_at` not kept (the traces are bounded).
+    #[serde(default)]
+    pub traces_dropped: u64,
 }
 
-/// What `launch` prints and writes.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Summary {
-    /// Every drone reported and every merged map reached the target.
-    pub success: bool,
-    /// Lowest found share over the drones' merged maps at the end.
-    pub found: f64,
-    /// Mission rounds from the common start (the earliest first tick of any drone, on the shared wall
-    /// clock) until the first drone's merged map showed the target. Restarts and hangs cannot lower it.
-    /// Reports without tick numbers: the fastest own count among drones that ran the whole mission.
-    pub rounds_to_target: Option<u32>,
-    /// Same, until the last reporting drone's merged map showed the target.
-    pub rounds_to_target_max: Option<u32>,
-    /// Drones started.
-    pub agents: usize,
-    /// Drones that exited cleanly with a report.
-    pub alive_at_end: usize,
-    /// Every drone's final merged map (searched set and counters) was identical.
-    pub maps_identical: bool,
-    /// Every drone's final searched set was identical.
-    pub searched_identical: bool,
-    /// Messages published, all drones.
-    pub messages: u64,
-    /// Payload bytes published, all drones.
-    pub bytes: u64,
-    /// Payload bytes per drone per round.
-    pub bytes_per_drone_per_tick: f64,
-    /// Moves per drone, by id.
-    pub moves: Vec<u32>,
-    /// Dropped inputs, all drones.
-    pub dropped: DropCounts,
-    /// Propagation latency (published at one drone -> merged at every other), ms: p50.
-    pub latency_p50_ms: Option<f64>,
-    /// Same, p99.
-    pub latency_p99_ms: Option<f64>,
-    /// Mean CPU per drone, as a share of one core over the mission.
-    pub cpu_per_drone: Option<f64>,
-    /// Wall-clock seconds from start to the last exit.
-    pub wall_s: f64,
-    /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
-    #[serde(flatten, default)]
-    pub chaos: crate::chaos::ChaosSummary,
-    /// The per-drone reports.
-    pub drones: Vec<DroneReport>,
+/// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.
+pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    use anyhow::Context;
+    coordinator_free::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
+        .with_context(|| format!("writing {}", path.display()))
 }

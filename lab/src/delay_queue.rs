@@ -1,4 +1,4 @@
-//! `swarm-node delay-queue` (hidden): a real packet delay for `launch --netns` on kernels without
+//! `swarm-lab delay-queue` (hidden): a real packet delay for `launch --netns` on kernels without
 //! sch_netem (`tc ... netem` fails with "Specified qdisc kind is unknown").
 //!
 //! Inside one drone's namespace an iptables rule hands every packet leaving `eth0` to netfilter queue 0
@@ -29,7 +29,7 @@ pub struct DelayQueueArgs {
     #[arg(long, default_value_t = 0)]
     pub jitter_ms: u64,
     /// Seed of the jitter.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
 
@@ -51,7 +51,7 @@ pub fn delay_queue(a: &DelayQueueArgs) -> Result<()> {
     queue.set_nonblocking(true);
     println!("bound");
     std::io::stdout().flush()?;
-    let jitter = crate::chaos::Delay::new(a.ms, a.jitter_ms, a.seed, q);
+    let mut jitter = crate::chaos::filters::Delay::new(a.ms, a.jitter_ms, a.seed, q);
     // Due time and arrival number (keeps equal due times in order) -> the held packet.
     let mut held: BTreeMap<(Instant, u64), nfq::Message> = BTreeMap::new();
     let mut k = 0u64;

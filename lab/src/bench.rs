@@ -1,11 +1,12 @@
-//! `swarm-node bench`: the swarm runtime's measurements, printed as a Markdown section.
+//! `swarm-lab bench`: the swarm runtime's measurements, printed as a Markdown section.
 
 use anyhow::Result;
 use clap::Args;
 
+use node::mission::MissionArgs;
+
 use crate::launch::{LaunchArgs, launch};
-use crate::mission::MissionArgs;
-use crate::report::Summary;
+use crate::summary::Summary;
 
 /// Options of `bench`.
 #[derive(Args, Clone, Debug)]
@@ -142,7 +143,7 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
     let keys = tempfile::tempdir()?;
     let dir = keys.path().join("keys");
     let most = b.sizes.iter().copied().max().unwrap_or(4);
-    crate::keys::keys(&crate::keys::KeysArgs {
+    node::keys::keys(&node::keys::KeysArgs {
         out: dir.clone(),
         agents: u16::try_from(most)?,
         days: 1,

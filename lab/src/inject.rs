@@ -1,4 +1,4 @@
-//! `swarm-node inject`: publishes every kind of bad input into a mission, for tests of the drones'
+//! `swarm-lab inject`: publishes every kind of bad input into a mission, for tests of the drones'
 //! defences. It joins as a plain zenoh peer, never as a drone. With `--forge` it is an intruder: it
 //! learns the live drones' incarnations from their liveliness tokens and publishes well-formed messages
 //! in their names that would end the mission at once if accepted (every cell searched). With `--secure`
@@ -17,9 +17,10 @@ use swarm_proto::{
     topics,
 };
 
-use crate::mission::MissionArgs;
-use crate::run::{write_json, zenoh_config};
-use crate::secure::{Credentials, OBSERVER, Role, Security};
+use node::drone::transport::zenoh_config;
+use node::drone::write_json;
+use node::mission::MissionArgs;
+use node::secure::{Credentials, OBSERVER, Role, Security};
 
 /// Options of `inject`.
 #[derive(Args, Clone, Debug)]

@@ -9,8 +9,8 @@
 //! - loss: an nftables rule on the drone's output, `numgen random` drops P% of the packets it sends on
 //!   `eth0` (each drone-to-drone packet leaves through exactly one such rule);
 //! - delay: `tc qdisc ... netem delay MS JITTER` on each drone's `eth0` when the kernel has sch_netem;
-//!   otherwise an iptables `NFQUEUE` rule on the drone's output and a `swarm-node delay-queue` helper in
-//!   its namespace that accepts each queued packet once its delay is over (`crate::delayq`); only if
+//!   otherwise an iptables `NFQUEUE` rule on the drone's output and a `swarm-lab delay-queue` helper in
+//!   its namespace that accepts each queued packet once its delay is over (`crate::delay_queue`); only if
 //!   both fail, the in-node delay, and the summary says so;
 //! - partition: `ip route add blackhole <peer>/32` in every namespace of one group for every address of
 //!   the other, removed at the heal; TCP links across the cut stall until zenoh's lease closes them.
@@ -161,7 +161,7 @@ impl Plan {
         ])
     }
 
-    /// The helper that delays drone `i`'s queued packets (`swarm-node delay-queue`, in its namespace).
+    /// The helper that delays drone `i`'s queued packets (`swarm-lab delay-queue`, in its namespace).
     pub fn queue_helper(&self, i: usize, exe: &str, ms: u64, jitter_ms: u64, seed: u64) -> Cmd {
         let mut c = self.exec(i);
         c.extend(cmd(&[
@@ -557,8 +557,8 @@ mod tests {
             "ip netns exec swarm42-1 iptables -w -A OUTPUT -o eth0 -j NFQUEUE --queue-num 0 --queue-bypass"
         );
         assert_eq!(
-            p.queue_helper(2, "/bin/swarm-node", 30, 5, 7).join(" "),
-            "ip netns exec swarm42-2 /bin/swarm-node delay-queue --queue 0 --ms 30 --jitter-ms 5 --seed 9"
+            p.queue_helper(2, "/bin/swarm-lab", 30, 5, 7).join(" "),
+            "ip netns exec swarm42-2 /bin/swarm-lab delay-queue --queue 0 --ms 30 --jitter-ms 5 --seed 9"
         );
         let cut: Vec<String> = p
             .partition(&[0], &[1, 2, 9], true)

@@ -1,0 +1,345 @@
+//! The director: applies a chaos spec's process faults (real signals to the launcher's children) and,
+//! with `--netns`, cuts and heals partitions in the kernel, at their rounds; then sums up what they cost.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::Child;
+
+use anyhow::Result;
+use node::drone::DroneReport;
+use rand::Rng;
+
+use super::spec::{Chaos, Fault};
+use crate::netns::Netns;
+use crate::summary::Summary;
+
+/// One process the launcher started: which drone, and what happened to it.
+pub struct Incarnation {
+    /// Drone id.
+    pub id: usize,
+    /// Its journal of published cells.
+    pub journal: PathBuf,
+    /// Killed by chaos.
+    pub killed: bool,
+    /// Currently stopped.
+    pub stopped: bool,
+}
+
+/// Starts drone `id` again: pushes its new child and incarnation.
+pub type Respawn<'a> = dyn FnMut(usize, &mut Vec<Child>, &mut Vec<Incarnation>) -> Result<()> + 'a;
+
+/// Runs a chaos spec against the launcher's children: times rounds from the drones' start files.
+pub struct Director {
+    chaos: Chaos,
+    rng: rand_xoshiro::Xoshiro256PlusPlus,
+    tick_ms: u64,
+    started_files: Vec<PathBuf>,
+    t0: Option<u64>,
+    done: Vec<bool>,
+    /// Partitions (by fault index) whose cut is in the kernel now (`--netns`).
+    cut: Vec<bool>,
+    stop_ends: Vec<(u32, usize)>,
+    /// Every process started, by child index.
+    pub procs: Vec<Incarnation>,
+    /// What was applied.
+    pub applied: Vec<String>,
+}
+
+fn signal(pid: u32, sig: &str) {
+    // `kill` from procps/util-linux: no libc binding needed for two signals.
+    let _ = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status();
+}
+
+/// The cells a journal lists (none if it is missing: that incarnation published nothing).
+fn journal_cells(p: &Path) -> BTreeSet<u32> {
+    std::fs::read_to_string(p)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| l.trim().parse().ok())
+        .collect()
+}
+
+/// How many of `cells` the hex bitset `bits` (a report's `searched_bits`) lacks.
+fn missing(cells: &BTreeSet<u32>, bits: &str) -> usize {
+    let bytes: Vec<u8> = (0..bits.len() / 2)
+        .filter_map(|i| u8::from_str_radix(&bits[2 * i..2 * i + 2], 16).ok())
+        .collect();
+    let has = |c: u32| {
+        bytes
+            .get(c as usize / 8)
+            .is_some_and(|b| b & (1 << (c % 8)) != 0)
+    };
+    cells.iter().filter(|&&c| !has(c)).count()
+}
+
+impl Director {
+    /// A director for `chaos`, seeded.
+    pub fn new(chaos: Chaos, seed: u64, tick_ms: u64, started_files: Vec<PathBuf>) -> Self {
+        use rand::SeedableRng;
+        let n = chaos.faults.len();
+        Director {
+            chaos,
+            rng: rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed),
+            tick_ms: tick_ms.max(1),
+            started_files,
+            t0: None,
+            done: vec![false; n],
+            cut: vec![false; n],
+            stop_ends: Vec::new(),
+            procs: Vec::new(),
+            applied: Vec::new(),
+        }
+    }
+
+    fn round(&mut self) -> Option<u32> {
+        if self.t0.is_none() {
+            self.t0 = self
+                .started_files
+                .iter()
+                .filter_map(|p| std::fs::read_to_string(p).ok()?.trim().parse::<u64>().ok())
+                .min();
+        }
+        let t0 = self.t0?;
+        let now = node::drone::clock::wall_us() / 1000;
+        Some((now.saturating_sub(t0) / self.tick_ms) as u32)
+    }
+
+    fn running(&self, exited: &[Option<bool>], i: usize) -> bool {
+        !self.procs[i].killed && exited.get(i).is_some_and(Option::is_none)
+    }
+
+    /// Applies every fault due; `spawn(id)` starts drone `id` again. With `net` (`--netns`) partitions
+    /// are cut and healed in the kernel here; loss and delay were set up before the drones started.
+    pub fn step(
+        &mut self,
+        children: &mut Vec<Child>,
+        exited: &[Option<bool>],
+        net: Option<&Netns>,
+        spawn: &mut Respawn<'_>,
+    ) -> Result<()> {
+        let Some(round) = self.round() else {
+            return Ok(());
+        };
+        self.resume_stopped(children, exited, round);
+        for f in 0..self.chaos.faults.len() {
+            if self.done[f] {
+                continue;
+            }
+            let fault = self.chaos.faults[f].clone();
+            let (n, at) = match fault {
+                Fault::Kill { n, at } | Fault::Restart { n, at } => (n, at),
+                Fault::Stop { n, from, .. } => (n, from),
+                _ => {
+                    self.network_fault(f, &fault, round, net)?;
+                    continue;
+                }
+            };
+            if round < at {
+                continue;
+            }
+            self.done[f] = true;
+            for _ in 0..n {
+                let applied = match fault {
+                    Fault::Restart { .. } => self.restart_one(round, children, spawn)?,
+                    _ => self.signal_one(&fault, round, children, exited),
+                };
+                if !applied {
+                    break;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// SIGCONTs the stopped drones whose stop ended; once nobody else is running, all of them next step.
+    fn resume_stopped(&mut self, children: &[Child], exited: &[Option<bool>], round: u32) {
+        for (k, &(to, i)) in self.stop_ends.clone().iter().enumerate().rev() {
+            if round >= to {
+                signal(children[i].id(), "-CONT");
+                self.procs[i].stopped = false;
+                self.applied
+                    .push(format!("round {round}: SIGCONT drone {}", self.procs[i].id));
+                self.stop_ends.remove(k);
+            }
+        }
+        // Nobody left to wait for: resume the stopped drones now rather than at their round.
+        let others_running =
+            (0..self.procs.len()).any(|i| self.running(exited, i) && !self.procs[i].stopped);
+        if !others_running {
+            for s in &mut self.stop_ends {
+                s.0 = 0;
+            }
+        }
+    }
+
+    /// A partition, loss or delay: in the kernel with `net`, else noted as applied in every drone.
+    fn network_fault(
+        &mut self,
+        f: usize,
+        fault: &Fault,
+        round: u32,
+        net: Option<&Netns>,
+    ) -> Result<()> {
+        match (fault, net) {
+            (Fault::Partition { a, b, from, to }, Some(net)) => {
+                if round >= *from && !self.cut[f] {
+                    net.partition(a, b, true)?;
+                    self.cut[f] = true;
+                    self.applied.push(format!(
+                        "round {round}: cut {a:?} from {b:?} in the kernel (blackhole routes)"
+                    ));
+                }
+                if round >= *to && self.cut[f] {
+                    net.partition(a, b, false)?;
+                    self.done[f] = true;
+                    self.applied
+                        .push(format!("round {round}: healed the partition"));
+                }
+            }
+            // In the kernel (or noted as in-node) since before the drones started.
+            (_, Some(_)) => self.done[f] = true,
+            (_, None) => {
+                // Applied by every drone itself, from its first tick.
+                self.done[f] = true;
+                self.applied
+                    .push(format!("in every node, at the receiver: {fault:?}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Kills or stops one live drone chosen by the seeded generator; `false` when none is left.
+    fn signal_one(
+        &mut self,
+        fault: &Fault,
+        round: u32,
+        children: &mut [Child],
+        exited: &[Option<bool>],
+    ) -> bool {
+        let live: Vec<usize> = (0..self.procs.len())
+            .filter(|&i| self.running(exited, i) && !self.procs[i].stopped)
+            .collect();
+        if live.is_empty() {
+            self.applied
+                .push(format!("round {round}: no live drone to {fault:?}"));
+            return false;
+        }
+        let i = live[self.rng.random_range(0..live.len())];
+        let id = self.procs[i].id;
+        if let Fault::Stop { to, .. } = fault {
+            signal(children[i].id(), "-STOP");
+            self.procs[i].stopped = true;
+            self.stop_ends.push((*to, i));
+            self.applied
+                .push(format!("round {round}: SIGSTOP drone {id}"));
+        } else {
+            let _ = children[i].kill();
+            self.procs[i].killed = true;
+            self.applied
+                .push(format!("round {round}: kill -9 drone {id}"));
+        }
+        true
+    }
+
+    /// Starts one killed drone (that has no live incarnation) again; `false` when there is none.
+    fn restart_one(
+        &mut self,
+        round: u32,
+        children: &mut Vec<Child>,
+        spawn: &mut Respawn<'_>,
+    ) -> Result<bool> {
+        let live_ids: BTreeSet<usize> = self
+            .procs
+            .iter()
+            .filter(|p| !p.killed)
+            .map(|p| p.id)
+            .collect();
+        let dead: Vec<usize> = self
+            .procs
+            .iter()
+            .filter(|p| p.killed && !live_ids.contains(&p.id))
+            .map(|p| p.id)
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        if dead.is_empty() {
+            self.applied
+                .push(format!("round {round}: no killed drone to restart"));
+            return Ok(false);
+        }
+        let id = dead[self.rng.random_range(0..dead.len())];
+        spawn(id, children, &mut self.procs)?;
+        self.applied.push(format!(
+            "round {round}: restart drone {id} (new incarnation)"
+        ));
+        Ok(true)
+    }
+
+    /// Fills the chaos part of a summary from the journals and the survivors' reports.
+    pub fn summarize(&self, s: &mut Summary, spec: &str) {
+        let mut all = BTreeSet::new();
+        let mut by_dead = BTreeSet::new();
+        for p in &self.procs {
+            let cells = journal_cells(&p.journal);
+            if p.killed {
+                by_dead.extend(cells.iter().copied());
+            }
+            all.extend(cells);
+        }
+        let survivors: BTreeSet<usize> = self
+            .procs
+            .iter()
+            .filter(|p| !p.killed)
+            .map(|p| p.id)
+            .collect();
+        let ids: BTreeSet<usize> = self.procs.iter().map(|p| p.id).collect();
+        let cells_lost = s
+            .drones
+            .iter()
+            .map(|r| missing(&all, &r.searched_bits))
+            .max()
+            .unwrap_or(0);
+        let same = |f: fn(&DroneReport) -> &String| {
+            s.drones
+                .first()
+                .is_some_and(|a| s.drones.iter().all(|r| f(r) == f(a)))
+        };
+        s.maps_identical = same(|r| &r.map_hash);
+        s.searched_identical = same(|r| &r.searched_hash);
+        s.chaos.chaos = Some(spec.to_string());
+        s.chaos.faults_applied = self.applied.clone();
+        s.chaos.drones_lost = ids.len() - survivors.len();
+        s.chaos.cells_by_dead = by_dead.len();
+        s.chaos.cells_lost = cells_lost;
+        s.chaos.repair_ms = s
+            .drones
+            .iter()
+            .filter_map(|r| {
+                r.faults
+                    .get("repair_ms")
+                    .and_then(serde_json::Value::as_u64)
+            })
+            .max();
+        // Success under chaos: every survivor reported, reached the target, and lost nothing.
+        s.success = s.drones.len() == survivors.len()
+            && !s.drones.is_empty()
+            && s.drones.iter().all(|r| r.success)
+            && cells_lost == 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_missing_from_a_searched_bitset_are_counted() {
+        let cells: BTreeSet<u32> = [0, 3, 8, 9].into_iter().collect();
+        // Cells 0 and 3 in byte 0 (0b0000_1001), cell 9 in byte 1 (0b10): cell 8 is missing.
+        assert_eq!(missing(&cells, "0902"), 1);
+        assert_eq!(missing(&cells, ""), 4);
+        assert_eq!(missing(&cells, "ff03"), 0);
+    }
+}

@@ -1,0 +1,176 @@
+//! The options of `swarm-lab launch`.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use node::drone::args::bounded;
+use node::mission::MissionArgs;
+
+use crate::chaos::Chaos;
+
+fn tick_ms(s: &str) -> Result<u64, String> {
+    bounded(s, 1, node::drone::args::MAX_MS, "milliseconds")
+}
+
+fn timeout_s(s: &str) -> Result<u64, String> {
+    bounded(s, 1, node::drone::args::MAX_SECONDS, "seconds")
+}
+
+fn agents(s: &str) -> Result<usize, String> {
+    // Drone ids are u16; the namespaces' /16 holds that many addresses too.
+    bounded(s, 1, u64::from(u16::MAX), "drones").map(|n| n as usize)
+}
+
+/// Options of `launch`.
+#[derive(Args, Clone, Debug)]
+pub struct LaunchArgs {
+    /// Number of drones.
+    #[arg(long, default_value_t = 4, value_parser = agents)]
+    pub agents: usize,
+    /// The mission.
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Milliseconds per tick.
+    #[arg(long, default_value_t = 100, value_parser = tick_ms)]
+    pub tick_ms: u64,
+    /// Kill every drone after this many seconds.
+    #[arg(long, default_value_t = 300, value_parser = timeout_s)]
+    pub timeout_s: u64,
+    /// Write the summary JSON here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Keep the per-drone reports in this directory (default: a temporary one, removed afterwards).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// Print only the JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Inject faults, comma-separated (rounds count from the first tick):
+    /// `kill:N@R` kill -9 N drones at round R; `stop:N@A-B` SIGSTOP N drones at round A, SIGCONT at B;
+    /// `restart:N@R` start N killed drones again under the same id (a new incarnation);
+    /// `partition:0-3|4-7@A-B` the two groups cannot hear each other from round A to B;
+    /// `loss:P%` P% of the messages between drones are lost;
+    /// `delay:MS` or `delay:MS~JITTER` messages arrive MS ms late (plus a seeded 0..JITTER ms).
+    /// Kill, stop and restart are always real signals and processes. Without --netns, partition, loss
+    /// and delay are simulated inside each receiving drone (it drops or holds the samples itself; the
+    /// links stay up). With --netns they are real kernel faults on the drones' links: loss by nftables,
+    /// delay by tc netem (where the kernel lacks sch_netem: an NFQUEUE rule and a helper that holds
+    /// each packet in the kernel for the delay; `faults_applied` says which), partition by blackhole
+    /// routes, healed at round B. With --chaos the drones run as `swarm-lab drone` (the drone library
+    /// with the lab's filters and recorder in its fault seam), otherwise as plain `swarm-node run`.
+    /// Example: kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%,delay:30~10
+    #[arg(long, value_name = "SPEC", verbatim_doc_comment)]
+    pub chaos: Option<Chaos>,
+    /// Seed of the chaos choices (which drones, which messages); default: the mission's --seed.
+    #[arg(long)]
+    pub chaos_seed: Option<u64>,
+    /// With --chaos, first run the same mission without chaos and report its rounds to target.
+    #[arg(long)]
+    pub compare: bool,
+    /// Secure mode: every drone talks mutual TLS with its credential from DIR (`swarm-node keys --out DIR
+    /// --agents N`) and accepts only what each peer's credential allows.
+    #[arg(long, value_name = "DIR")]
+    pub secure: Option<PathBuf>,
+    /// Run every drone in its own network namespace (needs root and iproute2): drone i listens on
+    /// tcp/10.201.0.(i+10):7447 on a veth linked to a bridge in a hub namespace `swarm<pid>-hub`; no
+    /// route leaves these namespaces and the host's own network is not touched. Makes the partition,
+    /// loss and delay chaos faults real. Every namespace is removed on exit, on error and on
+    /// Ctrl-C; ones left by a launcher killed with -9 are removed by the next --netns launch.
+    #[arg(long, verbatim_doc_comment)]
+    pub netns: bool,
+}
+
+impl LaunchArgs {
+    /// The bundled mission `swarm-lab` runs with no arguments: 4 drones, default map and policy.
+    pub fn default_mission() -> Self {
+        #[derive(clap::Parser)]
+        struct Wrapper {
+            #[command(flatten)]
+            args: LaunchArgs,
+        }
+        <Wrapper as clap::Parser>::parse_from(["swarm-lab"]).args
+    }
+
+    /// The same options as `launch` arguments, to hand to a `swarm-lab launch` process.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec![
+            "launch".to_string(),
+            "--agents".into(),
+            self.agents.to_string(),
+            "--tick-ms".into(),
+            self.tick_ms.to_string(),
+            "--timeout-s".into(),
+            self.timeout_s.to_string(),
+        ];
+        a.extend(self.mission.to_args());
+        let path = |flag: &str, p: &Option<PathBuf>| {
+            p.iter()
+                .flat_map(|p| [flag.to_string(), p.display().to_string()])
+                .collect::<Vec<_>>()
+        };
+        a.extend(path("--report", &self.report));
+        a.extend(path("--dir", &self.dir));
+        a.extend(path("--secure", &self.secure));
+        if let Some(c) = &self.chaos {
+            a.extend(["--chaos".into(), c.spec.clone()]);
+        }
+        if let Some(s) = self.chaos_seed {
+            a.extend(["--chaos-seed".into(), s.to_string()]);
+        }
+        for (on, flag) in [
+            (self.json, "--json"),
+            (self.compare, "--compare"),
+            (self.netns, "--netns"),
+        ] {
+            if on {
+                a.push(flag.into());
+            }
+        }
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        launch: LaunchArgs,
+    }
+
+    #[test]
+    fn launch_arguments_round_trip() {
+        let mut a = LaunchArgs::default_mission();
+        a.agents = 6;
+        a.chaos = Some("kill:1@5,loss:10%".parse().expect("spec"));
+        a.chaos_seed = Some(7);
+        a.netns = true;
+        a.dir = Some("/tmp/x".into());
+        let args = a.to_args();
+        let back = Cli::try_parse_from(
+            std::iter::once("swarm-lab").chain(args[1..].iter().map(String::as_str)),
+        )
+        .expect("parses")
+        .launch;
+        assert_eq!(back.to_args(), args);
+        assert_eq!(back.chaos, a.chaos);
+    }
+
+    #[test]
+    fn zero_ticks_timeouts_and_drones_are_refused() {
+        for bad in [
+            &["--tick-ms", "0"][..],
+            &["--timeout-s", "0"],
+            &["--timeout-s", "18446744073709551615"],
+            &["--agents", "0"],
+        ] {
+            let e = Cli::try_parse_from(std::iter::once(&"swarm-lab").chain(bad))
+                .err()
+                .unwrap_or_else(|| panic!("{bad:?} accepted"));
+            assert_eq!(e.exit_code(), 2);
+        }
+    }
+}

@@ -1,0 +1,193 @@
+//! How the launcher (and the multi-process tests) start drones: the binaries, the endpoints, each
+//! drone's command line, and children that never outlive their launcher.
+
+use std::path::{Path, PathBuf};
+use std::process::Child;
+
+use anyhow::{Context, Result, bail};
+use node::mission::MissionArgs;
+
+/// The zenoh runtime setting that cuts each drone process to ~3 threads.
+pub const ZENOH_RUNTIME: &str = "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),app:(worker_threads:1,max_blocking_threads:2))";
+
+/// The two executables a launch needs: `swarm-node` (a drone) and `swarm-lab` (drones with in-drone
+/// faults, and the delay-queue helper).
+#[derive(Clone, Debug)]
+pub struct Binaries {
+    /// `swarm-node`.
+    pub node: PathBuf,
+    /// `swarm-lab`.
+    pub lab: PathBuf,
+}
+
+impl Binaries {
+    /// Both binaries in `dir` (as cargo builds them: `target/<profile>/`).
+    pub fn in_dir(dir: &Path) -> Self {
+        let exe = |name: &str| dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+        Binaries {
+            node: exe("swarm-node"),
+            lab: exe("swarm-lab"),
+        }
+    }
+
+    /// Both binaries next to the running executable.
+    pub fn beside_current_exe() -> Result<Self> {
+        let exe = std::env::current_exe().context("locating the swarm-lab executable")?;
+        let dir = exe
+            .parent()
+            .context("the swarm-lab executable has no folder")?;
+        Ok(Binaries::in_dir(dir))
+    }
+
+    /// Fails, naming the file, unless both exist.
+    pub fn check(&self) -> Result<()> {
+        for b in [&self.node, &self.lab] {
+            if !b.exists() {
+                bail!(
+                    "{} is missing: build both binaries (`cargo build --release --bins`)",
+                    b.display()
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Child processes killed when dropped, so no drone outlives a failed launcher or test.
+#[derive(Default)]
+pub struct Children(pub Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// `n` free loopback TCP ports, held open together so they are distinct, then released for the children.
+pub fn free_ports(n: usize) -> Result<Vec<u16>> {
+    let listeners: Vec<std::net::TcpListener> = (0..n)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0"))
+        .collect::<std::io::Result<_>>()
+        .context("finding free loopback ports")?;
+    listeners
+        .iter()
+        .map(|l| Ok(l.local_addr()?.port()))
+        .collect()
+}
+
+/// The loopback endpoints of a launch: one free port each, `tls/` for secure drones, else `tcp/`.
+pub fn loopback_endpoints(ports: &[u16], secure: bool) -> Vec<String> {
+    let scheme = if secure { "tls" } else { "tcp" };
+    ports
+        .iter()
+        .map(|p| format!("{scheme}/127.0.0.1:{p}"))
+        .collect()
+}
+
+/// What every drone of a launch is told, whatever its id.
+#[derive(Clone, Debug)]
+pub struct DroneFlags<'a> {
+    /// Every drone's listen endpoint, by id.
+    pub endpoints: &'a [String],
+    /// The mission.
+    pub mission: &'a MissionArgs,
+    /// Milliseconds per tick.
+    pub tick_ms: u64,
+    /// Each drone's `--max-seconds`.
+    pub max_seconds: u64,
+    /// Credentials (`--secure DIR`).
+    pub secure: Option<&'a Path>,
+    /// Open mode off loopback (`--insecure`; the namespaces' addresses are not loopback).
+    pub insecure: bool,
+}
+
+impl DroneFlags<'_> {
+    /// The `swarm-node run` options of drone `id`, reporting to `report` (without the `run` itself).
+    pub fn for_drone(&self, id: usize, report: &Path) -> Vec<String> {
+        // Two seed peers; gossip builds the rest of the mesh.
+        let seeds: Vec<String> = self
+            .endpoints
+            .iter()
+            .take(2)
+            .enumerate()
+            .filter(|&(i, _)| i != id)
+            .map(|(_, e)| e.clone())
+            .collect();
+        let mut a = vec![
+            "--id".to_string(),
+            id.to_string(),
+            "--listen".into(),
+            self.endpoints[id].clone(),
+            "--agents-expected".into(),
+            self.endpoints.len().to_string(),
+            "--tick-ms".into(),
+            self.tick_ms.to_string(),
+            "--report".into(),
+            report.display().to_string(),
+            "--max-seconds".into(),
+            self.max_seconds.to_string(),
+        ];
+        if !seeds.is_empty() {
+            a.push("--connect".into());
+            a.push(seeds.join(","));
+        }
+        if let Some(d) = self.secure {
+            a.extend(["--secure".into(), d.display().to_string()]);
+        } else if self.insecure {
+            a.push("--insecure".into());
+        }
+        a.extend(self.mission.to_args());
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_are_the_first_two_drones_but_never_oneself() {
+        let m = super::super::LaunchArgs::default_mission().mission;
+        let p = Path::new("r.json");
+        let e = loopback_endpoints(&[7000, 7001, 7002], false);
+        let f = DroneFlags {
+            endpoints: &e,
+            mission: &m,
+            tick_ms: 100,
+            max_seconds: 10,
+            secure: None,
+            insecure: false,
+        };
+        let a = f.for_drone(0, p);
+        let c = a.iter().position(|x| x == "--connect").expect("--connect");
+        assert_eq!(a[c + 1], "tcp/127.0.0.1:7001");
+        let a = f.for_drone(2, p);
+        let c = a.iter().position(|x| x == "--connect").expect("--connect");
+        assert_eq!(a[c + 1], "tcp/127.0.0.1:7000,tcp/127.0.0.1:7001");
+        assert!(!a.contains(&"--insecure".to_string()));
+    }
+
+    #[test]
+    fn secure_drones_listen_and_connect_over_tls() {
+        let m = super::super::LaunchArgs::default_mission().mission;
+        let e = loopback_endpoints(&[7000, 7001], true);
+        let f = DroneFlags {
+            endpoints: &e,
+            mission: &m,
+            tick_ms: 100,
+            max_seconds: 10,
+            secure: Some(Path::new("keys")),
+            insecure: true,
+        };
+        let a = f.for_drone(1, Path::new("r.json")).join(" ");
+        assert!(a.contains("--listen tls/127.0.0.1:7001"), "{a}");
+        assert!(a.contains("--connect tls/127.0.0.1:7000"), "{a}");
+        assert!(
+            a.contains("--secure keys") && !a.contains("--insecure"),
+            "{a}"
+        );
+    }
+}

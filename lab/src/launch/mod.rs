@@ -1,0 +1,373 @@
+//! `swarm-lab launch`: starts N drone processes on free loopback ports (or, with `--netns`, each in its
+//! own network namespace: `crate::netns`) and watches them.
+//!
+//! The launcher only starts and watches processes and reads their reports when they end; no mission data
+//! passes through it while they fly. Drones run as plain `swarm-node run`; with `--chaos` as
+//! `swarm-lab drone`, the same drone with the lab's filters and recorder in its fault seam.
+
+mod args;
+pub mod drones;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use node::drone::{DroneReport, write_json};
+
+pub use args::LaunchArgs;
+pub use drones::{Binaries, Children, DroneFlags, ZENOH_RUNTIME, free_ports, loopback_endpoints};
+
+use crate::chaos::director::{Director, Incarnation};
+use crate::chaos::{Chaos, Fault};
+use crate::netns::{DelayHow, Netns};
+use crate::summary::{Summary, summarize};
+
+/// One launch under way: where its files go, its network, and how its drones are started.
+struct Launch<'a> {
+    args: &'a LaunchArgs,
+    bins: &'a Binaries,
+    dir: PathBuf,
+    /// Declared before the children, so it is dropped (namespaces deleted) after they are killed.
+    net: Option<Netns>,
+    endpoints: Vec<String>,
+    chaos_seed: u64,
+    /// The delay the drones apply themselves (none when the kernel does it).
+    node_delay: Option<(u64, u64)>,
+    started_files: Vec<PathBuf>,
+}
+
+/// Starts the drones (found next to this executable), waits for them and summarizes.
+pub fn launch(args: &LaunchArgs) -> Result<Summary> {
+    launch_with(args, &Binaries::beside_current_exe()?)
+}
+
+/// Starts the drones from `bins`, waits for them and summarizes.
+pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
+    bins.check()?;
+    // Check the mission here once, so a bad file fails before N processes start.
+    let mission = args.mission.load()?;
+    if let Some(dir) = &args.secure {
+        let last = u16::try_from(args.agents - 1).context("--agents is too large")?;
+        node::secure::Credentials::load(dir, node::secure::Role::Drone(last))?;
+    }
+    let rounds_without_chaos = match (&args.chaos, args.compare) {
+        (Some(_), true) => {
+            let clean = LaunchArgs {
+                chaos: None,
+                compare: false,
+                report: None,
+                dir: None,
+                ..args.clone()
+            };
+            launch_with(&clean, bins)?.rounds_to_target
+        }
+        _ => None,
+    };
+    let (dir, temporary) = match &args.dir {
+        Some(d) => (d.clone(), false),
+        None => (
+            std::env::temp_dir().join(format!(
+                "swarm-launch-{}-{}",
+                std::process::id(),
+                node::drone::clock::wall_us()
+            )),
+            true,
+        ),
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut l = Launch::prepare(args, bins, dir.clone())?;
+    l.announce(mission.fingerprint);
+    let kernel_notes = l.kernel_faults()?;
+    let mut summary = l.fly(kernel_notes, mission.target)?;
+    summary.chaos.rounds_without_chaos = rounds_without_chaos.filter(|_| args.chaos.is_some());
+    if temporary {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    if let Some(p) = &args.report {
+        write_json(p, &summary)?;
+    }
+    Ok(summary)
+}
+
+impl<'a> Launch<'a> {
+    /// The network (namespaces or loopback ports) and the endpoints on it.
+    fn prepare(args: &'a LaunchArgs, bins: &'a Binaries, dir: PathBuf) -> Result<Self> {
+        let net = match args.netns {
+            true => {
+                crate::netns::cleanup_on_signal()?;
+                Some(Netns::create(args.agents)?)
+            }
+            false => None,
+        };
+        let secure = args.secure.is_some();
+        let endpoints: Vec<String> = match &net {
+            // Secure drones speak TLS on the same addresses (listen, seeds and the observer's alike).
+            Some(n) => (0..args.agents)
+                .map(|i| n.plan.endpoint(i))
+                .map(|e| match secure {
+                    true => e.replacen("tcp/", "tls/", 1),
+                    false => e,
+                })
+                .collect(),
+            None => loopback_endpoints(&free_ports(args.agents)?, secure),
+        };
+        let started_files = (0..args.agents)
+            .map(|id| dir.join(format!("started-{id}")))
+            .collect();
+        Ok(Launch {
+            args,
+            bins,
+            dir,
+            net,
+            endpoints,
+            chaos_seed: args.chaos_seed.unwrap_or(args.mission.seed),
+            node_delay: args.chaos.as_ref().and_then(Chaos::delay),
+            started_files,
+        })
+    }
+
+    /// Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any
+    /// drone starts: drone 0's address; the mission fingerprint tells this mission apart from others.
+    fn announce(&self, fingerprint: u64) {
+        let shown = &self.endpoints[0];
+        let credentials = match &self.args.secure {
+            Some(d) => format!(", credentials --secure {}", d.display()),
+            None => String::new(),
+        };
+        let place = match &self.net {
+            Some(n) => format!(" in network namespace {}", n.plan.ns(0)),
+            None => String::new(),
+        };
+        let line =
+            format!("observer endpoint: {shown}{place} (mission {fingerprint:016x}{credentials})");
+        if self.args.json {
+            eprintln!("{line}");
+        } else {
+            println!("{line}");
+        }
+    }
+
+    /// With --netns, loss and delay go into the kernel before any drone starts; a delay the kernel
+    /// cannot apply (no sch_netem, no NFQUEUE) falls back to the in-drone one. Returns what was done.
+    fn kernel_faults(&mut self) -> Result<Vec<String>> {
+        let mut notes = Vec::new();
+        let (Some(n), Some(c)) = (self.net.as_mut(), &self.args.chaos) else {
+            return Ok(notes);
+        };
+        if let Some(p) = c.loss() {
+            n.set_loss(p)?;
+            notes.push(format!(
+                "in the kernel: loss {p}% of the packets each drone sends (nftables)"
+            ));
+        }
+        if let Some((ms, j)) = c.delay() {
+            match n.set_delay(ms, j, &self.bins.lab, self.chaos_seed)? {
+                Ok(how) => {
+                    self.node_delay = None;
+                    let how = match how {
+                        DelayHow::Netem => "tc netem",
+                        DelayHow::Queue => {
+                            "NFQUEUE + delay-queue helper: this kernel has no sch_netem"
+                        }
+                    };
+                    notes.push(format!(
+                        "in the kernel: delay {ms}~{j} ms of the packets each drone sends ({how})"
+                    ));
+                }
+                Err(why) => notes.push(format!(
+                    "delay {ms}~{j} ms simulated in each receiving node: {why}"
+                )),
+            }
+        }
+        Ok(notes)
+    }
+
+    /// The program and arguments of drone `id`'s `k`-th process, and its journal.
+    fn drone_command(&self, id: usize, k: usize) -> (PathBuf, Vec<String>, PathBuf) {
+        let flags = DroneFlags {
+            endpoints: &self.endpoints,
+            mission: &self.args.mission,
+            tick_ms: self.args.tick_ms,
+            max_seconds: self.args.timeout_s,
+            secure: self.args.secure.as_deref(),
+            insecure: self.net.is_some(),
+        };
+        let report = self.dir.join(format!("drone-{id}.json"));
+        let journal = self.dir.join(format!("drone-{id}-{k}.journal"));
+        let Some(c) = &self.args.chaos else {
+            let a = std::iter::once("run".to_string())
+                .chain(flags.for_drone(id, &report))
+                .collect();
+            return (self.bins.node.clone(), a, journal);
+        };
+        let mut a = vec!["drone".to_string()];
+        a.extend(flags.for_drone(id, &report));
+        a.extend([
+            "--chaos-seed".into(),
+            self.chaos_seed.to_string(),
+            "--started-file".into(),
+            self.started_files[id].display().to_string(),
+            "--journal".into(),
+            journal.display().to_string(),
+        ]);
+        if let Some(p) = c.loss().filter(|_| self.net.is_none()) {
+            a.extend(["--chaos-loss".into(), p.to_string()]);
+        }
+        if let Some((ms, j)) = self.node_delay {
+            a.extend([
+                "--chaos-delay-ms".into(),
+                ms.to_string(),
+                "--chaos-jitter-ms".into(),
+                j.to_string(),
+            ]);
+        }
+        if let Some(p) = c.partition_arg() {
+            a.extend(["--chaos-partition".into(), p]);
+            if self.net.is_some() {
+                // The kernel cuts; the drone only measures the repair.
+                a.push("--chaos-partition-real".into());
+            }
+        }
+        (self.bins.lab.clone(), a, journal)
+    }
+
+    /// Starts drone `id`'s `k`-th process: the binary itself, or `ip netns exec <its namespace> <binary>`.
+    fn spawn(&self, id: usize, k: usize) -> Result<(Child, Incarnation)> {
+        let (program, args, journal) = self.drone_command(id, k);
+        let mut cmd = match &self.net {
+            Some(n) => {
+                let pre = n.plan.exec(id);
+                let mut c = Command::new(&pre[0]);
+                c.args(&pre[1..]).arg(&program);
+                c
+            }
+            None => Command::new(&program),
+        };
+        // A process resumed after SIGSTOP can deadlock zenoh's session teardown when every zenoh runtime
+        // is handed over to one worker thread (seen in 3 of 6 `stop` runs): stop faults keep zenoh's own
+        // threads.
+        let stops = self
+            .args
+            .chaos
+            .as_ref()
+            .is_some_and(|c| c.faults.iter().any(|f| matches!(f, Fault::Stop { .. })));
+        if stops {
+            cmd.env_remove("ZENOH_RUNTIME");
+        } else {
+            cmd.env("ZENOH_RUNTIME", ZENOH_RUNTIME);
+        }
+        cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null());
+        if std::env::var_os("RUST_LOG").is_none() {
+            // zenoh logs ~10 harmless errors when many peers stop at once; keep them out of the way.
+            cmd.env("RUST_LOG", "warn,zenoh=off");
+        }
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting drone {id} ({})", program.display()))?;
+        let inc = Incarnation {
+            id,
+            journal,
+            killed: false,
+            stopped: false,
+        };
+        Ok((child, inc))
+    }
+
+    /// Starts every drone, runs the chaos, waits for the drones' exits and summarizes their reports.
+    fn fly(mut self, kernel_notes: Vec<String>, target: f64) -> Result<Summary> {
+        let args = self.args;
+        let started = Instant::now();
+        let mut director = args.chaos.clone().map(|c| {
+            let files = self.started_files.clone();
+            let mut d = Director::new(c, self.chaos_seed, args.tick_ms, files);
+            d.applied.extend(kernel_notes);
+            d
+        });
+        let mut children = Children::default();
+        let mut procs = Vec::new();
+        for id in 0..args.agents {
+            let _ = std::fs::remove_file(self.dir.join(format!("drone-{id}.json")));
+            let (child, inc) = self.spawn(id, 0)?;
+            children.0.push(child);
+            procs.push(inc);
+        }
+        if let Some(d) = director.as_mut() {
+            d.procs = procs;
+        }
+        let exited = self.watch(&mut children, director.as_mut(), started)?;
+        drop(children);
+        // The namespaces go only once every drone in them is gone.
+        self.net = None;
+        let wall_s = started.elapsed().as_secs_f64();
+        let ids: Vec<usize> = match &director {
+            Some(d) => d.procs.iter().map(|p| p.id).collect(),
+            None => (0..args.agents).collect(),
+        };
+        let reports = self.read_reports(&ids, &exited);
+        let mut summary = summarize(args.agents, reports, target, wall_s);
+        if let (Some(d), Some(c)) = (&director, &args.chaos) {
+            d.summarize(&mut summary, &c.spec);
+        }
+        Ok(summary)
+    }
+
+    /// Polls the children until all exited (or the timeout), stepping the director; returns each
+    /// child's clean exit.
+    fn watch(
+        &self,
+        children: &mut Children,
+        mut director: Option<&mut Director>,
+        started: Instant,
+    ) -> Result<Vec<Option<bool>>> {
+        let deadline = started + Duration::from_secs(self.args.timeout_s + 5);
+        let mut exited = vec![None; children.0.len()];
+        while exited.iter().any(Option::is_none) && Instant::now() < deadline {
+            if let Some(d) = director.as_deref_mut() {
+                let mut respawn =
+                    |id: usize, kids: &mut Vec<Child>, procs: &mut Vec<Incarnation>| {
+                        let k = procs.iter().filter(|p| p.id == id).count();
+                        let (child, inc) = self
+                            .spawn(id, k)
+                            .with_context(|| format!("restarting drone {id}"))?;
+                        kids.push(child);
+                        procs.push(inc);
+                        Ok(())
+                    };
+                d.step(&mut children.0, &exited, self.net.as_ref(), &mut respawn)?;
+                exited.resize(children.0.len(), None);
+            }
+            for (i, c) in children.0.iter_mut().enumerate() {
+                if exited[i].is_none()
+                    && let Ok(Some(status)) = c.try_wait()
+                {
+                    exited[i] = Some(status.success());
+                }
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok(exited)
+    }
+
+    /// The reports of the processes that exited cleanly (`ids[i]`: child `i`'s drone).
+    fn read_reports(&self, ids: &[usize], exited: &[Option<bool>]) -> Vec<DroneReport> {
+        let mut reports = Vec::new();
+        for (i, id) in ids.iter().enumerate() {
+            if exited.get(i).copied().flatten() != Some(true) {
+                continue;
+            }
+            let p = self.dir.join(format!("drone-{id}.json"));
+            match read_report(&p) {
+                Ok(r) => reports.push(r),
+                Err(e) => tracing::warn!(drone = id, "no readable report: {e:#}"),
+            }
+        }
+        reports
+    }
+}
+
+/// Reads one drone's JSON report.
+pub fn read_report(p: &Path) -> Result<DroneReport> {
+    let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_slice(&bytes).with_context(|| format!("{}: not a drone report", p.display()))
+}

@@ -1,0 +1,67 @@
+//! `swarm-lab`: launches swarms of `swarm-node` drones on this machine, injects faults, attacks and
+//! measures them.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use swarm_lab::{bench, delay_queue, drone, inject, launch, summary};
+
+/// The lab around a peer-to-peer swarm of search drones: launch, chaos, intruders, benchmarks.
+///
+/// With no command it launches the bundled mission: 4 drones on the thesis's default map with the
+/// bundled policy, on loopback.
+#[derive(Parser)]
+#[command(name = "swarm-lab", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Start N drones as separate processes on free loopback ports (or in network namespaces), wait, and
+    /// summarize.
+    Launch(Box<launch::LaunchArgs>),
+    /// Run one drone as `swarm-node run` does, with in-drone faults (the launcher's `--chaos`).
+    Drone(Box<drone::DroneArgs>),
+    /// Measure the swarm runtime: parity with the simulator, bytes, latency, CPU, swarm sizes.
+    Bench(bench::BenchArgs),
+    /// Publish every kind of bad input into a mission (for testing the drones' defences).
+    Inject(Box<inject::InjectArgs>),
+    /// Summarize the JSON reports drones wrote with `swarm-node run --report` (e.g. from containers).
+    Summary(summary::SummaryArgs),
+    /// Delay the packets of netfilter queue 0 (`launch --netns` without sch_netem; needs root).
+    #[command(hide = true)]
+    DelayQueue(delay_queue::DelayQueueArgs),
+}
+
+fn print(s: &summary::Summary, json: bool) -> bool {
+    if json {
+        println!("{}", serde_json::to_string_pretty(s).unwrap_or_default());
+    } else {
+        summary::print_summary(s);
+    }
+    s.success
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    node::init_logging();
+    let result = match cli.command {
+        Some(Cmd::Launch(a)) => launch::launch(&a).map(|s| print(&s, a.json)),
+        Some(Cmd::Drone(a)) => drone::drone(*a).map(|r| r.success),
+        Some(Cmd::Bench(a)) => bench::bench(&a).map(|()| true),
+        Some(Cmd::Inject(a)) => node::tokio_main(inject::inject(*a)).map(|()| true),
+        Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| print(&s, a.json)),
+        Some(Cmd::DelayQueue(a)) => delay_queue::delay_queue(&a).map(|()| true),
+        None => launch::launch(&launch::LaunchArgs::default_mission()).map(|s| print(&s, false)),
+    };
+    match result {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

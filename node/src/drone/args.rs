@@ -1,0 +1,153 @@
+//! The options of one drone process (`swarm-node run`), checked before anything starts.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use crate::mission::MissionArgs;
+
+/// The longest duration any millisecond option may name: one day. Longer ones are surely a mistake,
+/// and `Instant + Duration` overflows for values near `u64::MAX`.
+pub const MAX_MS: u64 = 86_400_000;
+
+/// The longest `--max-seconds`: one day.
+pub const MAX_SECONDS: u64 = MAX_MS / 1000;
+
+fn ms(s: &str) -> Result<u64, String> {
+    bounded(s, 1, MAX_MS, "milliseconds")
+}
+
+fn ms_or_zero(s: &str) -> Result<u64, String> {
+    bounded(s, 0, MAX_MS, "milliseconds")
+}
+
+fn seconds(s: &str) -> Result<u64, String> {
+    bounded(s, 1, MAX_SECONDS, "seconds")
+}
+
+/// Parses a whole number within `lo..=hi` (`unit` names it in the message).
+pub fn bounded(s: &str, lo: u64, hi: u64, unit: &str) -> Result<u64, String> {
+    let v: u64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number of {unit}"))?;
+    if !(lo..=hi).contains(&v) {
+        return Err(format!("{v} {unit} is outside {lo}..={hi}"));
+    }
+    Ok(v)
+}
+
+/// Options of one drone process.
+#[derive(Args, Clone, Debug)]
+pub struct RunArgs {
+    /// This drone's id (unique within the mission).
+    #[arg(long, env = "SWARM_ID")]
+    pub id: u16,
+    /// Zenoh endpoint to listen on, an explicit address such as tcp/127.0.0.1:7503.
+    #[arg(long, env = "SWARM_LISTEN")]
+    pub listen: String,
+    /// Seed peers to connect to (comma-separated or repeated), e.g. tcp/127.0.0.1:7500.
+    #[arg(long, value_delimiter = ',', env = "SWARM_CONNECT")]
+    pub connect: Vec<String>,
+    /// The mission.
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Milliseconds per tick (one move per tick).
+    #[arg(long, default_value_t = 100, value_parser = ms, env = "SWARM_TICK_MS")]
+    pub tick_ms: u64,
+    /// Drones in the swarm, this one included: wait until the others are seen (or --wait-ms passes).
+    #[arg(long, default_value_t = 1, env = "SWARM_AGENTS_EXPECTED")]
+    pub agents_expected: usize,
+    /// Longest wait for the expected peers before moving anyway, ms.
+    #[arg(long, default_value_t = 10_000, value_parser = ms_or_zero, env = "SWARM_WAIT_MS")]
+    pub wait_ms: u64,
+    /// A peer not heard for this long is no longer live and its claim lapses, ms (also zenoh's lease);
+    /// at least one tick.
+    #[arg(long, default_value_t = 1000, value_parser = ms, env = "SWARM_LEASE_MS")]
+    pub lease_ms: u64,
+    /// Publish a digest of the searched set every this many rounds.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    pub digest_every: u32,
+    /// Ticks a done drone keeps listening (without moving) at least, even once every peer holds its map
+    /// (or is gone for a few leases); it stops anyway after ten times as many ticks (or two grace
+    /// periods of 5 leases, if longer) without that confirmation.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(..=100_000))]
+    pub linger_ticks: u32,
+    /// Stop after this many seconds whatever happens (a safety net for tests and launchers); a drone
+    /// stuck past it (before its first tick, say) is ended 10 s later by a watchdog, exit code 3.
+    #[arg(long, value_parser = seconds, env = "SWARM_MAX_SECONDS")]
+    pub max_seconds: Option<u64>,
+    /// Write this drone's JSON report here.
+    #[arg(long, env = "SWARM_REPORT")]
+    pub report: Option<PathBuf>,
+    /// Secure mode: mutual TLS and access control with the credentials in DIR (from `swarm-node keys`):
+    /// DIR/ca.pem, DIR/roster.json and DIR/drone-<id>/. Endpoints are then tls/ADDRESS:PORT.
+    #[arg(long, value_name = "DIR", env = "SWARM_SECURE")]
+    pub secure: Option<PathBuf>,
+    /// Allow open (unauthenticated) mode on a non-loopback address. Without it the drone refuses,
+    /// because anyone who can reach the address could steer the mission.
+    #[arg(long, conflicts_with = "secure", env = "SWARM_INSECURE")]
+    pub insecure: bool,
+}
+
+impl RunArgs {
+    /// Checks what the parsers alone cannot: options that must agree with each other.
+    pub fn validate(&self) -> Result<()> {
+        if self.lease_ms < self.tick_ms {
+            bail!(
+                "--lease-ms {} is shorter than one tick (--tick-ms {}): every peer would lapse between two of its states",
+                self.lease_ms,
+                self.tick_ms
+            );
+        }
+        if self.agents_expected == 0 {
+            bail!("--agents-expected must be at least 1 (this drone)");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn parse(extra: &[&str]) -> Result<RunArgs, clap::Error> {
+        let base = ["swarm-node", "--id", "0", "--listen", "tcp/127.0.0.1:7500"];
+        Cli::try_parse_from(base.iter().chain(extra)).map(|c| c.run)
+    }
+
+    #[test]
+    fn zero_and_huge_durations_are_refused_up_front() {
+        assert!(parse(&[]).is_ok());
+        for bad in [
+            &["--tick-ms", "0"][..],
+            &["--lease-ms", "0"],
+            &["--max-seconds", "18446744073709551615"],
+            &["--max-seconds", "0"],
+            &["--wait-ms", "18446744073709551615"],
+            &["--tick-ms", "-1"],
+            &["--digest-every", "0"],
+        ] {
+            let e = parse(bad)
+                .err()
+                .unwrap_or_else(|| panic!("{bad:?} accepted"));
+            assert_eq!(e.exit_code(), 2, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn a_lease_shorter_than_a_tick_is_refused() {
+        let a = parse(&["--tick-ms", "200", "--lease-ms", "100"]).expect("parses");
+        let e = a.validate().expect_err("a lease shorter than a tick");
+        assert!(e.to_string().contains("--lease-ms 100"), "{e}");
+        let a = parse(&["--tick-ms", "100", "--lease-ms", "100"]).expect("parses");
+        assert!(a.validate().is_ok());
+    }
+}

@@ -1,0 +1,113 @@
+//! The mission: tick in phase with the wall clock, merge what arrives, stop when the map is safe.
+
+use std::time::{Duration, Instant};
+
+use tokio::sync::mpsc;
+use tracing::{debug, info, warn};
+
+use super::Drone;
+use super::barrier::until;
+use super::clock::wall_us;
+use super::transport::Event;
+
+/// Where the mission loop is: how long it has been done, and whether it saw the peers confirm.
+#[derive(Default)]
+struct Done {
+    linger: u32,
+    synced: bool,
+}
+
+impl Drone<'_> {
+    /// Flies until the stopping rule or `deadline`; returns why it stopped and the snapshot replies it
+    /// merged after a rejoin.
+    pub(super) async fn fly(
+        &mut self,
+        events: &mut mpsc::Receiver<Event>,
+        deadline: Option<Instant>,
+    ) -> (&'static str, u32) {
+        // Tick in phase with the wall clock (at multiples of --tick-ms), so drones sharing a clock decide
+        // together, as in the simulator's round: everyone observes, then everyone moves.
+        let tick = self.args.tick_ms;
+        let phase = Duration::from_micros(tick * 1000 - wall_us() % (tick * 1000));
+        let mut ticker = tokio::time::interval_at(
+            tokio::time::Instant::now() + phase,
+            Duration::from_millis(tick),
+        );
+        ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut done = Done::default();
+        let mut replies = 0;
+        loop {
+            let due = self.shell.next_due();
+            tokio::select! {
+                _ = ticker.tick() => {
+                    replies += self.tick().await;
+                    if let Some(why) = self.stop(&mut done) {
+                        return (why, replies);
+                    }
+                    if deadline.is_some_and(|d| Instant::now() >= d) {
+                        warn!("deadline reached; stopping");
+                        return ("deadline", replies);
+                    }
+                }
+                Some(ev) = events.recv() => self.event(ev).await,
+                _ = until(due), if due.is_some() => self.release_held(),
+            }
+        }
+    }
+
+    /// One tick of the core: publish its messages; after a rejoin, catch up. Returns snapshot replies.
+    async fn tick(&mut self) -> u32 {
+        let t = self.core.tick(self.clock.ms());
+        for m in &t.out {
+            self.shell.publish(&self.transport, m).await;
+        }
+        self.shell.after_tick(&self.core, &t);
+        let mut replies = 0;
+        if t.rejoined {
+            // Hung past the lease: the peers presumed this drone dead. It has announced itself
+            // again; it catches up from their snapshots before its next move.
+            warn!("presumed dead by the peers (hung past the lease); rejoining");
+            replies = self.catch_up().await;
+        }
+        debug!(round = self.core.round(), action = ?t.action, found = self.core.found(), "tick");
+        replies
+    }
+
+    /// The stopping rule, checked after each tick: why to stop now, if so.
+    ///
+    /// Stop once the core says no cell would leave with this drone or be missed by it (every peer done
+    /// with the same map, or unheard for a few leases: see `DroneCore::may_stop`), after at least
+    /// --linger-ticks ticks; in any case once done for ten times that or twice the grace, whichever is
+    /// longer, so a peer that never answers cannot hold this drone forever (--max-seconds stays the
+    /// last resort).
+    fn stop(&mut self, done: &mut Done) -> Option<&'static str> {
+        if !self.core.is_done() {
+            return None;
+        }
+        done.linger += 1;
+        let now = self.clock.ms();
+        let check = self.core.stop_check(now);
+        if let Some(r) = check.filter(|_| !done.synced) {
+            info!(
+                ticks_done = done.linger,
+                why = r.name(),
+                "every peer holds this map or is gone; stopping"
+            );
+        }
+        done.synced = check.is_some();
+        let linger = self.args.linger_ticks;
+        let cap_ms = (u64::from(linger) * 10 * self.args.tick_ms)
+            .max(2 * self.args.lease_ms * coordinator_free::drone::STOP_GRACE_LEASES);
+        if let Some(r) = check.filter(|_| done.linger > linger) {
+            return Some(r.name());
+        }
+        if self.core.done_for(now).is_some_and(|d| d >= cap_ms) {
+            warn!(
+                live = self.core.live_peers(now),
+                "peers still unconfirmed after {cap_ms} ms done; stopping anyway"
+            );
+            return Some("cap");
+        }
+        None
+    }
+}

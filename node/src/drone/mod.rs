@@ -1,0 +1,263 @@
+//! One drone: a thin tokio + zenoh shell around `coordinator_free::drone::DroneCore`.
+//!
+//! One task owns the core and does everything but the network's own work: ticks, merges, snapshot
+//! answers. Zenoh's callbacks queue what arrives ([`transport`]); a thread publishes what leaves; the
+//! fault seam ([`crate::faults`]) sits between arrival and the core.
+
+pub mod args;
+mod barrier;
+pub mod clock;
+mod mission_loop;
+pub mod report;
+pub mod shell;
+pub mod transport;
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use coordinator_free::drone::{DroneConfig, DroneCore};
+use tracing::{info, warn};
+
+pub use args::RunArgs;
+pub use report::{DroneReport, DropCounts, write_json};
+
+use crate::faults::Faults;
+use crate::mission::Mission;
+use crate::secure::{Credentials, Role, Security};
+use clock::{Stopwatch, cpu_ms, wall_us};
+use shell::Shell;
+use transport::{Event, Transport, zenoh_config};
+
+/// How long past `--max-seconds` a stuck drone process is ended by its watchdog (exit code 3); the
+/// normal deadline check stops a ticking drone sooner, with its report.
+const WATCHDOG_SLACK: Duration = Duration::from_secs(10);
+
+/// A drone in flight: the core, the node's bookkeeping and the network.
+struct Drone<'a> {
+    args: &'a RunArgs,
+    core: DroneCore,
+    shell: Shell,
+    transport: Transport,
+    clock: Stopwatch,
+}
+
+/// How a mission went, beyond what the core knows.
+struct Flown {
+    wait_ms: u64,
+    mission_ms: u64,
+    late_join: bool,
+    snapshot_replies: u32,
+    stopped_by: &'static str,
+}
+
+/// Runs one drone until its mission ends, with `faults` in its fault seam; writes its report.
+pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> {
+    args.validate()?;
+    let started = Instant::now();
+    let deadline = args.max_seconds.map(|s| started + Duration::from_secs(s));
+    start_watchdog(&args);
+    let mission = args.mission.load()?;
+    let fp = mission.fingerprint;
+    // Later starts get greater incarnations; the pid tells apart two starts in one millisecond.
+    let incarnation = (wall_us() / 1000) << 16 | (std::process::id() as u64 & 0xffff);
+    let core = DroneCore::new(
+        config(&args, &mission, incarnation),
+        mission.grid.clone(),
+        mission.policy.clone(),
+    );
+    info!(
+        id = args.id,
+        mission = %format!("{fp:016x}"),
+        heatmap = %mission.heatmap_name,
+        policy = %mission.policy_name,
+        spawn = %format!("{},{}", mission.spawn.x, mission.spawn.y),
+        "starting drone"
+    );
+    let zcfg = session_config(&args, fp)?;
+    let (transport, mut events) = Transport::open(zcfg, fp, args.id, incarnation).await?;
+    let mut drone = Drone {
+        args: &args,
+        core,
+        shell: Shell::new(args.tick_ms, faults),
+        transport,
+        clock: Stopwatch::start(),
+    };
+    let late_join = drone.barrier(&mut events).await;
+    let wait_ms = started.elapsed().as_millis() as u64;
+    // A late joiner (some peer is past waiting) catches up from the others' snapshots before its first
+    // move (the replies take a few ms; the query gives up after 500 ms).
+    let mut snapshot_replies = 0;
+    if late_join {
+        snapshot_replies += drone.catch_up().await;
+    }
+    let mission_start = Instant::now();
+    let (stopped_by, replies) = drone.fly(&mut events, deadline).await;
+    let flown = Flown {
+        wait_ms,
+        mission_ms: mission_start.elapsed().as_millis() as u64,
+        late_join,
+        snapshot_replies: snapshot_replies + replies,
+        stopped_by,
+    };
+    let report = drone.report(&mission, &flown);
+    if let Some(path) = args.report.clone() {
+        let r = report.clone();
+        tokio::task::spawn_blocking(move || write_json(&path, &r))
+            .await
+            .context("the report writer")??;
+    }
+    drone.transport.close().await;
+    Ok(report)
+}
+
+/// The core's configuration for drone `args.id` of `mission`.
+fn config(args: &RunArgs, mission: &Mission, incarnation: u64) -> DroneConfig {
+    DroneConfig {
+        id: args.id,
+        incarnation,
+        mission: mission.fingerprint,
+        spawn: mission.spawn,
+        target_found: mission.target,
+        cap_rounds: mission.cap_rounds,
+        lease_ms: args.lease_ms,
+        digest_every: args.digest_every,
+        battery: mission.battery,
+    }
+}
+
+/// The zenoh configuration of this drone: its listen address, its seeds (never itself), its security.
+fn session_config(args: &RunArgs, fp: u64) -> Result<zenoh::Config> {
+    let connect: Vec<String> = args
+        .connect
+        .iter()
+        .filter(|c| **c != args.listen)
+        .cloned()
+        .collect();
+    let security = match &args.secure {
+        Some(dir) => Security::Mutual {
+            creds: Credentials::load(dir, Role::Drone(args.id))?,
+            acl: Some(fp),
+        },
+        None => Security::Open {
+            insecure: args.insecure,
+        },
+    };
+    zenoh_config(
+        std::slice::from_ref(&args.listen),
+        &connect,
+        args.lease_ms,
+        &security,
+    )
+}
+
+/// The loop checks the deadline once per tick; a drone stuck before its first tick, or a zenoh call
+/// that never returns, would outlive it. This thread, outside tokio and zenoh, cannot.
+fn start_watchdog(args: &RunArgs) {
+    let Some(s) = args.max_seconds else { return };
+    let id = args.id;
+    std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_secs(s) + WATCHDOG_SLACK);
+        tracing::error!(
+            id,
+            "still running {WATCHDOG_SLACK:?} after --max-seconds {s}: exiting"
+        );
+        std::process::exit(3);
+    });
+}
+
+impl Drone<'_> {
+    /// Queries every peer's snapshot and merges the replies; returns how many arrived.
+    async fn catch_up(&mut self) -> u32 {
+        let replies = self.transport.snapshots(self.core.config().mission).await;
+        let now = self.clock.ms();
+        for (key, bytes) in &replies {
+            self.shell.deliver(&mut self.core, key, bytes, now);
+        }
+        replies.len() as u32
+    }
+
+    /// Handles one inbound event.
+    async fn event(&mut self, ev: Event) {
+        let now = self.clock.ms();
+        self.shell
+            .event(&mut self.core, &self.transport, ev, now)
+            .await;
+    }
+
+    /// Hands the samples the fault seam held and that are now due to the core.
+    fn release_held(&mut self) {
+        let now = self.clock.ms();
+        self.shell.release_due(&mut self.core, now);
+    }
+
+    /// The drone's report at the end of its mission.
+    fn report(&self, mission: &Mission, f: &Flown) -> DroneReport {
+        let (core, shell) = (&self.core, &self.shell);
+        let fp = mission.fingerprint;
+        let report = DroneReport {
+            id: self.args.id,
+            incarnation: core.config().incarnation,
+            mission: format!("{fp:016x}"),
+            success: core.found() >= mission.target,
+            found: core.found(),
+            rounds: core.round(),
+            rounds_to_target: core.reached_round(),
+            first_tick: shell.first_tick,
+            reached_tick: shell.reached_tick,
+            moves: core.moves(),
+            searched_cells: core.map().searched_count(),
+            searched_hash: format!("{:016x}", core.map().searched_hash()),
+            map_hash: format!("{:016x}", core.map().hash()),
+            landings: core
+                .map()
+                .drone_counts()
+                .iter()
+                .map(|d| (d.drone, d.visits.iter().map(|v| v.count).sum()))
+                .collect(),
+            messages_sent: shell.messages_sent,
+            bytes_sent: shell.bytes_sent,
+            messages_received: shell.messages_received,
+            bytes_received: shell.bytes_received,
+            dropped: DropCounts::new(
+                core.dropped(),
+                self.transport.overflow() + shell.held_overflow,
+            ),
+            late_join: f.late_join,
+            snapshot_replies: f.snapshot_replies,
+            rejoins: core.rejoins(),
+            faults: shell.faults.report(),
+            searched_bits: core
+                .map()
+                .bits()
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect(),
+            peers_seen: shell.seen.len(),
+            peers_live_at_end: core.live_peers(self.clock.ms()),
+            stopped_by: f.stopped_by.to_string(),
+            wait_ms: f.wait_ms,
+            mission_ms: f.mission_ms,
+            cpu_ms: cpu_ms(),
+            sent_at: shell.sent_at.items.clone(),
+            merged_at: shell.merged_at.items.clone(),
+            traces_dropped: shell.sent_at.dropped + shell.merged_at.dropped,
+        };
+        info!(
+            success = report.success,
+            found = report.found,
+            rounds = report.rounds,
+            rounds_to_target = ?report.rounds_to_target,
+            moves = report.moves,
+            dropped = report.dropped.total(),
+            "mission over"
+        );
+        if report.traces_dropped > 0 {
+            warn!(
+                kept = shell::TRACE,
+                dropped = report.traces_dropped,
+                "latency traces full"
+            );
+        }
+        report
+    }
+}

@@ -1,0 +1,253 @@
+//! The node's bookkeeping around the core: what came in and went out, the latency traces, the samples
+//! the fault seam holds back, and the tick numbers on the swarm's clock.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::{Duration, Instant};
+
+use coordinator_free::drone::{DroneCore, Tick};
+use swarm_proto::{Body, Envelope, topics};
+use tracing::{info, warn};
+
+use super::clock::wall_us;
+use super::transport::{Event, Transport};
+use crate::faults::{Fate, Faults};
+
+/// Samples the fault seam may hold at once; more are dropped and counted as overflow.
+const HELD: usize = 8192;
+
+/// Entries each latency trace keeps; later ones are counted, not kept.
+pub const TRACE: usize = 50_000;
+
+/// Logs a warning at most once a second, counting what it held back.
+#[derive(Default)]
+struct WarnLimiter {
+    last: Option<Instant>,
+    suppressed: u64,
+}
+
+impl WarnLimiter {
+    fn warn(&mut self, what: &str) {
+        if self
+            .last
+            .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
+        {
+            warn!(
+                suppressed = self.suppressed,
+                "dropped network input: {what}"
+            );
+            self.last = Some(Instant::now());
+            self.suppressed = 0;
+        } else {
+            self.suppressed += 1;
+        }
+    }
+}
+
+/// A log that keeps its first `cap` entries and counts the rest.
+#[derive(Debug)]
+pub struct BoundedLog<T> {
+    /// The kept entries, oldest first.
+    pub items: Vec<T>,
+    /// Entries not kept.
+    pub dropped: u64,
+    cap: usize,
+}
+
+impl<T> BoundedLog<T> {
+    /// An empty log keeping at most `cap` entries.
+    pub fn new(cap: usize) -> Self {
+        BoundedLog {
+            items: Vec::new(),
+            dropped: 0,
+            cap,
+        }
+    }
+
+    /// Keeps `t` if there is room, else counts it.
+    pub fn push(&mut self, t: T) {
+        if self.items.len() < self.cap {
+            self.items.push(t);
+        } else {
+            self.dropped += 1;
+        }
+    }
+}
+
+/// The node's bookkeeping around one core.
+pub struct Shell {
+    limiter: WarnLimiter,
+    /// Distinct peers seen.
+    pub seen: BTreeSet<u16>,
+    /// Messages published.
+    pub messages_sent: u64,
+    /// Payload bytes published.
+    pub bytes_sent: u64,
+    /// Messages received (and not lost to the fault seam).
+    pub messages_received: u64,
+    /// Payload bytes received.
+    pub bytes_received: u64,
+    /// Its searched deltas: (seq, wall-clock microseconds when published).
+    pub sent_at: BoundedLog<(u32, u64)>,
+    /// Deltas merged from others: (sender, seq, wall-clock microseconds when merged).
+    pub merged_at: BoundedLog<(u16, u32, u64)>,
+    /// Samples the seam holds: (due, arrival number) -> (key, payload).
+    held: BTreeMap<(Instant, u64), (String, Vec<u8>)>,
+    arrivals: u64,
+    /// Samples dropped because `held` was full.
+    pub held_overflow: u64,
+    /// The fault seam.
+    pub faults: Box<dyn Faults>,
+    tick_ms: u64,
+    /// First mission tick on the swarm's clock.
+    pub first_tick: Option<u64>,
+    /// Tick at which the merged map first showed the target.
+    pub reached_tick: Option<u64>,
+}
+
+impl Shell {
+    /// Bookkeeping for a drone ticking every `tick_ms`, with `faults` in its seam.
+    pub fn new(tick_ms: u64, faults: Box<dyn Faults>) -> Self {
+        Shell {
+            limiter: WarnLimiter::default(),
+            seen: BTreeSet::new(),
+            messages_sent: 0,
+            bytes_sent: 0,
+            messages_received: 0,
+            bytes_received: 0,
+            sent_at: BoundedLog::new(TRACE),
+            merged_at: BoundedLog::new(TRACE),
+            held: BTreeMap::new(),
+            arrivals: 0,
+            held_overflow: 0,
+            faults,
+            tick_ms: tick_ms.max(1),
+            first_tick: None,
+            reached_tick: None,
+        }
+    }
+
+    /// Bookkeeping after a tick: the swarm clock's tick numbers, then the seam's hook.
+    pub fn after_tick(&mut self, core: &DroneCore, t: &Tick) {
+        // Ticks fire at multiples of --tick-ms of the shared wall clock: rounding names this one.
+        let now = (wall_us() / 1000 + self.tick_ms / 2) / self.tick_ms;
+        self.first_tick.get_or_insert(now);
+        if core.reached_round().is_some() {
+            self.reached_tick.get_or_insert(now);
+        }
+        self.faults.after_tick(core, t);
+    }
+
+    /// Publishes `m` (counted, its searched deltas traced).
+    pub async fn publish(&mut self, transport: &Transport, m: &Envelope) {
+        let bytes = m.encode();
+        self.messages_sent += 1;
+        self.bytes_sent += bytes.len() as u64;
+        if let Body::Searched(s) = &m.body {
+            self.sent_at.push((s.seq, wall_us()));
+        }
+        transport.put(m.body.kind(), bytes).await;
+    }
+
+    /// When the earliest held sample is due.
+    pub fn next_due(&self) -> Option<Instant> {
+        self.held.keys().next().map(|&(due, _)| due)
+    }
+
+    /// Hands every held sample that is due to the core, earliest first.
+    pub fn release_due(&mut self, core: &mut DroneCore, now: u64) {
+        while let Some(e) = self.held.first_entry() {
+            if e.key().0 > Instant::now() {
+                break;
+            }
+            let (key, bytes) = e.remove();
+            self.deliver(core, &key, &bytes, now);
+        }
+    }
+
+    /// Handles one inbound event.
+    pub async fn event(&mut self, core: &mut DroneCore, t: &Transport, ev: Event, now: u64) {
+        let fp = core.config().mission;
+        match ev {
+            Event::Msg(key, bytes) => match self.faults.arrival(&key, &bytes) {
+                Fate::Deliver => self.deliver(core, &key, &bytes, now),
+                Fate::Drop => {}
+                Fate::HoldUntil(due) if self.held.len() < HELD => {
+                    self.held.insert((due, self.arrivals), (key, bytes));
+                    self.arrivals += 1;
+                }
+                Fate::HoldUntil(_) => self.held_overflow += 1,
+            },
+            Event::Alive(key) => self.alive(core, &key, now),
+            Event::Gone(key) => {
+                if let Some((id, inc)) = topics::parse_alive(fp, &key) {
+                    info!(peer = id, "peer left");
+                    core.peer_gone(id, inc);
+                }
+            }
+            Event::Query(q) => {
+                let snap = core.snapshot(now).encode();
+                // Under our own key, the one the access control lets this drone answer on.
+                t.reply(q, topics::snapshot(fp, core.config().id).to_string(), snap)
+                    .await;
+            }
+        }
+    }
+
+    /// Decodes a sample and merges it, unless the seam discards it.
+    pub fn deliver(&mut self, core: &mut DroneCore, key: &str, bytes: &[u8], now: u64) {
+        self.messages_received += 1;
+        self.bytes_received += bytes.len() as u64;
+        let env = match core.decode_from(key, bytes) {
+            Ok(env) => env,
+            Err(e) => return self.limiter.warn(&e.to_string()),
+        };
+        if !self.faults.admit(core, &env) {
+            return;
+        }
+        let delta = match &env.body {
+            Body::Searched(s) => Some((env.header.sender, s.seq)),
+            _ => None,
+        };
+        match core.handle(env, now) {
+            Ok(()) => {
+                if let Some((sender, seq)) = delta.filter(|&(s, _)| s != core.config().id) {
+                    self.merged_at.push((sender, seq, wall_us()));
+                }
+            }
+            Err(e) => self.limiter.warn(&e.to_string()),
+        }
+    }
+
+    fn alive(&mut self, core: &mut DroneCore, key: &str, now: u64) {
+        let fp = core.config().mission;
+        match topics::parse_alive(fp, key) {
+            Some((id, inc)) if id != core.config().id || inc != core.config().incarnation => {
+                match core.peer_alive(id, inc, now) {
+                    Ok(()) => {
+                        if self.seen.insert(id) {
+                            info!(peer = id, "peer joined");
+                        }
+                    }
+                    Err(e) => self.limiter.warn(&format!("liveliness of drone {id}: {e}")),
+                }
+            }
+            Some(_) => {}
+            None => self.limiter.warn(&format!("liveliness key {key:?}")),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bounded_log_keeps_the_first_entries_and_counts_the_rest() {
+        let mut l = BoundedLog::new(3);
+        for i in 0..10 {
+            l.push(i);
+        }
+        assert_eq!(l.items, vec![0, 1, 2]);
+        assert_eq!(l.dropped, 7);
+    }
+}

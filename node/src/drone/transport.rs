@@ -1,0 +1,334 @@
+//! The drone's zenoh side: the configuration, the session, its subscriptions, and the publishing thread.
+//!
+//! Zenoh callbacks only copy bytes into a bounded queue (they run on zenoh's threads and must stay
+//! short). Publishes and query replies go to a thread of their own through a bounded channel: a put
+//! under `CongestionControl::Block` may wait for room, and must not stall the drone's one async worker.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use anyhow::{Result, anyhow, bail};
+use swarm_proto::topics;
+use tokio::sync::mpsc;
+use tracing::warn;
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
+use zenoh::query::{ConsolidationMode, Query, QueryTarget};
+use zenoh::sample::SampleKind;
+
+use crate::secure::{Security, access_control, tls_link};
+
+/// Inbound events the zenoh callbacks queue for the drone's task.
+pub const INBOX: usize = 8192;
+
+/// Outbound messages queued for the publishing thread before the drone's task waits for room.
+const OUTBOX: usize = 1024;
+
+/// What the zenoh callbacks hand to the drone's task.
+pub enum Event {
+    /// A data sample: the key it came under and its payload.
+    Msg(String, Vec<u8>),
+    /// A liveliness token appeared.
+    Alive(String),
+    /// A liveliness token went away.
+    Gone(String),
+    /// A snapshot query to answer.
+    Query(Query),
+}
+
+/// What the drone's task hands to the publishing thread.
+enum Outbound {
+    /// Publish on this drone's publisher of a message kind.
+    Put(&'static str, Vec<u8>),
+    /// Answer a snapshot query under this key.
+    Reply(Query, String, Vec<u8>),
+}
+
+/// Refuses listen endpoints that would expose the drone on every interface.
+pub fn check_endpoint(e: &str) -> Result<()> {
+    if crate::secure::endpoint_ip(e)?.is_unspecified() {
+        bail!(
+            "endpoint {e:?} listens on every interface; give an explicit address such as 127.0.0.1"
+        );
+    }
+    Ok(())
+}
+
+/// The zenoh configuration of the working peer-to-peer setup: explicit listen address, seed peers,
+/// gossip, multicast scouting off; in secure mode, mutual TLS and the mission's access control.
+pub fn zenoh_config(
+    listen: &[String],
+    connect: &[String],
+    lease_ms: u64,
+    security: &Security,
+) -> Result<zenoh::Config> {
+    for e in listen {
+        check_endpoint(e)?;
+    }
+    security.check_endpoints(listen)?;
+    security.check_endpoints(connect)?;
+    let mut link = serde_json::json!({ "tx": { "lease": lease_ms, "keep_alive": 4 } });
+    let mut cfg = serde_json::json!({
+        "mode": "peer",
+        "listen": { "endpoints": listen },
+        "connect": {
+            "endpoints": connect,
+            "retry": { "period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2 }
+        },
+        "scouting": {
+            "delay": 50,
+            "multicast": { "enabled": false },
+            "gossip": {
+                "enabled": true,
+                "multihop": false,
+                "autoconnect_strategy": { "peer": { "to_router": "always", "to_peer": "greater-zid" } }
+            }
+        },
+    });
+    if let Security::Mutual { creds, acl } = security {
+        if let (Some(l), serde_json::Value::Object(tls)) = (link.as_object_mut(), tls_link(creds)) {
+            l.extend(tls);
+        }
+        if let Some(mission) = acl {
+            cfg["access_control"] = access_control(*mission, creds.roster.agents);
+        }
+    }
+    cfg["transport"] = serde_json::json!({ "link": link });
+    zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| anyhow!("zenoh config: {e}"))
+}
+
+/// One drone's open session: inbound events, the outbox, and the declarations that keep them flowing.
+pub struct Transport {
+    session: zenoh::Session,
+    /// Inbound events dropped because `events` was full.
+    overflow: Arc<AtomicU64>,
+    outbox: mpsc::Sender<Outbound>,
+    publishing: std::thread::JoinHandle<()>,
+    _declared: Declared,
+}
+
+/// The declarations that must live as long as the session is used.
+struct Declared {
+    _data: zenoh::pubsub::Subscriber<()>,
+    _liveliness: zenoh::pubsub::Subscriber<()>,
+    _snapshots: zenoh::query::Queryable<()>,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+/// Counts a full inbox instead of waiting: callbacks run on zenoh's threads.
+fn queue(tx: &mpsc::Sender<Event>, overflow: &AtomicU64, ev: Event) {
+    if tx.try_send(ev).is_err() {
+        overflow.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+impl Transport {
+    /// Opens the session of drone `id` (incarnation `incarnation`) in mission `fp` and declares its
+    /// subscriptions, snapshot queryable, liveliness token and publishers; returns it with its inbound
+    /// events, in arrival order.
+    pub async fn open(
+        cfg: zenoh::Config,
+        fp: u64,
+        id: u16,
+        incarnation: u64,
+    ) -> Result<(Transport, mpsc::Receiver<Event>)> {
+        let z = |what: &'static str| move |e: zenoh::Error| anyhow!("{what}: {e}");
+        let session = zenoh::open(cfg).await.map_err(z("opening zenoh"))?;
+        let (tx, events) = mpsc::channel::<Event>(INBOX);
+        let overflow = Arc::new(AtomicU64::new(0));
+        let (data_tx, data_over) = (tx.clone(), overflow.clone());
+        let data = session
+            .declare_subscriber(topics::all(fp))
+            .callback(move |s| {
+                let key = s.key_expr().as_str().to_string();
+                let ev = Event::Msg(key, s.payload().to_bytes().into_owned());
+                queue(&data_tx, &data_over, ev);
+            })
+            .await
+            .map_err(z("subscribing"))?;
+        let (live_tx, live_over) = (tx.clone(), overflow.clone());
+        let liveliness = session
+            .liveliness()
+            .declare_subscriber(topics::alive_all(fp))
+            .history(true)
+            .callback(move |s| {
+                let key = s.key_expr().as_str().to_string();
+                let ev = match s.kind() {
+                    SampleKind::Put => Event::Alive(key),
+                    SampleKind::Delete => Event::Gone(key),
+                };
+                queue(&live_tx, &live_over, ev);
+            })
+            .await
+            .map_err(z("liveliness subscriber"))?;
+        let query_over = overflow.clone();
+        let snapshots = session
+            .declare_queryable(topics::snapshot(fp, id))
+            .callback(move |q| queue(&tx, &query_over, Event::Query(q)))
+            .await
+            .map_err(z("queryable"))?;
+        let token = session
+            .liveliness()
+            .declare_token(topics::alive(fp, id, incarnation))
+            .await
+            .map_err(z("liveliness token"))?;
+        let publishers = declare_publishers(&session, fp, id).await?;
+        let (outbox, rx) = mpsc::channel(OUTBOX);
+        let publishing = std::thread::Builder::new()
+            .name(format!("drone-{id}-publish"))
+            .spawn(move || publish_all(publishers, rx))?;
+        let t = Transport {
+            session,
+            overflow,
+            outbox,
+            publishing,
+            _declared: Declared {
+                _data: data,
+                _liveliness: liveliness,
+                _snapshots: snapshots,
+                _token: token,
+            },
+        };
+        Ok((t, events))
+    }
+
+    /// Inbound events dropped so far because the inbox was full.
+    pub fn overflow(&self) -> u64 {
+        self.overflow.load(Ordering::Relaxed)
+    }
+
+    /// Queues `bytes` for this drone's publisher of `kind`; waits (asynchronously) while the outbox is full.
+    pub async fn put(&self, kind: &'static str, bytes: Vec<u8>) {
+        if self.outbox.send(Outbound::Put(kind, bytes)).await.is_err() {
+            warn!("the publishing thread is gone");
+        }
+    }
+
+    /// Queues the answer to a snapshot query.
+    pub async fn reply(&self, q: Query, key: String, bytes: Vec<u8>) {
+        if self
+            .outbox
+            .send(Outbound::Reply(q, key, bytes))
+            .await
+            .is_err()
+        {
+            warn!("the publishing thread is gone");
+        }
+    }
+
+    /// Queries every peer's snapshot; returns the replies' keys and payloads (gives up after 500 ms).
+    pub async fn snapshots(&self, fp: u64) -> Vec<(String, Vec<u8>)> {
+        let mut out = Vec::new();
+        match self
+            .session
+            .get(topics::snapshot_all(fp))
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(Duration::from_millis(500))
+            .await
+        {
+            Ok(replies) => {
+                while let Ok(reply) = replies.recv_async().await {
+                    if let Ok(sample) = reply.result() {
+                        let key = sample.key_expr().as_str().to_string();
+                        out.push((key, sample.payload().to_bytes().into_owned()));
+                    }
+                }
+            }
+            Err(e) => warn!("snapshot query failed: {e}"),
+        }
+        out
+    }
+
+    /// Lets the publishing thread send what is queued, then closes the session.
+    pub async fn close(self) {
+        let Transport {
+            session,
+            outbox,
+            publishing,
+            _declared,
+            ..
+        } = self;
+        drop(outbox);
+        let _ = tokio::task::spawn_blocking(move || publishing.join()).await;
+        drop(_declared);
+        let _ = session.close().await;
+    }
+}
+
+async fn declare_publishers(
+    session: &zenoh::Session,
+    fp: u64,
+    id: u16,
+) -> Result<HashMap<&'static str, zenoh::pubsub::Publisher<'static>>> {
+    let mut publishers = HashMap::new();
+    for kind in ["state", "searched", "claim", "digest", "snapshot"] {
+        // A state is superseded next tick, so it may be dropped under congestion; everything else waits
+        // for room (zenoh's default drops after 1 ms without a free batch, which a loaded 2-core machine hits).
+        let congestion = if kind == "state" {
+            CongestionControl::Drop
+        } else {
+            CongestionControl::Block
+        };
+        let p = session
+            .declare_publisher(topics::of(fp, kind, id))
+            .congestion_control(congestion)
+            .await
+            .map_err(|e| anyhow!("publisher: {e}"))?;
+        publishers.insert(kind, p);
+    }
+    Ok(publishers)
+}
+
+/// The publishing thread: sends everything queued, in order, until the drone's task closes the outbox.
+fn publish_all(
+    publishers: HashMap<&'static str, zenoh::pubsub::Publisher<'static>>,
+    mut rx: mpsc::Receiver<Outbound>,
+) {
+    while let Some(o) = rx.blocking_recv() {
+        match o {
+            Outbound::Put(kind, bytes) => {
+                if let Some(p) = publishers.get(kind)
+                    && let Err(e) = p.put(bytes).wait()
+                {
+                    warn!("publish failed: {e}");
+                }
+            }
+            Outbound::Reply(q, key, bytes) => {
+                if let Err(e) = q.reply(key, bytes).wait() {
+                    warn!("snapshot reply failed: {e}");
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn listen_endpoints_must_be_explicit_ip_addresses() {
+        assert!(check_endpoint("tcp/127.0.0.1:7500").is_ok());
+        assert!(check_endpoint("tcp/[::1]:7500").is_ok());
+        assert!(check_endpoint("tcp/0.0.0.0:7500").is_err());
+        assert!(check_endpoint("tcp/[::]:7500").is_err());
+        assert!(check_endpoint("tcp/localhost:7500").is_err());
+        assert!(check_endpoint("7500").is_err());
+    }
+
+    #[test]
+    fn the_zenoh_config_turns_multicast_scouting_off() {
+        let open = Security::Open { insecure: false };
+        let cfg = zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1000, &open).expect("config");
+        let get = |k: &str| cfg.get_json(k).expect(k);
+        assert_eq!(get("scouting/multicast/enabled"), "false");
+        assert_eq!(get("listen/endpoints"), r#"["tcp/127.0.0.1:7500"]"#);
+        assert_eq!(get("mode"), r#""peer""#);
+        assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000, &open).is_err());
+        let insecure = Security::Open { insecure: true };
+        assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000, &insecure).is_err());
+    }
+}
