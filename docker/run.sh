@@ -2,8 +2,8 @@
 # Runs a mission with N drones, one container each, and prints the swarm summary.
 #   docker/run.sh [N]        (default 4); exit code 0 when the mission succeeded
 # Builds the image (docker/build-image.sh), writes docker/compose.generated.yaml (docker/compose.sh N),
-# starts the drones with compose, waits for every drone to exit, summarises their reports (bind-mounted
-# into docker/out/reports) and removes the containers and the network. Every docker/compose.sh setting
+# starts the drones with compose, waits for every drone to exit, summarizes their reports (bind-mounted
+# into docker/out/reports) with `swarm-lab summary` on the host (the image ships only the drone, swarm-node) and removes the containers and the network. Every docker/compose.sh setting
 # (SWARM_TICK_MS, SWARM_TARGET, SWARM_MISSION, SWARM_HEATMAP, SWARM_POLICY, SWARM_OBSERVER_PORT, ...) applies.
 # The mission is secure: fresh credentials (`swarm-node keys`) in docker/out/keys unless SWARM_KEYS names a
 # directory of your own; SWARM_KEYS=none runs the drones open (--insecure).
@@ -16,6 +16,8 @@ export SWARM_REPORTS=${SWARM_REPORTS:-$PWD/docker/out/reports}
 if docker compose version >/dev/null 2>&1; then compose=(docker compose); else compose=(docker-compose); fi
 docker/build-image.sh "$SWARM_IMAGE"
 node="${CARGO_TARGET_DIR:-target}/release/swarm-node"
+lab="${CARGO_TARGET_DIR:-target}/release/swarm-lab"
+cargo build --release --bin swarm-lab
 scheme=tls
 if [[ ${SWARM_KEYS:-} == none ]]; then
   unset SWARM_KEYS
@@ -50,4 +52,4 @@ if [[ $(tr -d ' 0\n' <<<"$codes") != "" ]]; then
   echo "a drone exited with an error; last log lines:" >&2
   for id in "${ids[@]}"; do docker logs --tail 5 "$id" 2>&1 | sed "s/^/$(docker inspect -f '{{.Name}}' "$id" | tr -d /): /" >&2; done
 fi
-"$node" summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"
+"$lab" summary "$SWARM_REPORTS" --agents "$n" --target "${SWARM_TARGET:-0.8}"

@@ -4,18 +4,41 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets -- -D warnings
-# The multi-process tests (tests/) start the real swarm-node binary: build it first, same profile.
-# tests/tests/netns.rs needs root (network namespaces); without it, it prints "SKIPPED: ..." and passes.
+# The multi-process tests (tests/) start the real swarm-node and swarm-lab binaries: build them first,
+# same profile.
 cargo build --release --workspace --bins
 if cargo nextest --version >/dev/null 2>&1; then
   cargo nextest run --release --workspace --no-fail-fast
 else
   cargo test --release --workspace --no-fail-fast
 fi
-# The Python observer (observer/): its own venv (.venv), tested against the swarm-node binary built above.
+# Root-only tests (network namespaces: tests/tests/netns.rs) are #[ignore]d; as root they run here, in a
+# step of their own, and must pass. Without root this says so and runs none.
+if [[ $(id -u) == 0 ]]; then
+  echo "root-only tests (ignored by default):"
+  if cargo nextest --version >/dev/null 2>&1; then
+    out=$(mktemp)
+    cargo nextest run --release -p swarm-tests --test netns --run-ignored ignored-only --no-fail-fast 2>&1 | tee "$out"
+    status=${PIPESTATUS[0]}
+    ran=$(grep -cE '^ +(PASS|FAIL|SIGSEGV|SIGABRT|TIMEOUT) ' "$out" || true)
+    rm -f "$out"
+  else
+    out=$(mktemp)
+    cargo test --release -p swarm-tests --test netns -- --ignored 2>&1 | tee "$out"
+    status=${PIPESTATUS[0]}
+    ran=$(grep -cE '^test .* \.\.\. (ok|FAILED)$' "$out" || true)
+    rm -f "$out"
+  fi
+  echo "root-only tests run: $ran"
+  [[ $status == 0 && $ran -gt 0 ]] || { echo "root-only tests failed (or none ran)" >&2; exit 1; }
+else
+  echo "root-only tests run: 0 (not root: tests/tests/netns.rs needs network namespaces)"
+fi
+# The Python observer (observer/): its own venv (.venv), tested against the binaries built above.
 [ -x .venv/bin/python ] || python3 -m venv .venv || { python3 -m pip install -q virtualenv && python3 -m virtualenv -q .venv; }
 .venv/bin/python -m pip install -q -e 'observer[test]'
 .venv/bin/python -m pytest -q -p no:cacheprovider observer/tests
-# Containers (docker/): builds the FROM-scratch image from the binary above, runs 4 drones with compose, kills,
-# disconnects and pauses some mid-mission. Prints "SKIPPED: no Docker engine ..." (and runs nothing) without one.
+# Containers (docker/): builds the FROM-scratch image from the swarm-node binary above, runs 4 drones with
+# compose, kills, disconnects and pauses some mid-mission; the summary comes from swarm-lab on the host.
+# Prints "SKIPPED: no Docker engine ..." (and runs nothing) without one.
 docker/test.sh

@@ -162,7 +162,7 @@ pub fn print_keys(args: &KeysArgs, r: &Roster) {
     println!("  the observer needs {d}/ca.pem and {d}/observer/");
     println!("  the CA's private key was not kept: nothing in {d} can sign another credential");
     println!(
-        "  run: swarm-node launch --agents {} --secure {d}",
+        "  run: swarm-lab launch --agents {} --secure {d}",
         r.agents
     );
 }

@@ -23,12 +23,12 @@ class UsageError(Exception):
 
 
 def parse_mission(text: str | None) -> int | None:
-    """The mission fingerprint given to `--mission`: 16 hex digits (what `swarm-node launch` prints)."""
+    """The mission fingerprint given to `--mission`: 16 hex digits (what `swarm-lab launch` prints)."""
     if text is None:
         return None
     if not re.fullmatch(r"[0-9a-fA-F]{16}", text):
         raise UsageError(
-            f"--mission {text!r}: give the mission fingerprint, 16 hex digits as `swarm-node launch` prints "
+            f"--mission {text!r}: give the mission fingerprint, 16 hex digits as `swarm-lab launch` prints "
             "it (`observer endpoint: ... (mission 84d517af7d478eac)`); mission names are not on the wire, "
             "only the fingerprint over map, policy and parameters"
         )

@@ -1,6 +1,6 @@
 """The zenoh side: a client session that only subscribes and queries, never publishes.
 
-The observer joins as a zenoh *client* of the one drone it connects to (`swarm-node launch` prints that
+The observer joins as a zenoh *client* of the one drone it connects to (`swarm-lab launch` prints that
 drone's endpoint); a peer routes every other drone's messages and snapshot replies to its clients. Multicast
 scouting is off and nothing listens, so no packet leaves the machine and no drone can connect to us.
 In a secure mission (`--secure DIR`) it connects over mutual TLS with the read-only `observer` credential
@@ -106,7 +106,7 @@ class Link:
                 if time.monotonic() >= deadline:
                     raise ObserverError(
                         f"could not connect to {endpoint} within {connect_timeout:.0f} s ({last}); "
-                        "is a swarm running there? `swarm-node launch` prints its observer endpoint"
+                        "is a swarm running there? `swarm-lab launch` prints its observer endpoint"
                     ) from None
                 time.sleep(0.2)
         data_key, alive_key, _ = mission_keys(mission)

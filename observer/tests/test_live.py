@@ -1,7 +1,7 @@
-"""The observer against real `swarm-node` processes (built by scripts/test.sh: target/release/swarm-node).
+"""The observer against real drone processes (built by scripts/test.sh: target/release/swarm-node and swarm-lab).
 
-One mission serves every test here: `swarm-node launch` with 3 drones; an observer that joins before the
-drones start (text mode, recording, snapshot); `swarm-node inject` publishing bad input into the mission; and
+One mission serves every test here: `swarm-lab launch` with 3 drones; an observer that joins before the
+drones start (text mode, recording, snapshot); `swarm-lab inject` publishing bad input into the mission; and
 a second observer that joins mid-mission and must get the drones' snapshots. Every process is started in
 its own process group and killed on teardown, whatever the outcome.
 """
@@ -25,8 +25,19 @@ import pytest
 from swarm_observer.cli import replay_state
 
 REPO = Path(__file__).resolve().parents[2]
-# Where cargo put the binary: CARGO_TARGET_DIR when set (as cargo itself honours it), else target/.
-SWARM_NODE = Path(os.environ.get("CARGO_TARGET_DIR") or REPO / "target") / "release" / "swarm-node"
+# Where cargo put the binaries: CARGO_TARGET_DIR when set (as cargo itself honours it), else target/.
+BIN = Path(os.environ.get("CARGO_TARGET_DIR") or REPO / "target") / "release"
+SWARM_NODE = BIN / "swarm-node"
+SWARM_LAB = BIN / "swarm-lab"
+
+
+def require_binaries() -> None:
+    """Fails (never skips) when the binaries the tests start were not built."""
+    for b in (SWARM_NODE, SWARM_LAB):
+        if not b.exists():
+            pytest.fail(f"{b} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
+
+
 ENV = {
     **os.environ,
     "MPLBACKEND": "Agg",
@@ -84,13 +95,12 @@ class Mission:
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
-    if not SWARM_NODE.exists():
-        pytest.fail(f"{SWARM_NODE} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
+    require_binaries()
     d = tmp_path_factory.mktemp("mission")
     procs = Procs()
     try:
         launch = procs.start(
-            [str(SWARM_NODE), "launch", "--agents", str(DRONES), "--tick-ms", "100", "--timeout-s", "60"],
+            [str(SWARM_LAB), "launch", "--agents", str(DRONES), "--tick-ms", "100", "--timeout-s", "60"],
             stdout=subprocess.PIPE,
         )
         assert launch.stdout is not None
@@ -106,7 +116,7 @@ def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
             stderr=subprocess.PIPE,
         )
         inject = procs.start(
-            [str(SWARM_NODE), "inject", "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", endpoint,
+            [str(SWARM_LAB), "inject", "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", endpoint,
              "--rounds", "15"],
             stdout=subprocess.DEVNULL,
         )

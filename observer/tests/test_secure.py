@@ -1,4 +1,4 @@
-"""The observer in a secure mission (`swarm-node launch --secure`): it joins with its read-only credential
+"""The observer in a secure mission (`swarm-lab launch --secure`): it joins with its read-only credential
 and sees every drone, while the same credential, used to publish forged "every cell searched" digests in
 the drones' names, changes nothing. Real processes, as in test_live.py."""
 
@@ -16,7 +16,7 @@ import pytest
 from swarm_observer.decode import PROTOCOL_VERSION, encode
 from swarm_observer.net import ObserverError, config
 
-from test_live import DRONES, ENV, SWARM_NODE, Procs, observer
+from test_live import DRONES, ENV, SWARM_LAB, SWARM_NODE, Procs, observer, require_binaries
 
 CELLS = 900  # the bundled 30x30 map
 
@@ -57,8 +57,7 @@ def forge(endpoint: str, keys: Path, fingerprint: int, stop: threading.Event, se
 
 
 def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_path: Path) -> None:
-    if not SWARM_NODE.exists():
-        pytest.fail(f"{SWARM_NODE} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
+    require_binaries()
     keys, reports, rec = tmp_path / "keys", tmp_path / "reports", tmp_path / "obs.jsonl"
     subprocess.run([str(SWARM_NODE), "keys", "--out", str(keys), "--agents", str(DRONES)], check=True,
                    capture_output=True, timeout=30)
@@ -67,7 +66,7 @@ def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_
     attacker: threading.Thread | None = None
     try:
         launch = procs.start(
-            [str(SWARM_NODE), "launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports),
+            [str(SWARM_LAB), "launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports),
              "--tick-ms", "100", "--timeout-s", "60"],
             stdout=subprocess.PIPE,
         )

@@ -1,35 +1,67 @@
-//! Helpers for the multi-process tests: find the `swarm-node` binary, pick free ports, and make sure no
-//! child process outlives a test, even one that fails.
+//! Helpers for the multi-process tests: the built `swarm-node` and `swarm-lab` binaries, the lab's own
+//! command-line builders (the tests start drones exactly as the launcher does), and children that never
+//! outlive a test, even one that fails.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-/// The `swarm-node` binary of this build: `target/<profile>/swarm-node`, next to the test executable's
-/// `deps/` folder. `scripts/test.sh` builds it (`cargo build --release --workspace --bins`) first.
-pub fn swarm_node() -> PathBuf {
+use node::mission::MissionArgs;
+use swarm_lab::launch::{Binaries, DroneFlags, LaunchArgs, ZENOH_RUNTIME, loopback_endpoints};
+
+/// Milliseconds per tick of the test swarms.
+pub const TICK_MS: u64 = 50;
+
+/// The binaries of this build: `target/<profile>/swarm-node` and `swarm-lab`, next to the test
+/// executable's `deps/` folder. `scripts/test.sh` builds them (`cargo build --release --workspace --bins`).
+pub fn binaries() -> Binaries {
     let exe = std::env::current_exe().expect("the test executable's path");
     let profile_dir = exe
         .parent()
         .and_then(Path::parent)
         .expect("the test executable lives in target/<profile>/deps");
-    let bin = profile_dir.join(format!("swarm-node{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        bin.exists(),
-        "{} is missing: run `cargo build --release --workspace --bins` first (scripts/test.sh does)",
-        bin.display()
-    );
-    bin
+    let bins = Binaries::in_dir(profile_dir);
+    if let Err(e) = bins.check() {
+        panic!("{e:#} (scripts/test.sh does)");
+    }
+    bins
+}
+
+/// The `swarm-node` binary.
+pub fn swarm_node() -> PathBuf {
+    binaries().node
+}
+
+/// The `swarm-lab` binary.
+pub fn swarm_lab() -> PathBuf {
+    binaries().lab
 }
 
 /// `n` distinct free loopback ports.
 pub fn free_ports(n: usize) -> Vec<u16> {
-    let listeners: Vec<std::net::TcpListener> = (0..n)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").expect("bind a loopback port"))
-        .collect();
-    listeners
-        .iter()
-        .map(|l| l.local_addr().expect("local address").port())
+    swarm_lab::launch::free_ports(n).expect("free loopback ports")
+}
+
+/// The bundled mission with its defaults.
+pub fn default_mission() -> MissionArgs {
+    LaunchArgs::default_mission().mission
+}
+
+/// The `swarm-node run` command line of drone `id` among drones listening on `ports` (loopback; TLS
+/// with the credentials in `secure`), at test speed, as the launcher builds it.
+pub fn drone_run(id: usize, ports: &[u16], report: &Path, secure: Option<&Path>) -> Vec<String> {
+    let endpoints = loopback_endpoints(ports, secure.is_some());
+    let mission = default_mission();
+    let flags = DroneFlags {
+        endpoints: &endpoints,
+        mission: &mission,
+        tick_ms: TICK_MS,
+        max_seconds: 45,
+        secure,
+        insecure: false,
+    };
+    std::iter::once("run".to_string())
+        .chain(flags.for_drone(id, report))
         .collect()
 }
 
@@ -38,17 +70,30 @@ pub fn free_ports(n: usize) -> Vec<u16> {
 pub struct Procs(pub Vec<Child>);
 
 impl Procs {
-    /// Starts `swarm-node` with `args` (stdout discarded, stderr kept for the test log).
-    pub fn spawn(&mut self, args: &[String]) {
-        let child = Command::new(swarm_node())
+    /// Starts `program` with `args` (stdout discarded, stderr kept for the test log).
+    pub fn spawn(&mut self, program: &Path, args: &[String]) {
+        let child = Command::new(program)
             .args(args)
-            .env("ZENOH_RUNTIME", "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),app:(worker_threads:1,max_blocking_threads:2))")
-            .env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn,zenoh=off".into()))
+            .env("ZENOH_RUNTIME", ZENOH_RUNTIME)
+            .env(
+                "RUST_LOG",
+                std::env::var("RUST_LOG").unwrap_or_else(|_| "warn,zenoh=off".into()),
+            )
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .spawn()
-            .expect("start swarm-node");
+            .unwrap_or_else(|e| panic!("start {}: {e}", program.display()));
         self.0.push(child);
+    }
+
+    /// Starts a `swarm-node` with `args`.
+    pub fn node(&mut self, args: &[String]) {
+        self.spawn(&swarm_node(), args);
+    }
+
+    /// Starts a `swarm-lab` with `args`.
+    pub fn lab(&mut self, args: &[String]) {
+        self.spawn(&swarm_lab(), args);
     }
 
     /// Waits for every child to exit, panicking (and so killing the rest) after `timeout`.
@@ -58,7 +103,7 @@ impl Procs {
         while done.iter().any(Option::is_none) {
             assert!(
                 start.elapsed() < timeout,
-                "swarm-node processes still running after {timeout:?}"
+                "processes still running after {timeout:?}"
             );
             for (i, c) in self.0.iter_mut().enumerate() {
                 if done[i].is_none() {
@@ -80,7 +125,7 @@ impl Drop for Procs {
     }
 }
 
-/// A fresh scratch directory under the target dir's tmp folder.
+/// A fresh scratch directory under the system's temporary folder.
 pub fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("swarm-tests-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -94,34 +139,13 @@ pub fn read_json(p: &Path) -> serde_json::Value {
     serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("parsing {}: {e}", p.display()))
 }
 
-/// The `run` arguments of drone `id` among drones listening on `ports` (seeds: the first two ports).
-pub fn drone_args(id: usize, ports: &[u16], report: &Path, extra: &[&str]) -> Vec<String> {
-    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
-    let seeds: Vec<String> = ports
-        .iter()
-        .take(2)
-        .enumerate()
-        .filter(|&(i, _)| i != id)
-        .map(|(_, &p)| ep(p))
-        .collect();
-    let mut a: Vec<String> = vec![
-        "run".into(),
-        "--id".into(),
-        id.to_string(),
-        "--listen".into(),
-        ep(ports[id]),
-        "--connect".into(),
-        seeds.join(","),
-        "--agents-expected".into(),
-        ports.len().to_string(),
-        "--tick-ms".into(),
-        "50".into(),
-        "--max-seconds".into(),
-        "45".into(),
-        "--report".into(),
-        report.display().to_string(),
-    ];
-    a.extend(extra.iter().map(|s| s.to_string()));
+/// The launch options of the tests: `agents` drones at test speed, the summary written to `report`.
+pub fn test_launch(agents: usize, timeout_s: u64, report: Option<PathBuf>) -> LaunchArgs {
+    let mut a = LaunchArgs::default_mission();
+    a.agents = agents;
+    a.tick_ms = TICK_MS;
+    a.timeout_s = timeout_s;
+    a.report = report;
     a
 }
 
@@ -129,37 +153,28 @@ pub fn drone_args(id: usize, ports: &[u16], report: &Path, extra: &[&str]) -> Ve
 /// 2-core machine keeps up with the 50 ms ticks.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// Runs `swarm-node launch --chaos <chaos>` (plus `extra` arguments) with `agents` drones at 50 ms ticks
-/// and asserts what every chaos run must end with: the mission reached by every survivor, zero cells
-/// lost, identical searched sets, and most of the map found. Returns the summary JSON.
-pub fn chaos_launch(name: &str, agents: usize, chaos: &str, extra: &[&str]) -> serde_json::Value {
+/// Runs `swarm-lab launch --chaos <chaos>` (in network namespaces with `netns`) with `agents` drones at
+/// 50 ms ticks and asserts what every chaos run must end with: the mission reached by every survivor,
+/// zero cells lost, identical searched sets, and most of the map found. Returns the summary JSON.
+pub fn chaos_launch(name: &str, agents: usize, chaos: &str, netns: bool) -> serde_json::Value {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch(name);
     let summary = dir.join("summary.json");
+    let mut a = test_launch(agents, 60, Some(summary.clone()));
+    a.chaos = Some(chaos.parse().expect("a chaos spec"));
+    a.chaos_seed = Some(7);
+    a.netns = netns;
     let mut procs = Procs::default();
-    let mut args: Vec<String> = vec![
-        "launch".into(),
-        "--agents".into(),
-        agents.to_string(),
-        "--tick-ms".into(),
-        "50".into(),
-        "--timeout-s".into(),
-        "60".into(),
-        "--chaos".into(),
-        chaos.into(),
-        "--chaos-seed".into(),
-        "7".into(),
-        "--report".into(),
-        summary.display().to_string(),
-    ];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    procs.spawn(&args);
+    procs.lab(&a.to_args());
     for s in procs.wait_all(Duration::from_secs(90)) {
-        assert!(s.success(), "launch --chaos {chaos} {extra:?} failed: {s}");
+        assert!(
+            s.success(),
+            "launch --chaos {chaos} (netns {netns}) failed: {s}"
+        );
     }
     let s = read_json(&summary);
     eprintln!(
-        "{chaos} {extra:?}: {} | drones_lost {} cells_by_dead {} cells_lost {} repair_ms {} rounds {}..{} wall {} s",
+        "{chaos} (netns {netns}): {} | drones_lost {} cells_by_dead {} cells_lost {} repair_ms {} rounds {}..{} wall {} s",
         s["faults_applied"],
         s["drones_lost"],
         s["cells_by_dead"],
@@ -177,8 +192,9 @@ pub fn chaos_launch(name: &str, agents: usize, chaos: &str, extra: &[&str]) -> s
     s
 }
 
-/// Why network namespaces cannot be used here (not root, no `ip`), or `None` when they can.
-pub fn netns_unavailable() -> Option<String> {
+/// Panics unless network namespaces can be used here (root, a working `ip netns`): the root-only tests
+/// are `#[ignore]`d, so once asked to run they must not pass without having run.
+pub fn require_netns() {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     let euid = status
         .lines()
@@ -186,16 +202,17 @@ pub fn netns_unavailable() -> Option<String> {
         .and_then(|l| l.split_whitespace().nth(1))
         .unwrap_or("?")
         .to_string();
-    if euid != "0" {
-        return Some(format!("not root (effective uid {euid})"));
-    }
+    assert_eq!(
+        euid, "0",
+        "network namespaces need root (effective uid {euid})"
+    );
     match Command::new("ip").args(["netns", "list"]).output() {
-        Ok(o) if o.status.success() => None,
-        Ok(o) => Some(format!(
+        Ok(o) => assert!(
+            o.status.success(),
             "`ip netns list` failed: {}",
             String::from_utf8_lossy(&o.stderr).trim()
-        )),
-        Err(e) => Some(format!("no `ip` command: {e}")),
+        ),
+        Err(e) => panic!("no `ip` command: {e}"),
     }
 }
 

@@ -1,11 +1,11 @@
-//! Chaos on real `swarm-node` processes through `swarm-node launch --chaos`: every run must end with the
+//! Chaos on real drone processes through `swarm-lab launch --chaos`: every run must end with the
 //! mission reached by every survivor and zero cells lost. The runs take turns (one swarm at a time), so
 //! a 2-core machine keeps up with the 50 ms ticks.
 
 use swarm_tests::chaos_launch;
 
 fn launch(name: &str, agents: usize, chaos: &str) -> serde_json::Value {
-    chaos_launch(name, agents, chaos, &[])
+    chaos_launch(name, agents, chaos, false)
 }
 
 #[test]
@@ -41,7 +41,7 @@ fn ten_percent_loss() {
         .as_array()
         .expect("drones")
         .iter()
-        .map(|d| d["chaos_dropped"].as_u64().expect("chaos_dropped"))
+        .map(|d| d["faults"]["dropped"].as_u64().expect("faults.dropped"))
         .sum();
     assert!(dropped > 0, "no message was dropped");
     assert_eq!(s["maps_identical"], true, "{s}");

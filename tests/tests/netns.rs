@@ -1,9 +1,10 @@
-//! Real network faults: `swarm-node launch --netns` puts every drone in its own network namespace and
-//! the kernel applies the chaos (nftables loss; tc netem delay, or NFQUEUE + `swarm-node delay-queue`
-//! where the kernel has no netem; blackhole-route partitions). Needs root; without it each test prints
-//! `SKIPPED: ...` and passes.
+//! Real network faults: `swarm-lab launch --netns` puts every drone in its own network namespace and
+//! the kernel applies the chaos (nftables loss; tc netem delay, or NFQUEUE + `swarm-lab delay-queue`
+//! where the kernel has no netem; blackhole-route partitions). Needs root, so every test here is
+//! ignored by default: `scripts/test.sh` runs them (`--run-ignored ignored-only`) when it is root, and
+//! once run they fail, not skip, where namespaces cannot be made.
 
-use swarm_tests::{chaos_launch, namespaces_named, netns_unavailable};
+use swarm_tests::{chaos_launch, namespaces_named, require_netns};
 
 /// The launcher's namespaces are named `swarm<pid>-*`: after a run none may be left, whoever made them.
 fn assert_no_namespace_left() {
@@ -19,22 +20,11 @@ fn assert_no_namespace_left() {
     assert!(left.is_empty(), "namespaces left behind: {left:?}");
 }
 
-fn skip() -> bool {
-    match netns_unavailable() {
-        Some(why) => {
-            println!("SKIPPED: network namespaces unavailable: {why}");
-            true
-        }
-        None => false,
-    }
-}
-
 #[test]
+#[ignore = "needs root: network namespaces, nftables, tc (scripts/test.sh runs it as root)"]
 fn six_drones_over_real_loss_and_delay() {
-    if skip() {
-        return;
-    }
-    let s = chaos_launch("netns-loss", 6, "loss:10%,delay:30", &["--netns"]);
+    require_netns();
+    let s = chaos_launch("netns-loss", 6, "loss:10%,delay:30", true);
     let applied = s["faults_applied"].to_string();
     assert!(applied.contains("in the kernel: loss 10%"), "{applied}");
     assert!(
@@ -49,15 +39,14 @@ fn six_drones_over_real_loss_and_delay() {
 }
 
 #[test]
+#[ignore = "needs root: network namespaces, blackhole routes (scripts/test.sh runs it as root)"]
 fn a_real_partition_heals_and_both_sides_repair() {
-    if skip() {
-        return;
-    }
+    require_netns();
     let s = chaos_launch(
         "netns-partition",
         6,
         "partition:0-2|3-5@10-30,loss:5%",
-        &["--netns"],
+        true,
     );
     let applied = s["faults_applied"].to_string();
     assert!(applied.contains("blackhole routes"), "{applied}");

@@ -1,5 +1,5 @@
 //! Secure mode against intruders: real `swarm-node` processes with mutual TLS and access control, and an
-//! intruder (`swarm-node inject --forge`) that publishes, in the live drones' names, messages marking
+//! intruder (`swarm-lab inject --forge`) that publishes, in the live drones' names, messages marking
 //! every cell as searched. Accepted, they would end the mission at once with most of the map unsearched.
 
 use std::path::{Path, PathBuf};
@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use serde_json::Value;
-use swarm_tests::{Procs, drone_args, free_ports, read_json, scratch, swarm_node};
+use swarm_tests::{Procs, drone_run, free_ports, read_json, scratch, swarm_node};
 
 const DRONES: usize = 3;
 /// Cells of the bundled 30x30 map.
@@ -66,14 +66,7 @@ fn mission(name: &str, keys: Option<&Path>, intruders: &[Intruder]) -> (Vec<Valu
         .map(|i| dir.join(format!("drone-{i}.json")))
         .collect();
     for (i, r) in reports.iter().enumerate() {
-        let mut a = drone_args(i, &ports[..DRONES], r, &[]);
-        if let Some(k) = keys {
-            for s in a.iter_mut() {
-                *s = s.replace("tcp/", "tls/");
-            }
-            a.extend(["--secure".into(), k.display().to_string()]);
-        }
-        procs.spawn(&a);
+        procs.node(&drone_run(i, &ports[..DRONES], r, keys));
     }
     let mut intruder_reports = Vec::new();
     for (j, who) in intruders.iter().enumerate() {
@@ -97,7 +90,7 @@ fn mission(name: &str, keys: Option<&Path>, intruders: &[Intruder]) -> (Vec<Valu
             report.display().to_string(),
         ];
         a.extend(who.args.iter().cloned());
-        procs.spawn(&a);
+        procs.lab(&a);
         intruder_reports.push(report);
     }
     for s in procs.wait_all(Duration::from_secs(60)) {

@@ -1,8 +1,8 @@
-//! Real `swarm-node` processes on free loopback ports.
+//! Real `swarm-node` processes on free loopback ports, started as `swarm-lab launch` starts them.
 
 use std::time::Duration;
 
-use swarm_tests::{Procs, drone_args, free_ports, read_json, scratch};
+use swarm_tests::{Procs, drone_run, free_ports, read_json, scratch, test_launch};
 
 #[test]
 fn four_drones_complete_a_mission_with_identical_maps() {
@@ -13,7 +13,7 @@ fn four_drones_complete_a_mission_with_identical_maps() {
         .map(|i| dir.join(format!("drone-{i}.json")))
         .collect();
     for (i, r) in reports.iter().enumerate() {
-        procs.spawn(&drone_args(i, &ports, r, &[]));
+        procs.node(&drone_run(i, &ports, r, None));
     }
     for s in procs.wait_all(Duration::from_secs(50)) {
         assert!(s.success(), "a drone failed: {s}");
@@ -41,9 +41,9 @@ fn bad_network_input_is_dropped_counted_and_harmless() {
         .map(|i| dir.join(format!("drone-{i}.json")))
         .collect();
     for (i, r) in reports.iter().enumerate() {
-        procs.spawn(&drone_args(i, drones, r, &[]));
+        procs.node(&drone_run(i, drones, r, None));
     }
-    procs.spawn(&[
+    procs.lab(&[
         "inject".into(),
         "--listen".into(),
         format!("tcp/127.0.0.1:{}", ports[2]),
@@ -83,21 +83,11 @@ fn bad_network_input_is_dropped_counted_and_harmless() {
 }
 
 #[test]
-fn launch_summarises_a_mission() {
+fn launch_summarizes_a_mission() {
     let dir = scratch("launch");
     let summary = dir.join("summary.json");
     let mut procs = Procs::default();
-    procs.spawn(&[
-        "launch".into(),
-        "--agents".into(),
-        "3".into(),
-        "--tick-ms".into(),
-        "50".into(),
-        "--timeout-s".into(),
-        "40".into(),
-        "--report".into(),
-        summary.display().to_string(),
-    ]);
+    procs.lab(&test_launch(3, 40, Some(summary.clone())).to_args());
     for s in procs.wait_all(Duration::from_secs(55)) {
         assert!(s.success(), "launch failed: {s}");
     }
@@ -123,15 +113,11 @@ fn a_late_joiner_catches_up_from_snapshots() {
         .collect();
     // Two drones start the mission on their own...
     for (i, r) in reports.iter().enumerate().take(2) {
-        procs.spawn(&drone_args(i, &ports[..2], r, &[]));
+        procs.node(&drone_run(i, &ports[..2], r, None));
     }
     std::thread::sleep(Duration::from_secs(2));
-    // ...and a third joins it while it is under way.
-    let mut late = drone_args(2, &ports, &reports[2], &[]);
-    if let Some(i) = late.iter().position(|a| a == "--agents-expected") {
-        late[i + 1] = "3".into();
-    }
-    procs.spawn(&late);
+    // ...and a third, expecting three, joins it while it is under way.
+    procs.node(&drone_run(2, &ports, &reports[2], None));
     for s in procs.wait_all(Duration::from_secs(50)) {
         assert!(s.success(), "a drone failed: {s}");
     }
