@@ -8,6 +8,10 @@ use node::mission::MissionArgs;
 use crate::launch::{LaunchArgs, launch};
 use crate::summary::Summary;
 
+fn tick_ms(s: &str) -> Result<u64, String> {
+    node::drone::args::bounded(s, 1, node::drone::args::MAX_MS, "milliseconds")
+}
+
 /// Options of `bench`.
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
@@ -21,7 +25,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "4,16,32")]
     pub sizes: Vec<usize>,
     /// Milliseconds per tick.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = tick_ms)]
     pub tick_ms: u64,
     /// Write every summary as JSON lines here.
     #[arg(long)]

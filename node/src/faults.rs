@@ -32,7 +32,7 @@ pub trait Faults: Send {
         true
     }
 
-    /// The core has ticked and its messages are on their way out.
+    /// The core has ticked and its messages have been handed to zenoh.
     fn after_tick(&mut self, _core: &DroneCore, _tick: &Tick) {}
 
     /// Counters for the drone's report (its `faults` field); `Null` when there is nothing to report.

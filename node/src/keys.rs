@@ -161,10 +161,7 @@ pub fn print_keys(args: &KeysArgs, r: &Roster) {
     println!("  a drone needs {d}/ca.pem, {d}/roster.json and its own {d}/drone-<id>/");
     println!("  the observer needs {d}/ca.pem and {d}/observer/");
     println!("  the CA's private key was not kept: nothing in {d} can sign another credential");
-    println!(
-        "  run: swarm-lab launch --agents {} --secure {d}",
-        r.agents
-    );
+    println!("  run: swarm-lab launch --agents {} --secure {d}", r.agents);
 }
 
 #[cfg(test)]

@@ -61,6 +61,8 @@ impl Drone<'_> {
         for m in &t.out {
             self.shell.publish(&self.transport, m).await;
         }
+        // The seam's hook sees a tick whose messages are out (the lab journals them as published).
+        self.transport.flush().await;
         self.shell.after_tick(&self.core, &t);
         let mut replies = 0;
         if t.rejoined {

@@ -44,6 +44,8 @@ enum Outbound {
     Put(&'static str, Vec<u8>),
     /// Answer a snapshot query under this key.
     Reply(Query, String, Vec<u8>),
+    /// Say when everything queued before has been handed to zenoh.
+    Flush(tokio::sync::oneshot::Sender<()>),
 }
 
 /// Refuses listen endpoints that would expose the drone on every interface.
@@ -218,6 +220,15 @@ impl Transport {
         }
     }
 
+    /// Waits (asynchronously) until everything queued so far has been handed to zenoh, as an awaited
+    /// put would have been.
+    pub async fn flush(&self) {
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        if self.outbox.send(Outbound::Flush(tx)).await.is_ok() {
+            let _ = rx.await;
+        }
+    }
+
     /// Queries every peer's snapshot; returns the replies' keys and payloads (gives up after 500 ms).
     pub async fn snapshots(&self, fp: u64) -> Vec<(String, Vec<u8>)> {
         let mut out = Vec::new();
@@ -300,6 +311,9 @@ fn publish_all(
                 if let Err(e) = q.reply(key, bytes).wait() {
                     warn!("snapshot reply failed: {e}");
                 }
+            }
+            Outbound::Flush(done) => {
+                let _ = done.send(());
             }
         }
     }
