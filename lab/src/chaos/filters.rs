@@ -1,14 +1,13 @@
 //! The in-drone faults (loss, delay, partition, all at the receiver and seeded so a run repeats) and the
-//! lab's instrumentation (the start file the director times rounds from, the journal of published
-//! cells), plugged into the drone library's fault seam by `swarm-lab drone`.
+//! lab's instrumentation (the start file the director times rounds from), plugged into the drone
+//! library's fault seam by `swarm-lab drone`. (The journal of published cells behind `cells_lost` is the
+//! drone's own `--journal`.)
 
 use std::collections::BTreeSet;
-use std::io::Write;
 use std::path::PathBuf;
-use std::sync::mpsc::{SyncSender, TrySendError};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use coordinator_free::drone::{DroneCore, Tick};
 use node::faults::{Fate, Faults};
@@ -40,9 +39,6 @@ pub struct FaultArgs {
     /// Write the wall-clock millisecond of the first tick here (the director times rounds from it).
     #[arg(long)]
     pub started_file: Option<PathBuf>,
-    /// Append every cell this drone publishes as searched, one per line (ground truth for `cells_lost`).
-    #[arg(long)]
-    pub journal: Option<PathBuf>,
 }
 
 fn percent(s: &str) -> Result<f64, String> {
@@ -218,76 +214,30 @@ impl Partition {
     }
 }
 
-/// What the recorder thread writes.
-enum Record {
-    /// The wall-clock ms of the first tick, unless the file exists (a restart keeps the first start).
-    Started(PathBuf, u64),
-    /// Journal lines.
-    Cells(String),
-}
-
-/// Records needing a write that may wait queued at once; beyond, they are dropped and counted.
-const RECORDS: usize = 4096;
-
-/// Hands the lab's file writes to a thread of their own, so the drone's async worker never waits on a
-/// disk (the start file is fsync'd).
-struct Recorder {
-    tx: SyncSender<Record>,
-    dropped: u64,
-}
-
-impl Recorder {
-    /// Starts the thread; `journal` is opened here, so a bad path fails before the drone starts.
-    fn start(journal: Option<&PathBuf>) -> Result<Recorder> {
-        let mut file = match journal {
-            Some(p) => Some(
-                std::fs::OpenOptions::new()
-                    .create(true)
-                    .append(true)
-                    .open(p)
-                    .with_context(|| format!("opening {}", p.display()))?,
-            ),
-            None => None,
-        };
-        let (tx, rx) = std::sync::mpsc::sync_channel::<Record>(RECORDS);
-        std::thread::Builder::new()
-            .name("lab-recorder".into())
-            .spawn(move || {
-                for r in rx {
-                    match r {
-                        Record::Started(p, ms) if !p.exists() => {
-                            let _ =
-                                coordinator_free::atomic_file::write(&p, ms.to_string().as_bytes());
-                        }
-                        Record::Started(..) => {}
-                        Record::Cells(lines) => {
-                            if let Some(f) = file.as_mut() {
-                                let _ = f.write_all(lines.as_bytes());
-                            }
-                        }
-                    }
-                }
-            })?;
-        Ok(Recorder { tx, dropped: 0 })
-    }
-
-    fn send(&mut self, r: Record) {
-        match self.tx.try_send(r) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => self.dropped += 1,
-        }
+/// Hands the start file's write (fsync'd) to a thread of its own, so the drone's async worker never
+/// waits on a disk.
+fn write_start_file(p: PathBuf, ms: u64) {
+    let spawned = std::thread::Builder::new()
+        .name("lab-start-file".into())
+        .spawn(move || {
+            // A restarted drone keeps the first start: the director times rounds from the earliest.
+            if !p.exists()
+                && let Err(e) = coordinator_free::atomic_file::write(&p, ms.to_string().as_bytes())
+            {
+                tracing::warn!("writing the start file {}: {e}", p.display());
+            }
+        });
+    if let Err(e) = spawned {
+        tracing::warn!("no thread for the start file: {e}");
     }
 }
 
-/// The lab's fault seam implementation: in-drone loss, delay and partition, plus the recorder.
+/// The lab's fault seam implementation: in-drone loss, delay and partition, plus the start file.
 pub struct LabFaults {
     loss: Option<LossFilter>,
     delay: Option<Delay>,
     partition: Option<Partition>,
     started_file: Option<PathBuf>,
-    started: bool,
-    journaling: bool,
-    recorder: Recorder,
 }
 
 impl LabFaults {
@@ -304,9 +254,6 @@ impl LabFaults {
                 .map(|ms| Delay::new(ms, a.chaos_jitter_ms, a.chaos_seed, id)),
             partition,
             started_file: a.started_file.clone(),
-            started: false,
-            journaling: a.journal.is_some(),
-            recorder: Recorder::start(a.journal.as_ref())?,
         })
     }
 }
@@ -336,26 +283,11 @@ impl Faults for LabFaults {
         true
     }
 
-    fn after_tick(&mut self, core: &DroneCore, t: &Tick) {
-        if let Some(p) = self.started_file.clone().filter(|_| !self.started) {
-            self.started = true;
-            if core.round() <= 1 {
-                self.recorder
-                    .send(Record::Started(p, node::drone::clock::wall_us() / 1000));
-            }
-        }
-        if self.journaling {
-            let mut lines = String::new();
-            for m in &t.out {
-                if let Body::Searched(s) = &m.body {
-                    for v in &s.visits {
-                        lines.push_str(&format!("{}\n", v.cell));
-                    }
-                }
-            }
-            if !lines.is_empty() {
-                self.recorder.send(Record::Cells(lines));
-            }
+    fn after_tick(&mut self, core: &DroneCore, _tick: &Tick) {
+        if let Some(p) = self.started_file.take()
+            && core.round() <= 1
+        {
+            write_start_file(p, node::drone::clock::wall_us() / 1000);
         }
         if let Some(p) = self.partition.as_mut() {
             p.tick(core);
@@ -370,7 +302,6 @@ impl Faults for LabFaults {
             "loss_dropped": loss,
             "partition_dropped": cut,
             "repair_ms": self.partition.as_ref().and_then(|p| p.repair_ms),
-            "records_dropped": self.recorder.dropped,
         })
     }
 }

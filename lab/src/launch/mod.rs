@@ -204,12 +204,12 @@ impl<'a> Launch<'a> {
         let mut a = vec!["drone".to_string()];
         a.extend(flags.for_drone(id, &report));
         a.extend([
+            "--journal".into(),
+            journal.display().to_string(),
             "--chaos-seed".into(),
             self.chaos_seed.to_string(),
             "--started-file".into(),
             self.started_files[id].display().to_string(),
-            "--journal".into(),
-            journal.display().to_string(),
         ]);
         if let Some(p) = c.loss().filter(|_| self.net.is_none()) {
             a.extend(["--chaos-loss".into(), p.to_string()]);

@@ -80,6 +80,9 @@ pub struct RunArgs {
     /// Write this drone's JSON report here.
     #[arg(long, env = "SWARM_REPORT")]
     pub report: Option<PathBuf>,
+    /// Flight log: append every cell this drone publishes as searched to FILE, one per line.
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
     /// Secure mode: mutual TLS and access control with the credentials in DIR (from `swarm-node keys`):
     /// DIR/ca.pem, DIR/roster.json and DIR/drone-<id>/. Endpoints are then tls/ADDRESS:PORT.
     #[arg(long, value_name = "DIR", env = "SWARM_SECURE")]

@@ -7,6 +7,7 @@
 pub mod args;
 mod barrier;
 pub mod clock;
+pub mod journal;
 mod mission_loop;
 pub mod report;
 pub mod shell;
@@ -73,12 +74,16 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         spawn = %format!("{},{}", mission.spawn.x, mission.spawn.y),
         "starting drone"
     );
+    let journal = match &args.journal {
+        Some(p) => Some(journal::Journal::open(p)?),
+        None => None,
+    };
     let zcfg = session_config(&args, fp)?;
     let (transport, mut events) = Transport::open(zcfg, fp, args.id, incarnation).await?;
     let mut drone = Drone {
         args: &args,
         core,
-        shell: Shell::new(args.tick_ms, faults),
+        shell: Shell::new(args.tick_ms, faults, journal),
         transport,
         clock: Stopwatch::start(),
     };
@@ -107,6 +112,9 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
             .context("the report writer")??;
     }
     drone.transport.close().await;
+    if let Some(j) = drone.shell.journal.take() {
+        j.close().await;
+    }
     Ok(report)
 }
 
@@ -241,6 +249,7 @@ impl Drone<'_> {
             sent_at: shell.sent_at.items.clone(),
             merged_at: shell.merged_at.items.clone(),
             traces_dropped: shell.sent_at.dropped + shell.merged_at.dropped,
+            journal_dropped: shell.journal.as_ref().map_or(0, |j| j.dropped),
         };
         info!(
             success = report.success,

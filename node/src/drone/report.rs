@@ -112,6 +112,9 @@ pub struct DroneReport {
     /// Entries of `sent_at` and `merged_at` not kept (the traces are bounded).
     #[serde(default)]
     pub traces_dropped: u64,
+    /// Ticks whose `--journal` lines were dropped because the disk was behind.
+    #[serde(default)]
+    pub journal_dropped: u64,
 }
 
 /// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.

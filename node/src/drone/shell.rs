@@ -9,6 +9,7 @@ use swarm_proto::{Body, Envelope, topics};
 use tracing::{info, warn};
 
 use super::clock::wall_us;
+use super::journal::Journal;
 use super::transport::{Event, Transport};
 use crate::faults::{Fate, Faults};
 
@@ -97,6 +98,8 @@ pub struct Shell {
     pub held_overflow: u64,
     /// The fault seam.
     pub faults: Box<dyn Faults>,
+    /// The flight log, if asked for.
+    pub journal: Option<Journal>,
     tick_ms: u64,
     /// First mission tick on the swarm's clock.
     pub first_tick: Option<u64>,
@@ -106,7 +109,7 @@ pub struct Shell {
 
 impl Shell {
     /// Bookkeeping for a drone ticking every `tick_ms`, with `faults` in its seam.
-    pub fn new(tick_ms: u64, faults: Box<dyn Faults>) -> Self {
+    pub fn new(tick_ms: u64, faults: Box<dyn Faults>, journal: Option<Journal>) -> Self {
         Shell {
             limiter: WarnLimiter::default(),
             seen: BTreeSet::new(),
@@ -120,19 +123,24 @@ impl Shell {
             arrivals: 0,
             held_overflow: 0,
             faults,
+            journal,
             tick_ms: tick_ms.max(1),
             first_tick: None,
             reached_tick: None,
         }
     }
 
-    /// Bookkeeping after a tick: the swarm clock's tick numbers, then the seam's hook.
+    /// Bookkeeping after a tick whose messages are out: the swarm clock's tick numbers, the journal,
+    /// then the seam's hook.
     pub fn after_tick(&mut self, core: &DroneCore, t: &Tick) {
         // Ticks fire at multiples of --tick-ms of the shared wall clock: rounding names this one.
         let now = (wall_us() / 1000 + self.tick_ms / 2) / self.tick_ms;
         self.first_tick.get_or_insert(now);
         if core.reached_round().is_some() {
             self.reached_tick.get_or_insert(now);
+        }
+        if let Some(j) = self.journal.as_mut() {
+            j.record(t);
         }
         self.faults.after_tick(core, t);
     }
