@@ -176,15 +176,7 @@ impl Shell {
     pub async fn event(&mut self, core: &mut DroneCore, t: &Transport, ev: Event, now: u64) {
         let fp = core.config().mission;
         match ev {
-            Event::Msg(key, bytes) => match self.faults.arrival(&key, &bytes) {
-                Fate::Deliver => self.deliver(core, &key, &bytes, now),
-                Fate::Drop => {}
-                Fate::HoldUntil(due) if self.held.len() < HELD => {
-                    self.held.insert((due, self.arrivals), (key, bytes));
-                    self.arrivals += 1;
-                }
-                Fate::HoldUntil(_) => self.held_overflow += 1,
-            },
+            Event::Msg(key, bytes) => self.arrive(core, key, bytes, now),
             Event::Alive(key) => self.alive(core, &key, now),
             Event::Gone(key) => {
                 if let Some((id, inc)) = topics::parse_alive(fp, &key) {
@@ -198,6 +190,19 @@ impl Shell {
                 t.reply(q, topics::snapshot(fp, core.config().id).to_string(), snap)
                     .await;
             }
+        }
+    }
+
+    /// A data sample arrived from the network: the seam decides its fate.
+    pub fn arrive(&mut self, core: &mut DroneCore, key: String, bytes: Vec<u8>, now: u64) {
+        match self.faults.arrival(&key, &bytes) {
+            Fate::Deliver => self.deliver(core, &key, &bytes, now),
+            Fate::Drop => {}
+            Fate::HoldUntil(due) if self.held.len() < HELD => {
+                self.held.insert((due, self.arrivals), (key, bytes));
+                self.arrivals += 1;
+            }
+            Fate::HoldUntil(_) => self.held_overflow += 1,
         }
     }
 
@@ -248,6 +253,9 @@ impl Shell {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mission::MissionArgs;
+    use coordinator_free::battery::ReturnRule;
+    use coordinator_free::drone::DroneConfig;
 
     #[test]
     fn a_bounded_log_keeps_the_first_entries_and_counts_the_rest() {
@@ -257,5 +265,93 @@ mod tests {
         }
         assert_eq!(l.items, vec![0, 1, 2]);
         assert_eq!(l.dropped, 7);
+    }
+
+    fn core(id: u16) -> DroneCore {
+        let m = MissionArgs {
+            heatmap: None,
+            policy: None,
+            mission: "shell-test".into(),
+            seed: 1,
+            spawn: None,
+            target: 0.8,
+            cap_rounds: None,
+            battery: None,
+            recharge_rounds: 10,
+            return_rule: ReturnRule::Safe { margin: 2 },
+        }
+        .load()
+        .expect("the bundled mission");
+        let cfg = DroneConfig {
+            id,
+            incarnation: 1,
+            mission: m.fingerprint,
+            spawn: m.spawn,
+            target_found: m.target,
+            cap_rounds: m.cap_rounds,
+            lease_ms: 1000,
+            digest_every: 10,
+            battery: None,
+        };
+        DroneCore::new(cfg, m.grid, m.policy)
+    }
+
+    /// Drops every third sample, holds the others 30 ms.
+    struct Script(u32);
+
+    impl Faults for Script {
+        fn arrival(&mut self, _: &str, _: &[u8]) -> Fate {
+            self.0 += 1;
+            match self.0 % 3 {
+                0 => Fate::Drop,
+                _ => Fate::HoldUntil(Instant::now() + Duration::from_millis(30)),
+            }
+        }
+    }
+
+    #[test]
+    fn the_seam_drops_and_holds_samples_until_they_are_due() {
+        let mut peer = core(1);
+        let mut me = core(0);
+        let mut shell = Shell::new(100, Box::new(Script(0)), None);
+        let fp = me.config().mission;
+        let state = peer.tick(0).out;
+        assert!(!state.is_empty());
+        for _ in 0..3 {
+            for m in &state {
+                let key = topics::of(fp, m.body.kind(), 1);
+                shell.arrive(&mut me, key, m.encode(), 0);
+            }
+        }
+        let sent = 3 * state.len() as u64;
+        assert_eq!(shell.messages_received, 0, "everything is held or dropped");
+        assert!(shell.next_due().is_some());
+        shell.release_due(&mut me, 0);
+        assert_eq!(shell.messages_received, 0, "nothing is due yet");
+        std::thread::sleep(Duration::from_millis(40));
+        shell.release_due(&mut me, 40);
+        assert_eq!(shell.messages_received, sent - sent / 3);
+        assert!(shell.next_due().is_none());
+        assert!(
+            me.members().all().any(|(id, _)| id == 1),
+            "the peer's messages merged"
+        );
+    }
+
+    #[test]
+    fn samples_beyond_the_held_bound_are_counted_as_overflow() {
+        let mut me = core(0);
+        struct HoldAll;
+        impl Faults for HoldAll {
+            fn arrival(&mut self, _: &str, _: &[u8]) -> Fate {
+                Fate::HoldUntil(Instant::now() + Duration::from_secs(60))
+            }
+        }
+        let mut shell = Shell::new(100, Box::new(HoldAll), None);
+        for _ in 0..(HELD + 100) {
+            shell.arrive(&mut me, "k".into(), vec![], 0);
+        }
+        assert_eq!(shell.held.len(), HELD);
+        assert_eq!(shell.held_overflow, 100);
     }
 }
