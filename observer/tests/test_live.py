@@ -1,4 +1,4 @@
-"""The observer against real drone processes (built by scripts/test.sh: target/release/swarm-node and swarm-lab).
+"""The observer against real drone processes (built by scripts/test.sh: target/release/swarm-node, swarm-lab).
 
 One mission serves every test here: `swarm-lab launch` with 3 drones; an observer that joins before the
 drones start (text mode, recording, snapshot); `swarm-lab inject` publishing bad input into the mission; and
@@ -25,19 +25,8 @@ import pytest
 from swarm_observer.cli import replay_state
 
 REPO = Path(__file__).resolve().parents[2]
-# Where cargo put the binaries: CARGO_TARGET_DIR when set (as cargo itself honours it), else target/.
-BIN = Path(os.environ.get("CARGO_TARGET_DIR") or REPO / "target") / "release"
-SWARM_NODE = BIN / "swarm-node"
-SWARM_LAB = BIN / "swarm-lab"
-
-
-def require_binaries() -> None:
-    """Fails (never skips) when the binaries the tests start were not built."""
-    for b in (SWARM_NODE, SWARM_LAB):
-        if not b.exists():
-            pytest.fail(f"{b} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
-
-
+# Where cargo put the binary: CARGO_TARGET_DIR when set (as cargo itself honours it), else target/.
+SWARM_NODE = Path(os.environ.get("CARGO_TARGET_DIR") or REPO / "target") / "release" / "swarm-node"
 ENV = {
     **os.environ,
     "MPLBACKEND": "Agg",
@@ -45,6 +34,8 @@ ENV = {
     "ZENOH_RUNTIME": "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),"
     "app:(worker_threads:1,max_blocking_threads:2))",
 }
+# The launcher and the injector (`launch`, `inject`) are the lab binary's (`swarm-lab`), next to swarm-node.
+LAB = SWARM_NODE.with_name("swarm-lab")
 DRONES = 3
 LATE_AFTER_S = 3.0
 
@@ -68,6 +59,13 @@ class Procs:
                 except ProcessLookupError:
                     pass
             p.wait()
+
+
+def lab(*args: str) -> list[str]:
+    """A command line of the lab tool (`lab("launch", "--agents", "3")`)."""
+    if not LAB.exists():
+        pytest.fail(f"{LAB} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
+    return [str(LAB), *args]
 
 
 def observer(*args: str) -> list[str]:
@@ -95,12 +93,11 @@ class Mission:
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
-    require_binaries()
     d = tmp_path_factory.mktemp("mission")
     procs = Procs()
     try:
         launch = procs.start(
-            [str(SWARM_LAB), "launch", "--agents", str(DRONES), "--tick-ms", "100", "--timeout-s", "60"],
+            lab("launch", "--agents", str(DRONES), "--tick-ms", "100", "--timeout-s", "60"),
             stdout=subprocess.PIPE,
         )
         assert launch.stdout is not None
@@ -108,7 +105,8 @@ def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
         m = re.match(r"observer endpoint: (tcp/127\.0\.0\.1:\d+) \(mission ([0-9a-f]{16})\)", first)
         assert m, f"launch did not print the observer endpoint first: {first!r}"
         endpoint, fingerprint = m.group(1), m.group(2)
-        early_record, late_record, snap = d / "early.jsonl", d / "late.jsonl", d / "early.png"
+        # The snapshot's folder does not exist yet: the observer creates it.
+        early_record, late_record, snap = d / "early.jsonl", d / "late.jsonl", d / "pictures" / "early.png"
         common = ["--connect", endpoint, "--text", "--timeout", "60"]
         early = procs.start(
             observer(*common, "--record", str(early_record), "--snapshot", str(snap)),
@@ -116,8 +114,7 @@ def mission(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Mission]:
             stderr=subprocess.PIPE,
         )
         inject = procs.start(
-            [str(SWARM_LAB), "inject", "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", endpoint,
-             "--rounds", "15"],
+            lab("inject", "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", endpoint, "--rounds", "15"),
             stdout=subprocess.DEVNULL,
         )
         time.sleep(LATE_AFTER_S)

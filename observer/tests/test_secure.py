@@ -16,7 +16,7 @@ import pytest
 from swarm_observer.decode import PROTOCOL_VERSION, encode
 from swarm_observer.net import ObserverError, config
 
-from test_live import DRONES, ENV, SWARM_LAB, SWARM_NODE, Procs, observer, require_binaries
+from test_live import DRONES, ENV, SWARM_NODE, Procs, lab, observer
 
 CELLS = 900  # the bundled 30x30 map
 
@@ -57,7 +57,8 @@ def forge(endpoint: str, keys: Path, fingerprint: int, stop: threading.Event, se
 
 
 def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_path: Path) -> None:
-    require_binaries()
+    if not SWARM_NODE.exists():
+        pytest.fail(f"{SWARM_NODE} is missing: run `cargo build --release --workspace --bins` (scripts/test.sh does)")
     keys, reports, rec = tmp_path / "keys", tmp_path / "reports", tmp_path / "obs.jsonl"
     subprocess.run([str(SWARM_NODE), "keys", "--out", str(keys), "--agents", str(DRONES)], check=True,
                    capture_output=True, timeout=30)
@@ -66,8 +67,8 @@ def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_
     attacker: threading.Thread | None = None
     try:
         launch = procs.start(
-            [str(SWARM_LAB), "launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports),
-             "--tick-ms", "100", "--timeout-s", "60"],
+            lab("launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports), "--tick-ms",
+                "100", "--timeout-s", "60"),
             stdout=subprocess.PIPE,
         )
         assert launch.stdout is not None

@@ -95,6 +95,28 @@ fn npy_and_png_errors_name_the_problem() {
 }
 
 #[test]
+fn errors_print_each_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, err) = eval_on(&write(d, "junk.png", b"not a png at all"));
+    assert_eq!(err.matches("Invalid PNG signature").count(), 1, "{err}");
+    let missing = d.join("missing.csv");
+    let (_, err) = eval_on(&missing);
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    assert_eq!(err.matches(missing.to_str().unwrap()).count(), 1, "{err}");
+    let out = swarm_train(&[
+        "eval",
+        "--policy",
+        d.join("gone.qtable").to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    assert_eq!(err.matches("gone.qtable").count(), 1, "{err}");
+}
+
+#[test]
 fn bad_policy_files_are_rejected_with_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let bad = write(dir.path(), "bad.qtable", b"SWARMQT\0garbage");
@@ -182,4 +204,134 @@ fn eval_writes_json_and_plot() {
     }
     assert_eq!(rows[0]["oracle_rounds"], 46);
     assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+}
+
+#[test]
+fn numeric_flags_are_checked_before_any_work() {
+    for (args, flag) in [
+        (&["train", "--agents", "0"][..], "--agents"),
+        (&["train", "--episodes", "0"][..], "--episodes"),
+        (&["train", "--alpha", "0"][..], "--alpha"),
+        (&["train", "--gamma", "1.5"][..], "--gamma"),
+        (&["train", "--beta=-1"][..], "--beta"),
+        (&["train", "--shaping", "NaN"][..], "--shaping"),
+        (&["train", "--cap-moves", "0"][..], "--cap-moves"),
+        (&["eval", "--agents", "0"][..], "--agents"),
+        (&["eval", "--target", "0"][..], "--target"),
+        (&["eval", "--cap-rounds", "0"][..], "--cap-rounds"),
+        (&["eval", "--battery", "0"][..], "--battery"),
+        (&["eval", "--episodes=-3"][..], "--episodes"),
+        (&["suite", "--maps", ".", "--agents", "0"][..], "--agents"),
+        (
+            &[
+                "generate", "--kind", "ring", "--size", "2", "--out", "x.csv",
+            ][..],
+            "--size",
+        ),
+        (&["bench", "--decisions", "0"][..], "--decisions"),
+    ] {
+        let out = swarm_train(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?} names {flag}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn every_command_takes_a_seed() {
+    for command in ["train", "eval", "suite", "generate", "reproduce"] {
+        let out = swarm_train(&[command, "--help"]);
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(help.contains("--seed"), "{command} --help: {help}");
+        assert!(!help.contains("MODEL.md"), "{command} --help: {help}");
+    }
+}
+
+#[test]
+fn a_bad_output_path_fails_before_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(dir.path(), "taken", b"x");
+    let out = file.join("p.qtable");
+    // 10 million episodes would take an hour: the error must come first.
+    let started = std::time::Instant::now();
+    let run = swarm_train(&[
+        "train",
+        "--episodes",
+        "10000000",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    assert!(err.contains("taken"), "names the path: {err}");
+    assert!(
+        started.elapsed().as_secs() < 20,
+        "failed only after training"
+    );
+}
+
+#[test]
+fn default_training_writes_a_claims_table_and_says_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nested").join("p.qtable");
+    let run = swarm_train(&[
+        "train",
+        "--episodes",
+        "50",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(
+        err.contains("p.qtable") && err.contains("p.training.png"),
+        "{err}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("nested/p.training.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["rules"], "claims");
+    assert_eq!(json["encoding"], "sym-v1");
+}
+
+#[test]
+fn suite_names_each_map_and_where_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let maps = dir.path().join("maps");
+    std::fs::create_dir(&maps).unwrap();
+    let ramp = |w: usize| {
+        (0..w)
+            .map(|y| {
+                let row: Vec<String> = (0..w).map(|x| ((x + y) % 5).to_string()).collect();
+                row.join(",") + "\n"
+            })
+            .collect::<String>()
+    };
+    write(&maps, "a.csv", ramp(8).as_bytes());
+    write(&maps, "b.csv", ramp(10).as_bytes());
+    let out = dir.path().join("out");
+    let run = swarm_train(&[
+        "suite",
+        "--maps",
+        maps.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("map 1/2: a (8x8, 4 drones)"), "{err}");
+    assert!(err.contains("map 2/2: b (10x10, 4 drones)"), "{err}");
+    assert!(
+        err.contains("suite.md") && err.contains("2 figures"),
+        "{err}"
+    );
+    assert!(!err.contains("Some("), "no Debug text: {err}");
+    for f in ["suite.md", "suite.json", "a.png", "b.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
 }

@@ -222,7 +222,7 @@ fn write_start_file(p: PathBuf, ms: u64) {
         .spawn(move || {
             // A restarted drone keeps the first start: the director times rounds from the earliest.
             if !p.exists()
-                && let Err(e) = coordinator_free::atomic_file::write(&p, ms.to_string().as_bytes())
+                && let Err(e) = swarm_files::atomic_file::write(&p, ms.to_string().as_bytes())
             {
                 tracing::warn!("writing the start file {}: {e}", p.display());
             }

@@ -120,6 +120,6 @@ pub struct DroneReport {
 /// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.
 pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
     use anyhow::Context;
-    coordinator_free::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
+    swarm_files::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
         .with_context(|| format!("writing {}", path.display()))
 }
