@@ -17,15 +17,13 @@ fi
 if [[ $(id -u) == 0 ]]; then
   echo "root-only tests (ignored by default):"
   if cargo nextest --version >/dev/null 2>&1; then
-    out=$(mktemp)
-    cargo nextest run --release -p swarm-tests --test netns --run-ignored ignored-only --no-fail-fast 2>&1 | tee "$out"
-    status=${PIPESTATUS[0]}
+    out=$(mktemp) status=0
+    cargo nextest run --release -p swarm-tests --test netns --run-ignored ignored-only --no-fail-fast 2>&1 | tee "$out" || status=$?
     ran=$(grep -cE '^ +(PASS|FAIL|SIGSEGV|SIGABRT|TIMEOUT) ' "$out" || true)
     rm -f "$out"
   else
-    out=$(mktemp)
-    cargo test --release -p swarm-tests --test netns -- --ignored 2>&1 | tee "$out"
-    status=${PIPESTATUS[0]}
+    out=$(mktemp) status=0
+    cargo test --release -p swarm-tests --test netns -- --ignored 2>&1 | tee "$out" || status=$?
     ran=$(grep -cE '^test .* \.\.\. (ok|FAILED)$' "$out" || true)
     rm -f "$out"
   fi
