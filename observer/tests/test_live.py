@@ -1,7 +1,7 @@
-"""The observer against real `swarm-node` processes (built by scripts/test.sh: target/release/swarm-node).
+"""The observer against real drone processes (built by scripts/test.sh: target/release/swarm-node, swarm-lab).
 
-One mission serves every test here: `swarm-node launch` with 3 drones; an observer that joins before the
-drones start (text mode, recording, snapshot); `swarm-node inject` publishing bad input into the mission; and
+One mission serves every test here: `swarm-lab launch` with 3 drones; an observer that joins before the
+drones start (text mode, recording, snapshot); `swarm-lab inject` publishing bad input into the mission; and
 a second observer that joins mid-mission and must get the drones' snapshots. Every process is started in
 its own process group and killed on teardown, whatever the outcome.
 """
@@ -34,9 +34,8 @@ ENV = {
     "ZENOH_RUNTIME": "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),"
     "app:(worker_threads:1,max_blocking_threads:2))",
 }
-# The launcher and the injector (`launch`, `inject`): today subcommands of swarm-node; they move to the lab
-# binary (`swarm-lab`) with the lab split, and then only this line changes.
-LAB = SWARM_NODE
+# The launcher and the injector (`launch`, `inject`) are the lab binary's (`swarm-lab`), next to swarm-node.
+LAB = SWARM_NODE.with_name("swarm-lab")
 DRONES = 3
 LATE_AFTER_S = 3.0
 

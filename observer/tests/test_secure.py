@@ -1,4 +1,4 @@
-"""The observer in a secure mission (`swarm-node launch --secure`): it joins with its read-only credential
+"""The observer in a secure mission (`swarm-lab launch --secure`): it joins with its read-only credential
 and sees every drone, while the same credential, used to publish forged "every cell searched" digests in
 the drones' names, changes nothing. Real processes, as in test_live.py."""
 

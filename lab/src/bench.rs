@@ -1,11 +1,16 @@
-//! `swarm-node bench`: the swarm runtime's measurements, printed as a Markdown section.
+//! `swarm-lab bench`: the swarm runtime's measurements, printed as a Markdown section.
 
 use anyhow::Result;
 use clap::Args;
 
+use node::mission::MissionArgs;
+
 use crate::launch::{LaunchArgs, launch};
-use crate::mission::MissionArgs;
-use crate::report::Summary;
+use crate::summary::Summary;
+
+fn tick_ms(s: &str) -> Result<u64, String> {
+    node::drone::args::bounded(s, 1, node::drone::args::MAX_MS, "milliseconds")
+}
 
 /// Options of `bench`.
 #[derive(Args, Clone, Debug)]
@@ -20,7 +25,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "4,16,32")]
     pub sizes: Vec<usize>,
     /// Milliseconds per tick.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = tick_ms)]
     pub tick_ms: u64,
     /// Write every summary as JSON lines here.
     #[arg(long)]
@@ -142,7 +147,7 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
     let keys = tempfile::tempdir()?;
     let dir = keys.path().join("keys");
     let most = b.sizes.iter().copied().max().unwrap_or(4);
-    crate::keys::keys(&crate::keys::KeysArgs {
+    node::keys::keys(&node::keys::KeysArgs {
         out: dir.clone(),
         agents: u16::try_from(most)?,
         days: 1,
