@@ -4,6 +4,8 @@ use anyhow::Result;
 use clap::Args;
 
 use node::mission::MissionArgs;
+use trainer::eval::median;
+use trainer::twin::{self, MissionSpec};
 
 use crate::launch::{LaunchArgs, launch};
 use crate::summary::Summary;
@@ -59,61 +61,12 @@ fn one(
     launch(&a)
 }
 
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    })
-}
-
 /// Runs the measurements and prints them.
 pub fn bench(b: &BenchArgs) -> Result<()> {
     if b.tls {
         return bench_tls(b);
     }
-    let mut lines = Vec::new();
-    let mut rounds = Vec::new();
-    let mut rows = Vec::new();
-    for k in 0..b.launches {
-        let s = one(b, 4, b.mission.seed + k as u64, None)?;
-        eprintln!(
-            "parity launch {k}: success {} rounds {:?} identical {}",
-            s.success, s.rounds_to_target, s.maps_identical
-        );
-        if let Some(r) = s.rounds_to_target.filter(|_| s.success) {
-            rounds.push(r as f64);
-        }
-        rows.push(format!(
-            "| {} | {} | {} | {:.1}% | {} |",
-            b.mission.seed + k as u64,
-            s.success,
-            s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
-            s.found * 100.0,
-            s.maps_identical
-        ));
-        lines.push(serde_json::to_string(&strip(s))?);
-    }
-    println!("### Parity: {} launches of 4 drones", b.launches);
-    println!();
-    println!("| seed | success | rounds to target | found | maps identical |");
-    println!("| --- | --- | --- | --- | --- |");
-    for r in &rows {
-        println!("{r}");
-    }
-    let ok = rounds.len();
-    println!();
-    println!(
-        "median rounds to target: {} ({ok} of {} launches succeeded)",
-        median(&mut rounds).map_or("-".into(), |m| format!("{m:.1}")),
-        b.launches
-    );
-    println!();
+    let mut lines = parity(b)?;
     println!("### Swarm sizes");
     println!();
     println!(
@@ -140,6 +93,76 @@ pub fn bench(b: &BenchArgs) -> Result<()> {
         std::fs::write(p, lines.join("\n") + "\n")?;
     }
     Ok(())
+}
+
+/// Parity: `--launches` missions of 4 drones, each beside its simulator twin (the same spawn, map, policy
+/// and per-drone tie-break seeds), so the difference is what the network and the clock did, not the
+/// luck of other spawns. Returns the summaries as JSON lines.
+fn parity(b: &BenchArgs) -> Result<Vec<String>> {
+    let mut lines = Vec::new();
+    let (mut swarm, mut sim, mut rows) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..b.launches {
+        let seed = b.mission.seed + k as u64;
+        let twin = twin_rounds(b, 4, seed)?;
+        let s = one(b, 4, seed, None)?;
+        let show = |r: Option<u32>| r.map_or("-".to_string(), |r| r.to_string());
+        eprintln!(
+            "parity launch {k}: success {}, rounds to target {} (simulator twin {}), maps identical {}",
+            s.success,
+            show(s.rounds_to_target),
+            show(twin),
+            s.maps_identical
+        );
+        if let (Some(r), Some(t)) = (s.rounds_to_target.filter(|_| s.success), twin) {
+            swarm.push(r as f64);
+            sim.push(t as f64);
+        }
+        rows.push(format!(
+            "| {seed} | {} | {} | {} | {:.1}% | {} |",
+            s.success,
+            show(s.rounds_to_target),
+            show(twin),
+            s.found * 100.0,
+            s.maps_identical
+        ));
+        lines.push(serde_json::to_string(&strip(s))?);
+    }
+    println!("### Parity: {} launches of 4 drones", b.launches);
+    println!();
+    println!("| seed | success | rounds to target | simulator twin | found | maps identical |");
+    println!("| --- | --- | --- | --- | --- | --- |");
+    for r in &rows {
+        println!("{r}");
+    }
+    let med = |v: &[f64]| median(v).map_or("-".into(), |m| format!("{m:.1}"));
+    let diff: Vec<f64> = swarm.iter().zip(&sim).map(|(a, b)| a - b).collect();
+    println!();
+    println!(
+        "median rounds to target: swarm {}, simulator twin {}; median difference swarm - twin {} ({} of {} launches succeeded)",
+        med(&swarm),
+        med(&sim),
+        med(&diff),
+        swarm.len(),
+        b.launches
+    );
+    println!();
+    Ok(lines)
+}
+
+/// The simulator's rounds to target for the mission `one` launches with `agents` drones under `seed`.
+fn twin_rounds(b: &BenchArgs, agents: usize, seed: u64) -> Result<Option<u32>> {
+    let mut args = b.mission.clone();
+    args.seed = seed;
+    let m = args.load()?;
+    let spec = MissionSpec {
+        agents,
+        spawn: m.spawn,
+        seed: m.fingerprint,
+        target: m.target,
+        cap_rounds: m.cap_rounds,
+        battery: m.battery,
+    };
+    Ok(twin::rounds_to_target(&m.grid, &m.policy, &spec))
 }
 
 /// Open against secure mode, same missions: median propagation latency and CPU per drone.
@@ -180,8 +203,8 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
         }
         for (m, runs) in rows.into_iter().enumerate() {
             let med = |f: &dyn Fn(&Summary) -> Option<f64>| {
-                let mut v: Vec<f64> = runs.iter().filter_map(f).collect();
-                median(&mut v).map_or("-".into(), |x| format!("{x:.2}"))
+                let v: Vec<f64> = runs.iter().filter_map(f).collect();
+                median(&v).map_or("-".into(), |x| format!("{x:.2}"))
             };
             println!(
                 "| {n} | {} | {}/{} | {} | {} | {} | {} | {} | {} |",

@@ -8,6 +8,7 @@ pub mod generate;
 pub mod planner;
 pub mod plot;
 pub mod train;
+pub mod twin;
 pub mod world;
 
 /// The seeded generator every simulation uses: portable and fast, so a seed replays on any machine.

@@ -9,7 +9,6 @@
 
 use std::sync::Arc;
 
-use coordinator_free::action::Action;
 use coordinator_free::battery::{BatteryConfig, Mode, ReturnRule};
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
@@ -20,23 +19,11 @@ use rand::SeedableRng;
 use swarm_assets as bundled;
 use trainer::SimRng;
 use trainer::generate::{MapKind, generate};
-use trainer::planner::{Learned, Planner};
-use trainer::world::{RoundDriver, Rules, Spawn, World};
+use trainer::twin::OwnGenerators;
+use trainer::world::{Rules, Spawn, World};
 
 const TICK_MS: u64 = 100;
 const TARGET: f64 = 0.8;
-
-/// The simulator's side: the learned planner, each drone drawing from its own generator.
-struct Drones<'p> {
-    planner: Learned<'p>,
-    rngs: Vec<SimRng>,
-}
-
-impl RoundDriver for Drones<'_> {
-    fn propose(&mut self, world: &World, id: usize) -> Option<Action> {
-        self.planner.choose(world, id, &mut self.rngs[id])
-    }
-}
 
 /// One episode to fly both ways.
 struct Case {
@@ -155,12 +142,8 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
     let mut drones = swarm(case, &grid, policy, spawn);
     let spawns = vec![spawn; case.drones];
     let mut world = World::new(&case.grid, &spawns, &[], case.battery, Rules::CLAIMS);
-    let mut sim = Drones {
-        planner: Learned::new(policy),
-        rngs: (0..case.drones as u16)
-            .map(|id| round::drone_rng(case.seed, id))
-            .collect(),
-    };
+    // The simulator's side: the learned planner, each drone drawing from its own generator.
+    let mut sim = OwnGenerators::new(policy, case.drones, case.seed);
     // Before the first move every drone hears every other one (the node waits for that).
     let ready: Vec<Vec<Vec<u8>>> = drones
         .iter()
