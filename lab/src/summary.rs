@@ -64,6 +64,10 @@ pub struct ChaosSummary {
     /// The faults as applied: `round R: kill drone 3`, ...
     #[serde(default)]
     pub faults_applied: Vec<String>,
+    /// The faults that never acted (`kill:2@40: not applied (mission ended at round 36)`): not counted
+    /// against the mission.
+    #[serde(default)]
+    pub faults_not_applied: Vec<String>,
     /// Drones killed and not restarted.
     #[serde(default)]
     pub drones_lost: usize,
@@ -84,7 +88,7 @@ pub struct ChaosSummary {
 }
 
 /// Percentile (0..=100) of sorted values, nearest rank.
-fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
+pub(crate) fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
     if sorted.is_empty() {
         return None;
     }
@@ -94,7 +98,7 @@ fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
 
 /// Propagation latencies, ms: for each searched delta, publish at its sender -> merged at the last of the
 /// other drones (only deltas every other drone merged count).
-fn latencies(reports: &[DroneReport]) -> Vec<f64> {
+pub(crate) fn latencies(reports: &[DroneReport]) -> Vec<f64> {
     use std::collections::HashMap;
     let mut merged: HashMap<(u16, u32), (u64, usize)> = HashMap::new();
     for r in reports {
@@ -232,14 +236,19 @@ pub fn print_summary(s: &Summary) {
     if let Some(spec) = &s.chaos.chaos {
         let c = &s.chaos;
         println!("chaos {spec}: {}", c.faults_applied.join("; "));
+        if !c.faults_not_applied.is_empty() {
+            println!("chaos not applied: {}", c.faults_not_applied.join("; "));
+        }
         println!(
-            "drones lost {}, cells searched by drones that died {}, cells lost {}, rounds to target without chaos {}, repair after the partition healed {} ms",
+            "drones lost {}, cells searched by drones that died {}, cells lost {}, rounds to target without chaos {}{}",
             c.drones_lost,
             c.cells_by_dead,
             c.cells_lost,
             c.rounds_without_chaos
                 .map_or("- (--compare)".into(), |r| r.to_string()),
-            c.repair_ms.map_or("-".into(), |r| r.to_string()),
+            c.repair_ms.map_or(String::new(), |r| format!(
+                ", repair after the partition healed {r} ms"
+            )),
         );
     }
 }

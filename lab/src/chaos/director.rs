@@ -1,5 +1,9 @@
 //! The director: applies a chaos spec's process faults (real signals to the launcher's children) and,
 //! with `--netns`, cuts and heals partitions in the kernel, at their rounds; then sums up what they cost.
+//!
+//! The mission ends when the first drone's merged map shows the target (its reached file): a fault
+//! still due then is not applied but reported as such, a stopped drone is resumed and a kernel cut
+//! healed, so a late fault neither changes nor fails a mission that is already over.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -11,7 +15,7 @@ use rand::Rng;
 
 use super::spec::{Chaos, Fault};
 use crate::netns::Netns;
-use crate::summary::Summary;
+use crate::summary::{Summary, latencies, percentile};
 
 /// One process the launcher started: which drone, and what happened to it.
 pub struct Incarnation {
@@ -35,6 +39,10 @@ pub struct Director {
     tick_ms: u64,
     started_files: Vec<PathBuf>,
     t0: Option<u64>,
+    /// The round the first drone's map showed the target (from the reached files), once one did.
+    ended: Option<u32>,
+    /// The latest round stepped.
+    last_round: u32,
     done: Vec<bool>,
     /// Partitions (by fault index) whose cut is in the kernel now (`--netns`).
     cut: Vec<bool>,
@@ -50,6 +58,22 @@ fn signal(pid: u32, sig: &str) {
     let _ = std::process::Command::new("kill")
         .args([sig, &pid.to_string()])
         .status();
+}
+
+/// Where drone `id`'s lab drone writes the time its merged map first showed the target, beside its
+/// start file (`swarm-lab drone --reached-file`).
+pub fn reached_file(started_file: &Path) -> PathBuf {
+    let name = started_file
+        .file_name()
+        .map_or_else(|| "started".into(), |n| n.to_string_lossy().into_owned());
+    started_file.with_file_name(name.replacen("started", "reached", 1))
+}
+
+/// The earliest wall-clock millisecond in any of `files` (each holds one), if one exists yet.
+fn earliest_stamp(files: impl Iterator<Item = PathBuf>) -> Option<u64> {
+    files
+        .filter_map(|p| std::fs::read_to_string(p).ok()?.trim().parse::<u64>().ok())
+        .min()
 }
 
 /// The cells a journal lists (none if it is missing: that incarnation published nothing).
@@ -85,6 +109,8 @@ impl Director {
             tick_ms: tick_ms.max(1),
             started_files,
             t0: None,
+            ended: None,
+            last_round: 0,
             done: vec![false; n],
             cut: vec![false; n],
             stop_ends: Vec::new(),
@@ -93,17 +119,25 @@ impl Director {
         }
     }
 
+    fn round_at(&self, ms: u64) -> Option<u32> {
+        let t0 = self.t0?;
+        Some((ms.saturating_sub(t0) / self.tick_ms) as u32)
+    }
+
     fn round(&mut self) -> Option<u32> {
         if self.t0.is_none() {
-            self.t0 = self
-                .started_files
-                .iter()
-                .filter_map(|p| std::fs::read_to_string(p).ok()?.trim().parse::<u64>().ok())
-                .min();
+            self.t0 = earliest_stamp(self.started_files.iter().cloned());
         }
-        let t0 = self.t0?;
-        let now = node::drone::clock::wall_us() / 1000;
-        Some((now.saturating_sub(t0) / self.tick_ms) as u32)
+        self.round_at(node::drone::clock::wall_us() / 1000)
+    }
+
+    /// The round the mission ended at, once some drone's map showed the target.
+    fn mission_end(&mut self) -> Option<u32> {
+        if self.ended.is_none() {
+            let reached = earliest_stamp(self.started_files.iter().map(|p| reached_file(p)));
+            self.ended = reached.and_then(|ms| self.round_at(ms));
+        }
+        self.ended
     }
 
     fn running(&self, exited: &[Option<bool>], i: usize) -> bool {
@@ -122,6 +156,10 @@ impl Director {
         let Some(round) = self.round() else {
             return Ok(());
         };
+        self.last_round = round;
+        if let Some(end) = self.mission_end() {
+            return self.end_mission(end, round, children, net);
+        }
         self.resume_stopped(children, exited, round);
         for f in 0..self.chaos.faults.len() {
             if self.done[f] {
@@ -151,6 +189,67 @@ impl Director {
             }
         }
         Ok(())
+    }
+
+    /// The mission is over: resumes every stopped drone and heals a kernel cut (the drones confirm
+    /// their maps with each other before they stop), and leaves every fault still due unapplied.
+    fn end_mission(
+        &mut self,
+        end: u32,
+        round: u32,
+        children: &[Child],
+        net: Option<&Netns>,
+    ) -> Result<()> {
+        for (_, i) in std::mem::take(&mut self.stop_ends) {
+            signal(children[i].id(), "-CONT");
+            self.procs[i].stopped = false;
+            self.applied.push(format!(
+                "round {round}: SIGCONT drone {} (the mission ended at round {end})",
+                self.procs[i].id
+            ));
+        }
+        for f in 0..self.chaos.faults.len() {
+            if let (Fault::Partition { a, b, .. }, Some(net)) = (&self.chaos.faults[f], net)
+                && self.cut[f]
+                && !self.done[f]
+            {
+                net.partition(a, b, false)?;
+                self.done[f] = true;
+                self.applied.push(format!(
+                    "round {round}: healed the partition (the mission ended at round {end})"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The faults that never acted, each with why; a partition cut but not healed before the mission
+    /// ended is noted as ended with the mission.
+    pub fn not_applied(&self) -> Vec<String> {
+        let why = match self.ended {
+            Some(r) => format!("mission ended at round {r}"),
+            None => format!("the drones stopped by round {}", self.last_round),
+        };
+        let mut out = Vec::new();
+        for (f, fault) in self.chaos.faults.iter().enumerate() {
+            if self.done[f] {
+                continue;
+            }
+            match fault {
+                Fault::Partition { from, to, .. } => {
+                    let began = self.ended.unwrap_or(self.last_round) >= *from;
+                    out.push(match began {
+                        true => format!(
+                            "{fault}: healed early, with the mission ({why}, before round {to})"
+                        ),
+                        false => format!("{fault}: not applied ({why})"),
+                    });
+                }
+                Fault::Loss { .. } | Fault::Delay { .. } => {}
+                _ => out.push(format!("{fault}: not applied ({why})")),
+            }
+        }
+        out
     }
 
     /// SIGCONTs the stopped drones whose stop ended; once nobody else is running, all of them next step.
@@ -188,7 +287,7 @@ impl Director {
                     net.partition(a, b, true)?;
                     self.cut[f] = true;
                     self.applied.push(format!(
-                        "round {round}: cut {a:?} from {b:?} in the kernel (blackhole routes)"
+                        "round {round}: {fault} cut in the kernel (blackhole routes)"
                     ));
                 }
                 if round >= *to && self.cut[f] {
@@ -201,10 +300,16 @@ impl Director {
             // In the kernel (or noted as in-node) since before the drones started.
             (_, Some(_)) => self.done[f] = true,
             (_, None) => {
-                // Applied by every drone itself, from its first tick.
-                self.done[f] = true;
-                self.applied
-                    .push(format!("in every node, at the receiver: {fault:?}"));
+                // Applied by every drone itself, from its first tick; a partition is over at its end.
+                if !self.cut[f] {
+                    self.cut[f] = true;
+                    self.applied
+                        .push(format!("in every node, at the receiver: {fault}"));
+                }
+                self.done[f] = match fault {
+                    Fault::Partition { to, .. } => round >= *to,
+                    _ => true,
+                };
             }
         }
         Ok(())
@@ -223,7 +328,7 @@ impl Director {
             .collect();
         if live.is_empty() {
             self.applied
-                .push(format!("round {round}: no live drone to {fault:?}"));
+                .push(format!("round {round}: {fault}: no live drone left"));
             return false;
         }
         let i = live[self.rng.random_range(0..live.len())];
@@ -277,6 +382,30 @@ impl Director {
         Ok(true)
     }
 
+    /// A restarted drone numbers its deltas from 0 again, so its deltas and its earlier incarnation's
+    /// share keys in the latency traces and pair one's send with the other's merge (seen as a p50 of
+    /// 0.00 ms): the latency counts only the drones that were never restarted.
+    fn restarts_keep_latency_honest(&self, s: &mut Summary) {
+        let restarted: BTreeSet<usize> = self
+            .procs
+            .iter()
+            .filter(|p| self.procs.iter().filter(|q| q.id == p.id).count() > 1)
+            .map(|p| p.id)
+            .collect();
+        if restarted.is_empty() {
+            return;
+        }
+        let once: Vec<DroneReport> = s
+            .drones
+            .iter()
+            .filter(|r| !restarted.contains(&usize::from(r.id)))
+            .cloned()
+            .collect();
+        let lat = latencies(&once);
+        s.latency_p50_ms = percentile(&lat, 50.0);
+        s.latency_p99_ms = percentile(&lat, 99.0);
+    }
+
     /// Fills the chaos part of a summary from the journals and the survivors' reports.
     pub fn summarize(&self, s: &mut Summary, spec: &str) {
         let mut all = BTreeSet::new();
@@ -310,6 +439,8 @@ impl Director {
         s.searched_identical = same(|r| &r.searched_hash);
         s.chaos.chaos = Some(spec.to_string());
         s.chaos.faults_applied = self.applied.clone();
+        s.chaos.faults_not_applied = self.not_applied();
+        self.restarts_keep_latency_honest(s);
         s.chaos.drones_lost = ids.len() - survivors.len();
         s.chaos.cells_by_dead = by_dead.len();
         s.chaos.cells_lost = cells_lost;

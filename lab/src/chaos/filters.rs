@@ -1,5 +1,6 @@
 //! The in-drone faults (loss, delay, partition, all at the receiver and seeded so a run repeats) and the
-//! lab's instrumentation (the start file the director times rounds from), plugged into the drone
+//! lab's instrumentation (the start and reached files the director times rounds and the mission's end
+//! from), plugged into the drone
 //! library's fault seam by `swarm-lab drone`. (The journal of published cells behind `cells_lost` is the
 //! drone's own `--journal`.)
 
@@ -39,6 +40,10 @@ pub struct FaultArgs {
     /// Write the wall-clock millisecond of the first tick here (the director times rounds from it).
     #[arg(long)]
     pub started_file: Option<PathBuf>,
+    /// Write the wall-clock millisecond at which this drone's merged map first showed the target here
+    /// (the director applies no fault after it).
+    #[arg(long)]
+    pub reached_file: Option<PathBuf>,
 }
 
 fn percent(s: &str) -> Result<f64, String> {
@@ -185,21 +190,43 @@ impl Partition {
         if self.healed_at.is_some() || round < self.to {
             return;
         }
+        self.heal(other_side);
+    }
+
+    /// Ends the cut now and starts timing the repair. With no live peer of the other side to repair
+    /// from nothing is measured: `repair_ms` stays `None` rather than a 0 that means nothing.
+    fn heal(&mut self, other_side: impl Iterator<Item = (u16, bool)>) {
         self.healed_at = Some(Instant::now());
         // A real cut outlasting the lease makes the other side look gone here: wait for all of it.
         self.pending = other_side
             .filter(|&(id, gone)| self.other.contains(&id) && (self.real || !gone))
             .map(|(id, _)| id)
             .collect();
-        if self.pending.is_empty() {
-            self.repair_ms = Some(0);
+    }
+
+    /// The mission ended (this drone's map shows the target) in mission round `round`, before the heal:
+    /// the cut ends with it, so the drones can confirm their maps and stop (a done drone's round no
+    /// longer advances). A cut that never began has nothing to repair.
+    fn mission_ended(&mut self, round: u32, other_side: impl Iterator<Item = (u16, bool)>) {
+        if self.healed_at.is_some() {
+            return;
+        }
+        let began = round >= self.from;
+        self.to = self.from;
+        match began {
+            true => self.heal(other_side),
+            false => self.healed_at = Some(Instant::now()),
         }
     }
 
-    /// Called every tick: notices the heal.
+    /// Called every tick: notices the heal, or the mission's end before it.
     pub fn tick(&mut self, core: &DroneCore) {
         let others = core.members().all().map(|(id, p)| (id, p.gone));
-        self.healed_at_round(Self::round(core), others);
+        if core.reached_round().is_some() {
+            self.mission_ended(Self::round(core), others);
+        } else {
+            self.healed_at_round(Self::round(core), others);
+        }
     }
 
     /// A digest or snapshot from `sender` merged.
@@ -214,21 +241,22 @@ impl Partition {
     }
 }
 
-/// Hands the start file's write (fsync'd) to a thread of its own, so the drone's async worker never
+/// Hands a time stamp file's write (fsync'd) to a thread of its own, so the drone's async worker never
 /// waits on a disk.
-fn write_start_file(p: PathBuf, ms: u64) {
+fn write_stamp_file(p: PathBuf, ms: u64) {
+    let shown = p.display().to_string();
     let spawned = std::thread::Builder::new()
-        .name("lab-start-file".into())
+        .name("lab-stamp-file".into())
         .spawn(move || {
-            // A restarted drone keeps the first start: the director times rounds from the earliest.
+            // A restarted drone keeps the first stamp: the director reads the earliest.
             if !p.exists()
                 && let Err(e) = swarm_files::atomic_file::write(&p, ms.to_string().as_bytes())
             {
-                tracing::warn!("writing the start file {}: {e}", p.display());
+                tracing::warn!("writing the stamp file {}: {e}", p.display());
             }
         });
     if let Err(e) = spawned {
-        tracing::warn!("no thread for the start file: {e}");
+        tracing::warn!("no thread for the stamp file {shown}: {e}");
     }
 }
 
@@ -238,6 +266,7 @@ pub struct LabFaults {
     delay: Option<Delay>,
     partition: Option<Partition>,
     started_file: Option<PathBuf>,
+    reached_file: Option<PathBuf>,
 }
 
 impl LabFaults {
@@ -254,6 +283,7 @@ impl LabFaults {
                 .map(|ms| Delay::new(ms, a.chaos_jitter_ms, a.chaos_seed, id)),
             partition,
             started_file: a.started_file.clone(),
+            reached_file: a.reached_file.clone(),
         })
     }
 }
@@ -287,7 +317,12 @@ impl Faults for LabFaults {
         if let Some(p) = self.started_file.take()
             && core.round() <= 1
         {
-            write_start_file(p, node::drone::clock::wall_us() / 1000);
+            write_stamp_file(p, node::drone::clock::wall_us() / 1000);
+        }
+        if core.reached_round().is_some()
+            && let Some(p) = self.reached_file.take()
+        {
+            write_stamp_file(p, node::drone::clock::wall_us() / 1000);
         }
         if let Some(p) = self.partition.as_mut() {
             p.tick(core);
@@ -364,7 +399,30 @@ mod tests {
             .expect("parse")
             .expect("drone 0 is in a group");
         p.healed_at_round(9, [(1, true), (2, true)].into_iter());
-        assert_eq!(p.repair_ms, Some(0));
+        assert!(p.healed_at.is_some());
+        assert_eq!(p.repair_ms, None, "nobody to repair from: nothing measured");
+        p.merged_repair(1);
+        assert_eq!(p.repair_ms, None);
+    }
+
+    #[test]
+    fn a_partition_ends_with_the_mission() {
+        let mut p = Partition::parse("0|1,2@5-90", 0, false)
+            .expect("parse")
+            .expect("drone 0 is in a group");
+        assert!(p.cuts_at(20, 1));
+        p.mission_ended(21, [(1, false), (2, false)].into_iter());
+        assert!(!p.cuts_at(21, 1), "cut after the mission ended");
+        p.merged_repair(1);
+        p.merged_repair(2);
+        assert!(p.repair_ms.is_some());
+        let mut early = Partition::parse("0|1@50-90", 0, false)
+            .expect("parse")
+            .expect("drone 0 is in a group");
+        early.mission_ended(36, [(1, false)].into_iter());
+        assert!(!early.cuts_at(60, 1), "a cut after the mission ended");
+        early.merged_repair(1);
+        assert_eq!(early.repair_ms, None, "a cut that never began was repaired");
     }
 
     #[test]

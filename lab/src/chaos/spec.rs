@@ -196,6 +196,145 @@ impl Chaos {
     }
 }
 
+/// `0-3` for a run of ids, `0,2,5` otherwise (mixed: `0-3,5`): the spec's own group syntax.
+fn group_text(ids: &[u16]) -> String {
+    let mut sorted = ids.to_vec();
+    sorted.sort_unstable();
+    sorted.dedup();
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < sorted.len() {
+        let mut j = i;
+        while j + 1 < sorted.len() && sorted[j + 1] == sorted[j] + 1 {
+            j += 1;
+        }
+        parts.push(match j - i {
+            0 => sorted[i].to_string(),
+            1 => format!("{},{}", sorted[i], sorted[j]),
+            _ => format!("{}-{}", sorted[i], sorted[j]),
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
+/// A fault in the spec's own syntax (`kill:2@40`, `partition:0-3|4-7@50-90`), for summaries and errors.
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Kill { n, at } => write!(f, "kill:{n}@{at}"),
+            Fault::Stop { n, from, to } => write!(f, "stop:{n}@{from}-{to}"),
+            Fault::Restart { n, at } => write!(f, "restart:{n}@{at}"),
+            Fault::Partition { a, b, from, to } => {
+                write!(
+                    f,
+                    "partition:{}|{}@{from}-{to}",
+                    group_text(a),
+                    group_text(b)
+                )
+            }
+            Fault::Loss { percent } => write!(f, "loss:{percent}%"),
+            Fault::Delay { ms, jitter_ms: 0 } => write!(f, "delay:{ms}"),
+            Fault::Delay { ms, jitter_ms } => write!(f, "delay:{ms}~{jitter_ms}"),
+        }
+    }
+}
+
+impl Fault {
+    /// The round a process or partition fault first acts at (none for loss and delay: from the start).
+    pub fn round(&self) -> Option<u32> {
+        match self {
+            Fault::Kill { at, .. } | Fault::Restart { at, .. } => Some(*at),
+            Fault::Stop { from, .. } | Fault::Partition { from, .. } => Some(*from),
+            Fault::Loss { .. } | Fault::Delay { .. } => None,
+        }
+    }
+}
+
+impl Chaos {
+    /// Refuses, naming the fault, what cannot happen in a mission of `agents` drones that ends by round
+    /// `cap_rounds`: drones that do not exist, rounds past the cap, restarts of drones never killed,
+    /// kills that leave nobody flying, and a second partition, loss or delay (drones take one of each).
+    pub fn check(&self, agents: usize, cap_rounds: u32) -> Result<()> {
+        let mut kinds = std::collections::HashSet::new();
+        for f in &self.faults {
+            if let Some(r) = f.round().filter(|&r| r >= cap_rounds) {
+                bail!(
+                    "chaos fault {f}: round {r} is never reached, the mission ends by round \
+                     {cap_rounds} (--cap-rounds)"
+                );
+            }
+            match f {
+                Fault::Kill { n, .. } | Fault::Stop { n, .. } | Fault::Restart { n, .. }
+                    if *n == 0 || *n > agents =>
+                {
+                    bail!(
+                        "chaos fault {f}: {n} drones, but the swarm has 1 to {agents} (--agents {agents})"
+                    )
+                }
+                Fault::Partition { a, b, .. } => {
+                    let absent: Vec<u16> = a
+                        .iter()
+                        .chain(b)
+                        .copied()
+                        .filter(|&id| usize::from(id) >= agents)
+                        .collect();
+                    if !absent.is_empty() {
+                        bail!(
+                            "chaos fault {f}: no drone {} (--agents {agents}: drones 0-{})",
+                            group_text(&absent),
+                            agents - 1
+                        );
+                    }
+                    if let Some(both) = a.iter().find(|id| b.contains(id)) {
+                        bail!("chaos fault {f}: drone {both} is on both sides");
+                    }
+                }
+                _ => {}
+            }
+            let kind = std::mem::discriminant(f);
+            let single = matches!(
+                f,
+                Fault::Partition { .. } | Fault::Loss { .. } | Fault::Delay { .. }
+            );
+            if single && !kinds.insert(kind) {
+                bail!("chaos fault {f}: only one of its kind per spec");
+            }
+        }
+        self.check_lives(agents)
+    }
+
+    /// Walks kills and restarts in round order (spec order within a round): a restart needs a drone
+    /// killed before it, and a kill must leave a drone flying.
+    fn check_lives(&self, agents: usize) -> Result<()> {
+        let mut events: Vec<(u32, usize, &Fault)> = self
+            .faults
+            .iter()
+            .enumerate()
+            .filter_map(|(i, f)| match f {
+                Fault::Kill { at, .. } | Fault::Restart { at, .. } => Some((*at, i, f)),
+                _ => None,
+            })
+            .collect();
+        events.sort_by_key(|&(at, i, _)| (at, i));
+        let (mut alive, mut dead) = (agents, 0);
+        for (_, _, f) in events {
+            match f {
+                Fault::Kill { n, .. } if *n >= alive => bail!(
+                    "chaos fault {f}: {alive} drones fly then, killing {n} leaves none to finish the mission"
+                ),
+                Fault::Kill { n, .. } => (alive, dead) = (alive - n, dead + n),
+                Fault::Restart { n, .. } if *n > dead => bail!(
+                    "chaos fault {f}: only {dead} drones are killed before it (restart starts killed drones again)"
+                ),
+                Fault::Restart { n, .. } => (alive, dead) = (alive + n, dead - n),
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -232,6 +371,57 @@ mod tests {
         assert!("stop:1@9-3".parse::<Chaos>().is_err());
         assert!("loss:120%".parse::<Chaos>().is_err());
         assert!("smash:1@2".parse::<Chaos>().is_err());
+    }
+
+    #[test]
+    fn faults_print_in_the_spec_syntax() {
+        let spec =
+            "kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%,delay:30~10";
+        let c: Chaos = spec.parse().expect("spec");
+        let back: Vec<String> = c.faults.iter().map(ToString::to_string).collect();
+        assert_eq!(back.join(","), spec);
+        let c: Chaos = "partition:5,0,1|2,4,6-8@3-9,delay:5".parse().expect("spec");
+        assert_eq!(c.faults[0].to_string(), "partition:0,1,5|2,4,6-8@3-9");
+        assert_eq!(c.faults[1].to_string(), "delay:5");
+    }
+
+    fn refusal(spec: &str, agents: usize) -> String {
+        let c: Chaos = spec.parse().expect("spec");
+        match c.check(agents, 900) {
+            Ok(()) => panic!("{spec} with {agents} drones accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn faults_that_cannot_happen_are_refused_naming_the_fault() {
+        let ok: Chaos = "kill:2@10,stop:1@8-20,restart:1@18,partition:0-3|4-7@12-24,loss:10%"
+            .parse()
+            .expect("spec");
+        ok.check(8, 900).expect("fits 8 drones");
+        let e = refusal("partition:0-3|4-7@50-90", 4);
+        assert!(
+            e.contains("partition:0-3|4-7@50-90") && e.contains("no drone 4-7"),
+            "{e}"
+        );
+        let e = refusal("kill:1@900", 8);
+        assert!(
+            e.contains("kill:1@900") && e.contains("never reached"),
+            "{e}"
+        );
+        let e = refusal("kill:1@5,restart:2@9", 8);
+        assert!(e.contains("restart:2@9") && e.contains("only 1"), "{e}");
+        let e = refusal("restart:1@9,kill:1@20", 8);
+        assert!(e.contains("restart:1@9"), "{e}");
+        let e = refusal("kill:2@5,kill:2@9", 4);
+        assert!(e.contains("kill:2@9") && e.contains("leaves none"), "{e}");
+        assert!(refusal("stop:5@1-3", 4).contains("stop:5@1-3"));
+        assert!(refusal("kill:0@3", 4).contains("kill:0@3"));
+        assert!(refusal("partition:0-2|2-3@1-3", 4).contains("both sides"));
+        assert!(refusal("loss:5%,loss:10%", 4).contains("loss:10%"));
+        // A restart at the kill's round, after it in the spec, starts the drone just killed.
+        let c: Chaos = "kill:1@5,restart:1@5".parse().expect("spec");
+        c.check(4, 900).expect("kill then restart");
     }
 
     #[test]

@@ -47,6 +47,9 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     bins.check()?;
     // Check the mission here once, so a bad file fails before N processes start.
     let mission = args.mission.load()?;
+    if let Some(c) = &args.chaos {
+        c.check(args.agents, mission.cap_rounds)?;
+    }
     if let Some(dir) = &args.secure {
         let last = u16::try_from(args.agents - 1).context("--agents is too large")?;
         node::secure::Credentials::load(dir, node::secure::Role::Drone(last))?;
@@ -210,6 +213,10 @@ impl<'a> Launch<'a> {
             self.chaos_seed.to_string(),
             "--started-file".into(),
             self.started_files[id].display().to_string(),
+            "--reached-file".into(),
+            crate::chaos::director::reached_file(&self.started_files[id])
+                .display()
+                .to_string(),
         ]);
         if let Some(p) = c.loss().filter(|_| self.net.is_none()) {
             a.extend(["--chaos-loss".into(), p.to_string()]);
