@@ -70,7 +70,7 @@ fn a_hung_drone_resumes_and_rejoins() {
 fn thirty_ms_delay_with_jitter_in_the_node() {
     let s = launch("delay", 4, "delay:30~20");
     let applied = s["faults_applied"].to_string();
-    assert!(applied.contains("Delay"), "{applied}");
+    assert!(applied.contains("delay:30~20"), "{applied}");
     // Every merged delta waited at least the delay.
     assert!(s["latency_p50_ms"].as_f64().expect("p50") >= 30.0, "{s}");
     assert_eq!(s["maps_identical"], true, "{s}");
