@@ -75,3 +75,40 @@ fn thirty_ms_delay_with_jitter_in_the_node() {
     assert!(s["latency_p50_ms"].as_f64().expect("p50") >= 30.0, "{s}");
     assert_eq!(s["maps_identical"], true, "{s}");
 }
+
+#[test]
+fn a_fault_the_mission_never_reaches_is_reported_not_applied() {
+    // 4 drones reach the target in about 60 rounds: the restart at round 800 never comes.
+    let s = launch("late", 4, "kill:1@5,restart:1@800");
+    let not_applied = s["faults_not_applied"].to_string();
+    assert!(
+        not_applied.contains("restart:1@800: not applied (mission ended at round"),
+        "{s}"
+    );
+    assert_eq!(s["drones_lost"], 1, "{s}");
+    assert_eq!(s["alive_at_end"], 3, "{s}");
+}
+
+#[test]
+fn a_fault_naming_drones_that_do_not_exist_is_refused_up_front() {
+    let started = std::time::Instant::now();
+    let out = std::process::Command::new(swarm_tests::swarm_lab())
+        .args([
+            "launch",
+            "--agents",
+            "4",
+            "--chaos",
+            "kill:1@5,partition:0-3|4-7@5-9",
+        ])
+        .output()
+        .expect("run swarm-lab launch");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("partition:0-3|4-7@5-9") && err.contains("no drone 4-7"),
+        "{err}"
+    );
+    // Refused before any drone started: no endpoint announced, no mission flown.
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("observer endpoint"));
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+}
