@@ -44,7 +44,8 @@ pub struct Director {
     /// The latest round stepped.
     last_round: u32,
     done: Vec<bool>,
-    /// Partitions (by fault index) whose cut is in the kernel now (`--netns`).
+    /// Partitions (by fault index) whose cut is in the kernel now (`--netns`); without it, the network
+    /// faults already noted as applied in every drone.
     cut: Vec<bool>,
     stop_ends: Vec<(u32, usize)>,
     /// Every process started, by child index.
@@ -60,8 +61,8 @@ fn signal(pid: u32, sig: &str) {
         .status();
 }
 
-/// Where drone `id`'s lab drone writes the time its merged map first showed the target, beside its
-/// start file (`swarm-lab drone --reached-file`).
+/// Where a lab drone writes the time its merged map first showed the target (`swarm-lab drone
+/// --reached-file`): beside its start file, `reached-<id>` for `started-<id>`.
 pub fn reached_file(started_file: &Path) -> PathBuf {
     let name = started_file
         .file_name()
@@ -472,5 +473,37 @@ mod tests {
         assert_eq!(missing(&cells, "0902"), 1);
         assert_eq!(missing(&cells, ""), 4);
         assert_eq!(missing(&cells, "ff03"), 0);
+    }
+
+    #[test]
+    fn faults_due_after_the_mission_ended_are_not_applied() {
+        let dir = std::env::temp_dir().join(format!("director-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        let started = dir.join("started-0");
+        assert_eq!(reached_file(&started), dir.join("reached-0"));
+        let now = node::drone::clock::wall_us() / 1000;
+        // The swarm started 50 rounds of 10 ms ago and reached the target at round 30.
+        std::fs::write(&started, (now - 500).to_string()).expect("start file");
+        std::fs::write(reached_file(&started), (now - 200).to_string()).expect("reached file");
+        let chaos: Chaos = "kill:1@40,restart:1@45,partition:0|1@20-60,loss:5%,partition:2|3@35-60"
+            .parse()
+            .expect("spec");
+        let mut d = Director::new(chaos, 1, 10, vec![started]);
+        let mut spawn = |_: usize, _: &mut Vec<Child>, _: &mut Vec<Incarnation>| -> Result<()> {
+            panic!("restarted a drone after the mission ended")
+        };
+        d.step(&mut Vec::new(), &[], None, &mut spawn)
+            .expect("step");
+        assert_eq!(
+            d.not_applied(),
+            [
+                "kill:1@40: not applied (mission ended at round 30)",
+                "restart:1@45: not applied (mission ended at round 30)",
+                "partition:0|1@20-60: healed early, with the mission (mission ended at round 30, before round 60)",
+                "partition:2|3@35-60: not applied (mission ended at round 30)",
+            ]
+        );
+        assert!(d.applied.is_empty(), "{:?}", d.applied);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
