@@ -5,7 +5,7 @@ use clap::Args;
 
 use node::mission::MissionArgs;
 
-use crate::launch::{LaunchArgs, launch};
+use crate::launch::{LaunchArgs, check_writable, launch};
 use crate::summary::Summary;
 
 fn tick_ms(s: &str) -> Result<u64, String> {
@@ -22,7 +22,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 10)]
     pub launches: u32,
     /// Swarm sizes to run once each.
-    #[arg(long, value_delimiter = ',', default_value = "4,16,32")]
+    #[arg(long, value_delimiter = ',', default_value = "4,16,32", value_parser = crate::launch::args::agents)]
     pub sizes: Vec<usize>,
     /// Milliseconds per tick.
     #[arg(long, default_value_t = 100, value_parser = tick_ms)]
@@ -72,8 +72,16 @@ fn median(v: &mut [f64]) -> Option<f64> {
     })
 }
 
+/// `-` for none, else the value with two decimals.
+fn two_places(v: Option<f64>) -> String {
+    v.map_or("-".into(), |v| format!("{v:.2}"))
+}
+
 /// Runs the measurements and prints them.
 pub fn bench(b: &BenchArgs) -> Result<()> {
+    if let Some(p) = &b.json {
+        check_writable(p)?;
+    }
     if b.tls {
         return bench_tls(b);
     }
@@ -81,17 +89,20 @@ pub fn bench(b: &BenchArgs) -> Result<()> {
     let mut rounds = Vec::new();
     let mut rows = Vec::new();
     for k in 0..b.launches {
-        let s = one(b, 4, b.mission.seed + k as u64, None)?;
+        let seed = b.mission.seed.wrapping_add(u64::from(k));
+        let s = one(b, 4, seed, None)?;
         eprintln!(
-            "parity launch {k}: success {} rounds {:?} identical {}",
-            s.success, s.rounds_to_target, s.maps_identical
+            "parity launch {k}: success {}, rounds to target {}, maps identical {}",
+            s.success,
+            s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
+            s.maps_identical
         );
         if let Some(r) = s.rounds_to_target.filter(|_| s.success) {
             rounds.push(r as f64);
         }
         rows.push(format!(
             "| {} | {} | {} | {:.1}% | {} |",
-            b.mission.seed + k as u64,
+            seed,
             s.success,
             s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
             s.found * 100.0,
@@ -167,13 +178,13 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
         for k in 0..b.tls_repeats {
             // Alternate, so drift in the machine's load spreads over both modes alike.
             for (m, secure) in [None, Some(dir.as_path())].into_iter().enumerate() {
-                let s = one(b, n, b.mission.seed + k as u64, secure)?;
+                let s = one(b, n, b.mission.seed.wrapping_add(u64::from(k)), secure)?;
                 eprintln!(
-                    "{n} drones, {}, run {k}: success {} p50 {:?} cpu {:?}",
+                    "{n} drones, {}, run {k}: success {}, latency p50 {} ms, CPU per drone {}% of a core",
                     if m == 0 { "open" } else { "secure" },
                     s.success,
-                    s.latency_p50_ms,
-                    s.cpu_per_drone
+                    two_places(s.latency_p50_ms),
+                    two_places(s.cpu_per_drone.map(|c| c * 100.0))
                 );
                 rows[m].push(s);
             }

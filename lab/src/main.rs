@@ -44,11 +44,41 @@ fn print(s: &summary::Summary, json: bool) -> bool {
     s.success
 }
 
+/// Prints a launch's summary, then writes its `--report`: the summary is on screen even if the file
+/// cannot be written.
+fn finish(s: &summary::Summary, a: &launch::LaunchArgs) -> anyhow::Result<bool> {
+    let ok = print(s, a.json);
+    if let Some(p) = &a.report {
+        launch::write_summary(p, s)?;
+    }
+    Ok(ok)
+}
+
+/// The exit code of a failed command; an interrupted launch first prints (and writes) what finished.
+fn failed(e: &anyhow::Error, launched: Option<&launch::LaunchArgs>) -> ExitCode {
+    if let Some(i) = e.downcast_ref::<launch::Interrupted>() {
+        let json = launched.is_some_and(|a| a.json);
+        let _ = print(&i.summary, json);
+        if let Some(Err(w)) = launched.and_then(|a| a.report.as_ref().map(|p| launch::write_summary(p, &i.summary))) {
+            eprintln!("error: {w:#}");
+        }
+        eprintln!("{i}");
+        return ExitCode::from(i.exit_code());
+    }
+    eprintln!("error: {e:#}");
+    ExitCode::from(2)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     node::init_logging();
+    let launched = match &cli.command {
+        Some(Cmd::Launch(a)) => Some(a.as_ref().clone()),
+        None => Some(launch::LaunchArgs::default_mission()),
+        _ => None,
+    };
     let result = match cli.command {
-        Some(Cmd::Launch(a)) => launch::launch(&a).map(|s| print(&s, a.json)),
+        Some(Cmd::Launch(a)) => launch::launch(&a).and_then(|s| finish(&s, &a)),
         Some(Cmd::Drone(a)) => drone::drone(*a).map(|r| r.success),
         Some(Cmd::Bench(a)) => bench::bench(&a).map(|()| true),
         Some(Cmd::Inject(a)) => node::tokio_main(inject::inject(*a)).map(|()| true),
@@ -59,9 +89,6 @@ fn main() -> ExitCode {
     match result {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => failed(&e, launched.as_ref()),
     }
 }

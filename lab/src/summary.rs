@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// What `launch` prints and writes.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
-    /// Every drone reported and every merged map reached the target.
+    /// Every drone reported success and every merged map reached the target.
     pub success: bool,
     /// Lowest found share over the drones' merged maps at the end.
     pub found: f64,
@@ -24,7 +24,7 @@ pub struct Summary {
     pub rounds_to_target_max: Option<u32>,
     /// Drones started.
     pub agents: usize,
-    /// Drones that exited cleanly with a report.
+    /// Drones whose final report was read (those stopped by the round cap or their deadline too).
     pub alive_at_end: usize,
     /// Every drone's final merged map (searched set and counters) was identical.
     pub maps_identical: bool,
@@ -146,7 +146,7 @@ pub fn swarm_rounds(reports: &[DroneReport]) -> (Option<u32>, Option<u32>) {
 pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: f64) -> Summary {
     let alive = reports.len();
     let (rounds_to_target, rounds_to_target_max) = swarm_rounds(&reports);
-    let success = alive == agents && reports.iter().all(|r| r.found >= target);
+    let success = alive == agents && reports.iter().all(|r| r.success && r.found >= target);
     let same = |f: fn(&DroneReport) -> &String| {
         reports
             .first()
@@ -210,7 +210,8 @@ pub fn print_summary(s: &Summary) {
         s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
         s.rounds_to_target_max.map_or("-".into(), |r| r.to_string()),
     );
-    println!("moves per drone: {:?}", s.moves);
+    let moves: Vec<String> = s.moves.iter().map(u32::to_string).collect();
+    println!("moves per drone: {}", moves.join(" "));
     println!(
         "sent {} messages, {} bytes ({:.1} bytes per drone per tick); dropped inputs {}",
         s.messages,
@@ -244,13 +245,17 @@ pub fn print_summary(s: &Summary) {
     }
 }
 
+fn agents(s: &str) -> Result<usize, String> {
+    node::drone::args::bounded(s, 1, u64::from(u16::MAX), "drones").map(|n| n as usize)
+}
+
 /// Options of `summary`.
 #[derive(Args, Clone, Debug)]
 pub struct SummaryArgs {
     /// Folder holding the drones' JSON reports (every `*.json` file in it is read as one).
     pub dir: PathBuf,
     /// Drones started (success needs a report from each).
-    #[arg(long)]
+    #[arg(long, value_parser = agents)]
     pub agents: usize,
     /// Found share that ends the mission (as given to the drones).
     #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET")]

@@ -29,6 +29,17 @@ use time::{Duration, OffsetDateTime};
 
 use crate::secure::{OBSERVER, Roster, drone_name};
 
+/// The longest validity `--days` accepts: ten years.
+pub const MAX_DAYS: u64 = 3650;
+
+fn days(s: &str) -> Result<u32, String> {
+    crate::drone::args::bounded(s, 1, MAX_DAYS, "days").map(|d| d as u32)
+}
+
+fn agents(s: &str) -> Result<u16, String> {
+    crate::drone::args::bounded(s, 1, u64::from(u16::MAX), "drones").map(|n| n as u16)
+}
+
 /// Options of `keys`.
 #[derive(Args, Clone, Debug)]
 pub struct KeysArgs {
@@ -36,10 +47,10 @@ pub struct KeysArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Drones in the mission: credentials for ids 0 .. N-1.
-    #[arg(long)]
+    #[arg(long, value_parser = agents)]
     pub agents: u16,
-    /// Days the credentials stay valid.
-    #[arg(long, default_value_t = 30)]
+    /// Days the credentials stay valid (1 ..= 3650).
+    #[arg(long, default_value_t = 30, value_parser = days)]
     pub days: u32,
 }
 
@@ -49,8 +60,14 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
     if args.agents == 0 {
         bail!("--agents must be at least 1");
     }
-    if args.days == 0 {
-        bail!("--days must be at least 1");
+    if !(1..=MAX_DAYS).contains(&u64::from(args.days)) {
+        bail!("--days must be within 1..={MAX_DAYS}");
+    }
+    if args.out.exists() && !args.out.is_dir() {
+        bail!(
+            "{} exists and is not a directory; choose a new directory for the keys",
+            args.out.display()
+        );
     }
     if let Ok(mut entries) = fs::read_dir(&args.out) {
         if entries.next().is_some() {
@@ -126,15 +143,17 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
         &serde_json::to_vec_pretty(&roster)?,
         0o644,
     )?;
-    let tmp = tmp.keep();
-    fs::set_permissions(&tmp, fs::Permissions::from_mode(0o755))?;
-    fs::rename(&tmp, &args.out).with_context(|| {
+    fs::set_permissions(tmp.path(), fs::Permissions::from_mode(0o755))?;
+    // On failure `tmp` is dropped and so removed: no private key stays behind in a hidden sibling.
+    fs::rename(tmp.path(), &args.out).with_context(|| {
         format!(
             "moving the new keys from {} to {}",
-            tmp.display(),
+            tmp.path().display(),
             args.out.display()
         )
     })?;
+    // Its path is now `args.out`'s: nothing left for the guard to remove.
+    let _ = tmp.keep();
     Ok(roster)
 }
 
@@ -192,5 +211,55 @@ mod tests {
         // Nothing but the new directory was left behind.
         let left: Vec<_> = fs::read_dir(t.path()).expect("ls").collect();
         assert_eq!(left.len(), 1);
+    }
+
+    #[test]
+    fn a_file_in_the_way_is_refused_and_no_key_is_left_behind() {
+        let t = tempfile::tempdir().expect("tempdir");
+        let file = t.path().join("plain");
+        fs::write(&file, b"not keys").expect("write");
+        let args = KeysArgs {
+            out: file.clone(),
+            agents: 2,
+            days: 2,
+        };
+        let err = keys(&args).expect_err("a regular file");
+        assert!(err.to_string().contains("not a directory"), "{err}");
+        assert_eq!(fs::read(&file).expect("read"), b"not keys");
+        let left: Vec<_> = fs::read_dir(t.path())
+            .expect("ls")
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(
+            left.iter().all(|n| !n.starts_with(".swarm-keys-")),
+            "{left:?}"
+        );
+    }
+
+    #[test]
+    fn days_and_agents_are_bounded() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            keys: KeysArgs,
+        }
+        for bad in [
+            &["--days", "3000000"][..],
+            &["--days", "0"],
+            &["--days", "3651"],
+            &["--agents", "0"],
+            &["--agents", "65536"],
+        ] {
+            let args = ["x", "--out", "k", "--agents", "2"].iter().chain(bad);
+            let e = Cli::try_parse_from(args)
+                .err()
+                .unwrap_or_else(|| panic!("{bad:?} accepted"));
+            assert_eq!(e.exit_code(), 2, "{bad:?}");
+        }
+        let ok = Cli::try_parse_from(["x", "--out", "k", "--agents", "2", "--days", "3650"])
+            .expect("ten years");
+        assert_eq!(ok.keys.days, 3650);
     }
 }

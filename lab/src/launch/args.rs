@@ -16,9 +16,19 @@ fn timeout_s(s: &str) -> Result<u64, String> {
     bounded(s, 1, node::drone::args::MAX_SECONDS, "seconds")
 }
 
-fn agents(s: &str) -> Result<usize, String> {
-    // Drone ids are u16; the namespaces' /16 holds that many addresses too.
-    bounded(s, 1, u64::from(u16::MAX), "drones").map(|n| n as usize)
+/// The most drones one launch starts: each drone is a process of ~20 MiB and 3 threads, so 512 already
+/// ask ~10 GiB and 1,500 threads of one machine (more fly on more machines, e.g. `docker/run.sh`).
+pub const MAX_AGENTS: usize = 512;
+
+/// Parses `--agents` (also `bench --sizes`): 1 ..= [`MAX_AGENTS`].
+pub fn agents(s: &str) -> Result<usize, String> {
+    let n = bounded(s, 1, u64::MAX, "drones")?;
+    if n > MAX_AGENTS as u64 {
+        return Err(format!(
+            "{n} drones are more than one machine runs: a launch starts at most {MAX_AGENTS} (each drone is a process)"
+        ));
+    }
+    Ok(n as usize)
 }
 
 /// Options of `launch`.
@@ -166,6 +176,8 @@ mod tests {
             &["--timeout-s", "0"],
             &["--timeout-s", "18446744073709551615"],
             &["--agents", "0"],
+            &["--agents", "513"],
+            &["--agents", "10000"],
         ] {
             let e = Cli::try_parse_from(std::iter::once(&"swarm-lab").chain(bad))
                 .err()

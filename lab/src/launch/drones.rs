@@ -1,8 +1,9 @@
 //! How the launcher (and the multi-process tests) start drones: the binaries, the endpoints, each
 //! drone's command line, and children that never outlive their launcher.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::Child;
+use std::process::{Child, Command};
 
 use anyhow::{Context, Result, bail};
 use node::mission::MissionArgs;
@@ -63,6 +64,28 @@ impl Drop for Children {
             let _ = c.kill();
             let _ = c.wait();
         }
+    }
+}
+
+/// Makes the process `cmd` starts die with the thread that starts it, even when the launcher is killed
+/// with -9 (the kernel's parent-death signal), and puts it in its own process group, so a terminal's
+/// Ctrl-C reaches only the launcher, which then ends every drone itself and summarizes.
+pub fn tie_to_launcher(cmd: &mut Command) {
+    let launcher = std::process::id();
+    cmd.process_group(0);
+    // SAFETY: the closure runs between fork and exec and calls only async-signal-safe functions
+    // (prctl, getppid, _exit); it allocates nothing and touches no lock.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher died before the signal was armed: nobody would ever end this drone.
+            if libc::getppid() as u32 != launcher {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
     }
 }
 

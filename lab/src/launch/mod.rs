@@ -5,18 +5,24 @@
 //! passes through it while they fly. Drones run as plain `swarm-node run`; with `--chaos` as
 //! `swarm-lab drone`, the same drone with the lab's filters and recorder in its fault seam.
 
-mod args;
+pub mod args;
 pub mod drones;
+pub mod files;
+pub mod interrupt;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use node::drone::{DroneReport, write_json};
+use node::drone::DroneReport;
 
-pub use args::LaunchArgs;
-pub use drones::{Binaries, Children, DroneFlags, ZENOH_RUNTIME, free_ports, loopback_endpoints};
+pub use args::{LaunchArgs, MAX_AGENTS};
+pub use drones::{
+    Binaries, Children, DroneFlags, ZENOH_RUNTIME, free_ports, loopback_endpoints, tie_to_launcher,
+};
+pub use files::{Scratch, check_writable, write_summary};
+pub use interrupt::Interrupted;
 
 use crate::chaos::director::{Director, Incarnation};
 use crate::chaos::{Chaos, Fault};
@@ -42,9 +48,16 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     launch_with(args, &Binaries::beside_current_exe()?)
 }
 
-/// Starts the drones from `bins`, waits for them and summarizes.
+/// Starts the drones from `bins`, waits for them and summarizes. Writes no file: the caller prints the
+/// summary first and then writes `args.report` ([`write_summary`]), so a bad path cannot lose it; the
+/// path is checked (and its folders created) here, before any drone flies. A SIGINT or SIGTERM ends
+/// the drones and returns [`Interrupted`] with the summary of those that had reported.
 pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     bins.check()?;
+    interrupt::catch()?;
+    if let Some(p) = &args.report {
+        check_writable(p)?;
+    }
     // Check the mission here once, so a bad file fails before N processes start.
     let mission = args.mission.load()?;
     if let Some(dir) = &args.secure {
@@ -64,29 +77,13 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
         }
         _ => None,
     };
-    let (dir, temporary) = match &args.dir {
-        Some(d) => (d.clone(), false),
-        None => (
-            std::env::temp_dir().join(format!(
-                "swarm-launch-{}-{}",
-                std::process::id(),
-                node::drone::clock::wall_us()
-            )),
-            true,
-        ),
-    };
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut l = Launch::prepare(args, bins, dir.clone())?;
+    // Dropped last, after the drones are gone, however this ends.
+    let scratch = Scratch::create(args.dir.as_deref())?;
+    let mut l = Launch::prepare(args, bins, scratch.dir.clone())?;
     l.announce(mission.fingerprint);
     let kernel_notes = l.kernel_faults()?;
     let mut summary = l.fly(kernel_notes, mission.target)?;
     summary.chaos.rounds_without_chaos = rounds_without_chaos.filter(|_| args.chaos.is_some());
-    if temporary {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    if let Some(p) = &args.report {
-        write_json(p, &summary)?;
-    }
     Ok(summary)
 }
 
@@ -262,6 +259,7 @@ impl<'a> Launch<'a> {
             // zenoh logs ~10 harmless errors when many peers stop at once; keep them out of the way.
             cmd.env("RUST_LOG", "warn,zenoh=off");
         }
+        tie_to_launcher(&mut cmd);
         let child = cmd
             .spawn()
             .with_context(|| format!("starting drone {id} ({})", program.display()))?;
@@ -295,7 +293,7 @@ impl<'a> Launch<'a> {
         if let Some(d) = director.as_mut() {
             d.procs = procs;
         }
-        let exited = self.watch(&mut children, director.as_mut(), started)?;
+        self.watch(&mut children, director.as_mut(), started)?;
         drop(children);
         // The namespaces go only once every drone in them is gone.
         self.net = None;
@@ -304,25 +302,35 @@ impl<'a> Launch<'a> {
             Some(d) => d.procs.iter().map(|p| p.id).collect(),
             None => (0..args.agents).collect(),
         };
-        let reports = self.read_reports(&ids, &exited);
+        let reports = self.read_reports(&ids);
         let mut summary = summarize(args.agents, reports, target, wall_s);
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
         }
-        Ok(summary)
+        match interrupt::caught() {
+            Some(signal) => Err(Interrupted {
+                signal,
+                summary: Box::new(summary),
+            }
+            .into()),
+            None => Ok(summary),
+        }
     }
 
-    /// Polls the children until all exited (or the timeout), stepping the director; returns each
-    /// child's clean exit.
+    /// Polls the children until all exited (or the timeout, or a SIGINT or SIGTERM), stepping the
+    /// director.
     fn watch(
         &self,
         children: &mut Children,
         mut director: Option<&mut Director>,
         started: Instant,
-    ) -> Result<Vec<Option<bool>>> {
+    ) -> Result<()> {
         let deadline = started + Duration::from_secs(self.args.timeout_s + 5);
         let mut exited = vec![None; children.0.len()];
-        while exited.iter().any(Option::is_none) && Instant::now() < deadline {
+        while exited.iter().any(Option::is_none)
+            && Instant::now() < deadline
+            && interrupt::caught().is_none()
+        {
             if let Some(d) = director.as_deref_mut() {
                 let mut respawn =
                     |id: usize, kids: &mut Vec<Child>, procs: &mut Vec<Incarnation>| {
@@ -346,17 +354,20 @@ impl<'a> Launch<'a> {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        Ok(exited)
+        Ok(())
     }
 
-    /// The reports of the processes that exited cleanly (`ids[i]`: child `i`'s drone).
-    fn read_reports(&self, ids: &[usize], exited: &[Option<bool>]) -> Vec<DroneReport> {
+    /// Every report the drones `ids` wrote, one per drone, whatever their exit: a drone stopped by the
+    /// round cap or its deadline exits 1 but still reports what it found. Killed processes write none
+    /// (each drone's file was removed before its first start).
+    fn read_reports(&self, ids: &[usize]) -> Vec<DroneReport> {
         let mut reports = Vec::new();
-        for (i, id) in ids.iter().enumerate() {
-            if exited.get(i).copied().flatten() != Some(true) {
+        let unique: std::collections::BTreeSet<usize> = ids.iter().copied().collect();
+        for id in unique {
+            let p = self.dir.join(format!("drone-{id}.json"));
+            if !p.exists() {
                 continue;
             }
-            let p = self.dir.join(format!("drone-{id}.json"));
             match read_report(&p) {
                 Ok(r) => reports.push(r),
                 Err(e) => tracing::warn!(drone = id, "no readable report: {e:#}"),
