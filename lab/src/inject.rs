@@ -10,14 +10,14 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use swarm_proto::{
     Body, ClaimMsg, Digest, Envelope, Header, Mode, PROTOCOL_VERSION, Searched, State, Visit,
     topics,
 };
 
-use node::drone::transport::zenoh_config;
+use node::drone::transport::{zenoh_config, zenoh_error};
 use node::drone::write_json;
 use node::mission::MissionArgs;
 use node::secure::{Credentials, OBSERVER, Role, Security};
@@ -210,6 +210,9 @@ pub fn bad_batch(
 /// Publishes the bad (or forged) batches, then exits.
 pub async fn inject(args: InjectArgs) -> Result<()> {
     let mission = args.mission.load()?;
+    if let Some(p) = &args.report {
+        crate::launch::check_writable(p)?;
+    }
     let fp = mission.fingerprint;
     let cells = mission.grid.len() as u32;
     let zero = (0..cells).find(|&i| mission.grid.weights()[i as usize] <= 0.0);
@@ -233,7 +236,7 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
         &security,
     )?)
     .await
-    .map_err(|e| anyhow!("opening zenoh: {e}"))?;
+    .map_err(|e| zenoh_error("opening zenoh", e))?;
     let received = Arc::new(AtomicU64::new(0));
     let counter = received.clone();
     let _sub = session
@@ -244,7 +247,7 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
             counter.fetch_add(1, Ordering::Relaxed);
         })
         .await
-        .map_err(|e| anyhow!("subscribing: {e}"))?;
+        .map_err(|e| zenoh_error("subscribing", e))?;
     let victims = Arc::new(std::sync::Mutex::new(BTreeMap::new()));
     let seen = victims.clone();
     let _alive = session
@@ -259,7 +262,7 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
             }
         })
         .await
-        .map_err(|e| anyhow!("liveliness subscriber: {e}"))?;
+        .map_err(|e| zenoh_error("liveliness subscriber", e))?;
     // Let gossip connect us to the drones first.
     tokio::time::sleep(Duration::from_millis(1000)).await;
     let mut published = 0u64;

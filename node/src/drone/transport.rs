@@ -98,7 +98,38 @@ pub fn zenoh_config(
         }
     }
     cfg["transport"] = serde_json::json!({ "link": link });
-    zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| anyhow!("zenoh config: {e}"))
+    zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| zenoh_error("zenoh config", e))
+}
+
+/// A zenoh error as the user reads it: `what`, then zenoh's text without the source locations of the
+/// machine zenoh was built on, which it appends to every cause (" at /root/.cargo/registry/.../tcp.rs:61.").
+pub fn zenoh_error(what: &str, e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow!("{what}: {}", without_source_paths(&e.to_string()))
+}
+
+/// `s` without its " at PATH.rs:LINE." source locations.
+pub fn without_source_paths(s: &str) -> String {
+    let is_location = |t: &str| {
+        t.rsplit_once(".rs:").is_some_and(|(path, line)| {
+            !path.is_empty() && !line.is_empty() && line.bytes().all(|b| b.is_ascii_digit())
+        })
+    };
+    let mut out = String::with_capacity(s.len());
+    let mut rest = s;
+    while let Some(i) = rest.find(" at ") {
+        let after = &rest[i + 4..];
+        let end = after
+            .find(|c: char| c.is_whitespace() || c == ']')
+            .unwrap_or(after.len());
+        let kept = match is_location(after[..end].trim_end_matches('.')) {
+            true => &rest[..i],
+            false => &rest[..i + 4 + end],
+        };
+        out.push_str(kept);
+        rest = &after[end..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// One drone's open session: inbound events, the outbox, and the declarations that keep them flowing.
@@ -136,7 +167,7 @@ impl Transport {
         id: u16,
         incarnation: u64,
     ) -> Result<(Transport, mpsc::Receiver<Event>)> {
-        let z = |what: &'static str| move |e: zenoh::Error| anyhow!("{what}: {e}");
+        let z = |what: &'static str| move |e: zenoh::Error| zenoh_error(what, e);
         let session = zenoh::open(cfg).await.map_err(z("opening zenoh"))?;
         let (tx, events) = mpsc::channel::<Event>(INBOX);
         let overflow = Arc::new(AtomicU64::new(0));
@@ -248,7 +279,7 @@ impl Transport {
                     }
                 }
             }
-            Err(e) => warn!("snapshot query failed: {e}"),
+            Err(e) => warn!("snapshot query failed: {}", without_source_paths(&e.to_string())),
         }
         out
     }
@@ -287,7 +318,7 @@ async fn declare_publishers(
             .declare_publisher(topics::of(fp, kind, id))
             .congestion_control(congestion)
             .await
-            .map_err(|e| anyhow!("publisher: {e}"))?;
+            .map_err(|e| zenoh_error("publisher", e))?;
         publishers.insert(kind, p);
     }
     Ok(publishers)
@@ -304,12 +335,12 @@ fn publish_all(
                 if let Some(p) = publishers.get(kind)
                     && let Err(e) = p.put(bytes).wait()
                 {
-                    warn!("publish failed: {e}");
+                    warn!("publish failed: {}", without_source_paths(&e.to_string()));
                 }
             }
             Outbound::Reply(q, key, bytes) => {
                 if let Err(e) = q.reply(key, bytes).wait() {
-                    warn!("snapshot reply failed: {e}");
+                    warn!("snapshot reply failed: {}", without_source_paths(&e.to_string()));
                 }
             }
             Outbound::Flush(done) => {
@@ -322,6 +353,18 @@ fn publish_all(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zenoh_errors_lose_the_build_machines_source_paths() {
+        let raw = "Can not create a new TCP listener bound to tcp/127.0.0.1:5: [127.0.0.1:5: Address already in use (os error 98) at /root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/zenoh-link-commons-1.10.2/src/tcp.rs:61.] at /root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/zenoh-link-tcp-1.10.2/src/unicast.rs:338.";
+        assert_eq!(
+            zenoh_error("opening zenoh", raw).to_string(),
+            "opening zenoh: Can not create a new TCP listener bound to tcp/127.0.0.1:5: [127.0.0.1:5: Address already in use (os error 98)]"
+        );
+        // Text that only looks a little like a location stays.
+        let kept = "drone at home, retry at 10:30 at lib.rs";
+        assert_eq!(without_source_paths(kept), kept);
+    }
 
     #[test]
     fn listen_endpoints_must_be_explicit_ip_addresses() {
