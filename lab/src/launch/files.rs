@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 
 use crate::summary::Summary;
 
@@ -42,21 +42,7 @@ impl Drop for Scratch {
     }
 }
 
-/// Makes sure `path` can be written atomically later: creates its parent folders and checks that a file
-/// can be created beside it (atomic writes rename a sibling into place), and that it is not a folder.
-pub fn check_writable(path: &Path) -> Result<()> {
-    if path.is_dir() {
-        bail!("{} is a folder, not a file", path.display());
-    }
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    tempfile::NamedTempFile::new_in(parent)
-        .with_context(|| format!("{} cannot be written", path.display()))?;
-    Ok(())
-}
+pub use node::drone::report::check_writable;
 
 /// Writes the summary JSON to `path`.
 pub fn write_summary(path: &Path, s: &Summary) -> Result<()> {
@@ -66,21 +52,6 @@ pub fn write_summary(path: &Path, s: &Summary) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn output_paths_get_their_folders_and_bad_ones_are_refused() {
-        let t = tempfile::tempdir().expect("tempdir");
-        let deep = t.path().join("out/a/mission.json");
-        check_writable(&deep).expect("parents are created");
-        assert!(t.path().join("out/a").is_dir());
-        assert!(!deep.exists(), "the check leaves no file");
-        let e = check_writable(t.path()).expect_err("a folder");
-        assert!(e.to_string().contains("is a folder"), "{e}");
-        let file = t.path().join("plain");
-        std::fs::write(&file, b"x").expect("write");
-        let e = check_writable(&file.join("mission.json")).expect_err("under a file");
-        assert!(format!("{e:#}").contains("creating"), "{e:#}");
-    }
 
     #[test]
     fn a_temporary_scratch_folder_goes_and_a_chosen_one_stays() {

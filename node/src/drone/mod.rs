@@ -58,6 +58,10 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
     let deadline = args.max_seconds.map(|s| started + Duration::from_secs(s));
     start_watchdog(&args);
     let mission = args.mission.load()?;
+    if let Some(p) = &args.report {
+        // Before the flight, so a bad path cannot lose the report of a whole mission.
+        report::check_writable(p)?;
+    }
     let fp = mission.fingerprint;
     // Later starts get greater incarnations; the pid tells apart two starts in one millisecond.
     let incarnation = (wall_us() / 1000) << 16 | (std::process::id() as u64 & 0xffff);

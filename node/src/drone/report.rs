@@ -123,3 +123,40 @@ pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyh
     swarm_files::atomic_file::write(path, &serde_json::to_vec_pretty(value)?)
         .with_context(|| format!("writing {}", path.display()))
 }
+
+/// Makes sure `path` can be written atomically later: creates its parent folders and checks that a file
+/// can be created beside it (atomic writes rename a sibling into place), and that it is not a folder.
+pub fn check_writable(path: &std::path::Path) -> anyhow::Result<()> {
+    use anyhow::Context;
+    if path.is_dir() {
+        anyhow::bail!("{} is a folder, not a file", path.display());
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    tempfile::NamedTempFile::new_in(parent)
+        .with_context(|| format!("{} cannot be written", path.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_paths_get_their_folders_and_bad_ones_are_refused() {
+        let t = tempfile::tempdir().expect("tempdir");
+        let deep = t.path().join("out/a/mission.json");
+        check_writable(&deep).expect("parents are created");
+        assert!(t.path().join("out/a").is_dir());
+        assert!(!deep.exists(), "the check leaves no file");
+        let e = check_writable(t.path()).expect_err("a folder");
+        assert!(e.to_string().contains("is a folder"), "{e}");
+        let file = t.path().join("plain");
+        std::fs::write(&file, b"x").expect("write");
+        let e = check_writable(&file.join("mission.json")).expect_err("under a file");
+        assert!(format!("{e:#}").contains("creating"), "{e:#}");
+    }
+}
