@@ -47,7 +47,28 @@ else
   echo "observer endpoint: tcp/$port (drone 0; e.g. ./scripts/observer.sh --connect tcp/$port)"
 fi
 mapfile -t ids < <(dc ps -q)
-codes=$(docker wait "${ids[@]}")
+# A line per drone as it finishes, and one every ~10 s while they fly, instead of a silent `docker wait`.
+declare -A exit_of=()
+start=$SECONDS
+last_note=$SECONDS
+while [[ ${#exit_of[@]} -lt ${#ids[@]} ]]; do
+  for id in "${ids[@]}"; do
+    [[ -n ${exit_of[$id]:-} ]] && continue
+    read -r status code name < <(docker inspect -f '{{.State.Status}} {{.State.ExitCode}} {{.Name}}' "$id" 2>/dev/null || echo "gone 1 /$id")
+    if [[ $status == exited || $status == dead || $status == gone ]]; then
+      exit_of[$id]=$code
+      echo "${name#/} finished (exit $code): ${#exit_of[@]} of ${#ids[@]} drones done after $((SECONDS - start)) s"
+    fi
+  done
+  if [[ ${#exit_of[@]} -lt ${#ids[@]} ]]; then
+    if [[ $((SECONDS - last_note)) -ge 10 ]]; then
+      echo "mission running: $((${#ids[@]} - ${#exit_of[@]})) of ${#ids[@]} drones still flying after $((SECONDS - start)) s"
+      last_note=$SECONDS
+    fi
+    sleep 1
+  fi
+done
+codes="${exit_of[*]}"
 if [[ $(tr -d ' 0\n' <<<"$codes") != "" ]]; then
   echo "a drone exited with an error; last log lines:" >&2
   for id in "${ids[@]}"; do docker logs --tail 5 "$id" 2>&1 | sed "s/^/$(docker inspect -f '{{.Name}}' "$id" | tr -d /): /" >&2; done

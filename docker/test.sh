@@ -70,6 +70,7 @@ out=$(SWARM_PROJECT=$SWARM_PROJECT-run SWARM_SUBNET=$run_subnet SWARM_REPORTS=$w
 grep -q "mission succeeded: 3 drones (3 reported)" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: no success"; }
 grep -q "final maps identical: true" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: maps differ"; }
 grep -q "observer endpoint: tls/" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: not in secure mode"; }
+grep -q "finished (exit 0): 3 of 3 drones done" <<<"$out" || { echo "$out" >&2; fail "docker/run.sh 3: no progress lines"; }
 echo "docker/run.sh 3: $(grep -o 'mission succeeded.*' <<<"$out")"
 mkdir -p "$SWARM_REPORTS"
 chown 10001:10001 "$SWARM_REPORTS" 2>/dev/null || chmod 0777 "$SWARM_REPORTS"
