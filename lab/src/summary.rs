@@ -258,11 +258,19 @@ pub struct SummaryArgs {
     #[arg(long, value_parser = agents)]
     pub agents: usize,
     /// Found share that ends the mission (as given to the drones).
-    #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET")]
+    #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET", value_parser = share)]
     pub target: f64,
     /// Print only the JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// A share within (0, 1], as the drones' `--target`.
+fn share(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a share within (0, 1]")),
+    }
 }
 
 /// Reads every report in `args.dir` and summarizes them.
@@ -299,6 +307,41 @@ pub fn summary(args: &SummaryArgs) -> Result<Summary> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn summary_flags_are_bounded() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            summary: SummaryArgs,
+        }
+        for bad in [
+            &["--agents", "0"][..],
+            &["--agents", "65536"],
+            &["--target", "nan"],
+            &["--target", "0"],
+            &["--target", "1.5"],
+        ] {
+            let args = ["x", "dir", "--agents", "2"].iter().chain(bad);
+            let e = Cli::try_parse_from(args)
+                .err()
+                .unwrap_or_else(|| panic!("{bad:?} accepted"));
+            assert_eq!(e.exit_code(), 2, "{bad:?}");
+        }
+        let ok = Cli::try_parse_from(["x", "dir", "--agents", "2", "--target", "1"]).expect("ok");
+        assert_eq!((ok.summary.agents, ok.summary.target), (2, 1.0));
+    }
+
+    #[test]
+    fn a_drone_that_reported_failure_fails_the_mission() {
+        let mut r = vec![report(0, Some(40), None, false), report(1, Some(41), None, false)];
+        assert!(summarize(2, r.clone(), 0.8, 1.0).success);
+        r[1].success = false;
+        let s = summarize(2, r, 0.8, 1.0);
+        assert!(!s.success);
+        assert_eq!(s.alive_at_end, 2, "its report still counts");
+    }
 
     #[test]
     fn percentiles_use_the_nearest_rank() {

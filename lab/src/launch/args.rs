@@ -34,7 +34,7 @@ pub fn agents(s: &str) -> Result<usize, String> {
 /// Options of `launch`.
 #[derive(Args, Clone, Debug)]
 pub struct LaunchArgs {
-    /// Number of drones.
+    /// Number of drones (at most 512: each is a process on this machine).
     #[arg(long, default_value_t = 4, value_parser = agents)]
     pub agents: usize,
     /// The mission.
@@ -46,7 +46,8 @@ pub struct LaunchArgs {
     /// Kill every drone after this many seconds.
     #[arg(long, default_value_t = 300, value_parser = timeout_s)]
     pub timeout_s: u64,
-    /// Write the summary JSON here.
+    /// Write the summary JSON here (missing folders are created; checked before any drone starts, written
+    /// after the summary is printed).
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Keep the per-drone reports in this directory (default: a temporary one, removed afterwards).
