@@ -59,7 +59,11 @@ fn failed(e: &anyhow::Error, launched: Option<&launch::LaunchArgs>) -> ExitCode 
     if let Some(i) = e.downcast_ref::<launch::Interrupted>() {
         let json = launched.is_some_and(|a| a.json);
         let _ = print(&i.summary, json);
-        if let Some(Err(w)) = launched.and_then(|a| a.report.as_ref().map(|p| launch::write_summary(p, &i.summary))) {
+        if let Some(Err(w)) = launched.and_then(|a| {
+            a.report
+                .as_ref()
+                .map(|p| launch::write_summary(p, &i.summary))
+        }) {
             eprintln!("error: {w:#}");
         }
         eprintln!("{i}");

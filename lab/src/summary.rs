@@ -335,7 +335,10 @@ mod tests {
 
     #[test]
     fn a_drone_that_reported_failure_fails_the_mission() {
-        let mut r = vec![report(0, Some(40), None, false), report(1, Some(41), None, false)];
+        let mut r = vec![
+            report(0, Some(40), None, false),
+            report(1, Some(41), None, false),
+        ];
         assert!(summarize(2, r.clone(), 0.8, 1.0).success);
         r[1].success = false;
         let s = summarize(2, r, 0.8, 1.0);

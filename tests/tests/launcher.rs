@@ -30,7 +30,10 @@ fn wait_for_endpoint(out: &mut BufReader<impl Read>) -> String {
     loop {
         let mut line = String::new();
         let n = out.read_line(&mut line).expect("read launcher stdout");
-        assert!(n > 0, "the launcher's stdout ended before the observer line: {seen}");
+        assert!(
+            n > 0,
+            "the launcher's stdout ended before the observer line: {seen}"
+        );
         seen.push_str(&line);
         if line.starts_with("observer endpoint") {
             return seen;
@@ -109,7 +112,11 @@ fn assert_all_gone(drones: &[u32]) {
     while !live_drones(drones).is_empty() && start.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert_eq!(live_drones(drones), Vec::<u32>::new(), "drones outlived the launcher");
+    assert_eq!(
+        live_drones(drones),
+        Vec::<u32>::new(),
+        "drones outlived the launcher"
+    );
 }
 
 /// Entries of `tmp` named like a launch's scratch folder.
@@ -136,7 +143,11 @@ fn interrupt_with(name: &str, signal: &str, code: i32) {
     let mut out = BufReader::new(launcher.stdout.take().expect("stdout"));
     wait_for_endpoint(&mut out);
     let drones = wait_for_children(launcher.id(), 3);
-    assert_eq!(scratch_folders(&tmp).len(), 1, "a scratch folder while flying");
+    assert_eq!(
+        scratch_folders(&tmp).len(),
+        1,
+        "a scratch folder while flying"
+    );
     let sent = Command::new("kill")
         .args([signal, &launcher.id().to_string()])
         .status()
@@ -150,7 +161,10 @@ fn interrupt_with(name: &str, signal: &str, code: i32) {
         let _ = e.read_to_string(&mut err);
     }
     assert_eq!(status.code(), Some(code), "stdout {rest} stderr {err}");
-    assert!(rest.contains("mission FAILED: 3 drones (0 reported)"), "{rest}");
+    assert!(
+        rest.contains("mission FAILED: 3 drones (0 reported)"),
+        "{rest}"
+    );
     assert!(err.contains("interrupted by SIG"), "{err}");
     assert_all_gone(&drones);
     assert_eq!(scratch_folders(&tmp), Vec::<PathBuf>::new());
@@ -207,7 +221,17 @@ fn a_report_in_a_missing_folder_is_written_and_a_bad_one_refused_before_flying()
     let r = report.to_string_lossy().into_owned();
     let o = run(
         &swarm_lab(),
-        &["launch", "--agents", "2", "--tick-ms", &tick, "--timeout-s", "40", "--report", &r],
+        &[
+            "launch",
+            "--agents",
+            "2",
+            "--tick-ms",
+            &tick,
+            "--timeout-s",
+            "40",
+            "--report",
+            &r,
+        ],
     );
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("mission succeeded"), "{}", text(&o));
@@ -218,11 +242,20 @@ fn a_report_in_a_missing_folder_is_written_and_a_bad_one_refused_before_flying()
     let blocked = tmp.join("out/deeper/mission.json/x.json");
     let o = run(
         &swarm_lab(),
-        &["launch", "--agents", "2", "--report", &blocked.to_string_lossy()],
+        &[
+            "launch",
+            "--agents",
+            "2",
+            "--report",
+            &blocked.to_string_lossy(),
+        ],
     );
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(!text(&o).contains("observer endpoint"), "{}", text(&o));
-    let o = run(&swarm_lab(), &["launch", "--report", &tmp.to_string_lossy()]);
+    let o = run(
+        &swarm_lab(),
+        &["launch", "--report", &tmp.to_string_lossy()],
+    );
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("is a folder"), "{}", text(&o));
     let _ = std::fs::remove_dir_all(&tmp);
@@ -233,7 +266,15 @@ fn drones_stopped_by_the_round_cap_are_summarized_and_leave_no_scratch_folder() 
     let tmp = scratch("launch-cap");
     let tick = TICK_MS.to_string();
     let o = Command::new(swarm_lab())
-        .args(["launch", "--agents", "2", "--tick-ms", &tick, "--timeout-s", "40"])
+        .args([
+            "launch",
+            "--agents",
+            "2",
+            "--tick-ms",
+            &tick,
+            "--timeout-s",
+            "40",
+        ])
         .args(["--cap-rounds", "5", "--json"])
         .env("TMPDIR", &tmp)
         .output()
@@ -241,7 +282,10 @@ fn drones_stopped_by_the_round_cap_are_summarized_and_leave_no_scratch_folder() 
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON summary");
     assert_eq!(s["success"], false, "{s}");
-    assert_eq!(s["alive_at_end"], 2, "both capped drones' reports count: {s}");
+    assert_eq!(
+        s["alive_at_end"], 2,
+        "both capped drones' reports count: {s}"
+    );
     let found = s["found"].as_f64().expect("found");
     assert!(found > 0.0 && found < 0.8, "{s}");
     assert_eq!(scratch_folders(&tmp), Vec::<PathBuf>::new());
@@ -256,14 +300,54 @@ fn numeric_flags_are_refused_with_exit_2_never_a_panic() {
     let f = file.to_string_lossy().into_owned();
     let keys = tmp.join("k").to_string_lossy().into_owned();
     let cases: [(&Path, Vec<&str>, &str); 8] = [
-        (&swarm_lab(), vec!["launch", "--agents", "10000"], "at most 512"),
-        (&swarm_lab(), vec!["launch", "--timeout-s", "18446744073709551615"], "outside"),
-        (&swarm_lab(), vec!["bench", "--sizes", "4,100000"], "at most 512"),
-        (&swarm_lab(), vec!["summary", ".", "--agents", "0"], "outside"),
-        (&swarm_node(), vec!["keys", "--out", &keys, "--agents", "2", "--days", "3000000"], "outside"),
-        (&swarm_node(), vec!["keys", "--out", &keys, "--agents", "0"], "outside"),
-        (&swarm_node(), vec!["keys", "--out", &f, "--agents", "2"], "not a directory"),
-        (&swarm_node(), vec!["run", "--id", "0", "--listen", "tcp/127.0.0.1:1", "--tick-ms", "0"], "outside"),
+        (
+            &swarm_lab(),
+            vec!["launch", "--agents", "10000"],
+            "at most 512",
+        ),
+        (
+            &swarm_lab(),
+            vec!["launch", "--timeout-s", "18446744073709551615"],
+            "outside",
+        ),
+        (
+            &swarm_lab(),
+            vec!["bench", "--sizes", "4,100000"],
+            "at most 512",
+        ),
+        (
+            &swarm_lab(),
+            vec!["summary", ".", "--agents", "0"],
+            "outside",
+        ),
+        (
+            &swarm_node(),
+            vec!["keys", "--out", &keys, "--agents", "2", "--days", "3000000"],
+            "outside",
+        ),
+        (
+            &swarm_node(),
+            vec!["keys", "--out", &keys, "--agents", "0"],
+            "outside",
+        ),
+        (
+            &swarm_node(),
+            vec!["keys", "--out", &f, "--agents", "2"],
+            "not a directory",
+        ),
+        (
+            &swarm_node(),
+            vec![
+                "run",
+                "--id",
+                "0",
+                "--listen",
+                "tcp/127.0.0.1:1",
+                "--tick-ms",
+                "0",
+            ],
+            "outside",
+        ),
     ];
     for (program, args, says) in cases {
         let o = run(program, &args);

@@ -279,7 +279,10 @@ impl Transport {
                     }
                 }
             }
-            Err(e) => warn!("snapshot query failed: {}", without_source_paths(&e.to_string())),
+            Err(e) => warn!(
+                "snapshot query failed: {}",
+                without_source_paths(&e.to_string())
+            ),
         }
         out
     }
@@ -340,7 +343,10 @@ fn publish_all(
             }
             Outbound::Reply(q, key, bytes) => {
                 if let Err(e) = q.reply(key, bytes).wait() {
-                    warn!("snapshot reply failed: {}", without_source_paths(&e.to_string()));
+                    warn!(
+                        "snapshot reply failed: {}",
+                        without_source_paths(&e.to_string())
+                    );
                 }
             }
             Outbound::Flush(done) => {
