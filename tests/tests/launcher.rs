@@ -365,3 +365,26 @@ fn numeric_flags_are_refused_with_exit_2_never_a_panic() {
     assert_eq!(left, vec!["plain".to_string()]);
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn a_launch_that_errors_leaves_no_scratch_folder() {
+    // Drone binaries that cannot be executed: the launch fails at its first spawn, after it made its
+    // scratch folder.
+    let bins_dir = scratch("launch-error-bins");
+    for name in ["swarm-node", "swarm-lab"] {
+        std::fs::write(bins_dir.join(name), b"not a program").expect("write");
+    }
+    let bins = swarm_lab::launch::Binaries::in_dir(&bins_dir);
+    let args = swarm_tests::test_launch(2, 10, None);
+    let e = swarm_lab::launch::launch_with(&args, &bins).expect_err("cannot start a drone");
+    assert!(format!("{e:#}").contains("starting drone 0"), "{e:#}");
+    let mine = format!("swarm-launch-{}-", std::process::id());
+    let left: Vec<String> = std::fs::read_dir(std::env::temp_dir())
+        .expect("ls the temporary folder")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&mine))
+        .collect();
+    assert_eq!(left, Vec::<String>::new());
+    let _ = std::fs::remove_dir_all(&bins_dir);
+}
