@@ -1,5 +1,6 @@
 //! SIGINT and SIGTERM to the launcher: caught, so the launch ends its drones itself, removes its scratch
-//! folder and prints what finished, instead of dying and leaving the drones flying.
+//! folder and prints what finished, instead of dying and leaving the drones flying. An error while the
+//! drones fly ends the launch the same way.
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicI32, Ordering};
@@ -54,39 +55,46 @@ pub fn caught() -> Option<i32> {
     }
 }
 
-/// A launch ended by a signal: its drones were killed; `summary` covers the reports written before.
+/// Why a launch ended before its drones did.
+#[derive(Debug)]
+pub enum Cause {
+    /// A signal: `libc::SIGINT` or `libc::SIGTERM`.
+    Signal(i32),
+    /// An error of the launcher's own while the drones flew (e.g. a chaos restart that failed).
+    Error(anyhow::Error),
+}
+
+/// A launch ended early: its drones were killed; `summary` covers the reports written before.
 #[derive(Debug)]
 pub struct Interrupted {
-    /// The signal: `libc::SIGINT` or `libc::SIGTERM`.
-    pub signal: i32,
+    /// Why.
+    pub cause: Cause,
     /// What the drones that had finished reported.
     pub summary: Box<Summary>,
 }
 
 impl Interrupted {
-    /// The signal's name.
-    pub fn signal_name(&self) -> &'static str {
-        match self.signal {
-            libc::SIGINT => "SIGINT",
-            libc::SIGTERM => "SIGTERM",
-            _ => "a signal",
-        }
-    }
-
-    /// The shell's convention for a process ended by the signal: 128 + its number (130, 143).
+    /// The shell's convention: 128 + the signal's number (130, 143); 1 after an error.
     pub fn exit_code(&self) -> u8 {
-        u8::try_from(128 + self.signal).unwrap_or(1)
+        match self.cause {
+            Cause::Signal(s) => u8::try_from(128 + s).unwrap_or(1),
+            Cause::Error(_) => 1,
+        }
     }
 }
 
 impl std::fmt::Display for Interrupted {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.cause {
+            Cause::Signal(libc::SIGINT) => write!(f, "launch interrupted by SIGINT")?,
+            Cause::Signal(libc::SIGTERM) => write!(f, "launch interrupted by SIGTERM")?,
+            Cause::Signal(s) => write!(f, "launch interrupted by signal {s}")?,
+            Cause::Error(e) => write!(f, "launch stopped by an error: {e:#}")?,
+        }
         write!(
             f,
-            "launch interrupted by {}: every drone was stopped; the summary above covers the {} of {} that had reported",
-            self.signal_name(),
-            self.summary.alive_at_end,
-            self.summary.agents
+            "; every drone was stopped; the summary above covers the {} of {} that had reported",
+            self.summary.alive_at_end, self.summary.agents
         )
     }
 }
@@ -100,13 +108,24 @@ mod tests {
     #[test]
     fn exit_codes_follow_the_shell() {
         let s = crate::summary::summarize(2, Vec::new(), 0.8, 0.0);
-        let i = |signal| Interrupted {
-            signal,
+        let i = |cause| Interrupted {
+            cause,
             summary: Box::new(s.clone()),
         };
-        assert_eq!(i(libc::SIGINT).exit_code(), 130);
-        assert_eq!(i(libc::SIGTERM).exit_code(), 143);
-        assert!(i(libc::SIGTERM).to_string().contains("SIGTERM"));
-        assert!(i(libc::SIGINT).to_string().contains("0 of 2"));
+        assert_eq!(i(Cause::Signal(libc::SIGINT)).exit_code(), 130);
+        assert_eq!(i(Cause::Signal(libc::SIGTERM)).exit_code(), 143);
+        let e = i(Cause::Error(anyhow::anyhow!("restarting drone 1")));
+        assert_eq!(e.exit_code(), 1);
+        assert!(e.to_string().contains("error: restarting drone 1"), "{e}");
+        assert!(
+            i(Cause::Signal(libc::SIGTERM))
+                .to_string()
+                .contains("SIGTERM")
+        );
+        assert!(
+            i(Cause::Signal(libc::SIGINT))
+                .to_string()
+                .contains("0 of 2")
+        );
     }
 }

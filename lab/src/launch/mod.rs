@@ -51,7 +51,8 @@ pub fn launch(args: &LaunchArgs) -> Result<Summary> {
 /// Starts the drones from `bins`, waits for them and summarizes. Writes no file: the caller prints the
 /// summary first and then writes `args.report` ([`write_summary`]), so a bad path cannot lose it; the
 /// path is checked (and its folders created) here, before any drone flies. A SIGINT or SIGTERM ends
-/// the drones and returns [`Interrupted`] with the summary of those that had reported.
+/// the drones and returns [`Interrupted`] with the summary of those that had reported; so does an error
+/// while they fly.
 pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     bins.check()?;
     interrupt::catch()?;
@@ -293,7 +294,7 @@ impl<'a> Launch<'a> {
         if let Some(d) = director.as_mut() {
             d.procs = procs;
         }
-        self.watch(&mut children, director.as_mut(), started)?;
+        let watched = self.watch(&mut children, director.as_mut(), started);
         drop(children);
         // The namespaces go only once every drone in them is gone.
         self.net = None;
@@ -307,14 +308,16 @@ impl<'a> Launch<'a> {
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
         }
-        match interrupt::caught() {
-            Some(signal) => Err(Interrupted {
-                signal,
-                summary: Box::new(summary),
-            }
-            .into()),
-            None => Ok(summary),
+        let cause = match (watched, interrupt::caught()) {
+            (Err(e), _) => interrupt::Cause::Error(e),
+            (Ok(()), Some(signal)) => interrupt::Cause::Signal(signal),
+            (Ok(()), None) => return Ok(summary),
+        };
+        Err(Interrupted {
+            cause,
+            summary: Box::new(summary),
         }
+        .into())
     }
 
     /// Polls the children until all exited (or the timeout, or a SIGINT or SIGTERM), stepping the
