@@ -211,7 +211,12 @@ pub fn print_summary(s: &Summary) {
         s.rounds_to_target_max.map_or("-".into(), |r| r.to_string()),
     );
     let moves: Vec<String> = s.moves.iter().map(u32::to_string).collect();
-    println!("moves per drone: {}", moves.join(" "));
+    let moves = if moves.is_empty() {
+        "-".to_string()
+    } else {
+        moves.join(" ")
+    };
+    println!("moves per drone: {moves}");
     println!(
         "sent {} messages, {} bytes ({:.1} bytes per drone per tick); dropped inputs {}",
         s.messages,
