@@ -7,7 +7,7 @@ use node::mission::MissionArgs;
 use trainer::eval::median;
 use trainer::twin::{self, MissionSpec};
 
-use crate::launch::{LaunchArgs, launch};
+use crate::launch::{LaunchArgs, check_writable, launch};
 use crate::summary::Summary;
 
 fn tick_ms(s: &str) -> Result<u64, String> {
@@ -24,7 +24,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 10)]
     pub launches: u32,
     /// Swarm sizes to run once each.
-    #[arg(long, value_delimiter = ',', default_value = "4,16,32")]
+    #[arg(long, value_delimiter = ',', default_value = "4,16,32", value_parser = crate::launch::args::agents)]
     pub sizes: Vec<usize>,
     /// Milliseconds per tick.
     #[arg(long, default_value_t = 100, value_parser = tick_ms)]
@@ -61,8 +61,16 @@ fn one(
     launch(&a)
 }
 
+/// `-` for none, else the value with two decimals.
+fn two_places(v: Option<f64>) -> String {
+    v.map_or("-".into(), |v| format!("{v:.2}"))
+}
+
 /// Runs the measurements and prints them.
 pub fn bench(b: &BenchArgs) -> Result<()> {
+    if let Some(p) = &b.json {
+        check_writable(p)?;
+    }
     if b.tls {
         return bench_tls(b);
     }
@@ -102,7 +110,7 @@ fn parity(b: &BenchArgs) -> Result<Vec<String>> {
     let mut lines = Vec::new();
     let (mut swarm, mut sim, mut rows) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..b.launches {
-        let seed = b.mission.seed + k as u64;
+        let seed = b.mission.seed.wrapping_add(u64::from(k));
         let twin = twin_rounds(b, 4, seed)?;
         let s = one(b, 4, seed, None)?;
         let show = |r: Option<u32>| r.map_or("-".to_string(), |r| r.to_string());
@@ -190,13 +198,13 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
         for k in 0..b.tls_repeats {
             // Alternate, so drift in the machine's load spreads over both modes alike.
             for (m, secure) in [None, Some(dir.as_path())].into_iter().enumerate() {
-                let s = one(b, n, b.mission.seed + k as u64, secure)?;
+                let s = one(b, n, b.mission.seed.wrapping_add(u64::from(k)), secure)?;
                 eprintln!(
-                    "{n} drones, {}, run {k}: success {} p50 {:?} cpu {:?}",
+                    "{n} drones, {}, run {k}: success {}, latency p50 {} ms, CPU per drone {}% of a core",
                     if m == 0 { "open" } else { "secure" },
                     s.success,
-                    s.latency_p50_ms,
-                    s.cpu_per_drone
+                    two_places(s.latency_p50_ms),
+                    two_places(s.cpu_per_drone.map(|c| c * 100.0))
                 );
                 rows[m].push(s);
             }

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// What `launch` prints and writes.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
-    /// Every drone reported and every merged map reached the target.
+    /// Every drone reported success and every merged map reached the target.
     pub success: bool,
     /// Lowest found share over the drones' merged maps at the end.
     pub found: f64,
@@ -24,7 +24,7 @@ pub struct Summary {
     pub rounds_to_target_max: Option<u32>,
     /// Drones started.
     pub agents: usize,
-    /// Drones that exited cleanly with a report.
+    /// Drones whose final report was read (those stopped by the round cap or their deadline too).
     pub alive_at_end: usize,
     /// Every drone's final merged map (searched set and counters) was identical.
     pub maps_identical: bool,
@@ -150,7 +150,7 @@ pub fn swarm_rounds(reports: &[DroneReport]) -> (Option<u32>, Option<u32>) {
 pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: f64) -> Summary {
     let alive = reports.len();
     let (rounds_to_target, rounds_to_target_max) = swarm_rounds(&reports);
-    let success = alive == agents && reports.iter().all(|r| r.found >= target);
+    let success = alive == agents && reports.iter().all(|r| r.success && r.found >= target);
     let same = |f: fn(&DroneReport) -> &String| {
         reports
             .first()
@@ -214,7 +214,13 @@ pub fn print_summary(s: &Summary) {
         s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
         s.rounds_to_target_max.map_or("-".into(), |r| r.to_string()),
     );
-    println!("moves per drone: {:?}", s.moves);
+    let moves: Vec<String> = s.moves.iter().map(u32::to_string).collect();
+    let moves = if moves.is_empty() {
+        "-".to_string()
+    } else {
+        moves.join(" ")
+    };
+    println!("moves per drone: {moves}");
     println!(
         "sent {} messages, {} bytes ({:.1} bytes per drone per tick); dropped inputs {}",
         s.messages,
@@ -253,20 +259,32 @@ pub fn print_summary(s: &Summary) {
     }
 }
 
+fn agents(s: &str) -> Result<usize, String> {
+    node::drone::args::bounded(s, 1, u64::from(u16::MAX), "drones").map(|n| n as usize)
+}
+
 /// Options of `summary`.
 #[derive(Args, Clone, Debug)]
 pub struct SummaryArgs {
     /// Folder holding the drones' JSON reports (every `*.json` file in it is read as one).
     pub dir: PathBuf,
     /// Drones started (success needs a report from each).
-    #[arg(long)]
+    #[arg(long, value_parser = agents)]
     pub agents: usize,
     /// Found share that ends the mission (as given to the drones).
-    #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET")]
+    #[arg(long, default_value_t = 0.8, env = "SWARM_TARGET", value_parser = share)]
     pub target: f64,
     /// Print only the JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// A share within (0, 1], as the drones' `--target`.
+fn share(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a share within (0, 1]")),
+    }
 }
 
 /// Reads every report in `args.dir` and summarizes them.
@@ -303,6 +321,44 @@ pub fn summary(args: &SummaryArgs) -> Result<Summary> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn summary_flags_are_bounded() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            summary: SummaryArgs,
+        }
+        for bad in [
+            &["--agents", "0"][..],
+            &["--agents", "65536"],
+            &["--target", "nan"],
+            &["--target", "0"],
+            &["--target", "1.5"],
+        ] {
+            let args = ["x", "dir", "--agents", "2"].iter().chain(bad);
+            let e = Cli::try_parse_from(args)
+                .err()
+                .unwrap_or_else(|| panic!("{bad:?} accepted"));
+            assert_eq!(e.exit_code(), 2, "{bad:?}");
+        }
+        let ok = Cli::try_parse_from(["x", "dir", "--agents", "2", "--target", "1"]).expect("ok");
+        assert_eq!((ok.summary.agents, ok.summary.target), (2, 1.0));
+    }
+
+    #[test]
+    fn a_drone_that_reported_failure_fails_the_mission() {
+        let mut r = vec![
+            report(0, Some(40), None, false),
+            report(1, Some(41), None, false),
+        ];
+        assert!(summarize(2, r.clone(), 0.8, 1.0).success);
+        r[1].success = false;
+        let s = summarize(2, r, 0.8, 1.0);
+        assert!(!s.success);
+        assert_eq!(s.alive_at_end, 2, "its report still counts");
+    }
 
     #[test]
     fn percentiles_use_the_nearest_rank() {

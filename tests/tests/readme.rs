@@ -31,13 +31,13 @@ const SMALLER: &[(&str, &str, &str)] = &[
         "300 ms ticks are for watching; the test only needs the endpoint line",
     ),
     (
-        "--agents-expected 4 --report d3.json",
-        "--agents-expected 1 --tick-ms 5 --report d3.json",
+        "--agents-expected 4 --report out/d3.json",
+        "--agents-expected 1 --tick-ms 5 --report out/d3.json",
         "alone, a drone expecting 4 waits 10 s for peers and then flies 900 slow rounds",
     ),
     (
-        "swarm-lab bench --json bench.jsonl",
-        "swarm-lab bench --launches 1 --sizes 4 --json bench.jsonl",
+        "swarm-lab bench --json out/bench.jsonl",
+        "swarm-lab bench --launches 1 --sizes 4 --json out/bench.jsonl",
         "the full benchmark flies 10 launches and swarms of 16 and 32",
     ),
     (
@@ -349,10 +349,6 @@ fn every_readme_command_runs() {
         train.display()
     );
     let dir = workspace("readme");
-    // Issue 13 #3: `launch --report out/mission.json` does not yet create the report's folder (a fix in
-    // the launcher's own scope is under way); until it lands, the folder a fresh clone lacks is made
-    // here. Delete this line with that fix: the README's line 2 of "Running a swarm" then tests it.
-    std::fs::create_dir_all(dir.join("out")).expect("create out/");
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).expect("create the logs folder");
     let mut used = vec![false; SMALLER.len()];

@@ -16,15 +16,25 @@ fn timeout_s(s: &str) -> Result<u64, String> {
     bounded(s, 1, node::drone::args::MAX_SECONDS, "seconds")
 }
 
-fn agents(s: &str) -> Result<usize, String> {
-    // Drone ids are u16; the namespaces' /16 holds that many addresses too.
-    bounded(s, 1, u64::from(u16::MAX), "drones").map(|n| n as usize)
+/// The most drones one launch starts: each drone is a process of ~20 MiB and 3 threads, so 512 already
+/// ask ~10 GiB and 1,500 threads of one machine (more fly on more machines, e.g. `docker/run.sh`).
+pub const MAX_AGENTS: usize = 512;
+
+/// Parses `--agents` (also `bench --sizes`): 1 ..= [`MAX_AGENTS`].
+pub fn agents(s: &str) -> Result<usize, String> {
+    let n = bounded(s, 1, u64::MAX, "drones")?;
+    if n > MAX_AGENTS as u64 {
+        return Err(format!(
+            "{n} drones are more than one machine runs: a launch starts at most {MAX_AGENTS} (each drone is a process)"
+        ));
+    }
+    Ok(n as usize)
 }
 
 /// Options of `launch`.
 #[derive(Args, Clone, Debug)]
 pub struct LaunchArgs {
-    /// Number of drones.
+    /// Number of drones (at most 512: each is a process on this machine).
     #[arg(long, default_value_t = 4, value_parser = agents)]
     pub agents: usize,
     /// The mission.
@@ -36,7 +46,8 @@ pub struct LaunchArgs {
     /// Kill every drone after this many seconds.
     #[arg(long, default_value_t = 300, value_parser = timeout_s)]
     pub timeout_s: u64,
-    /// Write the summary JSON here.
+    /// Write the summary JSON here (missing folders are created; checked before any drone starts, written
+    /// after the summary is printed).
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Keep the per-drone reports in this directory (default: a temporary one, removed afterwards).
@@ -166,6 +177,8 @@ mod tests {
             &["--timeout-s", "0"],
             &["--timeout-s", "18446744073709551615"],
             &["--agents", "0"],
+            &["--agents", "513"],
+            &["--agents", "10000"],
         ] {
             let e = Cli::try_parse_from(std::iter::once(&"swarm-lab").chain(bad))
                 .err()
