@@ -108,7 +108,7 @@ impl MissionArgs {
         if meta.training.guidance != coordinator_free::guidance::Guidance::Claims.name() {
             bail!(
                 "{policy_name}: trained with {:?} guidance, but drones observe with claims guidance \
-                 (train with `swarm-train train --rules claims` or use the bundled policy)",
+                 (train with `swarm-train train`, whose default rules are claims, or use the bundled policy)",
                 meta.training.guidance
             );
         }

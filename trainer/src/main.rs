@@ -516,7 +516,7 @@ fn run_train(a: TrainArgs) -> Result<()> {
     let policy = outputs.policy.display();
     let fly = match cfg.rules.guidance {
         coordinator_free::guidance::Guidance::Claims => {
-            format!(", fly it: swarm-node launch --policy {policy}")
+            format!(", fly it: swarm-lab launch --policy {policy}")
         }
         // swarm-node refuses seed-guided tables, so saying how to fly one would mislead.
         coordinator_free::guidance::Guidance::SeedPois => String::new(),
