@@ -388,3 +388,48 @@ fn a_launch_that_errors_leaves_no_scratch_folder() {
     assert_eq!(left, Vec::<String>::new());
     let _ = std::fs::remove_dir_all(&bins_dir);
 }
+
+#[test]
+fn observer_port_puts_drone_0_on_it_and_a_taken_port_is_refused_before_flying() {
+    let dir = scratch("observer-port");
+    let busy = std::net::TcpListener::bind("127.0.0.1:0").expect("bind a loopback port");
+    let taken = busy.local_addr().expect("its address").port().to_string();
+    let out = run(
+        &swarm_lab(),
+        &["launch", "--agents", "2", "--observer-port", &taken],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("--observer-port"), "{}", text(&out));
+    assert!(!text(&out).contains("observer endpoint"), "{}", text(&out));
+    drop(busy);
+    // The port is free again: drone 0 listens on it and the first line says so.
+    let tick = TICK_MS.to_string();
+    let mut child = start_launch(
+        &dir,
+        &[
+            "--agents",
+            "2",
+            "--tick-ms",
+            &tick,
+            "--observer-port",
+            &taken,
+        ],
+    );
+    let mut stdout = BufReader::new(child.stdout.take().expect("piped stdout"));
+    let first = wait_for_endpoint(&mut stdout);
+    // Drain both pipes so a chatty mission never blocks on a full one.
+    let mut stderr = child.stderr.take().expect("piped stderr");
+    let drains = [
+        std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink())),
+        std::thread::spawn(move || std::io::copy(&mut stderr, &mut std::io::sink())),
+    ];
+    assert!(
+        first.contains(&format!("tcp/127.0.0.1:{taken} ")),
+        "{first}"
+    );
+    let status = wait_exit(&mut child, Duration::from_secs(60));
+    for d in drains {
+        let _ = d.join();
+    }
+    assert!(status.success(), "the mission with --observer-port failed");
+}

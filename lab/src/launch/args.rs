@@ -69,7 +69,8 @@ pub struct LaunchArgs {
     /// each packet in the kernel for the delay; `faults_applied` says which), partition by blackhole
     /// routes, healed at round B. With --chaos the drones run as `swarm-lab drone` (the drone library
     /// with the lab's filters and recorder in its fault seam), otherwise as plain `swarm-node run`.
-    /// Example: kill:2@40,stop:1@30-60,restart:1@80,partition:0-3|4-7@50-90,loss:10%,delay:30~10
+    /// Example (quote it: `|` is the shell's pipe): 'kill:2@10,stop:1@8-20,restart:1@18,partition:0-3|4-7@12-24,loss:10%'
+    /// on 8 drones, which reach the target at about round 40.
     #[arg(long, value_name = "SPEC", verbatim_doc_comment)]
     pub chaos: Option<Chaos>,
     /// Seed of the chaos choices (which drones, which messages); default: the mission's --seed.
@@ -89,6 +90,10 @@ pub struct LaunchArgs {
     /// Ctrl-C; ones left by a launcher killed with -9 are removed by the next --netns launch.
     #[arg(long, verbatim_doc_comment)]
     pub netns: bool,
+    /// Drone 0 listens on this loopback port (the observer's endpoint), so an observer can be started
+    /// first, with `--connect tcp/127.0.0.1:PORT`, and watch from the first round; default: a free port.
+    #[arg(long, value_name = "PORT", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..))]
+    pub observer_port: Option<u16>,
 }
 
 impl LaunchArgs {

@@ -91,6 +91,24 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     Ok(summary)
 }
 
+/// The drones' loopback ports: drone 0 on `--observer-port` when given (checked free now, so a taken
+/// port fails before any drone starts), the others on free ports.
+fn loopback_ports(args: &LaunchArgs) -> Result<Vec<u16>> {
+    let Some(first) = args.observer_port else {
+        return free_ports(args.agents);
+    };
+    std::net::TcpListener::bind(("127.0.0.1", first))
+        .with_context(|| format!("--observer-port {first}: the port is not free on 127.0.0.1"))?;
+    let mut ports = vec![first];
+    ports.extend(
+        free_ports(args.agents)?
+            .into_iter()
+            .filter(|&p| p != first)
+            .take(args.agents - 1),
+    );
+    Ok(ports)
+}
+
 impl<'a> Launch<'a> {
     /// The network (namespaces or loopback ports) and the endpoints on it.
     fn prepare(args: &'a LaunchArgs, bins: &'a Binaries, dir: PathBuf) -> Result<Self> {
@@ -111,7 +129,7 @@ impl<'a> Launch<'a> {
                     false => e,
                 })
                 .collect(),
-            None => loopback_endpoints(&free_ports(args.agents)?, secure),
+            None => loopback_endpoints(&loopback_ports(args)?, secure),
         };
         let started_files = (0..args.agents)
             .map(|id| dir.join(format!("started-{id}")))
