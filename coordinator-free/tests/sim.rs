@@ -592,6 +592,18 @@ struct StallStats {
     capped: usize,
     /// The tick at which the last drone left.
     ended: u64,
+    /// Drones whose map when they left differs from the first drone's, counters included.
+    maps_differ: usize,
+}
+
+/// The network of [`stall_mission`].
+#[derive(Clone, Copy, Debug)]
+enum Faults {
+    /// One drone's links stall past the lease (drawn from the seed), with some loss besides.
+    Stall,
+    /// No stall: `drones` drones and this share of the messages lost, as `swarm-tests::chaos
+    /// ten_percent_loss` injects in the nodes.
+    Loss { drones: usize, loss: f64 },
 }
 
 /// The failure of the `--netns` runs, scripted: real loss made one drone's TCP links stall past zenoh's
@@ -602,11 +614,14 @@ struct StallStats {
 /// then closes its session: its token goes at once for everyone. No drone is killed, so every cell any
 /// drone published must be in every drone's map when it leaves.
 #[allow(clippy::needless_range_loop)]
-fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
+fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     const LINGER: u32 = 10;
     const MIN_LINGER: u32 = 2;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x57a11);
-    let drones = rng.random_range(3..=5usize);
+    let mut drones = rng.random_range(3..=5usize);
+    if let Faults::Loss { drones: n, .. } = faults {
+        drones = n;
+    }
     let (w, h) = (rng.random_range(8..=12), rng.random_range(8..=12));
     let plan = Plan {
         width: w,
@@ -629,8 +644,11 @@ fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
     let from = rng.random_range(3..20u64);
     let lease_ticks = LEASE_MS / TICK_MS;
     // Back after 1.2 to 4 leases: longer than the lease, shorter than the grace.
-    let back = from + rng.random_range(lease_ticks + 2..=lease_ticks * 4);
-    let loss = [0.0, 0.05, 0.1][rng.random_range(0..3)];
+    let mut back = from + rng.random_range(lease_ticks + 2..=lease_ticks * 4);
+    let mut loss = [0.0, 0.05, 0.1][rng.random_range(0..3)];
+    if let Faults::Loss { loss: l, .. } = faults {
+        (back, loss) = (from, l);
+    }
     let mut cores: Vec<DroneCore> = (0..drones)
         .map(|id| {
             DroneCore::new(
@@ -658,7 +676,7 @@ fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
     }
     let cut =
         |a: usize, b: usize, t: u64| (a == stalled) != (b == stalled) && t >= from && t < back;
-    let mut left: Vec<Option<BTreeSet<u32>>> = vec![None; drones];
+    let mut left: Vec<Option<coordinator_free::merged_map::MergedMap>> = vec![None; drones];
     let mut published = BTreeSet::new();
     let mut linger = vec![0u32; drones];
     let mut settled = vec![0u32; drones];
@@ -738,7 +756,7 @@ fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
             let capped = c.done_for(now).is_some_and(|x| x >= cap_ms);
             if stop || capped {
                 stats.capped += usize::from(!stop);
-                left[d] = Some(searched(c));
+                left[d] = Some(c.map().clone());
                 // Its session closes: every peer sees its token go.
                 for j in (0..drones).filter(|&j| j != d && left[j].is_none()) {
                     cores[j].peer_gone(d as u16, inc(d));
@@ -754,9 +772,14 @@ fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
         left.iter().all(Option::is_some),
         "seed {seed}: the mission did not end"
     );
-    for m in left.iter().flatten() {
-        stats.lost = stats.lost.max(published.difference(m).count());
+    let maps: Vec<_> = left.into_iter().flatten().collect();
+    for m in &maps {
+        let s: BTreeSet<u32> = (0..m.len() as u32)
+            .filter(|&i| m.is_searched(i as usize))
+            .collect();
+        stats.lost = stats.lost.max(published.difference(&s).count());
     }
+    stats.maps_differ = maps.iter().filter(|m| *m != &maps[0]).count();
     stats
 }
 
@@ -766,7 +789,7 @@ fn stall_mission(seed: u64, rule: StopRule) -> StallStats {
 #[test]
 fn a_link_stalled_past_the_lease_while_peers_finish_loses_no_cell() {
     // Seed 4 is the schedule named in docs/reliability.md: the old rule loses 13 cells in it.
-    let old = stall_mission(4, StopRule::LivePeersDone);
+    let old = stall_mission(4, StopRule::LivePeersDone, Faults::Stall);
     assert!(old.lost > 0, "seed 4 reproduces the loss: {old:?}");
     let n: u64 = std::env::var("SIM_STALLS")
         .ok()
@@ -774,10 +797,11 @@ fn a_link_stalled_past_the_lease_while_peers_finish_loses_no_cell() {
         .unwrap_or(100);
     let (mut old_lost, mut longest) = (0, 0);
     for seed in 0..n {
-        let s = stall_mission(seed, StopRule::Core);
+        let s = stall_mission(seed, StopRule::Core, Faults::Stall);
         assert_eq!(s.lost, 0, "seed {seed}: {s:?}");
         assert_eq!(s.capped, 0, "seed {seed}: {s:?}");
-        let o = stall_mission(seed, StopRule::LivePeersDone);
+        assert_eq!(s.maps_differ, 0, "seed {seed}: {s:?}");
+        let o = stall_mission(seed, StopRule::LivePeersDone, Faults::Stall);
         old_lost += usize::from(o.lost > 0);
         longest = longest.max(s.ended.saturating_sub(o.ended));
     }
@@ -785,4 +809,28 @@ fn a_link_stalled_past_the_lease_while_peers_finish_loses_no_cell() {
         "{n} stall schedules: the old stopping rule lost cells in {old_lost}, the core's in none \
          (at most {longest} ticks longer)"
     );
+}
+
+/// Issue 15: under 10% loss a done drone must not leave while a peer's map differs from its own, visit
+/// counters included. The old rule counted a done peer as synced on a digest, which carries only the
+/// searched set, so a drone left with a peer's counter short of the truth.
+#[test]
+fn under_loss_drones_leave_with_identical_maps_counters_included() {
+    let n: u64 = std::env::var("SIM_LOSSY")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
+    for seed in 0..n {
+        let s = stall_mission(
+            seed,
+            StopRule::Core,
+            Faults::Loss {
+                drones: 4,
+                loss: 0.1,
+            },
+        );
+        assert_eq!(s.lost, 0, "seed {seed}: {s:?}");
+        assert_eq!(s.maps_differ, 0, "seed {seed}: {s:?}");
+        assert_eq!(s.capped, 0, "seed {seed}: {s:?}");
+    }
 }

@@ -7,6 +7,7 @@ use super::{DroneCore, DropReason};
 use crate::claims::{ClaimEntry, ClaimKind};
 use crate::grid::Cell;
 use crate::membership::Refusal;
+use crate::merged_map::MergedMap;
 
 impl DroneCore {
     /// Decodes and handles bytes from the network; a drop is counted and returned.
@@ -93,7 +94,7 @@ impl DroneCore {
                     }
                     Body::Digest(d) => {
                         self.map.merge_bits(&d.bits);
-                        self.note_digest(h, d.round, d.searched, d.bits);
+                        self.note_digest(h, d.round, d.searched, d.bits, None);
                     }
                     _ => return Err(DropReason::Stale),
                 }
@@ -183,17 +184,19 @@ impl DroneCore {
             }
             Body::Digest(d) => {
                 self.map.merge_bits(&d.bits);
-                self.note_digest(h, d.round, d.searched, d.bits);
+                self.note_digest(h, d.round, d.searched, d.bits, None);
             }
             Body::Snapshot(s) => {
+                let peer = self.snapshot_map(&s.bits, &s.counts);
                 self.map.merge_bits(&s.bits);
                 let searched = s.bits.iter().map(|b| b.count_ones()).sum();
-                self.note_digest(h, s.round, searched, s.bits.clone());
                 for d in s.counts {
                     for v in d.visits {
                         self.map.merge_visit(d.drone, v);
                     }
                 }
+                // Noted once merged whole, so it is compared with this drone's map counters included.
+                self.note_digest(h, s.round, searched, s.bits.clone(), Some(peer));
                 for (holder, incarnation, round, cell) in s.claims {
                     if holder != self.cfg.id && self.grid.weights()[cell as usize] > 0.0 {
                         self.claims.apply(
@@ -215,8 +218,16 @@ impl DroneCore {
     /// Keeps a peer's digest (or snapshot) if it is its current incarnation's newest: a later round, or
     /// the same round with more cells (a map only grows). A done peer's round no longer changes, so a
     /// digest of the round of its `done` state was sent after its last move. When this drone's map
-    /// differs from it, a done drone answers with its own snapshot on its next tick.
-    fn note_digest(&mut self, h: Header, round: u32, searched: u32, bits: Vec<u8>) {
+    /// differs from it (a snapshot's `map`: counters included), a done drone answers with its own
+    /// snapshot on its next tick.
+    fn note_digest(
+        &mut self,
+        h: Header,
+        round: u32,
+        searched: u32,
+        bits: Vec<u8>,
+        map: Option<MergedMap>,
+    ) {
         if self
             .members
             .all()
@@ -224,7 +235,11 @@ impl DroneCore {
         {
             return;
         }
-        if bits != self.map.bits() {
+        let differs = match &map {
+            Some(m) => *m != self.map,
+            None => bits != self.map.bits(),
+        };
+        if differs {
             self.answer = true;
         }
         let newer = self.digests.get(&h.sender).is_none_or(|d| {
@@ -238,6 +253,7 @@ impl DroneCore {
                     round,
                     searched,
                     bits,
+                    map,
                 },
             );
         }

@@ -68,8 +68,8 @@ pub struct DroneCore {
     digests: BTreeMap<DroneId, PeerDigest>,
     /// A done drone owes its peers a snapshot: its map grew, or a peer's digest differed from it.
     answer: bool,
-    /// Searched cells in the last snapshot this drone sent.
-    sent_searched: u32,
+    /// [`MergedMap::hash`] of the map as of this drone's last snapshot (or its last done tick).
+    sent_hash: u64,
     /// Local time (ms) at which this drone first ticked as done.
     done_at: Option<u64>,
 }
@@ -112,7 +112,7 @@ impl DroneCore {
             rejoins: 0,
             digests: BTreeMap::new(),
             answer: false,
-            sent_searched: 0,
+            sent_hash: 0,
             done_at: None,
         }
     }

@@ -1,8 +1,9 @@
 //! When a done drone may stop: every peer holds its map, or fell silent for the grace.
 
-use swarm_proto::Mode;
+use swarm_proto::{DroneCounts, Mode};
 
 use super::DroneCore;
+use crate::merged_map::MergedMap;
 
 /// How long a done drone waits for a peer it no longer hears before it may stop without that peer's
 /// confirmation, in leases (see [`DroneCore::may_stop`]). A killed drone never comes back; one cut off
@@ -11,13 +12,16 @@ use super::DroneCore;
 /// connection and zenoh's handshake through took up to 3-4 s, so the grace is 5 leases.
 pub const STOP_GRACE_LEASES: u64 = 5;
 
-/// The latest digest (or snapshot) a peer incarnation sent: its round and its whole searched set.
+/// The latest digest (or snapshot) a peer incarnation sent: its round and its whole searched set, and
+/// with a snapshot its whole map.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(super) struct PeerDigest {
     pub(super) incarnation: u64,
     pub(super) round: u32,
     pub(super) searched: u32,
     pub(super) bits: Vec<u8>,
+    /// The map a snapshot carried, counters included; `None` for a digest, which carries only the bits.
+    pub(super) map: Option<MergedMap>,
 }
 
 /// Why a done drone may stop (see [`DroneCore::stop_check`]).
@@ -43,17 +47,20 @@ impl DroneCore {
     /// Whether this drone, done, may stop now without taking a searched cell away from the swarm.
     ///
     /// The rule, for every peer ever heard (its current incarnation):
-    /// - it is *synced*: its latest state is `done`, and its latest digest or snapshot, of that state's
-    ///   round or later (so sent after its last move), holds exactly this drone's searched set: each
-    ///   holds every cell the other has; or
+    /// - it is *synced*: its latest state is `done`, and its latest message about its map is a
+    ///   snapshot, of that state's round or later (so sent after its last move), holding exactly this
+    ///   drone's whole map, searched set and every visit counter: maps only grow, so the peer holds at
+    ///   least all this drone has; or
     /// - it has not been heard for [`STOP_GRACE_LEASES`] leases (killed, or cut off for that long).
     ///
-    /// A peer whose token comes back (a healed partition, a resumed process) must send a new digest
+    /// A digest never makes a peer synced: it carries the searched set alone, and two drones can agree
+    /// on that while a counter differs (issue 15: a drone left with a peer's counter at 56 of 58).
+    /// A peer whose token comes back (a healed partition, a resumed process) must send a new snapshot
     /// first: what it sent before it went no longer counts ([`DroneCore::peer_alive`]). A peer that is
     /// live but not done, or done with a different map, holds this drone back; a done drone answers a
-    /// differing digest with its snapshot (see [`DroneCore::tick`]), so two done drones that can talk
-    /// converge within a tick or two. The wait is not bounded here: the caller stops anyway some time
-    /// after [`DroneCore::done_for`] (the node: `--linger-ticks`).
+    /// differing digest or snapshot, or a map that grew, with its snapshot (see [`DroneCore::tick`]),
+    /// so two done drones that can talk converge within a tick or two. The wait is not bounded here:
+    /// the caller stops anyway some time after [`DroneCore::done_for`] (the node: `--linger-ticks`).
     pub fn may_stop(&self, now: u64) -> bool {
         self.stop_check(now).is_some()
     }
@@ -65,13 +72,14 @@ impl DroneCore {
             return None;
         }
         let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
-        let ours = self.map.bits();
         let mut reason = StopReason::Synced;
         for (id, p) in self.members.all() {
             let synced = p.state.is_some_and(|s| {
                 s.mode == Mode::Done
                     && self.digests.get(&id).is_some_and(|d| {
-                        d.incarnation == p.incarnation && d.round >= s.round && d.bits == ours
+                        d.incarnation == p.incarnation
+                            && d.round >= s.round
+                            && d.map.as_ref() == Some(&self.map)
                     })
             });
             if !synced {
@@ -82,6 +90,18 @@ impl DroneCore {
             }
         }
         Some(reason)
+    }
+
+    /// The whole map a peer's snapshot carries (the caller validated its cells against the grid).
+    pub(super) fn snapshot_map(&self, bits: &[u8], counts: &[DroneCounts]) -> MergedMap {
+        let mut map = MergedMap::new(self.grid.len());
+        map.merge_bits(bits);
+        for d in counts {
+            for &v in &d.visits {
+                map.merge_visit(d.drone, v);
+            }
+        }
+        map
     }
 
     /// How long (ms) this drone has been done, counted from its first tick as done.

@@ -341,6 +341,61 @@ fn a_done_drone_waits_for_every_peer_to_hold_its_map_or_fall_silent() {
     assert!(drones[0].may_stop(now + grace + 1));
 }
 
+/// Issue 15: a done peer whose searched set equals this drone's but whose counter is short is not synced,
+/// neither on a digest nor on a snapshot; its snapshot is answered, and once it holds the whole map it is.
+#[test]
+fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
+    let mut drones = swarm(4);
+    play(&mut drones, 100);
+    assert!(drones.iter().all(DroneCore::is_done));
+    let now = 100 * 100;
+    assert!(drones[0].may_stop(now));
+    // Drone 0 learns one more landing of drone 1's on a cell both already hold as searched, which drone
+    // 1 itself never sent (as if its delta and snapshot were lost, and only drone 0's counter differs).
+    let cell = drones[0].grid.index(drones[1].pos()) as u32;
+    let count = drones[1].map().count(1, cell as usize) + 1;
+    let header = drones[1].header();
+    let grown = Envelope {
+        header,
+        body: Body::Searched(Searched {
+            seq: 999,
+            round: drones[1].round(),
+            visits: vec![Visit { cell, count }],
+        }),
+    };
+    drones[0].handle(grown, now).expect("a delta");
+    assert_eq!(drones[0].map().bits(), drones[1].map().bits());
+    assert_ne!(drones[0].map(), drones[1].map());
+    assert!(!drones[0].may_stop(now), "drone 1's counter is short");
+    // Drone 1's digest of the same bits does not sync it, nor does its snapshot with the short counter.
+    let digest = drones[1].digest();
+    drones[0].handle(digest, now).expect("digest");
+    assert!(!drones[0].may_stop(now));
+    let short = drones[1].snapshot(now);
+    drones[0].handle(short, now).expect("snapshot");
+    assert!(!drones[0].may_stop(now));
+    // Drone 0 answers with its snapshot; drone 1 merges it and its snapshot now holds the whole map.
+    let out = drones[0].tick(now + 100).out;
+    let snap = out
+        .into_iter()
+        .find(|e| matches!(e.body, Body::Snapshot(_)))
+        .expect("drone 0 answers with its snapshot");
+    drones[1].handle(snap.clone(), now + 100).expect("snapshot");
+    assert_eq!(drones[0].map(), drones[1].map());
+    let whole = drones[1].snapshot(now + 100);
+    drones[0].handle(whole, now + 100).expect("snapshot");
+    // Drones 2 and 3 never had the counter either: they still hold drone 0 back until they have it.
+    assert!(!drones[0].may_stop(now + 100));
+    for peer in 2..4 {
+        drones[peer]
+            .handle(snap.clone(), now + 100)
+            .expect("snapshot");
+        let whole = drones[peer].snapshot(now + 100);
+        drones[0].handle(whole, now + 100).expect("snapshot");
+    }
+    assert_eq!(drones[0].stop_check(now + 100), Some(StopReason::Synced));
+}
+
 proptest! {
     /// Two drones that received the same messages in any order hold the same map and claims.
     #[test]

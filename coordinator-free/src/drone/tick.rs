@@ -92,18 +92,18 @@ impl DroneCore {
         } else {
             // A stopped drone keeps repairing its peers: a peer cut off when this drone stopped
             // (or that missed the final snapshot) still gets every cell and counter it searched.
-            // It also answers at once when its map grew since its last snapshot, when a peer's
-            // digest differed from its map, or when a peer came back: that is what lets two done
-            // drones confirm they hold the same map (see `may_stop`).
+            // It also answers at once when its map grew since its last snapshot (a counter too),
+            // when a peer's digest or snapshot differed from its map, or when a peer came back: that
+            // is what lets two done drones confirm they hold the same map (see `may_stop`).
             self.idle_ticks += 1;
             let periodic =
                 self.cfg.digest_every > 0 && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
-            if periodic || self.answer || self.map.searched_count() > self.sent_searched {
+            if periodic || self.answer || self.map.hash() != self.sent_hash {
                 out.push(self.snapshot(now));
             }
         }
         self.answer = false;
-        self.sent_searched = self.map.searched_count();
+        self.sent_hash = self.map.hash();
         out.push(self.state());
         Tick {
             action: None,
