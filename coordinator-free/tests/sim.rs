@@ -594,6 +594,9 @@ struct StallStats {
     ended: u64,
     /// Drones whose map when they left differs from the first drone's, counters included.
     maps_differ: usize,
+    /// Messages put on the network (one per receiver) and their bytes.
+    sent: u64,
+    bytes: u64,
 }
 
 /// The network of [`stall_mission`].
@@ -732,6 +735,8 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 }
                 let bytes = env.encode();
                 for to in (0..drones).filter(|&to| to != d && left[to].is_none()) {
+                    stats.sent += 1;
+                    stats.bytes += bytes.len() as u64;
                     if !rng.random_bool(loss) {
                         inflight.push((to, d, bytes.clone()));
                     }
@@ -820,6 +825,7 @@ fn under_loss_drones_leave_with_identical_maps_counters_included() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
+    let (mut failed, mut sent, mut bytes, mut ended) = (Vec::new(), 0, 0, 0);
     for seed in 0..n {
         let s = stall_mission(
             seed,
@@ -829,8 +835,42 @@ fn under_loss_drones_leave_with_identical_maps_counters_included() {
                 loss: 0.1,
             },
         );
-        assert_eq!(s.lost, 0, "seed {seed}: {s:?}");
-        assert_eq!(s.maps_differ, 0, "seed {seed}: {s:?}");
-        assert_eq!(s.capped, 0, "seed {seed}: {s:?}");
+        if (s.lost, s.maps_differ, s.capped) != (0, 0, 0) {
+            failed.push((seed, s));
+            continue;
+        }
+        (sent, bytes, ended) = (sent + s.sent, bytes + s.bytes, ended + s.ended);
     }
+    eprintln!(
+        "{n} 4-drone missions at 10% loss: {} left with differing maps; the others {sent} messages, \
+         {bytes} bytes, last drone left at tick {ended} in sum",
+        failed.len()
+    );
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
+/// What the stopping rule costs on a fault-free 4-drone mission: messages, bytes and the tick the last
+/// drone left, summed over 100 seeds (printed; `--nocapture`).
+#[test]
+fn a_fault_free_mission_ends_synced_and_its_cost_is_printed() {
+    let (mut sent, mut bytes, mut ended) = (0, 0, 0);
+    for seed in 0..100 {
+        let s = stall_mission(
+            seed,
+            StopRule::Core,
+            Faults::Loss {
+                drones: 4,
+                loss: 0.0,
+            },
+        );
+        assert_eq!(
+            (s.lost, s.maps_differ, s.capped),
+            (0, 0, 0),
+            "seed {seed}: {s:?}"
+        );
+        (sent, bytes, ended) = (sent + s.sent, bytes + s.bytes, ended + s.ended);
+    }
+    eprintln!(
+        "100 fault-free 4-drone missions: {sent} messages, {bytes} bytes, last drone left at tick {ended} in sum"
+    );
 }
