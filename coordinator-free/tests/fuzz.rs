@@ -15,6 +15,8 @@ use swarm_proto::{
 };
 
 const MISSION: u64 = 0xf0f0;
+/// Drones the mission has: ids 0..4; the generators also name ids beyond.
+const AGENTS: usize = 4;
 
 fn drone() -> DroneCore {
     let w: Vec<f32> = (0..100).map(|i| ((i * 7) % 11) as f32).collect();
@@ -30,6 +32,7 @@ fn drone() -> DroneCore {
             lease_ms: 1000,
             digest_every: 5,
             battery: None,
+            agents: AGENTS,
         },
         g,
         Arc::new(Policy::default()),
@@ -61,6 +64,11 @@ fn visits() -> impl Strategy<Value = Vec<Visit>> {
         (small(), 0u32..5).prop_map(|(cell, count)| Visit { cell, count }),
         0..4,
     )
+}
+
+/// A drone id: mostly the mission's, sometimes just past it, sometimes anything.
+fn id() -> impl Strategy<Value = u16> {
+    prop_oneof![8 => 0u16..AGENTS as u16, 1 => AGENTS as u16..AGENTS as u16 + 2, 1 => any::<u16>()]
 }
 
 fn bits() -> impl Strategy<Value = Vec<u8>> {
@@ -112,10 +120,10 @@ fn body() -> impl Strategy<Value = Body> {
             0u32..50,
             bits(),
             prop::collection::vec(
-                (0u16..5, visits()).prop_map(|(drone, visits)| DroneCounts { drone, visits }),
-                0..3
+                (id(), visits()).prop_map(|(drone, visits)| DroneCounts { drone, visits }),
+                0..AGENTS + 2
             ),
-            prop::collection::vec((0u16..5, 0u64..3, 0u32..50, small()), 0..3),
+            prop::collection::vec((id(), 0u64..3, 0u32..50, small()), 0..AGENTS + 2),
         )
             .prop_map(|(round, bits, counts, claims)| Body::Snapshot(Snapshot {
                 round,
@@ -130,7 +138,7 @@ fn envelope() -> impl Strategy<Value = Envelope> {
     (
         prop_oneof![9 => Just(PROTOCOL_VERSION), 1 => any::<u16>()],
         prop_oneof![9 => Just(MISSION), 1 => any::<u64>()],
-        0u16..5,
+        id(),
         0u64..3,
         body(),
     )
@@ -149,6 +157,9 @@ fn envelope() -> impl Strategy<Value = Envelope> {
 fn feed(d: &mut DroneCore, bytes: &[u8], now: u64) -> Result<bool, TestCaseError> {
     let (map, claims) = (d.map().clone(), d.claims().clone());
     let ok = d.handle_bytes(bytes, now).is_ok();
+    // Counters and claims exist only for the mission's drones, whatever was sent.
+    prop_assert!(d.map().drone_counts().iter().all(|c| (c.drone as usize) < AGENTS));
+    prop_assert!(d.claims().entries().all(|(h, _)| (h as usize) < AGENTS));
     if ok {
         for i in 0..map.len() {
             prop_assert!(
@@ -189,8 +200,33 @@ proptest! {
     }
 }
 
+/// Every drone id a message names: its sender, and a snapshot's counters and claim holders.
+fn named_ids(env: &Envelope) -> Vec<u16> {
+    let mut ids = vec![env.header.sender];
+    if let Body::Snapshot(s) = &env.body {
+        ids.extend(s.counts.iter().map(|c| c.drone));
+        ids.extend(s.claims.iter().map(|c| c.0));
+    }
+    ids
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+    /// Snapshots and counters naming ids outside the mission, or more entries than it has drones, are
+    /// dropped; accepted ones stay within the grid and the mission.
+    #[test]
+    fn out_of_range_ids_and_oversized_snapshots_are_dropped(env in envelope()) {
+        let mut d = drone();
+        let ok = feed(&mut d, &env.encode(), 300)?;
+        // Its own echo is accepted and ignored, whatever it says.
+        if ok && env.header.sender != d.config().id {
+            prop_assert!(named_ids(&env).iter().all(|&i| (i as usize) < AGENTS), "{env:?}");
+            if let Body::Snapshot(s) = &env.body {
+                prop_assert!(s.counts.len() <= AGENTS && s.claims.len() <= AGENTS);
+            }
+        }
+    }
 
     /// Arbitrary message sequences interleaved with ticks and liveliness events.
     #[test]

@@ -25,6 +25,9 @@ pub struct DroneConfig {
     pub digest_every: u32,
     /// Battery parameters, if the mission models one.
     pub battery: Option<BatteryConfig>,
+    /// Drones the mission has (ids `0..agents`). A message naming any other id is dropped, so made-up
+    /// ids cannot make the merged map allocate counters without bound.
+    pub agents: usize,
 }
 
 /// The fingerprint of a mission: the grid (size and every weight), the policy file, and the parameters

@@ -20,6 +20,10 @@ pub enum DropReason {
     /// Published under another drone's key than its header's sender: the key is what the network's access
     /// control checks against the publisher's credential, so the header must agree with it.
     Impersonation,
+    /// Names a drone id the mission does not have (sender, counter, or claim holder).
+    UnknownDrone,
+    /// A snapshot with more entries than the grid and the mission's drones allow.
+    Oversized,
 }
 
 impl DropReason {
@@ -34,6 +38,8 @@ impl DropReason {
             DropReason::Conflict => "conflict",
             DropReason::Stale => "stale",
             DropReason::Impersonation => "impersonation",
+            DropReason::UnknownDrone => "unknown_drone",
+            DropReason::Oversized => "oversized",
         }
     }
 }
@@ -69,6 +75,12 @@ pub struct Dropped {
     /// Header sender different from the drone id of the key it came under.
     #[serde(default)]
     pub impersonation: u64,
+    /// Naming a drone id outside the mission.
+    #[serde(default)]
+    pub unknown_drone: u64,
+    /// Snapshots larger than the grid and the mission allow.
+    #[serde(default)]
+    pub oversized: u64,
 }
 
 impl Dropped {
@@ -82,6 +94,8 @@ impl Dropped {
             + self.conflict
             + self.stale
             + self.impersonation
+            + self.unknown_drone
+            + self.oversized
     }
 
     /// Adds another drone's counters.
@@ -94,6 +108,8 @@ impl Dropped {
         self.conflict += o.conflict;
         self.stale += o.stale;
         self.impersonation += o.impersonation;
+        self.unknown_drone += o.unknown_drone;
+        self.oversized += o.oversized;
     }
 
     pub(super) fn count(&mut self, r: &DropReason) {
@@ -106,6 +122,8 @@ impl Dropped {
             DropReason::Conflict => &mut self.conflict,
             DropReason::Stale => &mut self.stale,
             DropReason::Impersonation => &mut self.impersonation,
+            DropReason::UnknownDrone => &mut self.unknown_drone,
+            DropReason::Oversized => &mut self.oversized,
         };
         *c += 1;
     }

@@ -1,6 +1,8 @@
 //! Messages in: decoding, validation against the grid, and merging into the map, claims and membership.
 
-use swarm_proto::{Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, PROTOCOL_VERSION};
+use swarm_proto::{
+    Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, PROTOCOL_VERSION, Snapshot,
+};
 
 use super::stop::PeerDigest;
 use super::{DroneCore, DropReason};
@@ -75,10 +77,10 @@ impl DroneCore {
         }
         // Validate everything before touching any state, so a bad message changes nothing.
         self.validate(&env.body)?;
-        // A snapshot relays others' knowledge; it does not speak for its sender's liveness.
-        if !matches!(env.body, Body::Snapshot(_))
-            && let Err(r) = self.members.accept(h.sender, h.incarnation, now)
-        {
+        self.check_ids(h.sender, &env.body)?;
+        // Every kind, snapshots included, passes the one-live-incarnation check: a second process with a
+        // live drone's credential and a made-up incarnation is a conflict whatever it sends.
+        if let Err(r) = self.members.accept(h.sender, h.incarnation, now) {
             // A message of an incarnation whose token went (killed or cut off, sent before that): what it
             // searched still counts for the map, never for liveness, positions or claims.
             if self.members.went(h.sender, h.incarnation) {
@@ -95,6 +97,8 @@ impl DroneCore {
                         self.map.merge_bits(&d.bits);
                         self.note_digest(h, d.round, d.searched, d.bits);
                     }
+                    // Its final map (a done drone's last answer may arrive after its token went).
+                    Body::Snapshot(s) => self.merge_snapshot_map(h, &s),
                     _ => return Err(DropReason::Stale),
                 }
                 self.check_done();
@@ -135,6 +139,15 @@ impl DroneCore {
                 }
             }
             Body::Snapshot(s) => {
+                // At most one counter and one claim per drone, and one visit per cell in a counter: a
+                // larger snapshot repeats entries only to cost memory and time.
+                let agents = self.cfg.agents;
+                if s.counts.len() > agents
+                    || s.claims.len() > agents
+                    || s.counts.iter().any(|d| d.visits.len() > n)
+                {
+                    return Err(DropReason::Oversized);
+                }
                 let cells_ok = s
                     .counts
                     .iter()
@@ -145,6 +158,22 @@ impl DroneCore {
             }
         }
         Ok(())
+    }
+
+    /// Checks that the sender and every drone a message names are drones of the mission.
+    fn check_ids(&self, sender: DroneId, body: &Body) -> Result<(), DropReason> {
+        let known = |id: DroneId| (id as usize) < self.cfg.agents;
+        let named_ok = match body {
+            Body::Snapshot(s) => {
+                s.counts.iter().all(|d| known(d.drone)) && s.claims.iter().all(|c| known(c.0))
+            }
+            _ => true,
+        };
+        if known(sender) && named_ok {
+            Ok(())
+        } else {
+            Err(DropReason::UnknownDrone)
+        }
     }
 
     /// Applies a validated message of a live incarnation.
@@ -186,14 +215,7 @@ impl DroneCore {
                 self.note_digest(h, d.round, d.searched, d.bits);
             }
             Body::Snapshot(s) => {
-                self.map.merge_bits(&s.bits);
-                let searched = s.bits.iter().map(|b| b.count_ones()).sum();
-                self.note_digest(h, s.round, searched, s.bits.clone());
-                for d in s.counts {
-                    for v in d.visits {
-                        self.map.merge_visit(d.drone, v);
-                    }
-                }
+                self.merge_snapshot_map(h, &s);
                 for (holder, incarnation, round, cell) in s.claims {
                     if holder != self.cfg.id && self.grid.weights()[cell as usize] > 0.0 {
                         self.claims.apply(
@@ -210,6 +232,18 @@ impl DroneCore {
             }
         }
         Ok(())
+    }
+
+    /// Merges a snapshot's searched set and counters (not its claims), and keeps it as the sender's digest.
+    fn merge_snapshot_map(&mut self, h: Header, s: &Snapshot) {
+        self.map.merge_bits(&s.bits);
+        let searched = s.bits.iter().map(|b| b.count_ones()).sum();
+        self.note_digest(h, s.round, searched, s.bits.clone());
+        for d in &s.counts {
+            for &v in &d.visits {
+                self.map.merge_visit(d.drone, v);
+            }
+        }
     }
 
     /// Keeps a peer's digest (or snapshot) if it is its current incarnation's newest: a later round, or

@@ -26,6 +26,7 @@ fn cfg(id: DroneId) -> DroneConfig {
         lease_ms: 1000,
         digest_every: 5,
         battery: None,
+        agents: 8,
     }
 }
 
@@ -78,6 +79,29 @@ fn claims_resolve_to_the_lower_id() {
     let (a, b) = (drones[0].target(), drones[1].target());
     assert!(a.is_some() && b.is_some());
     assert_ne!(a, b);
+}
+
+/// A snapshot marking every cell searched, with these counters and claims.
+fn snapshot(counts: Vec<DroneCounts>, claims: Vec<(DroneId, u64, u32, u32)>) -> Snapshot {
+    Snapshot {
+        round: 0,
+        bits: vec![0xff; 13],
+        counts,
+        claims,
+    }
+}
+
+/// A counter of `drone` with `cells` visits (cells 0, 1, ... wrapping on the 100-cell grid).
+fn counts(drone: DroneId, cells: u32) -> DroneCounts {
+    DroneCounts {
+        drone,
+        visits: (0..cells)
+            .map(|i| Visit {
+                cell: i % 100,
+                count: 1,
+            })
+            .collect(),
+    }
 }
 
 fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
@@ -168,6 +192,33 @@ fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
             .encode(),
             "unknown_poi",
         ),
+        // Drone ids beyond the mission's 8, as sender, counter or claim holder.
+        (
+            Envelope {
+                header: h(8, 1),
+                body: Body::State(state(1, 1)),
+            }
+            .encode(),
+            "unknown_drone",
+        ),
+        (
+            env(Body::Snapshot(snapshot(vec![counts(500, 1)], vec![])))
+                .encode(),
+            "unknown_drone",
+        ),
+        (
+            env(Body::Snapshot(snapshot(vec![], vec![(9, 1, 0, 1)]))).encode(),
+            "unknown_drone",
+        ),
+        // More counters than drones, or a counter with more visits than cells.
+        (
+            env(Body::Snapshot(snapshot(vec![counts(2, 1); 9], vec![]))).encode(),
+            "oversized",
+        ),
+        (
+            env(Body::Snapshot(snapshot(vec![counts(2, 101)], vec![]))).encode(),
+            "oversized",
+        ),
         // Drone 7 announces itself at (1,0) in round 3, then at (2,0) in round 3: the second is dropped.
         (env(Body::State(state(3, 1))).encode(), "ok"),
         (env(Body::State(state(3, 2))).encode(), "conflict"),
@@ -229,9 +280,11 @@ fn every_bad_input_is_dropped_counted_and_harmless() {
             dr.mission,
             dr.off_grid,
             dr.unknown_poi,
-            dr.conflict
+            dr.conflict,
+            dr.unknown_drone,
+            dr.oversized
         ),
-        (2, 1, 1, 4, 2, 3)
+        (2, 1, 1, 4, 2, 3, 3, 2)
     );
 }
 
@@ -324,7 +377,7 @@ fn a_done_drone_waits_for_every_peer_to_hold_its_map_or_fall_silent() {
     assert_eq!(drones[0].stop_check(now), Some(StopReason::Synced));
     // Another drone was heard once and then went silent: it holds drone 0 back for the grace.
     let (g, t) = (grid(), Arc::new(Policy::default()));
-    let silent = DroneCore::new(cfg(9), g, t);
+    let silent = DroneCore::new(cfg(6), g, t);
     drones[0].handle(silent.state(), now).expect("a state");
     let grace = 1000 * STOP_GRACE_LEASES;
     assert!(!drones[0].may_stop(now + grace));
@@ -374,4 +427,56 @@ proptest! {
             prop_assert_eq!(a.claims().winner(cell, |_| true), b.claims().winner(cell, |_| true));
         }
     }
+}
+
+#[test]
+fn a_snapshot_under_a_live_drones_id_from_another_incarnation_is_a_conflict() {
+    let mut drones = swarm(4);
+    play(&mut drones, 3);
+    let (me, real) = (&drones[0], &drones[3]);
+    let mut me = me.clone();
+    let before = me.map().clone();
+    let forged = |incarnation| Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            mission: MISSION,
+            sender: 3,
+            incarnation,
+        },
+        body: Body::Snapshot(snapshot(vec![counts(3, 100)], vec![])),
+    };
+    // A second process with drone 3's credential and a made-up incarnation, while drone 3 flies.
+    let r = me.handle_bytes(&forged(5).encode(), 300);
+    assert_eq!(r, Err(DropReason::Conflict));
+    assert_eq!(me.dropped().conflict, 1);
+    assert_eq!(me.map(), &before, "the forged snapshot changed the map");
+    assert!(!me.is_done());
+    // The same snapshot from drone 3's live incarnation still merges.
+    let live = real.config().incarnation;
+    assert_eq!(me.handle_bytes(&forged(live).encode(), 300), Ok(()));
+    assert_eq!(me.map().searched_count(), 100);
+    assert_eq!(me.dropped().total(), 1);
+}
+
+#[test]
+fn a_snapshot_of_a_drone_whose_token_went_still_merges_its_map() {
+    let mut drones = swarm(2);
+    play(&mut drones, 3);
+    let inc = drones[1].config().incarnation;
+    let me = &mut drones[0];
+    // A done drone's last answer can arrive after its token went: its map still counts.
+    me.peer_gone(1, inc);
+    let last = Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            mission: MISSION,
+            sender: 1,
+            incarnation: inc,
+        },
+        body: Body::Snapshot(snapshot(vec![counts(1, 100)], vec![])),
+    };
+    assert_eq!(me.handle(last, 310), Ok(()));
+    assert_eq!(me.map().searched_count(), 100);
+    assert_eq!(me.map().count(1, 99), 1);
+    assert!(!me.members().is_live(1, 310), "a snapshot does not revive a gone drone");
 }
