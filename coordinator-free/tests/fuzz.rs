@@ -158,7 +158,12 @@ fn feed(d: &mut DroneCore, bytes: &[u8], now: u64) -> Result<bool, TestCaseError
     let (map, claims) = (d.map().clone(), d.claims().clone());
     let ok = d.handle_bytes(bytes, now).is_ok();
     // Counters and claims exist only for the mission's drones, whatever was sent.
-    prop_assert!(d.map().drone_counts().iter().all(|c| (c.drone as usize) < AGENTS));
+    prop_assert!(
+        d.map()
+            .drone_counts()
+            .iter()
+            .all(|c| (c.drone as usize) < AGENTS)
+    );
     prop_assert!(d.claims().entries().all(|(h, _)| (h as usize) < AGENTS));
     if ok {
         for i in 0..map.len() {

@@ -111,9 +111,17 @@ fn a_late_joiner_catches_up_from_snapshots() {
     let reports: Vec<_> = (0..3)
         .map(|i| dir.join(format!("drone-{i}.json")))
         .collect();
-    // Two drones start the mission on their own...
+    // Two drones of a mission of three start on their own (the third is late: they wait for it only
+    // 500 ms)...
     for (i, r) in reports.iter().enumerate().take(2) {
-        procs.node(&drone_run(i, &ports[..2], r, None));
+        let mut args = drone_run(i, &ports[..2], r, None);
+        let n = args
+            .iter()
+            .position(|a| a == "--agents-expected")
+            .expect("--agents-expected");
+        args[n + 1] = "3".into();
+        args.extend(["--wait-ms".into(), "500".into()]);
+        procs.node(&args);
     }
     std::thread::sleep(Duration::from_secs(2));
     // ...and a third, expecting three, joins it while it is under way.

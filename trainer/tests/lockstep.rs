@@ -61,6 +61,7 @@ fn swarm(case: &Case, grid: &Arc<Grid>, policy: &Arc<Policy>, spawn: Cell) -> Ve
                 lease_ms: 10 * TICK_MS,
                 digest_every: 5,
                 battery: case.battery,
+                agents: case.drones,
             };
             DroneCore::new(cfg, Arc::clone(grid), Arc::clone(policy))
         })

@@ -202,8 +202,7 @@ fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
             "unknown_drone",
         ),
         (
-            env(Body::Snapshot(snapshot(vec![counts(500, 1)], vec![])))
-                .encode(),
+            env(Body::Snapshot(snapshot(vec![counts(500, 1)], vec![]))).encode(),
             "unknown_drone",
         ),
         (
@@ -478,5 +477,8 @@ fn a_snapshot_of_a_drone_whose_token_went_still_merges_its_map() {
     assert_eq!(me.handle(last, 310), Ok(()));
     assert_eq!(me.map().searched_count(), 100);
     assert_eq!(me.map().count(1, 99), 1);
-    assert!(!me.members().is_live(1, 310), "a snapshot does not revive a gone drone");
+    assert!(
+        !me.members().is_live(1, 310),
+        "a snapshot does not revive a gone drone"
+    );
 }

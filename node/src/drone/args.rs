@@ -56,6 +56,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 100, value_parser = ms, env = "SWARM_TICK_MS")]
     pub tick_ms: u64,
     /// Drones in the swarm, this one included: wait until the others are seen (or --wait-ms passes).
+    /// In open mode, messages naming a drone id outside 0..N are dropped (secure mode: the roster's N).
     #[arg(long, default_value_t = 1, env = "SWARM_AGENTS_EXPECTED")]
     pub agents_expected: usize,
     /// Longest wait for the expected peers before moving anyway, ms.

@@ -65,8 +65,12 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
     let fp = mission.fingerprint;
     // Later starts get greater incarnations; the pid tells apart two starts in one millisecond.
     let incarnation = (wall_us() / 1000) << 16 | (std::process::id() as u64 & 0xffff);
+    let creds = match &args.secure {
+        Some(dir) => Some(Credentials::load(dir, Role::Drone(args.id))?),
+        None => None,
+    };
     let core = DroneCore::new(
-        config(&args, &mission, incarnation),
+        config(&args, &mission, incarnation, creds.as_ref()),
         mission.grid.clone(),
         mission.policy.clone(),
     );
@@ -82,7 +86,7 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         Some(p) => Some(journal::Journal::open(p)?),
         None => None,
     };
-    let zcfg = session_config(&args, fp)?;
+    let zcfg = session_config(&args, fp, creds)?;
     let (transport, mut events) = Transport::open(zcfg, fp, args.id, incarnation).await?;
     let mut drone = Drone {
         args: &args,
@@ -122,8 +126,19 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
     Ok(report)
 }
 
-/// The core's configuration for drone `args.id` of `mission`.
-fn config(args: &RunArgs, mission: &Mission, incarnation: u64) -> DroneConfig {
+/// The core's configuration for drone `args.id` of `mission`. The mission's drones are the roster's in
+/// secure mode, else `--agents-expected` (widened to this drone's own id, so a drone started alone with
+/// a higher id still counts itself).
+fn config(
+    args: &RunArgs,
+    mission: &Mission,
+    incarnation: u64,
+    creds: Option<&Credentials>,
+) -> DroneConfig {
+    let agents = match creds {
+        Some(c) => usize::from(c.roster.agents),
+        None => args.agents_expected.max(usize::from(args.id) + 1),
+    };
     DroneConfig {
         id: args.id,
         incarnation,
@@ -134,20 +149,21 @@ fn config(args: &RunArgs, mission: &Mission, incarnation: u64) -> DroneConfig {
         lease_ms: args.lease_ms,
         digest_every: args.digest_every,
         battery: mission.battery,
+        agents,
     }
 }
 
 /// The zenoh configuration of this drone: its listen address, its seeds (never itself), its security.
-fn session_config(args: &RunArgs, fp: u64) -> Result<zenoh::Config> {
+fn session_config(args: &RunArgs, fp: u64, creds: Option<Credentials>) -> Result<zenoh::Config> {
     let connect: Vec<String> = args
         .connect
         .iter()
         .filter(|c| **c != args.listen)
         .cloned()
         .collect();
-    let security = match &args.secure {
-        Some(dir) => Security::Mutual {
-            creds: Credentials::load(dir, Role::Drone(args.id))?,
+    let security = match creds {
+        Some(creds) => Security::Mutual {
+            creds,
             acl: Some(fp),
         },
         None => Security::Open {

@@ -292,6 +292,7 @@ mod tests {
             lease_ms: 1000,
             digest_every: 10,
             battery: None,
+            agents: 2,
         };
         DroneCore::new(cfg, m.grid, m.policy)
     }
