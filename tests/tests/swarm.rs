@@ -111,8 +111,10 @@ fn a_late_joiner_catches_up_from_snapshots() {
     let reports: Vec<_> = (0..3)
         .map(|i| dir.join(format!("drone-{i}.json")))
         .collect();
-    // Two drones of a mission of three start on their own (the third is late: they wait for it only
-    // 500 ms)...
+    // Two drones of a mission of three start on their own (the third is late). Drone 0 waits for it only
+    // 500 ms and starts the mission; drone 1 waits longer, so it is the one that finds the mission under
+    // way (whichever of two equal waits ran out first would otherwise make the other a late joiner, a race
+    // on a busy machine).
     for (i, r) in reports.iter().enumerate().take(2) {
         let mut args = drone_run(i, &ports[..2], r, None);
         let n = args
@@ -120,7 +122,8 @@ fn a_late_joiner_catches_up_from_snapshots() {
             .position(|a| a == "--agents-expected")
             .expect("--agents-expected");
         args[n + 1] = "3".into();
-        args.extend(["--wait-ms".into(), "500".into()]);
+        let wait_ms = if i == 0 { "500" } else { "3000" };
+        args.extend(["--wait-ms".into(), wait_ms.into()]);
         procs.node(&args);
     }
     std::thread::sleep(Duration::from_secs(2));
