@@ -244,7 +244,14 @@ fn every_command_takes_a_seed() {
         let out = swarm_train(&[command, "--help"]);
         let help = String::from_utf8_lossy(&out.stdout);
         assert!(help.contains("--seed"), "{command} --help: {help}");
-        assert!(!help.contains("MODEL.md"), "{command} --help: {help}");
+        // Every document a help text names lies in the repository's docs/ (the model is docs/model.md).
+        for word in help.split_whitespace().filter(|w| w.contains(".md")) {
+            let name = word.trim_start_matches(|c: char| !c.is_alphanumeric());
+            assert!(
+                name.starts_with("docs/"),
+                "{command} --help names {word}: {help}"
+            );
+        }
     }
 }
 
