@@ -104,25 +104,44 @@ fn counts(drone: DroneId, cells: u32) -> DroneCounts {
     }
 }
 
-fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
-    let h = |sender, incarnation| Header {
+fn h(sender: DroneId, incarnation: u64) -> Header {
+    Header {
         version: PROTOCOL_VERSION,
         mission: MISSION,
         sender,
         incarnation,
-    };
-    let env = |body| Envelope {
+    }
+}
+
+/// A message from drone 7's first incarnation.
+fn env(body: Body) -> Envelope {
+    Envelope {
         header: h(7, 1),
         body,
-    };
-    let state = |round, x| State {
+    }
+}
+
+fn state(round: u32, x: u16) -> State {
+    State {
         round,
         x,
         y: 0,
         battery: None,
         mode: Mode::Searching,
         target: None,
-    };
+    }
+}
+
+/// Every kind of bad input, each with the drop reason it must be counted under ("ok": accepted), in the
+/// order they are fed: malformed or out-of-bounds messages first, then who-speaks-for-whom conflicts.
+fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
+    let mut all = malformed_inputs(d);
+    all.extend(identity_inputs(d));
+    all
+}
+
+/// Messages that cannot be decoded, belong elsewhere, or name cells, drones or sizes outside the mission.
+fn malformed_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
     let mut other_version = env(Body::State(state(0, 0)));
     other_version.header.version = 2;
     let mut other_mission = env(Body::State(state(0, 0)));
@@ -218,6 +237,12 @@ fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
             env(Body::Snapshot(snapshot(vec![counts(2, 101)], vec![]))).encode(),
             "oversized",
         ),
+    ]
+}
+
+/// Well-formed messages that contradict who drone 7 (or this drone) is.
+fn identity_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
+    vec![
         // Drone 7 announces itself at (1,0) in round 3, then at (2,0) in round 3: the second is dropped.
         (env(Body::State(state(3, 1))).encode(), "ok"),
         (env(Body::State(state(3, 2))).encode(), "conflict"),
