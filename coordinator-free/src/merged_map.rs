@@ -18,6 +18,8 @@ pub struct MergedMap {
     searched: Vec<bool>,
     searched_count: u32,
     counts: BTreeMap<DroneId, Vec<u32>>,
+    /// Per drone, the sum of its counters (its landings), kept so a receiver can bound growth cheaply.
+    landings: BTreeMap<DroneId, u64>,
 }
 
 impl MergedMap {
@@ -27,6 +29,7 @@ impl MergedMap {
             searched: vec![false; cells],
             searched_count: 0,
             counts: BTreeMap::new(),
+            landings: BTreeMap::new(),
         }
     }
 
@@ -71,7 +74,10 @@ impl MergedMap {
         let n = self.searched.len();
         let c = &mut self.counts.entry(drone).or_insert_with(|| vec![0; n])[i];
         let grew = v.count > *c;
-        *c = (*c).max(v.count);
+        if grew {
+            *self.landings.entry(drone).or_insert(0) += u64::from(v.count - *c);
+            *c = v.count;
+        }
         self.mark(i) | grew
     }
 
@@ -94,6 +100,11 @@ impl MergedMap {
             .get(&drone)
             .and_then(|c| c.get(i).copied())
             .unwrap_or(0)
+    }
+
+    /// `drone`'s landings: the sum of its counters over every cell.
+    pub fn landings_of(&self, drone: DroneId) -> u64 {
+        self.landings.get(&drone).copied().unwrap_or(0)
     }
 
     /// Merged visits of cell `i`: the sum of counters, at least 1 once searched.
@@ -264,6 +275,10 @@ mod tests {
         m.merge_visit(2, Visit { cell: 0, count: 1 });
         m.mark(1);
         assert_eq!(m.landings(), vec![3, 0, 0]);
+        assert_eq!(
+            (m.landings_of(1), m.landings_of(2), m.landings_of(3)),
+            (2, 1, 0)
+        );
         assert_eq!(m.visits(1), 1, "searched from a digest: one visit");
         assert!((m.found(&g) - 5.0 / 7.0).abs() < 1e-9);
         assert_eq!(m.visits(0), 3);

@@ -8,7 +8,9 @@
 //! 2. after the network heals, every live drone holds every cell any live drone held at the heal within
 //!    a bounded number of ticks, and at the end all survivors hold the same map (searched set and counters);
 //! 3. once leases settle after the heal, no two live searching drones hold the same target;
-//! 4. the mission ends: every survivor stops (target or cap).
+//! 4. the mission ends: every survivor stops (target or cap);
+//! 5. no drone ever drops an input as `implausible` or `rate_limited` (honest swarms stay within the
+//!    growth, path and rate bounds).
 //!
 //! A failing schedule prints its seed; `SIM_SEED=<seed> cargo test --release -p coordinator-free --test
 //! sim replay -- --nocapture` replays exactly that schedule. `SIM_SCHEDULES=<n>` changes how many run.
@@ -258,6 +260,8 @@ fn run(seed: u64) -> Result<Stats, String> {
             }
             let inc = procs[d].core.config().incarnation + 1;
             procs[d].core = new_core(d, inc);
+            // As the node's start barrier finds peers flying and says so.
+            procs[d].core.joined_under_way();
             procs[d].alive = true;
             procs[d].searched_before = 0;
             // What the dead incarnation published but nobody received died with it.
@@ -387,6 +391,15 @@ fn run(seed: u64) -> Result<Stats, String> {
                 return Err(format!("drone {d}'s searched set shrank at tick {t}"));
             }
             p.searched_before = n;
+            // Invariant 5: honest drones never look implausible or flood one another, whatever the
+            // network and the faults do (checked every tick: a restart replaces the core).
+            let dr = p.core.dropped();
+            if dr.implausible + dr.rate_limited > 0 {
+                return Err(format!(
+                    "drone {d} dropped honest input at tick {t}: {} implausible, {} rate_limited",
+                    dr.implausible, dr.rate_limited
+                ));
+            }
         }
         let live: Vec<usize> = (0..total).filter(|&d| procs[d].alive).collect();
         // Invariant 2: after the heal, every live drone catches up with what any held at the heal.
@@ -779,6 +792,14 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
         left.iter().all(Option::is_some),
         "seed {seed}: the mission did not end"
     );
+    for (d, c) in cores.iter().enumerate() {
+        let dr = c.dropped();
+        assert_eq!(
+            (dr.implausible, dr.rate_limited),
+            (0, 0),
+            "seed {seed}: drone {d} dropped honest input"
+        );
+    }
     let maps: Vec<_> = left.into_iter().flatten().collect();
     for m in &maps {
         let s: BTreeSet<u32> = (0..m.len() as u32)

@@ -24,6 +24,11 @@ pub enum DropReason {
     UnknownDrone,
     /// A snapshot with more entries than the grid and the mission's drones allow.
     Oversized,
+    /// More than its sender (or a drone it relays) could have flown in the rounds elapsed: too many
+    /// landings or searched cells, a round from the future, or a cell out of reach (see `growth`).
+    Implausible,
+    /// Its sender spent its message budget (see `rate`).
+    RateLimited,
 }
 
 impl DropReason {
@@ -40,6 +45,8 @@ impl DropReason {
             DropReason::Impersonation => "impersonation",
             DropReason::UnknownDrone => "unknown_drone",
             DropReason::Oversized => "oversized",
+            DropReason::Implausible => "implausible",
+            DropReason::RateLimited => "rate_limited",
         }
     }
 }
@@ -81,6 +88,12 @@ pub struct Dropped {
     /// Snapshots larger than the grid and the mission allow.
     #[serde(default)]
     pub oversized: u64,
+    /// More growth than its sender (or a relayed drone) could have flown.
+    #[serde(default)]
+    pub implausible: u64,
+    /// Over its sender's message budget.
+    #[serde(default)]
+    pub rate_limited: u64,
 }
 
 impl Dropped {
@@ -96,6 +109,8 @@ impl Dropped {
             + self.impersonation
             + self.unknown_drone
             + self.oversized
+            + self.implausible
+            + self.rate_limited
     }
 
     /// Adds another drone's counters.
@@ -110,6 +125,8 @@ impl Dropped {
         self.impersonation += o.impersonation;
         self.unknown_drone += o.unknown_drone;
         self.oversized += o.oversized;
+        self.implausible += o.implausible;
+        self.rate_limited += o.rate_limited;
     }
 
     pub(super) fn count(&mut self, r: &DropReason) {
@@ -124,6 +141,8 @@ impl Dropped {
             DropReason::Impersonation => &mut self.impersonation,
             DropReason::UnknownDrone => &mut self.unknown_drone,
             DropReason::Oversized => &mut self.oversized,
+            DropReason::Implausible => &mut self.implausible,
+            DropReason::RateLimited => &mut self.rate_limited,
         };
         *c += 1;
     }

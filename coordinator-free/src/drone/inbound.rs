@@ -4,6 +4,7 @@ use swarm_proto::{
     Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, PROTOCOL_VERSION, Snapshot,
 };
 
+use super::growth::GrowthNote;
 use super::stop::PeerDigest;
 use super::{DroneCore, DropReason};
 use crate::claims::{ClaimEntry, ClaimKind};
@@ -76,15 +77,23 @@ impl DroneCore {
                 Err(DropReason::Conflict)
             };
         }
+        // The budget first, so a flood costs one bucket look-up a message (an unknown id has none, and
+        // is refused below as unknown).
+        if (h.sender as usize) < self.cfg.agents && !self.rates.spend(h.sender as usize, now) {
+            return Err(DropReason::RateLimited);
+        }
         // Validate everything before touching any state, so a bad message changes nothing.
         self.validate(&env.body)?;
         self.check_ids(h.sender, &env.body)?;
+        let grid = &self.grid;
+        let note = GrowthNote::of(&env.body, h.sender, |i| grid.cell(i as usize));
         // Every kind, snapshots included, passes the one-live-incarnation check: a second process with a
         // live drone's credential and a made-up incarnation is a conflict whatever it sends.
         if let Err(r) = self.members.accept(h.sender, h.incarnation, now) {
             // A message of an incarnation whose token went (killed or cut off, sent before that): what it
             // searched still counts for the map, never for liveness, positions or claims.
             if self.members.went(h.sender, h.incarnation) {
+                self.check_growth(&h, &env.body, now)?;
                 match env.body {
                     Body::Searched(s) => {
                         for v in s.visits {
@@ -102,12 +111,17 @@ impl DroneCore {
                     Body::Snapshot(s) => self.merge_snapshot_map(h, &s),
                     _ => return Err(DropReason::Stale),
                 }
+                self.note_growth(&h, &note, now);
                 self.check_done();
                 return Ok(());
             }
             return Err(Self::refusal(r));
         }
+        // After the identity checks (a forger is a conflict whatever it claims): no more growth than
+        // the sender, and every drone it relays, could have flown.
+        self.check_growth(&h, &env.body, now)?;
         self.apply(h, env.body)?;
+        self.note_growth(&h, &note, now);
         self.check_done();
         Ok(())
     }

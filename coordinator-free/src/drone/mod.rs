@@ -8,7 +8,8 @@
 //! changes the merged map.
 //!
 //! By concept: `config` (mission parameters), `inbound` (messages in), `outbound` (messages out), `tick`
-//! (one round), `stop` (when a done drone may stop), `drops` (what was refused).
+//! (one round), `stop` (when a done drone may stop), `drops` (what was refused), `growth` (how much a
+//! message may grow the map), `path` (where a peer can be), `rate` (how many messages a peer may send).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -27,16 +28,24 @@ use crate::round;
 
 mod config;
 mod drops;
+mod growth;
 mod inbound;
 mod outbound;
+mod path;
+mod rate;
 mod stop;
 mod tick;
 
 pub use config::{DroneConfig, mission_fingerprint};
 pub use drops::{DropReason, Dropped};
+pub use growth::{SLACK_ROUNDS, SLACK_SHARE};
+pub use rate::{RATE_BURST, RATE_PER_MS};
 pub use stop::{STOP_GRACE_LEASES, StopReason};
 pub use tick::Tick;
 
+use growth::MissionClock;
+use path::Paths;
+use rate::RateLimits;
 use stop::PeerDigest;
 
 /// One drone's decision logic and merged knowledge.
@@ -72,6 +81,12 @@ pub struct DroneCore {
     sent_hash: u64,
     /// Local time (ms) at which this drone first ticked as done.
     done_at: Option<u64>,
+    /// Rounds the mission can have played, by this drone's ticks (see `growth`).
+    clock: MissionClock,
+    /// Each peer's newest reported position (see `path`).
+    paths: Paths,
+    /// Each peer's message budget (see `rate`).
+    rates: RateLimits,
 }
 
 impl DroneCore {
@@ -86,6 +101,7 @@ impl DroneCore {
         // Every drone knows the spawn, so every drone marks it searched itself (no message needed).
         map.mark(grid.index(spawn));
         let rng = round::drone_rng(cfg.mission, cfg.id);
+        let agents = cfg.agents;
         DroneCore {
             // The simulator's claim guidance scores targets with this exponent (trainer `World::new`).
             scorer: TargetScorer::with_exponent(&grid, CLAIM_EXPONENT),
@@ -114,6 +130,9 @@ impl DroneCore {
             answer: false,
             sent_hash: 0,
             done_at: None,
+            clock: MissionClock::new(),
+            paths: Paths::new(spawn),
+            rates: RateLimits::new(agents),
         }
     }
 
@@ -200,5 +219,7 @@ impl DroneCore {
     }
 }
 
+#[cfg(test)]
+mod bounds_tests;
 #[cfg(test)]
 mod tests;

@@ -91,6 +91,20 @@ fn snapshot(counts: Vec<DroneCounts>, claims: Vec<(DroneId, u64, u32, u32)>) -> 
     }
 }
 
+/// A snapshot of round `round` in which `drone` searched cells `0..cells` once each, and nothing else.
+fn flown(round: u32, drone: DroneId, cells: u32) -> Snapshot {
+    let mut bits = vec![0u8; 13];
+    for i in 0..cells.min(100) as usize {
+        bits[i / 8] |= 1 << (i % 8);
+    }
+    Snapshot {
+        round,
+        bits,
+        counts: vec![counts(drone, cells)],
+        claims: vec![],
+    }
+}
+
 /// A counter of `drone` with `cells` visits (cells 0, 1, ... wrapping on the 100-cell grid).
 fn counts(drone: DroneId, cells: u32) -> DroneCounts {
     DroneCounts {
@@ -243,9 +257,10 @@ fn malformed_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
 /// Well-formed messages that contradict who drone 7 (or this drone) is.
 fn identity_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
     vec![
-        // Drone 7 announces itself at (1,0) in round 3, then at (2,0) in round 3: the second is dropped.
-        (env(Body::State(state(3, 1))).encode(), "ok"),
-        (env(Body::State(state(3, 2))).encode(), "conflict"),
+        // Drone 7 announces itself at (1,0) in round 5, then at (2,0) in round 5: the second is dropped
+        // (both lie within the 5 moves from the spawn at (5,5)).
+        (env(Body::State(state(5, 1))).encode(), "ok"),
+        (env(Body::State(state(5, 2))).encode(), "conflict"),
         // A second live incarnation of drone 7.
         (
             Envelope {
@@ -530,11 +545,21 @@ fn a_snapshot_under_a_live_drones_id_from_another_incarnation_is_a_conflict() {
     assert_eq!(me.dropped().conflict, 1);
     assert_eq!(me.map(), &before, "the forged snapshot changed the map");
     assert!(!me.is_done());
-    // The same snapshot from drone 3's live incarnation still merges.
+    // From drone 3's live incarnation, every cell at round 3 is more than it could have flown.
     let live = real.config().incarnation;
-    assert_eq!(me.handle_bytes(&forged(live).encode(), 300), Ok(()));
-    assert_eq!(me.map().searched_count(), 100);
-    assert_eq!(me.dropped().total(), 1);
+    let r = me.handle_bytes(&forged(live).encode(), 300);
+    assert_eq!(r, Err(DropReason::Implausible));
+    assert_eq!(
+        me.map(),
+        &before,
+        "the implausible snapshot changed the map"
+    );
+    // What it could have flown still merges.
+    let mut plausible = forged(live);
+    plausible.body = Body::Snapshot(flown(3, 3, 4));
+    assert_eq!(me.handle_bytes(&plausible.encode(), 300), Ok(()));
+    assert_eq!(me.map().count(3, 2), 1);
+    assert_eq!(me.dropped().total(), 2);
 }
 
 #[test]
@@ -552,11 +577,11 @@ fn a_snapshot_of_a_drone_whose_token_went_still_merges_its_map() {
             sender: 1,
             incarnation: inc,
         },
-        body: Body::Snapshot(snapshot(vec![counts(1, 100)], vec![])),
+        body: Body::Snapshot(flown(3, 1, 4)),
     };
     assert_eq!(me.handle(last, 310), Ok(()));
-    assert_eq!(me.map().searched_count(), 100);
-    assert_eq!(me.map().count(1, 99), 1);
+    assert!((0..4).all(|i| me.map().is_searched(i)));
+    assert_eq!(me.map().count(1, 3), 1);
     assert!(
         !me.members().is_live(1, 310),
         "a snapshot does not revive a gone drone"

@@ -30,7 +30,9 @@ impl DroneCore {
     pub fn tick(&mut self, now: u64) -> Tick {
         let gap = self.last_tick.map(|t| now.saturating_sub(t));
         self.last_tick = Some(now);
-        if gap.is_some_and(|g| g > self.cfg.lease_ms) && !self.done {
+        let rejoined = gap.is_some_and(|g| g > self.cfg.lease_ms) && !self.done;
+        self.clock.on_tick(now, self.cfg.lease_ms, rejoined);
+        if rejoined {
             return self.rejoin();
         }
         self.check_done();
