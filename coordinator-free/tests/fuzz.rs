@@ -254,3 +254,118 @@ proptest! {
         }
     }
 }
+
+/// A drone that has flown from the mission's start: it heard a flying peer, so its clock bounds growth.
+fn flown_drone() -> DroneCore {
+    let mut d = drone();
+    let peer = Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            mission: MISSION,
+            sender: 2,
+            incarnation: 1,
+        },
+        body: Body::State(State {
+            round: 3,
+            x: 4,
+            y: 4,
+            battery: None,
+            mode: Mode::Searching,
+            target: None,
+        }),
+    };
+    d.handle(peer, 250).expect("a flying peer");
+    d.tick(300);
+    assert!(d.growth_bound(300).is_some(), "the clock bounds growth");
+    d
+}
+
+/// A count: mostly small, sometimes large, sometimes anything.
+fn count() -> impl Strategy<Value = u32> {
+    prop_oneof![6 => 0u32..4, 2 => 0u32..60, 1 => any::<u32>()]
+}
+
+/// A searched set of the 100-cell grid: sparse, dense, or any bytes of the right length.
+fn searched_bits() -> impl Strategy<Value = Vec<u8>> {
+    prop_oneof![
+        prop::collection::btree_set(0usize..100, 0..40).prop_map(|cells| {
+            let mut b = vec![0u8; 13];
+            for i in cells {
+                b[i / 8] |= 1 << (i % 8);
+            }
+            b
+        }),
+        prop::collection::vec(any::<u8>(), 13..=13),
+    ]
+}
+
+fn counters() -> impl Strategy<Value = Vec<DroneCounts>> {
+    let visits = prop::collection::vec(
+        (0u32..100, count()).prop_map(|(cell, count)| Visit { cell, count }),
+        0..30,
+    );
+    prop::collection::vec(
+        (0u16..AGENTS as u16, visits).prop_map(|(drone, visits)| DroneCounts { drone, visits }),
+        0..AGENTS,
+    )
+}
+
+/// Snapshots, deltas and digests with random counters and searched sets, from the mission's drones.
+fn growth_body() -> impl Strategy<Value = Body> {
+    prop_oneof![
+        (0u32..40, searched_bits(), counters()).prop_map(|(round, bits, counts)| {
+            Body::Snapshot(Snapshot {
+                round,
+                bits,
+                counts,
+                claims: vec![],
+            })
+        }),
+        (0u32..40, prop::collection::vec((0u32..100, count()), 1..3)).prop_map(|(round, v)| {
+            Body::Searched(Searched {
+                seq: 1,
+                round,
+                visits: v
+                    .into_iter()
+                    .map(|(cell, count)| Visit { cell, count })
+                    .collect(),
+            })
+        }),
+        (0u32..40, searched_bits()).prop_map(|(round, bits)| Body::Digest(Digest {
+            round,
+            searched: 0,
+            bits
+        })),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+    /// Random snapshots and counters from the mission's drones, with time passing: nothing panics, and
+    /// however many are accepted, no drone's landings exceed the clock's bound and the searched set
+    /// stays within what all the drones could have flown.
+    #[test]
+    fn random_snapshots_and_counters_never_grow_the_map_beyond_the_bound(
+        msgs in prop::collection::vec((0u16..AGENTS as u16, growth_body(), 0u64..150), 1..40)
+    ) {
+        let mut d = flown_drone();
+        let mut now = 300;
+        for (sender, body, wait) in msgs {
+            now += wait;
+            if wait > 100 {
+                d.tick(now);
+            }
+            let env = Envelope {
+                header: Header { version: PROTOCOL_VERSION, mission: MISSION, sender, incarnation: 1 },
+                body,
+            };
+            feed(&mut d, &env.encode(), now)?;
+            let bound = d.growth_bound(now).expect("still bounded");
+            for id in 0..AGENTS as u16 {
+                prop_assert!(d.map().landings_of(id) <= bound, "drone {id}: {} > {bound}", d.map().landings_of(id));
+            }
+            prop_assert!(u64::from(d.map().searched_count()) <= AGENTS as u64 * bound + 1);
+        }
+    }
+}

@@ -22,7 +22,9 @@
 //! (the spawn). Each landing of a sender's own delta (and its reached cell and state) must also lie
 //! within its moves from the newest position it reported (see `path`).
 
-use swarm_proto::{Body, DroneId, Header, Mode, Visit};
+use std::collections::BTreeSet;
+
+use swarm_proto::{Body, DroneCounts, DroneId, Header, Mode, Visit};
 
 use super::{DroneCore, DropReason};
 use crate::grid::Cell;
@@ -114,14 +116,38 @@ impl MissionClock {
     }
 }
 
-/// A drone's landings once `visits` are merged into `count`'s counters (duplicates count twice).
-fn landings_after(core: &DroneCore, drone: DroneId, visits: &[Visit]) -> u64 {
-    let map = &core.map;
-    let grown: u64 = visits
+/// How much `visits` grow `drone`'s landings (a cell named twice counts twice: stricter, never laxer).
+fn grown(core: &DroneCore, drone: DroneId, visits: &[Visit]) -> u64 {
+    visits
         .iter()
-        .map(|v| u64::from(v.count.saturating_sub(map.count(drone, v.cell as usize))))
-        .sum();
-    map.landings_of(drone) + grown
+        .map(|v| {
+            u64::from(
+                v.count
+                    .saturating_sub(core.map.count(drone, v.cell as usize)),
+            )
+        })
+        .sum()
+}
+
+/// A drone's landings once `visits` are merged into its counters.
+fn landings_after(core: &DroneCore, drone: DroneId, visits: &[Visit]) -> u64 {
+    core.map.landings_of(drone) + grown(core, drone, visits)
+}
+
+/// Every drone's landings once a snapshot's `counts` are merged (entries naming one drone summed).
+fn snapshot_landings(core: &DroneCore, counts: &[DroneCounts]) -> impl Iterator<Item = u64> {
+    counts.iter().enumerate().filter_map(move |(i, d)| {
+        // Once per drone, at its first entry.
+        if counts[..i].iter().any(|e| e.drone == d.drone) {
+            return None;
+        }
+        let more: u64 = counts
+            .iter()
+            .filter(|e| e.drone == d.drone)
+            .map(|e| grown(core, d.drone, &e.visits))
+            .sum();
+        Some(core.map.landings_of(d.drone) + more)
+    })
 }
 
 impl DroneCore {
@@ -143,12 +169,21 @@ impl DroneCore {
         self.grid.cell(i as usize)
     }
 
-    /// The searched count once the bitset `bits` is merged.
-    fn searched_after_bits(&self, bits: &[u8]) -> u64 {
+    /// The searched count once the bitset `bits` and the cells of `counts` (which mark theirs searched
+    /// too) are merged.
+    fn searched_after(&self, bits: &[u8], counts: &[DroneCounts]) -> u64 {
+        let set = |i: usize| bits.get(i / 8).is_some_and(|b| b & (1 << (i % 8)) != 0);
         let new = (0..self.map.len())
-            .filter(|&i| bits[i / 8] & (1 << (i % 8)) != 0 && !self.map.is_searched(i))
+            .filter(|&i| set(i) && !self.map.is_searched(i))
             .count();
-        u64::from(self.map.searched_count()) + new as u64
+        let extra: BTreeSet<usize> = counts
+            .iter()
+            .flat_map(|d| d.visits.iter())
+            .filter(|v| v.count > 0)
+            .map(|v| v.cell as usize)
+            .filter(|&i| !set(i) && !self.map.is_searched(i))
+            .collect();
+        u64::from(self.map.searched_count()) + new as u64 + extra.len() as u64
     }
 
     /// Checks a validated message against what its sender, and every drone whose counters it relays,
@@ -183,18 +218,19 @@ impl DroneCore {
                 let after = c.round.saturating_add(1);
                 within(u64::from(after))
                     && reach(after, self.cell_at(c.cell))
-                    && set_within(u64::from(self.map.searched_count()) + 1)
+                    && set_within(
+                        u64::from(self.map.searched_count())
+                            + u64::from(!self.map.is_searched(c.cell as usize)),
+                    )
             }
             Body::Claim(_) | Body::Release(_) => true,
             Body::Digest(d) => {
-                within(u64::from(d.round)) && set_within(self.searched_after_bits(&d.bits))
+                within(u64::from(d.round)) && set_within(self.searched_after(&d.bits, &[]))
             }
             Body::Snapshot(s) => {
                 within(u64::from(s.round))
-                    && set_within(self.searched_after_bits(&s.bits))
-                    && s.counts
-                        .iter()
-                        .all(|d| within(landings_after(self, d.drone, &d.visits)))
+                    && set_within(self.searched_after(&s.bits, &s.counts))
+                    && snapshot_landings(self, &s.counts).all(within)
             }
         };
         if ok {
