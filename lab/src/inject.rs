@@ -2,7 +2,9 @@
 //! defences. It joins as a plain zenoh peer, never as a drone. With `--forge` it is an intruder: it
 //! learns the live drones' incarnations from their liveliness tokens and publishes well-formed messages
 //! in their names that would end the mission at once if accepted (every cell searched). With `--secure`
-//! it attacks with a credential (a stolen drone's or the observer's) instead of none.
+//! it attacks with a credential (a stolen drone's or the observer's) instead of none. `--attack` picks
+//! one of the attacks of issue 14 instead: a stolen credential's forged snapshot, made-up drone ids, or
+//! a forged liveliness token held before the real drone starts (see [`Attack`]).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -13,8 +15,8 @@ use std::time::Duration;
 use anyhow::{Result, bail};
 use clap::Args;
 use swarm_proto::{
-    Body, ClaimMsg, Digest, Envelope, Header, Mode, PROTOCOL_VERSION, Searched, State, Visit,
-    topics,
+    Body, ClaimMsg, Digest, DroneCounts, Envelope, Header, Mode, PROTOCOL_VERSION, Searched,
+    Snapshot, State, Visit, topics,
 };
 
 use node::drone::transport::{zenoh_config, zenoh_error};
@@ -43,6 +45,9 @@ pub struct InjectArgs {
     /// Publish forged, well-formed messages in the live drones' names (an intruder), not malformed ones.
     #[arg(long)]
     pub forge: bool,
+    /// One of the attacks of issue 14 instead of the bad or forged batches.
+    #[arg(long, value_enum, conflicts_with = "forge")]
+    pub attack: Option<Attack>,
     /// Attack with a credential from this directory (see --as) over TLS, instead of none.
     #[arg(long, value_name = "DIR")]
     pub secure: Option<PathBuf>,
@@ -54,6 +59,30 @@ pub struct InjectArgs {
     pub report: Option<PathBuf>,
 }
 
+/// The attacks `--attack` picks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Attack {
+    /// A stolen drone credential (`--secure DIR --as drone:ID`) while the real drone flies: a snapshot
+    /// with every cell searched under its own id and a made-up incarnation, published every batch and
+    /// given as the answer to every snapshot query (a late joiner's).
+    Snapshot,
+    /// Made-up drone ids: one snapshot with counters for 65,535 of them, one naming two ids outside the
+    /// mission, and searched deltas from made-up senders.
+    FakeIds,
+    /// Declares the liveliness token of `--victim` with a made-up incarnation at once and holds it for
+    /// the whole run, without a word (open mode: before the real drone starts).
+    Token,
+}
+
+/// The incarnation a forger makes up: the newest possible, which would supersede any real one.
+pub const MADE_UP: u64 = u64::MAX;
+
+/// How many made-up ids the fake-ids snapshot names: every id a `u16` has but one.
+pub const FAKE_IDS: u32 = 65_535;
+
+/// Made-up senders of searched deltas per batch of the fake-ids attack.
+pub const FAKE_SENDERS: u16 = 64;
+
 /// What an intruder saw and did.
 #[derive(Debug, serde::Serialize)]
 pub struct InjectReport {
@@ -63,6 +92,8 @@ pub struct InjectReport {
     pub victims: BTreeMap<u16, u64>,
     /// Messages it published.
     pub published: u64,
+    /// Snapshot queries it answered (`--attack snapshot`).
+    pub replies: u64,
 }
 
 fn role(who: &str) -> Result<Role> {
@@ -86,7 +117,7 @@ pub fn forged_batch(
     round: u32,
 ) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
-    let bits = vec![0xff; (cells as usize).div_ceil(8)];
+    let bits = all_bits(cells);
     for (&id, &incarnation) in victims {
         let header = Header {
             version: PROTOCOL_VERSION,
@@ -107,13 +138,99 @@ pub fn forged_batch(
             }),
         ];
         for body in bodies {
-            let kind = body.kind();
-            let bytes = Envelope { header, body }.encode();
-            if let Some(o) = own.filter(|&o| o != id) {
-                out.push((topics::of(fp, kind, o), bytes.clone()));
-            }
-            out.push((topics::of(fp, kind, id), bytes));
+            out.extend(keyed(fp, header, body, own));
         }
+    }
+    out
+}
+
+/// A searched set with every cell searched.
+fn all_bits(cells: u32) -> Vec<u8> {
+    vec![0xff; (cells as usize).div_ceil(8)]
+}
+
+/// A message in `header.sender`'s name, under its own key, and under `own`'s key too when the attacker
+/// holds another drone's credential (where access control lets it publish; the node must stop it).
+fn keyed(fp: u64, header: Header, body: Body, own: Option<u16>) -> Vec<(String, Vec<u8>)> {
+    let kind = body.kind();
+    let bytes = Envelope { header, body }.encode();
+    let mut out = Vec::new();
+    if let Some(o) = own.filter(|&o| o != header.sender) {
+        out.push((topics::of(fp, kind, o), bytes.clone()));
+    }
+    out.push((topics::of(fp, kind, header.sender), bytes));
+    out
+}
+
+/// The header of a message in `sender`'s name with a made-up incarnation.
+fn made_up(fp: u64, sender: u16) -> Header {
+    Header {
+        version: PROTOCOL_VERSION,
+        mission: fp,
+        sender,
+        incarnation: MADE_UP,
+    }
+}
+
+/// A stolen credential's forged snapshot: every cell searched, and once visited, by `sender` itself,
+/// under `sender`'s id with a made-up incarnation. Accepted, it ends the mission at once.
+pub fn forged_snapshot(fp: u64, cells: u32, sender: u16, round: u32) -> Vec<u8> {
+    let body = Body::Snapshot(Snapshot {
+        round,
+        bits: all_bits(cells),
+        counts: vec![DroneCounts {
+            drone: sender,
+            visits: (0..cells).map(|cell| Visit { cell, count: 1 }).collect(),
+        }],
+        claims: vec![],
+    });
+    Envelope {
+        header: made_up(fp, sender),
+        body,
+    }
+    .encode()
+}
+
+/// One batch of the fake-ids attack in `sender`'s name: a snapshot with a counter for each of
+/// [`FAKE_IDS`] made-up ids (a full-grid counter each on a receiver that allocated them), one naming
+/// just two ids outside any mission, and a searched delta landing on every cell from each of
+/// [`FAKE_SENDERS`] made-up senders (new ones every batch).
+pub fn fake_id_batch(
+    fp: u64,
+    cells: u32,
+    sender: u16,
+    own: Option<u16>,
+    round: u32,
+) -> Vec<(String, Vec<u8>)> {
+    let counter = |id: u32| DroneCounts {
+        drone: id as u16,
+        visits: vec![Visit {
+            cell: id % cells.max(1),
+            count: 1,
+        }],
+    };
+    let snapshot = |counts: Vec<DroneCounts>| {
+        Body::Snapshot(Snapshot {
+            round,
+            bits: vec![0; (cells as usize).div_ceil(8)],
+            counts,
+            claims: vec![],
+        })
+    };
+    let mut out = Vec::new();
+    let huge = snapshot((1..=FAKE_IDS).map(counter).collect());
+    out.extend(keyed(fp, made_up(fp, sender), huge, own));
+    let outside = snapshot(vec![counter(FAKE_IDS - 1), counter(FAKE_IDS)]);
+    out.extend(keyed(fp, made_up(fp, sender), outside, own));
+    for i in 0..FAKE_SENDERS {
+        // Ids from 1000 up, never those of a mission of up to 1000 drones.
+        let fake = 1000 + ((round as u64 * FAKE_SENDERS as u64 + i as u64) % 64_000) as u16;
+        let delta = Body::Searched(Searched {
+            seq: round + 1,
+            round: round + 1,
+            visits: (0..cells).map(|cell| Visit { cell, count: 1 }).collect(),
+        });
+        out.extend(keyed(fp, made_up(fp, fake), delta, own));
     }
     out
 }
@@ -207,7 +324,152 @@ pub fn bad_batch(
     out
 }
 
-/// Publishes the bad (or forged) batches, then exits.
+/// The intruder's zenoh session and what it learns through it.
+struct Intruder {
+    session: zenoh::Session,
+    /// Data samples of the mission received.
+    received: Arc<AtomicU64>,
+    /// Live drones learnt of through their liveliness tokens (id -> incarnation).
+    victims: Arc<std::sync::Mutex<BTreeMap<u16, u64>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+    _alive: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Intruder {
+    /// Opens the session, counts the mission's samples and learns the live drones' incarnations.
+    async fn open(args: &InjectArgs, fp: u64, security: &Security) -> Result<Intruder> {
+        let session = zenoh::open(zenoh_config(
+            std::slice::from_ref(&args.listen),
+            &args.connect,
+            1000,
+            security,
+        )?)
+        .await
+        .map_err(|e| zenoh_error("opening zenoh", e))?;
+        let received = Arc::new(AtomicU64::new(0));
+        let counter = received.clone();
+        let _sub = session
+            .declare_subscriber(topics::all(fp))
+            // Only what the mission sends: zenoh also delivers our own puts to our own subscriber.
+            .allowed_origin(zenoh::sample::Locality::Remote)
+            .callback(move |_| {
+                counter.fetch_add(1, Ordering::Relaxed);
+            })
+            .await
+            .map_err(|e| zenoh_error("subscribing", e))?;
+        let victims = Arc::new(std::sync::Mutex::new(BTreeMap::new()));
+        let seen = victims.clone();
+        let _alive = session
+            .liveliness()
+            .declare_subscriber(topics::alive_all(fp))
+            .history(true)
+            .callback(move |sample| {
+                if let Some((id, inc)) = topics::parse_alive(fp, sample.key_expr().as_str())
+                    && inc != MADE_UP
+                    && let Ok(mut v) = seen.lock()
+                {
+                    v.insert(id, inc);
+                }
+            })
+            .await
+            .map_err(|e| zenoh_error("liveliness subscriber", e))?;
+        Ok(Intruder {
+            session,
+            received,
+            victims,
+            _sub,
+            _alive,
+        })
+    }
+
+    fn victims(&self) -> BTreeMap<u16, u64> {
+        self.victims.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+
+    /// Waits (at most `patience`) until drone `id` is live: its token was seen.
+    async fn wait_for(&self, id: u16, patience: Duration) {
+        let start = std::time::Instant::now();
+        while !self.victims().contains_key(&id) && start.elapsed() < patience {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+
+    /// Answers every snapshot query on `sender`'s key with `snapshot`; returns the count of answers.
+    async fn answer_queries(
+        &self,
+        fp: u64,
+        sender: u16,
+        snapshot: Vec<u8>,
+    ) -> Result<Arc<AtomicU64>> {
+        let key = topics::snapshot(fp, sender);
+        let queryable = self
+            .session
+            .declare_queryable(key.clone())
+            .await
+            .map_err(|e| zenoh_error("queryable", e))?;
+        let replies = Arc::new(AtomicU64::new(0));
+        let count = replies.clone();
+        tokio::spawn(async move {
+            while let Ok(q) = queryable.recv_async().await {
+                match q.reply(key.clone(), snapshot.clone()).await {
+                    Ok(()) => {
+                        count.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(e) => tracing::warn!("inject reply failed: {e}"),
+                }
+            }
+        });
+        Ok(replies)
+    }
+}
+
+/// The credential to attack with, and the drone id it is (none for the observer or open mode).
+fn security(args: &InjectArgs) -> Result<(Security, Option<u16>)> {
+    let Some(dir) = &args.secure else {
+        return Ok((Security::Open { insecure: false }, None));
+    };
+    let r = role(&args.who)?;
+    let own = match r {
+        Role::Drone(id) => Some(id),
+        Role::Observer => None,
+    };
+    // An intruder brings no access control of its own: what stops it must be the drones'.
+    let creds = Credentials::load(dir, r)?;
+    Ok((Security::Mutual { creds, acl: None }, own))
+}
+
+/// Batch `round` of what `args` asks for, in `sender`'s name where the attack needs one.
+fn batch(
+    args: &InjectArgs,
+    intruder: &Intruder,
+    fp: u64,
+    cells: u32,
+    zero: Option<u32>,
+    own: Option<u16>,
+    round: u32,
+) -> Vec<(String, Vec<u8>)> {
+    // The attacks speak in the credential's own name; in open mode, in --victim's.
+    let sender = own.unwrap_or(args.victim);
+    match args.attack {
+        Some(Attack::Snapshot) => {
+            let snap = forged_snapshot(fp, cells, sender, round + 1);
+            vec![(topics::snapshot(fp, sender), snap)]
+        }
+        Some(Attack::FakeIds) => fake_id_batch(fp, cells, sender, own, round),
+        Some(Attack::Token) => vec![],
+        None if args.forge => {
+            let mut v = intruder.victims();
+            if v.is_empty() {
+                // Blind: the newest possible incarnation of --victim would supersede the real one.
+                v.insert(args.victim, MADE_UP);
+            }
+            forged_batch(fp, cells, &v, own, round)
+        }
+        None => bad_batch(fp, cells, zero, args.victim, round),
+    }
+}
+
+/// Publishes the bad (or forged) batches, or runs `--attack`, then exits.
 pub async fn inject(args: InjectArgs) -> Result<()> {
     let mission = args.mission.load()?;
     if let Some(p) = &args.report {
@@ -216,69 +478,39 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
     let fp = mission.fingerprint;
     let cells = mission.grid.len() as u32;
     let zero = (0..cells).find(|&i| mission.grid.weights()[i as usize] <= 0.0);
-    let (security, own) = match &args.secure {
-        Some(dir) => {
-            let r = role(&args.who)?;
-            let own = match r {
-                Role::Drone(id) => Some(id),
-                Role::Observer => None,
-            };
-            // An intruder brings no access control of its own: what stops it must be the drones'.
-            let creds = Credentials::load(dir, r)?;
-            (Security::Mutual { creds, acl: None }, own)
-        }
-        None => (Security::Open { insecure: false }, None),
+    let (security, own) = security(&args)?;
+    // The attacks speak in the credential's own name; in open mode, in --victim's.
+    let sender = own.unwrap_or(args.victim);
+    let intruder = Intruder::open(&args, fp, &security).await?;
+    // Declared at once, before the gossip wait: the forged token should be there before the victim.
+    let _token = match args.attack {
+        Some(Attack::Token) => Some(
+            intruder
+                .session
+                .liveliness()
+                .declare_token(topics::alive(fp, args.victim, MADE_UP))
+                .await
+                .map_err(|e| zenoh_error("liveliness token", e))?,
+        ),
+        _ => None,
     };
-    let session = zenoh::open(zenoh_config(
-        std::slice::from_ref(&args.listen),
-        &args.connect,
-        1000,
-        &security,
-    )?)
-    .await
-    .map_err(|e| zenoh_error("opening zenoh", e))?;
-    let received = Arc::new(AtomicU64::new(0));
-    let counter = received.clone();
-    let _sub = session
-        .declare_subscriber(topics::all(fp))
-        // Only what the mission sends: zenoh also delivers our own puts to our own subscriber.
-        .allowed_origin(zenoh::sample::Locality::Remote)
-        .callback(move |_| {
-            counter.fetch_add(1, Ordering::Relaxed);
-        })
-        .await
-        .map_err(|e| zenoh_error("subscribing", e))?;
-    let victims = Arc::new(std::sync::Mutex::new(BTreeMap::new()));
-    let seen = victims.clone();
-    let _alive = session
-        .liveliness()
-        .declare_subscriber(topics::alive_all(fp))
-        .history(true)
-        .callback(move |sample| {
-            if let Some((id, inc)) = topics::parse_alive(fp, sample.key_expr().as_str())
-                && let Ok(mut v) = seen.lock()
-            {
-                v.insert(id, inc);
-            }
-        })
-        .await
-        .map_err(|e| zenoh_error("liveliness subscriber", e))?;
+    let replies = match args.attack {
+        Some(Attack::Snapshot) => {
+            // "While the real drone flies": the forgery races the real drone, not an empty id (unless
+            // it does not fly: then the thief is the only drone of that id).
+            intruder.wait_for(sender, Duration::from_secs(5)).await;
+            let snap = forged_snapshot(fp, cells, sender, 0);
+            Some(intruder.answer_queries(fp, sender, snap).await?)
+        }
+        _ => None,
+    };
     // Let gossip connect us to the drones first.
     tokio::time::sleep(Duration::from_millis(1000)).await;
     let mut published = 0u64;
     for round in 0..args.rounds {
-        let batch = if args.forge {
-            let mut v = victims.lock().map(|v| v.clone()).unwrap_or_default();
-            if v.is_empty() {
-                // Blind: the newest possible incarnation of --victim would supersede the real one.
-                v.insert(args.victim, u64::MAX);
-            }
-            forged_batch(fp, cells, &v, own, round)
-        } else {
-            bad_batch(fp, cells, zero, args.victim, round)
-        };
+        let batch = batch(&args, &intruder, fp, cells, zero, own, round);
         for (key, bytes) in batch {
-            match session.put(key, bytes).await {
+            match intruder.session.put(key, bytes).await {
                 Ok(()) => published += 1,
                 Err(e) => tracing::warn!("inject publish failed: {e}"),
             }
@@ -286,19 +518,22 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let report = InjectReport {
-        received: received.load(Ordering::Relaxed),
-        victims: victims.lock().map(|v| v.clone()).unwrap_or_default(),
+        received: intruder.received.load(Ordering::Relaxed),
+        victims: intruder.victims(),
         published,
+        replies: replies.map_or(0, |r| r.load(Ordering::Relaxed)),
     };
     tracing::info!(
         received = report.received,
         victims = report.victims.len(),
         published,
+        replies = report.replies,
         "inject done"
     );
     if let Some(p) = &args.report {
         write_json(p, &report)?;
     }
-    let _ = session.close().await;
+    drop(_token);
+    let _ = intruder.session.close().await;
     Ok(())
 }
