@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import json
 import queue
 import re
 import sys
@@ -113,7 +114,23 @@ def watch_parser() -> argparse.ArgumentParser:
                    help="close the live window when the mission ends (default: it stays open on the final state)")
     p.add_argument("--timeout", type=seconds, default=0.0, metavar="SECONDS", help="stop after this long (0: at the mission's end)")
     p.add_argument("--connect-timeout", type=seconds, default=15.0, metavar="SECONDS", help="give up joining after this long")
+    p.add_argument("--agents", type=_number(int, lambda v: 1 <= v <= 65536, "a whole number of drones, 1..65536"),
+                   metavar="N", help="the mission's drone count: other ids are dropped as unknown_drone "
+                   "(default: the roster's with --secure, else 512)")
     return p
+
+
+def mission_size(a: argparse.Namespace) -> int | None:
+    """The mission's drone count: --agents, else the roster's in a secure mission, else unknown (None)."""
+    if a.agents is not None:
+        return int(a.agents)
+    if a.secure is None:
+        return None
+    try:
+        agents = json.loads((a.secure / "roster.json").read_text())["agents"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return agents if isinstance(agents, int) and agents >= 1 else None
 
 
 def replay_parser() -> argparse.ArgumentParser:
@@ -187,7 +204,7 @@ def watch(argv: list[str]) -> int:
     plt = None if a.text else gui_pyplot()
     from .net import Link
 
-    st = MissionState(hm, mission, a.target)
+    st = MissionState(hm, mission, a.target, mission_size(a))
     link = Link(a.connect, mission, a.connect_timeout, a.secure)
     rec = None
     try:

@@ -29,6 +29,11 @@ class DecodeError(ValueError):
     """Bytes that are not one complete, well-formed message of protocol version 1."""
 
 
+class OversizedError(DecodeError):
+    """A snapshot naming more drones (counters or claims) than the mission has: it repeats entries only to
+    cost memory, so it is refused before any of them is built (the drones count it as `oversized`)."""
+
+
 class VersionError(DecodeError):
     """A well-formed header of another protocol version."""
 
@@ -84,11 +89,13 @@ class _Reader:
             return inner()
         raise DecodeError(f"option tag {tag} at byte {self.pos - 1} (expected 0 or 1)")
 
-    def vec(self, inner: Callable[[], Any]) -> list[Any]:
+    def vec(self, inner: Callable[[], Any], limit: int | None = None) -> list[Any]:
         n = self.varint(64)
         # Every element takes at least one byte: a longer length is a lie, not a reason to allocate.
         if n > len(self.data) - self.pos:
             raise DecodeError(f"sequence of {n} elements at byte {self.pos} exceeds the message")
+        if limit is not None and n > limit:
+            raise OversizedError(f"{n} entries at byte {self.pos}, more than the mission's {limit} drones")
         return [inner() for _ in range(n)]
 
     def variant(self, names: list[str], what: str) -> str:
@@ -107,7 +114,7 @@ def _visit(r: _Reader) -> dict[str, int]:
     return {"cell": r.u32(), "count": r.u32()}
 
 
-def _body(r: _Reader) -> dict[str, Any]:
+def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
     kind = r.variant(BODIES, "body")
     if kind == "State":
         v: dict[str, Any] = {
@@ -128,21 +135,22 @@ def _body(r: _Reader) -> dict[str, Any]:
         v = {
             "round": r.u32(),
             "bits": r.vec(r.u8),
-            "counts": r.vec(lambda: {"drone": r.u16(), "visits": r.vec(lambda: _visit(r))}),
-            "claims": r.vec(lambda: [r.u16(), r.u64(), r.u32(), r.u32()]),
+            "counts": r.vec(lambda: {"drone": r.u16(), "visits": r.vec(lambda: _visit(r))}, drones),
+            "claims": r.vec(lambda: [r.u16(), r.u64(), r.u32(), r.u32()], drones),
         }
     return {kind: v}
 
 
-def decode(data: bytes) -> Message:
-    """Decodes one whole message; raises `DecodeError` (or `VersionError`) naming the cause."""
+def decode(data: bytes, drones: int | None = None) -> Message:
+    """Decodes one whole message; raises `DecodeError` (or `VersionError`) naming the cause, and
+    `OversizedError` for a snapshot with more counters or claims than `drones` (the mission's size)."""
     if len(data) > MAX_MESSAGE_BYTES:
         raise DecodeError(f"message of {len(data)} bytes exceeds the {MAX_MESSAGE_BYTES}-byte limit")
     r = _Reader(bytes(data))
     header = _header(r)
     if header["version"] != PROTOCOL_VERSION:
         raise VersionError(header["version"])
-    body = _body(r)
+    body = _body(r, drones)
     if r.pos != len(r.data):
         raise DecodeError(f"{len(r.data) - r.pos} trailing bytes after the message")
     return {"header": header, "body": body}

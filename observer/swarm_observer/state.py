@@ -14,10 +14,13 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from .decode import DecodeError, Message, VersionError, decode
+from .decode import DecodeError, Message, OversizedError, VersionError, decode
 from .heatmap import Heatmap
 
 TRAIL = 400
+# The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
+# keeps per-drone state only for ids below the mission's size, so made-up ids cost nothing.
+MAX_DRONES = 512
 _ALIVE = re.compile(r"^swarm/v1/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
 
 
@@ -46,8 +49,12 @@ class Drone:
 class MissionState:
     """The observer's view of one mission, fed with decoded messages and liveliness events."""
 
-    def __init__(self, heatmap: Heatmap, mission: int | None = None, target: float = 0.8) -> None:
+    def __init__(
+        self, heatmap: Heatmap, mission: int | None = None, target: float = 0.8, agents: int | None = None
+    ) -> None:
         self.heatmap = heatmap
+        # Drone ids are 0..agents: the roster's count in secure mode, `--agents` in open mode.
+        self.agents = agents if agents is not None else MAX_DRONES
         self.target = target
         self.mission = mission
         self.pinned = mission is not None
@@ -135,6 +142,10 @@ class MissionState:
             return False
         return True
 
+    def _known(self, i: int) -> bool:
+        """Whether `i` is a drone id of the mission (0..agents)."""
+        return 0 <= i < self.agents
+
     def _drone(self, i: int) -> Drone:
         return self.drones.setdefault(i, Drone(i))
 
@@ -154,7 +165,10 @@ class MissionState:
         self.messages += 1
         self._recent.append(now)
         try:
-            msg = decode(data)
+            msg = decode(data, self.agents)
+        except OversizedError:
+            self.dropped["oversized"] += 1
+            return None
         except VersionError:
             self.dropped["version"] += 1
             return None
@@ -178,6 +192,9 @@ class MissionState:
             self.start = now
         h = msg["header"]
         if not self._accept_mission(h["mission"]):
+            return False
+        if not self._known(h["sender"]):
+            self.dropped["unknown_drone"] += 1
             return False
         ((kind, v),) = msg["body"].items()
         # A drone enters the view with its first usable message, so forged senders leave no trace.
@@ -255,6 +272,9 @@ class MissionState:
         return None if self._bits(v["bits"]) else "off_grid"
 
     def _on_snapshot(self, d: Drone, v: dict[str, Any]) -> str | None:
+        named = [c["drone"] for c in v["counts"]] + [c[0] for c in v["claims"]]
+        if not all(self._known(i) for i in named):
+            return "unknown_drone"
         if not self._bits(v["bits"]):
             return "off_grid"
         self.snapshots += 1
@@ -271,6 +291,9 @@ class MissionState:
             self.dropped["foreign"] += 1
             return False
         if not self._accept_mission(int(m.group(1), 16)):
+            return False
+        if not self._known(int(m.group(2))):
+            self.dropped["unknown_drone"] += 1
             return False
         if self.start is None:
             self.start = now
