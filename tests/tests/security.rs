@@ -27,17 +27,17 @@ fn make_keys(dir: &Path, agents: u16) -> PathBuf {
 
 /// How the intruder attacks.
 struct Intruder<'a> {
-    /// `inject` arguments beyond listen/connect/report (credentials).
+    /// `inject` arguments beyond listen/connect/report: the attack and the credential.
     args: Vec<String>,
     /// Its listen endpoint's scheme.
     scheme: &'a str,
 }
 
 impl Intruder<'_> {
-    /// No credential: plain TCP to the drones' ports.
+    /// No credential: plain TCP to the drones' ports, forging in the live drones' names.
     fn plain() -> Self {
         Intruder {
-            args: vec![],
+            args: vec!["--forge".into()],
             scheme: "tcp",
         }
     }
@@ -46,6 +46,7 @@ impl Intruder<'_> {
     fn holding(keys: &Path, who: &str) -> Self {
         Intruder {
             args: vec![
+                "--forge".into(),
                 "--secure".into(),
                 keys.display().to_string(),
                 "--as".into(),
@@ -54,52 +55,160 @@ impl Intruder<'_> {
             scheme: "tls",
         }
     }
+
+    /// `swarm-lab inject --attack <attack>` (with `extra` arguments) instead of `--forge`.
+    fn attack(mut self, attack: &str, extra: &[&str]) -> Self {
+        self.args.retain(|a| a != "--forge");
+        self.args
+            .extend(["--attack".to_string(), attack.to_string()]);
+        self.args.extend(extra.iter().map(|a| a.to_string()));
+        self
+    }
+}
+
+/// A mission under attack: `drones` drones (secure when `keys` is given), those in `late` started
+/// [`LATE`] after the others, and the intruders, started first.
+struct Plan<'a> {
+    name: &'a str,
+    keys: Option<&'a Path>,
+    drones: usize,
+    late: &'a [usize],
+    /// `--wait-ms` of the drones on time (default: the node's, long enough for the late ones).
+    wait_ms: Option<u64>,
+    intruders: &'a [Intruder<'a>],
+}
+
+/// How much later the late drones start.
+const LATE: Duration = Duration::from_secs(3);
+
+/// What a mission under attack left: the drones' reports, the intruders', and each drone's peak
+/// resident memory (KiB, `VmHWM`).
+struct Outcome {
+    drones: Vec<Value>,
+    intruders: Vec<Value>,
+    peak_kib: Vec<u64>,
+}
+
+/// The peak resident memory (KiB) of a running process, from `/proc/<pid>/status`.
+fn vm_hwm_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Waits for every process (at most `timeout`); returns the peak memory each reached while it ran
+/// (sampled until it exited: the peak only grows, so the last sample is the peak).
+fn wait_sampling(procs: &mut Procs, timeout: Duration) -> Vec<u64> {
+    let start = std::time::Instant::now();
+    let mut peak = vec![0; procs.0.len()];
+    let mut running = vec![true; procs.0.len()];
+    while running.iter().any(|&r| r) {
+        assert!(
+            start.elapsed() < timeout,
+            "processes still running after {timeout:?}"
+        );
+        for (i, c) in procs.0.iter_mut().enumerate() {
+            if !running[i] {
+                continue;
+            }
+            if let Some(kib) = vm_hwm_kib(c.id()) {
+                peak[i] = peak[i].max(kib);
+            }
+            if let Some(s) = c.try_wait().expect("poll child") {
+                assert!(s.success(), "a process failed: {s}");
+                running[i] = false;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    peak
+}
+
+/// The `inject` command line of an intruder listening on `port`, dialling the drones' first two ports.
+fn inject_args(who: &Intruder, port: u16, drone_ports: &[u16], report: &Path) -> Vec<String> {
+    let mut a: Vec<String> = vec![
+        "inject".into(),
+        "--listen".into(),
+        format!("{}/127.0.0.1:{port}", who.scheme),
+        "--connect".into(),
+        // A plain intruder dials the drones' TLS ports in plain TCP: its only way in.
+        format!(
+            "{0}/127.0.0.1:{1},{0}/127.0.0.1:{2}",
+            who.scheme, drone_ports[0], drone_ports[1]
+        ),
+        "--report".into(),
+        report.display().to_string(),
+    ];
+    // Drone 1 the victim, 40 batches: unless the attack says otherwise.
+    for (flag, default) in [("--victim", "1"), ("--rounds", "40")] {
+        if !who.args.iter().any(|x| x == flag) {
+            a.extend([flag.to_string(), default.to_string()]);
+        }
+    }
+    a.extend(who.args.iter().cloned());
+    a
+}
+
+/// Runs the plan; returns the drones' reports, the intruders' and the drones' peak memory.
+fn run(plan: &Plan) -> Outcome {
+    let dir = scratch(plan.name);
+    let ports = free_ports(plan.drones + plan.intruders.len());
+    let drone_ports = &ports[..plan.drones];
+    let mut procs = Procs::default();
+    let mut intruder_reports = Vec::new();
+    for (j, who) in plan.intruders.iter().enumerate() {
+        let report = dir.join(format!("intruder-{j}.json"));
+        procs.lab(&inject_args(
+            who,
+            ports[plan.drones + j],
+            drone_ports,
+            &report,
+        ));
+        intruder_reports.push(report);
+    }
+    let reports: Vec<_> = (0..plan.drones)
+        .map(|i| dir.join(format!("drone-{i}.json")))
+        .collect();
+    let mut order: Vec<usize> = (0..plan.drones)
+        .filter(|i| !plan.late.contains(i))
+        .collect();
+    let on_time = order.len();
+    order.extend(plan.late);
+    let mut drone_slots = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        if k == on_time {
+            std::thread::sleep(LATE);
+        }
+        drone_slots.push((i, procs.0.len()));
+        let mut args = drone_run(i, drone_ports, &reports[i], plan.keys);
+        if let Some(w) = plan.wait_ms.filter(|_| k < on_time) {
+            args.extend(["--wait-ms".into(), w.to_string()]);
+        }
+        procs.node(&args);
+    }
+    let peaks = wait_sampling(&mut procs, Duration::from_secs(90));
+    drone_slots.sort();
+    let outcome = Outcome {
+        drones: reports.iter().map(|p| read_json(p)).collect(),
+        intruders: intruder_reports.iter().map(|p| read_json(p)).collect(),
+        peak_kib: drone_slots.iter().map(|&(_, slot)| peaks[slot]).collect(),
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    outcome
 }
 
 /// Runs `DRONES` drones (secure when `keys` is given) with the intruders attacking during the mission;
 /// returns the drones' reports and the intruders'.
 fn mission(name: &str, keys: Option<&Path>, intruders: &[Intruder]) -> (Vec<Value>, Vec<Value>) {
-    let dir = scratch(name);
-    let ports = free_ports(DRONES + intruders.len());
-    let mut procs = Procs::default();
-    let reports: Vec<_> = (0..DRONES)
-        .map(|i| dir.join(format!("drone-{i}.json")))
-        .collect();
-    for (i, r) in reports.iter().enumerate() {
-        procs.node(&drone_run(i, &ports[..DRONES], r, keys));
-    }
-    let mut intruder_reports = Vec::new();
-    for (j, who) in intruders.iter().enumerate() {
-        let report = dir.join(format!("intruder-{j}.json"));
-        let mut a: Vec<String> = vec![
-            "inject".into(),
-            "--forge".into(),
-            "--listen".into(),
-            format!("{}/127.0.0.1:{}", who.scheme, ports[DRONES + j]),
-            "--connect".into(),
-            // A plain intruder dials the drones' TLS ports in plain TCP: its only way in.
-            format!(
-                "{0}/127.0.0.1:{1},{0}/127.0.0.1:{2}",
-                who.scheme, ports[0], ports[1]
-            ),
-            "--victim".into(),
-            "1".into(),
-            "--rounds".into(),
-            "40".into(),
-            "--report".into(),
-            report.display().to_string(),
-        ];
-        a.extend(who.args.iter().cloned());
-        procs.lab(&a);
-        intruder_reports.push(report);
-    }
-    for s in procs.wait_all(Duration::from_secs(60)) {
-        assert!(s.success(), "a process failed: {s}");
-    }
-    let drones: Vec<Value> = reports.iter().map(|p| read_json(p)).collect();
-    let intruders = intruder_reports.iter().map(|p| read_json(p)).collect();
-    let _ = std::fs::remove_dir_all(&dir);
-    (drones, intruders)
+    let o = run(&Plan {
+        name,
+        keys,
+        drones: DRONES,
+        late: &[],
+        wait_ms: None,
+        intruders,
+    });
+    (o.drones, o.intruders)
 }
 
 fn n(v: &Value, what: &str) -> u64 {
@@ -232,4 +341,129 @@ fn open_mode_refuses_a_non_loopback_address_without_insecure() {
         err.contains("--insecure") && err.contains("--secure"),
         "{err}"
     );
+}
+
+/// Made-up drone ids and the peak memory they may cost: under every attack below no drone's resident
+/// memory may exceed twice a normal mission's drone (about 20-25 MiB on the bundled map).
+const PEAK_KIB: u64 = 2 * 25 * 1024;
+
+fn dropped(drones: &[Value], reason: &str) -> u64 {
+    drones.iter().map(|r| n(&r["dropped"], reason)).sum()
+}
+
+fn assert_peak(o: &Outcome) {
+    eprintln!("peak resident memory of the drones, KiB: {:?}", o.peak_kib);
+    for (i, &kib) in o.peak_kib.iter().enumerate() {
+        assert!(kib > 0, "no memory sample of drone {i}");
+        assert!(
+            kib <= PEAK_KIB,
+            "drone {i} peaked at {kib} KiB (ceiling {PEAK_KIB})"
+        );
+    }
+}
+
+#[test]
+fn a_stolen_credential_cannot_end_a_mission_with_a_forged_snapshot() {
+    let dir = scratch("sec-snapshot-keys");
+    let keys = make_keys(&dir, 4);
+    // Drone 3 flies while a second process holds its credential and publishes (and answers the late
+    // joiner's query with) a snapshot of every cell searched under a made-up incarnation.
+    let o = run(&Plan {
+        name: "sec-snapshot",
+        keys: Some(&keys),
+        drones: 4,
+        late: &[2],
+        wait_ms: Some(500),
+        intruders: &[Intruder::holding(&keys, "drone:3").attack("snapshot", &[])],
+    });
+    assert_uncorrupted(&o.drones);
+    assert!(
+        dropped(&o.drones, "conflict") > 0,
+        "no conflict counted: {:?}",
+        o.drones
+    );
+    let thief = &o.intruders[0];
+    assert!(n(thief, "published") > 0, "{thief}");
+    assert!(
+        n(thief, "replies") > 0,
+        "the late joiner's query was not answered: {thief}"
+    );
+    assert_eq!(o.drones[2]["late_join"], true, "{}", o.drones[2]);
+    assert!(n(&o.drones[2], "snapshot_replies") >= 1, "{}", o.drones[2]);
+    assert_peak(&o);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn fake_id_flood(name: &str, keys: Option<&Path>, intruder: Intruder) -> Outcome {
+    let o = run(&Plan {
+        name,
+        keys,
+        drones: DRONES,
+        late: &[],
+        wait_ms: None,
+        intruders: &[intruder.attack("fake-ids", &[])],
+    });
+    assert_uncorrupted(&o.drones);
+    assert!(n(&o.intruders[0], "published") > 0);
+    // The snapshot naming 65,535 ids is too large for the mission, the one naming two ids outside it
+    // names unknown drones: every drone that was up drops them.
+    assert!(dropped(&o.drones, "oversized") > 0, "{:?}", o.drones);
+    assert!(dropped(&o.drones, "unknown_drone") > 0, "{:?}", o.drones);
+    assert_peak(&o);
+    o
+}
+
+#[test]
+fn a_fake_id_flood_costs_an_open_mission_nothing() {
+    fake_id_flood("sec-fake-open", None, Intruder::plain());
+}
+
+#[test]
+fn a_fake_id_flood_with_a_stolen_credential_costs_a_secure_mission_nothing() {
+    let dir = scratch("sec-fake-keys");
+    // Drone 3's credential exists but drone 3 does not fly: the intruder holds it.
+    let keys = make_keys(&dir, 4);
+    let o = fake_id_flood(
+        "sec-fake-secure",
+        Some(&keys),
+        Intruder::holding(&keys, "drone:3"),
+    );
+    // Deltas from made-up senders under drone 3's own key: their headers lie about the sender.
+    assert!(dropped(&o.drones, "impersonation") > 0, "{:?}", o.drones);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_forged_liveliness_token_held_before_a_drone_starts_does_not_lock_it_out() {
+    // Open mode: the intruder declares drone 2's token with a made-up incarnation before drone 2 starts,
+    // and holds it for longer than the whole mission.
+    let o = run(&Plan {
+        name: "sec-token",
+        keys: None,
+        drones: DRONES,
+        late: &[2],
+        wait_ms: None,
+        intruders: &[Intruder::plain().attack("token", &["--victim", "2", "--rounds", "250"])],
+    });
+    assert_uncorrupted(&o.drones);
+    for r in &o.drones {
+        assert_eq!(r["stopped_by"], "synced", "{r}");
+        assert_eq!(n(r, "peers_seen"), DRONES as u64 - 1, "{r}");
+    }
+    for r in &o.drones[..2] {
+        // Drone 2 was heard: its own landings are in the others' maps, and its messages were not
+        // dropped (a locked-out drone's every message is a conflict or stale).
+        let landings = r["landings"].as_array().expect("landings");
+        assert!(
+            landings
+                .iter()
+                .any(|l| l[0] == 2 && l[1].as_u64() > Some(0)),
+            "drone 2's landings missing: {r}"
+        );
+        assert!(
+            n(&r["dropped"], "conflict") + n(&r["dropped"], "stale") <= 2,
+            "{r}"
+        );
+    }
+    assert!(n(&o.drones[2], "moves") > 0, "{}", o.drones[2]);
 }
