@@ -4,9 +4,11 @@ snapshot naming more drones than the mission has before building any of its entr
 from __future__ import annotations
 
 import tracemalloc
+from pathlib import Path
 from typing import Any
 
 from swarm_observer import heatmap
+from swarm_observer.cli import mission_size, watch_parser
 from swarm_observer.decode import OversizedError, decode, encode
 from swarm_observer.state import MissionState
 
@@ -66,3 +68,11 @@ def test_made_up_senders_tokens_and_named_ids_leave_no_trace() -> None:
     # The mission's own ids still count.
     assert st.on_payload(delta(3), 2.0) is not None
     assert sorted(st.drones) == [3] and sum(st.searched) == CELLS
+
+
+def test_the_mission_size_comes_from_agents_or_the_roster(tmp_path: Path) -> None:
+    (tmp_path / "roster.json").write_text('{"format": 1, "agents": 6, "not_after": 0}')
+    p = watch_parser()
+    assert mission_size(p.parse_args(["--connect", "tls/127.0.0.1:1", "--secure", str(tmp_path)])) == 6
+    assert mission_size(p.parse_args(["--connect", "tcp/127.0.0.1:1", "--agents", "3"])) == 3
+    assert mission_size(p.parse_args(["--connect", "tcp/127.0.0.1:1"])) is None
