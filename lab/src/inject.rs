@@ -537,3 +537,55 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
     let _ = intruder.session.close().await;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FP: u64 = 0xabc;
+
+    fn decode(bytes: &[u8]) -> Envelope {
+        Envelope::decode(bytes, FP).expect("a well-formed forgery")
+    }
+
+    #[test]
+    fn the_forged_snapshot_marks_every_cell_under_a_made_up_incarnation() {
+        let env = decode(&forged_snapshot(FP, 900, 3, 7));
+        assert_eq!((env.header.sender, env.header.incarnation), (3, MADE_UP));
+        let Body::Snapshot(s) = env.body else {
+            panic!("not a snapshot")
+        };
+        assert_eq!(s.bits.iter().map(|b| b.count_ones()).sum::<u32>(), 904);
+        assert_eq!(s.counts.len(), 1);
+        assert_eq!(s.counts[0].visits.len(), 900);
+    }
+
+    #[test]
+    fn the_fake_id_batch_names_65535_ids_and_made_up_senders() {
+        let batch = fake_id_batch(FP, 900, 1, None, 0);
+        // Open mode: each message under its header sender's own key only.
+        assert_eq!(batch.len(), 2 + FAKE_SENDERS as usize);
+        let Body::Snapshot(huge) = decode(&batch[0].1).body else {
+            panic!("not a snapshot")
+        };
+        assert_eq!(huge.counts.len(), FAKE_IDS as usize);
+        assert!(
+            batch[0].1.len() < 4 << 20,
+            "under the drones' message limit"
+        );
+        for (key, bytes) in &batch[2..] {
+            let env = decode(bytes);
+            assert!(
+                env.header.sender >= 1000,
+                "a made-up sender: {}",
+                env.header.sender
+            );
+            assert_eq!(key, &topics::of(FP, "searched", env.header.sender));
+        }
+        // With drone 3's credential, every message also goes under drone 3's own key.
+        assert_eq!(
+            fake_id_batch(FP, 900, 3, Some(3), 0).len(),
+            2 + 2 * FAKE_SENDERS as usize
+        );
+    }
+}
