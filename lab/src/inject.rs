@@ -65,7 +65,8 @@ pub struct InjectReport {
     pub published: u64,
 }
 
-fn role(who: &str) -> Result<Role> {
+/// The credential `--as` names: `observer` or `drone:ID`.
+pub fn role(who: &str) -> Result<Role> {
     if who == OBSERVER {
         return Ok(Role::Observer);
     }

@@ -6,12 +6,14 @@
 //! - [`drone`]: `swarm-lab drone`, the drone library with the lab's filters in its fault seam.
 //! - [`netns`] and [`delay_queue`]: real kernel faults on the drones' links.
 //! - [`inject`]: an intruder publishing bad or forged input.
+//! - [`flood`]: an attacker exhausting resources (idle connections, oversized payloads).
 //! - [`bench`]: the runtime's measurements; [`summary`]: the swarm summary.
 
 pub mod bench;
 pub mod chaos;
 pub mod delay_queue;
 pub mod drone;
+pub mod flood;
 pub mod inject;
 pub mod launch;
 pub mod netns;

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use swarm_lab::{bench, delay_queue, drone, inject, launch, summary};
+use swarm_lab::{bench, delay_queue, drone, flood, inject, launch, summary};
 
 /// The lab around a peer-to-peer swarm of search drones: launch, chaos, intruders, benchmarks.
 ///
@@ -28,6 +28,8 @@ enum Cmd {
     Bench(bench::BenchArgs),
     /// Publish every kind of bad input into a mission (for testing the drones' defences).
     Inject(Box<inject::InjectArgs>),
+    /// Try to exhaust the drones' resources: idle TCP connections, oversized payloads (for tests).
+    Flood(Box<flood::FloodArgs>),
     /// Summarize the JSON reports drones wrote with `swarm-node run --report` (e.g. from containers).
     Summary(summary::SummaryArgs),
     /// Delay the packets of netfilter queue 0 (`launch --netns` without sch_netem; needs root).
@@ -86,6 +88,7 @@ fn main() -> ExitCode {
         Some(Cmd::Drone(a)) => drone::drone(*a).map(|r| r.success),
         Some(Cmd::Bench(a)) => bench::bench(&a).map(|()| true),
         Some(Cmd::Inject(a)) => node::tokio_main(inject::inject(*a)).map(|()| true),
+        Some(Cmd::Flood(a)) => node::tokio_main(flood::flood(*a)).map(|()| true),
         Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| print(&s, a.json)),
         Some(Cmd::DelayQueue(a)) => delay_queue::delay_queue(&a).map(|()| true),
         None => launch::launch(&launch::LaunchArgs::default_mission()).map(|s| print(&s, false)),

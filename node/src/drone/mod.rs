@@ -27,7 +27,7 @@ use crate::mission::Mission;
 use crate::secure::{Credentials, Role, Security};
 use clock::{Stopwatch, cpu_ms, wall_us};
 use shell::Shell;
-use transport::{Event, Transport, zenoh_config};
+use transport::{Event, Transport, limit_sessions, zenoh_config};
 
 /// How long past `--max-seconds` a stuck drone process is ended by its watchdog (exit code 3); the
 /// normal deadline check stops a ticking drone sooner, with its report.
@@ -86,7 +86,8 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         Some(p) => Some(journal::Journal::open(p)?),
         None => None,
     };
-    let zcfg = session_config(&args, fp, creds)?;
+    let agents = core.config().agents;
+    let zcfg = session_config(&args, fp, creds, agents)?;
     let (transport, mut events) = Transport::open(zcfg, fp, args.id, incarnation).await?;
     let mut drone = Drone {
         args: &args,
@@ -153,8 +154,14 @@ fn config(
     }
 }
 
-/// The zenoh configuration of this drone: its listen address, its seeds (never itself), its security.
-fn session_config(args: &RunArgs, fp: u64, creds: Option<Credentials>) -> Result<zenoh::Config> {
+/// The zenoh configuration of this drone: its listen address, its seeds (never itself), its security,
+/// sessions enough for a mission of `agents` drones.
+fn session_config(
+    args: &RunArgs,
+    fp: u64,
+    creds: Option<Credentials>,
+    agents: usize,
+) -> Result<zenoh::Config> {
     let connect: Vec<String> = args
         .connect
         .iter()
@@ -170,12 +177,14 @@ fn session_config(args: &RunArgs, fp: u64, creds: Option<Credentials>) -> Result
             insecure: args.insecure,
         },
     };
-    zenoh_config(
+    let mut cfg = zenoh_config(
         std::slice::from_ref(&args.listen),
         &connect,
         args.lease_ms,
         &security,
-    )
+    )?;
+    limit_sessions(&mut cfg, agents)?;
+    Ok(cfg)
 }
 
 /// The loop checks the deadline once per tick; a drone stuck before its first tick, or a zenoh call
@@ -249,6 +258,7 @@ impl Drone<'_> {
             dropped: DropCounts::new(
                 core.dropped(),
                 self.transport.overflow() + shell.held_overflow,
+                self.transport.oversized(),
             ),
             late_join: f.late_join,
             snapshot_replies: f.snapshot_replies,
@@ -266,6 +276,7 @@ impl Drone<'_> {
             wait_ms: f.wait_ms,
             mission_ms: f.mission_ms,
             cpu_ms: cpu_ms(),
+            peak_rss_kib: report::peak_rss_kib(),
             sent_at: shell.sent_at.items.clone(),
             merged_at: shell.merged_at.items.clone(),
             traces_dropped: shell.sent_at.dropped + shell.merged_at.dropped,
@@ -278,6 +289,7 @@ impl Drone<'_> {
             rounds_to_target = ?report.rounds_to_target,
             moves = report.moves,
             dropped = report.dropped.total(),
+            peak_rss_kib = ?report.peak_rss_kib,
             "mission over"
         );
         if report.traces_dropped > 0 {

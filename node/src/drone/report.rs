@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 /// Dropped-input counters as they appear in a report: the core's, by reason, plus the node's own.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DropCounts {
-    /// Drops the core counted (undecodable, version, mission, off_grid, unknown_poi, conflict, stale).
+    /// Drops the core counted (undecodable, version, mission, off_grid, unknown_poi, conflict, stale,
+    /// ...); its `oversized` also counts the payloads over `swarm_proto::MAX_MESSAGE_BYTES` that the
+    /// node's zenoh callback dropped before copying them.
     #[serde(flatten)]
     pub core: Dropped,
     /// Messages dropped because a local queue was full (the inbox, or the samples the fault seam holds).
@@ -14,8 +16,9 @@ pub struct DropCounts {
 }
 
 impl DropCounts {
-    /// From the core's counters plus the node's own.
-    pub fn new(core: Dropped, overflow: u64) -> Self {
+    /// From the core's counters plus the node's own: full queues, and payloads too large to copy.
+    pub fn new(mut core: Dropped, overflow: u64, oversized: u64) -> Self {
+        core.oversized += oversized;
         DropCounts { core, overflow }
     }
 
@@ -103,6 +106,10 @@ pub struct DroneReport {
     pub mission_ms: u64,
     /// CPU time (user + system) of the whole process, ms, when the platform tells.
     pub cpu_ms: Option<u64>,
+    /// Peak resident memory of the whole process, KiB (`VmHWM`), when the platform tells: what tests
+    /// and summaries hold against a ceiling.
+    #[serde(default)]
+    pub peak_rss_kib: Option<u64>,
     /// Its searched deltas: (seq, wall-clock microseconds when published); the first
     /// `shell::TRACE` of them.
     pub sent_at: Vec<(u32, u64)>,
@@ -115,6 +122,18 @@ pub struct DroneReport {
     /// Ticks whose `--journal` lines were dropped because the disk was behind.
     #[serde(default)]
     pub journal_dropped: u64,
+}
+
+/// This process's peak resident memory so far, KiB: `VmHWM` of /proc/self/status (Linux); `None`
+/// elsewhere.
+pub fn peak_rss_kib() -> Option<u64> {
+    vm_hwm_kib(&std::fs::read_to_string("/proc/self/status").ok()?)
+}
+
+/// The `VmHWM:   1234 kB` line of a /proc/PID/status text, in KiB.
+fn vm_hwm_kib(status: &str) -> Option<u64> {
+    let v = status.lines().find_map(|l| l.strip_prefix("VmHWM:"))?;
+    v.trim().strip_suffix("kB")?.trim().parse().ok()
 }
 
 /// Writes JSON atomically (a temporary file, then a rename), so a reader never sees half a report.
@@ -144,6 +163,18 @@ pub fn check_writable(path: &std::path::Path) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn peak_memory_is_read_from_the_status_high_water_mark() {
+        let status =
+            "Name:\tswarm-node\nVmPeak:\t  900000 kB\nVmHWM:\t   23456 kB\nVmRSS:\t 20000 kB\n";
+        assert_eq!(vm_hwm_kib(status), Some(23456));
+        assert_eq!(vm_hwm_kib("VmRSS:\t 20000 kB\n"), None);
+        assert_eq!(vm_hwm_kib("VmHWM:\t 12 MB\n"), None);
+        if cfg!(target_os = "linux") {
+            assert!(peak_rss_kib().is_some_and(|k| k > 0));
+        }
+    }
 
     #[test]
     fn output_paths_get_their_folders_and_bad_ones_are_refused() {

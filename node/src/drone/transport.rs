@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use anyhow::{Result, anyhow, bail};
-use swarm_proto::topics;
+use swarm_proto::{MAX_MESSAGE_BYTES, topics};
 use tokio::sync::mpsc;
 use tracing::warn;
 use zenoh::Wait;
@@ -58,8 +58,56 @@ pub fn check_endpoint(e: &str) -> Result<()> {
     Ok(())
 }
 
+/// Largest zenoh message a drone reassembles from fragments: the protocol's largest message plus room for
+/// zenoh's own framing of it (key expression, encoding, timestamp: well under 1 KiB). Zenoh's default is
+/// 1 GiB, and a message is reassembled whole before access control or the node sees it: an oversized
+/// payload, even one access control then denies, took a drone from 23 to 1243 MiB.
+pub const MAX_ZENOH_MESSAGE: usize = MAX_MESSAGE_BYTES + (64 << 10);
+
+/// How long a connection may take to complete zenoh's handshake once accepted, ms (zenoh's default:
+/// 10 s). A handshake on loopback takes milliseconds; 2 s leaves a loaded machine a hundredfold, while a
+/// connection that says nothing gives its slot back five times sooner.
+pub const ACCEPT_TIMEOUT_MS: u64 = 2000;
+
+/// Connections accepted at once that have not finished the handshake (zenoh's default: 100); more are
+/// closed on arrival, so while silent connections fill the slots no peer can join. Each slot costs a
+/// socket and a small task (300 idle connections held against a drone added under 1 MiB to its peak
+/// memory): 512 holds the 300 connections that delayed a mission's joins with room to spare, and stays
+/// well below the 1024 file descriptors many systems give a process by default.
+pub const ACCEPT_PENDING: usize = 512;
+
+/// How long this drone waits for a peer to answer its handshake, ms (zenoh's default: 10 s): a seed
+/// whose accept slots are full never answers, and the next attempt (each second) may find one free.
+pub const OPEN_TIMEOUT_MS: u64 = 2000;
+
+/// Sessions a drone keeps beyond one per drone of the mission: observers, and the sessions of
+/// restarted drones until their lease runs out.
+pub const SPARE_SESSIONS: usize = 16;
+
+/// Zenoh's resource limits that hold for every process of a mission: the message size it reassembles,
+/// and how long and how many unfinished handshakes it tolerates (see [`limit_sessions`] for a drone's).
+fn limits() -> serde_json::Value {
+    serde_json::json!({
+        "unicast": {
+            "open_timeout": OPEN_TIMEOUT_MS,
+            "accept_timeout": ACCEPT_TIMEOUT_MS,
+            "accept_pending": ACCEPT_PENDING,
+        },
+        "link": { "rx": { "max_message_size": MAX_ZENOH_MESSAGE } },
+    })
+}
+
+/// Bounds the sessions of a drone of a mission of `agents` drones (zenoh's default: 1000): one per other
+/// drone, plus [`SPARE_SESSIONS`]. Each session may hold a reassembly buffer of its own.
+pub fn limit_sessions(cfg: &mut zenoh::Config, agents: usize) -> Result<()> {
+    let max = agents.saturating_add(SPARE_SESSIONS);
+    cfg.insert_json5("transport/unicast/max_sessions", &max.to_string())
+        .map_err(|e| zenoh_error("zenoh config", e))
+}
+
 /// The zenoh configuration of the working peer-to-peer setup: explicit listen address, seed peers,
-/// gossip, multicast scouting off; in secure mode, mutual TLS and the mission's access control.
+/// gossip, multicast scouting off, zenoh's resource limits ([`limits`]); in secure mode, mutual TLS and
+/// the mission's access control.
 pub fn zenoh_config(
     listen: &[String],
     connect: &[String],
@@ -97,7 +145,11 @@ pub fn zenoh_config(
             cfg["access_control"] = access_control(*mission, creds.roster.agents);
         }
     }
-    cfg["transport"] = serde_json::json!({ "link": link });
+    let mut transport = limits();
+    if let (Some(l), serde_json::Value::Object(tx)) = (transport["link"].as_object_mut(), link) {
+        l.extend(tx);
+    }
+    cfg["transport"] = transport;
     zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| zenoh_error("zenoh config", e))
 }
 
@@ -137,6 +189,8 @@ pub struct Transport {
     session: zenoh::Session,
     /// Inbound events dropped because `events` was full.
     overflow: Arc<AtomicU64>,
+    /// Data samples dropped unread because they were larger than any message of the protocol.
+    oversized: Arc<AtomicU64>,
     outbox: mpsc::Sender<Outbound>,
     publishing: std::thread::JoinHandle<()>,
     _declared: Declared,
@@ -171,10 +225,17 @@ impl Transport {
         let session = zenoh::open(cfg).await.map_err(z("opening zenoh"))?;
         let (tx, events) = mpsc::channel::<Event>(INBOX);
         let overflow = Arc::new(AtomicU64::new(0));
-        let (data_tx, data_over) = (tx.clone(), overflow.clone());
+        let oversized = Arc::new(AtomicU64::new(0));
+        let (data_tx, data_over, data_big) = (tx.clone(), overflow.clone(), oversized.clone());
         let data = session
             .declare_subscriber(topics::all(fp))
             .callback(move |s| {
+                // Measured before the copy: a payload no message can be must not cost a second buffer
+                // (zenoh's own reassembly is bounded by the config's max_message_size).
+                if s.payload().len() > MAX_MESSAGE_BYTES {
+                    data_big.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
                 let key = s.key_expr().as_str().to_string();
                 let ev = Event::Msg(key, s.payload().to_bytes().into_owned());
                 queue(&data_tx, &data_over, ev);
@@ -215,6 +276,7 @@ impl Transport {
         let t = Transport {
             session,
             overflow,
+            oversized,
             outbox,
             publishing,
             _declared: Declared {
@@ -230,6 +292,11 @@ impl Transport {
     /// Inbound events dropped so far because the inbox was full.
     pub fn overflow(&self) -> u64 {
         self.overflow.load(Ordering::Relaxed)
+    }
+
+    /// Data samples dropped so far, unread, because they were larger than any message of the protocol.
+    pub fn oversized(&self) -> u64 {
+        self.oversized.load(Ordering::Relaxed)
     }
 
     /// Queues `bytes` for this drone's publisher of `kind`; waits (asynchronously) while the outbox is full.
@@ -393,5 +460,24 @@ mod tests {
         assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000, &open).is_err());
         let insecure = Security::Open { insecure: true };
         assert!(zenoh_config(&["tcp/0.0.0.0:1".into()], &[], 1000, &insecure).is_err());
+    }
+
+    #[test]
+    fn the_zenoh_config_bounds_message_sizes_sessions_and_handshakes() {
+        let open = Security::Open { insecure: false };
+        let mut cfg =
+            zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1500, &open).expect("config");
+        limit_sessions(&mut cfg, 4).expect("sessions");
+        let get = |k: &str| cfg.get_json(k).expect(k);
+        // Room for the protocol's largest message and zenoh's framing, and no more.
+        assert_eq!(get("transport/link/rx/max_message_size"), "4259840");
+        assert!(MAX_ZENOH_MESSAGE > MAX_MESSAGE_BYTES);
+        assert!(MAX_ZENOH_MESSAGE <= MAX_MESSAGE_BYTES + (64 << 10));
+        assert_eq!(get("transport/unicast/max_sessions"), "20");
+        assert_eq!(get("transport/unicast/accept_pending"), "512");
+        assert_eq!(get("transport/unicast/accept_timeout"), "2000");
+        assert_eq!(get("transport/unicast/open_timeout"), "2000");
+        // The link's own settings survive beside the limits.
+        assert_eq!(get("transport/link/tx/lease"), "1500");
     }
 }
