@@ -50,7 +50,8 @@ pub struct FloodArgs {
     /// a mission in flight rather than nobody.
     #[arg(long, default_value_t = 1)]
     pub wait_drones: usize,
-    /// Zenoh endpoint to listen on (for --oversized).
+    /// Zenoh endpoint to listen on (for --oversized); none by default: the attacker dials every
+    /// drone in --connect and no drone dials it.
     #[arg(long)]
     pub listen: Option<String>,
     /// Peers to connect to (for --oversized).
@@ -138,27 +139,16 @@ fn socket_addr(endpoint: &str) -> Result<SocketAddr> {
 }
 
 /// Opens `n` connections to `target` and holds them, silent, for `hold`; counts what the target closed.
+/// A connection refused is tried again each 50 ms until it is once open (the drone may not listen yet);
+/// one the target closed is reopened only with `reopen`.
 fn hold_idle(target: SocketAddr, n: usize, hold: Duration, reopen: bool) -> FloodReport {
     let mut r = FloodReport::default();
     let end = Instant::now() + hold;
-    let mut conns: Vec<Option<TcpStream>> = Vec::with_capacity(n);
-    let open = |r: &mut FloodReport| match TcpStream::connect_timeout(&target, hold) {
-        Ok(s) if s.set_nonblocking(true).is_ok() => {
-            r.connections_opened += 1;
-            Some(s)
-        }
-        _ => {
-            r.connect_failed += 1;
-            None
-        }
-    };
-    for _ in 0..n {
-        let c = open(&mut r);
-        conns.push(c);
-    }
+    // Each connection, and whether it was ever open.
+    let mut conns: Vec<(Option<TcpStream>, bool)> = (0..n).map(|_| (None, false)).collect();
     let mut buf = [0u8; 4096];
     while Instant::now() < end {
-        for c in conns.iter_mut() {
+        for (c, was_open) in conns.iter_mut() {
             let closed = match c.as_mut().map(|s| s.read(&mut buf)) {
                 Some(Ok(0)) => true,
                 Some(Err(e)) => e.kind() != std::io::ErrorKind::WouldBlock,
@@ -168,8 +158,14 @@ fn hold_idle(target: SocketAddr, n: usize, hold: Duration, reopen: bool) -> Floo
                 r.connections_closed += 1;
                 *c = None;
             }
-            if c.is_none() && reopen {
-                *c = open(&mut r);
+            if c.is_none() && (reopen || !*was_open) {
+                match TcpStream::connect_timeout(&target, Duration::from_secs(1)) {
+                    Ok(s) if s.set_nonblocking(true).is_ok() => {
+                        r.connections_opened += 1;
+                        (*c, *was_open) = (Some(s), true);
+                    }
+                    _ => r.connect_failed += 1,
+                }
             }
         }
         std::thread::sleep(Duration::from_millis(50));
@@ -197,8 +193,14 @@ fn credential(secure: Option<&PathBuf>, who: &str) -> Result<(Security, Option<u
 /// drone 0's).
 async fn publish_oversized(args: &FloodArgs, report: &mut FloodReport) -> Result<()> {
     let (security, own) = credential(args.secure.as_ref(), &args.who)?;
-    let listen = args.listen.clone().context("--oversized needs --listen")?;
-    let session = zenoh::open(zenoh_config(&[listen], &args.connect, 1000, &security)?)
+    let listen: Vec<String> = args.listen.iter().cloned().collect();
+    // Dial only listening drones: a dial zenoh must retry may come after the drones dialled this
+    // attacker back through gossip, which fails for the observer's credential (a client certificate:
+    // drones refuse it as a server's), and the attacker was then seen never to join the mission.
+    for e in &args.connect {
+        wait_listening(socket_addr(e)?).await;
+    }
+    let session = zenoh::open(zenoh_config(&listen, &args.connect, 1000, &security)?)
         .await
         .map_err(|e| zenoh_error("opening zenoh", e))?;
     let received = Arc::new(AtomicU64::new(0));
@@ -239,6 +241,17 @@ async fn publish_oversized(args: &FloodArgs, report: &mut FloodReport) -> Result
     report.received = received.load(Ordering::Relaxed);
     let _ = session.close().await;
     Ok(())
+}
+
+/// Waits (at most 30 s) until something listens at `addr`.
+async fn wait_listening(addr: SocketAddr) {
+    let start = Instant::now();
+    // A refused loopback dial returns at once: blocking for it is cheap, and nothing else runs yet.
+    while TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err()
+        && start.elapsed() < Duration::from_secs(30)
+    {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
 }
 
 /// Waits (at most 30 s) until some mission has `n` live drones; returns the mission with the most live

@@ -48,14 +48,8 @@ enum Attack<'a> {
 }
 
 impl Attack<'_> {
-    /// The `swarm-lab flood` command line against drones at `endpoints`, listening on `own`.
-    fn args(
-        &self,
-        endpoints: &[String],
-        own: u16,
-        keys: Option<&Path>,
-        report: &Path,
-    ) -> Vec<String> {
+    /// The `swarm-lab flood` command line against drones at `endpoints`.
+    fn args(&self, endpoints: &[String], keys: Option<&Path>, report: &Path) -> Vec<String> {
         let mut a: Vec<String> = vec![
             "flood".into(),
             "--report".into(),
@@ -67,11 +61,11 @@ impl Attack<'_> {
                 n.to_string(),
                 "--target".into(),
                 endpoints[0].clone(),
+                // The whole mission (about 4 s at 50 ms ticks) and more.
                 "--hold-s".into(),
-                "25".into(),
+                "12".into(),
             ]),
             Attack::Oversized { sizes, count, who } => {
-                let scheme = if keys.is_some() { "tls" } else { "tcp" };
                 let sizes: Vec<String> = sizes.iter().map(usize::to_string).collect();
                 a.extend([
                     "--oversized".into(),
@@ -80,10 +74,10 @@ impl Attack<'_> {
                     count.to_string(),
                     "--wait-drones".into(),
                     DRONES.to_string(),
-                    "--listen".into(),
-                    format!("{scheme}/127.0.0.1:{own}"),
+                    // No listen endpoint: it dials every drone and none dials it (the observer's
+                    // client certificate cannot serve a drone's dial).
                     "--connect".into(),
-                    endpoints[..2].join(","),
+                    endpoints.join(","),
                 ]);
                 if let (Some(k), Some(who)) = (keys, who) {
                     a.extend(["--secure".into(), k.display().to_string()]);
@@ -103,18 +97,30 @@ fn mission(
     attack: Option<&Attack>,
 ) -> (Vec<Value>, Option<Value>) {
     let dir = scratch(name);
-    let ports = free_ports(DRONES + 1);
+    let ports = free_ports(DRONES);
     let endpoints = swarm_lab::launch::loopback_endpoints(&ports[..DRONES], keys.is_some());
     let mut procs = Procs::default();
     let reports: Vec<_> = (0..DRONES)
         .map(|i| dir.join(format!("drone-{i}.json")))
         .collect();
-    for (i, r) in reports.iter().enumerate() {
+    let flood = dir.join("flood.json");
+    // Idle connections go first: they hold drone 0's port before the other drones dial it.
+    let first = match attack {
+        Some(a @ Attack::IdleTcp(_)) => {
+            procs.node(&drone_run(0, &ports[..DRONES], &reports[0], keys));
+            wait_listening(ports[0]);
+            procs.lab(&a.args(&endpoints, keys, &flood));
+            // The attacker opens its connections in one sweep once the port listens (milliseconds).
+            std::thread::sleep(Duration::from_secs(1));
+            1
+        }
+        _ => 0,
+    };
+    for (i, r) in reports.iter().enumerate().skip(first) {
         procs.node(&drone_run(i, &ports[..DRONES], r, keys));
     }
-    let flood = dir.join("flood.json");
-    if let Some(a) = attack {
-        procs.lab(&a.args(&endpoints, ports[DRONES], keys, &flood));
+    if let Some(a @ Attack::Oversized { .. }) = attack {
+        procs.lab(&a.args(&endpoints, keys, &flood));
     }
     for s in procs.wait_all(Duration::from_secs(90)) {
         assert!(s.success(), "a process failed: {s}");
@@ -123,6 +129,19 @@ fn mission(
     let flood = attack.map(|_| read_json(&flood));
     let _ = std::fs::remove_dir_all(&dir);
     (drones, flood)
+}
+
+/// Waits (at most 30 s) until a loopback port accepts connections.
+fn wait_listening(port: u16) {
+    let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+    let start = std::time::Instant::now();
+    while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "port {port} never listened"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 fn n(v: &Value, what: &str) -> u64 {
@@ -161,6 +180,8 @@ fn survives(name: &str, keys: Option<&Path>, attack: &Attack) -> (Vec<Value>, Va
         assert_eq!(r["success"], true, "{r}");
         assert_eq!(r["map_hash"], drones[0]["map_hash"], "final maps differ");
         assert_eq!(n(r, "peers_seen"), DRONES as u64 - 1, "the mesh split: {r}");
+        // All start together: a late joiner could not reach its peers within the start barrier.
+        assert_eq!(r["late_join"], false, "drone {} joined late", r["id"]);
         let peak = n(r, "peak_rss_kib");
         assert!(
             peak <= ceiling,
