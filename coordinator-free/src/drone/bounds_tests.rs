@@ -264,3 +264,18 @@ fn a_hung_receivers_clock_runs_on() {
     let after = drones[0].growth_bound(now + 3000).expect("bounded");
     assert!(after >= before + 30, "{before} -> {after}");
 }
+
+#[test]
+fn a_late_joiner_its_shell_did_not_tell_finds_out_from_its_peers_rounds() {
+    let (mut drones, now) = flown_20();
+    let (g, p) = (grid(), Arc::new(Policy::default()));
+    drones[2] = DroneCore::new(cfg(2, 200), g, p);
+    for j in [0, 1, 3] {
+        drones[j].peer_gone(2, 102);
+        let snap = drones[j].snapshot(now);
+        assert_eq!(drones[2].handle(snap, now), Ok(()));
+    }
+    // Its peers fly 20 rounds ahead of its own clock: more than the slack, so it bounds nothing.
+    play(&mut drones, 20, 30);
+    assert_eq!(drones[2].growth_bound(30 * TICK), None);
+}
