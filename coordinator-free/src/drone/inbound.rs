@@ -334,6 +334,11 @@ impl DroneCore {
                 Err(DropReason::Conflict)
             };
         }
+        if (id as usize) >= self.cfg.agents {
+            // A token under an id the mission does not have: no peer entry for it, whatever it holds.
+            self.dropped.count(&DropReason::UnknownDrone);
+            return Err(DropReason::UnknownDrone);
+        }
         let revived = self.members.went(id, incarnation);
         self.members.confirm(id, incarnation, now).map_err(|r| {
             let r = Self::refusal(r);

@@ -587,3 +587,15 @@ fn a_snapshot_of_a_drone_whose_token_went_still_merges_its_map() {
         "a snapshot does not revive a gone drone"
     );
 }
+
+#[test]
+fn a_token_under_an_id_outside_the_mission_makes_no_peer() {
+    let mut d = swarm(1).remove(0);
+    // `cfg` has 8 agents: ids 0..=7.
+    assert_eq!(d.peer_alive(8, 7, 10), Err(DropReason::UnknownDrone));
+    assert_eq!(d.peer_alive(u16::MAX, 7, 10), Err(DropReason::UnknownDrone));
+    assert_eq!(d.live_peers(10), 0);
+    assert_eq!(d.dropped().unknown_drone, 2);
+    d.peer_alive(7, 7, 10).expect("an id of the mission");
+    assert_eq!(d.live_peers(10), 1);
+}

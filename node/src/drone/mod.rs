@@ -102,6 +102,9 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
     // move (the replies take a few ms; the query gives up after 500 ms).
     let mut snapshot_replies = 0;
     if late_join {
+        // It cannot know how many rounds the mission has played, so it must not bound peers' growth by
+        // its own clock (coordinator-free's `growth`).
+        drone.core.joined_under_way();
         snapshot_replies += drone.catch_up().await;
     }
     let mission_start = Instant::now();
