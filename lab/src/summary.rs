@@ -46,6 +46,9 @@ pub struct Summary {
     pub latency_p99_ms: Option<f64>,
     /// Mean CPU per drone, as a share of one core over the mission.
     pub cpu_per_drone: Option<f64>,
+    /// Highest peak resident memory of any drone, KiB (reports without it do not count).
+    #[serde(default)]
+    pub peak_rss_kib_max: Option<u64>,
     /// Wall-clock seconds from start to the last exit.
     pub wall_s: f64,
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
@@ -196,6 +199,7 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         latency_p50_ms: percentile(&lat, 50.0),
         latency_p99_ms: percentile(&lat, 99.0),
         cpu_per_drone: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
+        peak_rss_kib_max: reports.iter().filter_map(|r| r.peak_rss_kib).max(),
         wall_s,
         chaos: Default::default(),
         drones: reports,
@@ -236,8 +240,11 @@ pub fn print_summary(s: &Summary) {
         s.wall_s
     );
     println!(
-        "final maps identical: {} (searched sets identical: {})",
-        s.maps_identical, s.searched_identical
+        "final maps identical: {} (searched sets identical: {}); peak memory of the worst drone {}",
+        s.maps_identical,
+        s.searched_identical,
+        s.peak_rss_kib_max
+            .map_or("-".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
     );
     if let Some(spec) = &s.chaos.chaos {
         let c = &s.chaos;
@@ -358,6 +365,19 @@ mod tests {
         let s = summarize(2, r, 0.8, 1.0);
         assert!(!s.success);
         assert_eq!(s.alive_at_end, 2, "its report still counts");
+    }
+
+    #[test]
+    fn the_peak_memory_is_the_worst_drones() {
+        let mut r = vec![
+            report(0, Some(40), None, false),
+            report(1, Some(41), None, false),
+            report(2, Some(41), None, false),
+        ];
+        assert_eq!(summarize(3, r.clone(), 0.8, 1.0).peak_rss_kib_max, None);
+        r[0].peak_rss_kib = Some(22_000);
+        r[1].peak_rss_kib = Some(87_000);
+        assert_eq!(summarize(3, r, 0.8, 1.0).peak_rss_kib_max, Some(87_000));
     }
 
     #[test]

@@ -18,6 +18,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from .decode import MAX_MESSAGE_BYTES
+
 KEY_ALL = "swarm/v1/**"
 KEY_ALIVE = "swarm/v1/*/alive/**"
 
@@ -69,6 +71,9 @@ def config(endpoint: str, secure: Path | None = None) -> Any:
     c.insert_json5("listen/endpoints", json.dumps([]))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
+    # Reassemble no message larger than the protocol's largest plus zenoh's framing, as the drones do
+    # (zenoh's default is 1 GiB, held whole before the observer sees a byte of it).
+    c.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE_BYTES + (64 << 10)))
     if secure is not None:
         ca, cert, key = credential(secure)
         tls = {

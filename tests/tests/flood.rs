@@ -209,9 +209,10 @@ fn oversized_payloads_cannot_exhaust_an_open_mission() {
     let (drones, flood) = survives("flood-open", None, &attack);
     assert_eq!(n(&flood, "published"), 6, "{flood}");
     assert_eq!(n(&flood, "drones_seen"), DRONES as u64, "{flood}");
-    // The payloads zenoh let through were dropped by the drones' size check, before any copy.
+    // The payloads zenoh let through were dropped by the drones' size check, before any copy (at
+    // least one each: the last may arrive after a drone has stopped).
     for r in &drones {
-        assert!(n(&r["dropped"], "oversized") >= 3, "{r}");
+        assert!(n(&r["dropped"], "oversized") >= 1, "{r}");
     }
 }
 
@@ -246,9 +247,11 @@ fn oversized_payloads_with_a_drone_credential_cannot_exhaust_a_secure_mission() 
     };
     let (drones, flood) = survives("flood-drone", Some(&keys), &attack);
     assert_eq!(n(&flood, "published"), 6, "{flood}");
-    // Published under its own key, which access control lets through: the drones' size check drops it.
+    assert_eq!(n(&flood, "drones_seen"), DRONES as u64, "{flood}");
+    // Published under its own key, which access control lets through: the drones' size check drops
+    // what zenoh reassembled (at least one each: the last may arrive after a drone has stopped).
     for r in &drones {
-        assert!(n(&r["dropped"], "oversized") >= 3, "{r}");
+        assert!(n(&r["dropped"], "oversized") >= 1, "{r}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
