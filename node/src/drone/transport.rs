@@ -76,8 +76,9 @@ pub const ACCEPT_TIMEOUT_MS: u64 = 2000;
 /// well below the 1024 file descriptors many systems give a process by default.
 pub const ACCEPT_PENDING: usize = 512;
 
-/// How long this drone waits for a peer to answer its handshake, ms (zenoh's default: 10 s): a seed
-/// whose accept slots are full never answers, and the next attempt (each second) may find one free.
+/// How long this drone waits for a peer to answer its handshake, ms (zenoh's default: 10 s): the same
+/// budget as the accepting side's, so a dial a busy seed leaves unanswered is retried (each second)
+/// rather than waited on for the whole start barrier.
 pub const OPEN_TIMEOUT_MS: u64 = 2000;
 
 /// Sessions a drone keeps beyond one per drone of the mission: observers, and the sessions of
