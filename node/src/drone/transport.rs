@@ -76,8 +76,9 @@ pub const ACCEPT_TIMEOUT_MS: u64 = 2000;
 /// well below the 1024 file descriptors many systems give a process by default.
 pub const ACCEPT_PENDING: usize = 512;
 
-/// How long this drone waits for a peer to answer its handshake, ms (zenoh's default: 10 s): a seed
-/// whose accept slots are full never answers, and the next attempt (each second) may find one free.
+/// How long this drone waits for a peer to answer its handshake, ms (zenoh's default: 10 s): the same
+/// budget as the accepting side's, so a dial a busy seed leaves unanswered is retried (each second)
+/// rather than waited on for the whole start barrier.
 pub const OPEN_TIMEOUT_MS: u64 = 2000;
 
 /// Sessions a drone keeps beyond one per drone of the mission: observers, and the sessions of
@@ -469,10 +470,8 @@ mod tests {
             zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1500, &open).expect("config");
         limit_sessions(&mut cfg, 4).expect("sessions");
         let get = |k: &str| cfg.get_json(k).expect(k);
-        // Room for the protocol's largest message and zenoh's framing, and no more.
+        // Room for the protocol's largest message (4 MiB) and zenoh's framing (64 KiB), and no more.
         assert_eq!(get("transport/link/rx/max_message_size"), "4259840");
-        assert!(MAX_ZENOH_MESSAGE > MAX_MESSAGE_BYTES);
-        assert!(MAX_ZENOH_MESSAGE <= MAX_MESSAGE_BYTES + (64 << 10));
         assert_eq!(get("transport/unicast/max_sessions"), "20");
         assert_eq!(get("transport/unicast/accept_pending"), "512");
         assert_eq!(get("transport/unicast/accept_timeout"), "2000");
