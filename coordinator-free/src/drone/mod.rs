@@ -158,6 +158,14 @@ impl DroneCore {
         &self.members
     }
 
+    /// Whether `incarnation` is the incarnation of `id` whose liveliness token this drone holds: the one
+    /// a catching-up drone may take a whole map from (a snapshot from any other is no catch-up source).
+    pub fn vouched(&self, id: DroneId, incarnation: u64) -> bool {
+        self.members
+            .all()
+            .any(|(i, p)| i == id && p.incarnation == incarnation && p.confirmed && !p.gone)
+    }
+
     /// Found share of the merged map.
     pub fn found(&self) -> f64 {
         self.map.found(&self.grid)

@@ -599,3 +599,19 @@ fn a_token_under_an_id_outside_the_mission_makes_no_peer() {
     d.peer_alive(7, 7, 10).expect("an id of the mission");
     assert_eq!(d.live_peers(10), 1);
 }
+
+#[test]
+fn only_the_token_holders_incarnation_is_vouched_for() {
+    let mut d = swarm(1).remove(0);
+    // A message alone (a second process speaking first) is no token.
+    let mut e = env(Body::State(state(5, 5)));
+    e.header = h(1, 7);
+    d.handle(e, 10).expect("a first word");
+    assert!(!d.vouched(1, 7));
+    d.peer_alive(2, 9, 10).expect("token");
+    assert!(d.vouched(2, 9));
+    assert!(!d.vouched(2, 10), "another incarnation of a token holder");
+    assert!(!d.vouched(3, 9), "an id never heard of");
+    d.peer_gone(2, 9);
+    assert!(!d.vouched(2, 9), "a withdrawn token");
+}

@@ -40,7 +40,7 @@ impl Drone<'_> {
             let due = self.shell.next_due();
             tokio::select! {
                 _ = ticker.tick() => {
-                    replies += self.tick().await;
+                    replies += self.tick(events).await;
                     if let Some(why) = self.stop(&mut done) {
                         return (why, replies);
                     }
@@ -56,7 +56,7 @@ impl Drone<'_> {
     }
 
     /// One tick of the core: publish its messages; after a rejoin, catch up. Returns snapshot replies.
-    async fn tick(&mut self) -> u32 {
+    async fn tick(&mut self, events: &mut mpsc::Receiver<Event>) -> u32 {
         let t = self.core.tick(self.clock.ms());
         for m in &t.out {
             self.shell.publish(&self.transport, m).await;
@@ -69,7 +69,7 @@ impl Drone<'_> {
             // Hung past the lease: the peers presumed this drone dead. It has announced itself
             // again; it catches up from their snapshots before its next move.
             warn!("presumed dead by the peers (hung past the lease); rejoining");
-            replies = self.catch_up().await;
+            replies = self.catch_up(events).await;
         }
         debug!(round = self.core.round(), action = ?t.action, found = self.core.found(), "tick");
         replies

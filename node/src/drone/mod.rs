@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use coordinator_free::drone::{DroneConfig, DroneCore};
+use tokio::sync::mpsc;
 use tracing::{info, warn};
 
 pub use args::RunArgs;
@@ -105,7 +106,7 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         // It cannot know how many rounds the mission has played, so it must not bound peers' growth by
         // its own clock (coordinator-free's `growth`).
         drone.core.joined_under_way();
-        snapshot_replies += drone.catch_up().await;
+        snapshot_replies += drone.catch_up(&mut events).await;
     }
     let mission_start = Instant::now();
     let (stopped_by, replies) = drone.fly(&mut events, deadline).await;
@@ -207,11 +208,25 @@ fn start_watchdog(args: &RunArgs) {
 
 impl Drone<'_> {
     /// Queries every peer's snapshot and merges the replies; returns how many arrived.
-    async fn catch_up(&mut self) -> u32 {
+    ///
+    /// Only replies from the incarnations whose tokens this drone holds are merged: a joiner knows
+    /// nothing of the mission's age, so a whole map from anyone else (a second process with a stolen
+    /// credential answering first) would be taken as the truth. What it skips, the digests repair.
+    async fn catch_up(&mut self, events: &mut mpsc::Receiver<Event>) -> u32 {
         let replies = self.transport.snapshots(self.core.config().mission).await;
+        // Tokens and messages that arrived meanwhile first, so the live incarnations are known.
+        while let Ok(ev) = events.try_recv() {
+            self.event(ev).await;
+        }
         let now = self.clock.ms();
+        let fp = self.core.config().mission;
         for (key, bytes) in &replies {
-            self.shell.deliver(&mut self.core, key, bytes, now);
+            match swarm_proto::Envelope::decode(bytes, fp) {
+                Ok(env) if !self.core.vouched(env.header.sender, env.header.incarnation) => {
+                    warn!(key = %key, "snapshot reply from an incarnation without a token; skipped");
+                }
+                _ => self.shell.deliver(&mut self.core, key, bytes, now),
+            }
         }
         replies.len() as u32
     }
