@@ -98,6 +98,34 @@ impl TargetScorer {
     }
 }
 
+impl TargetScorer {
+    /// Like [`TargetScorer::best`], but scoring each candidate by `mass[i]` (a cell's remaining
+    /// probability under imperfect detection) and skipping the cell at `pos` itself.
+    pub fn best_remaining(
+        &self,
+        grid: &Grid,
+        mass: &[f32],
+        candidates: &[u32],
+        pos: Cell,
+        taken: &[Cell],
+    ) -> Option<Cell> {
+        let mut best: Option<(f32, u32)> = None;
+        for &i in candidates {
+            let c = grid.cell(i as usize);
+            let d = c.chebyshev(pos) as usize;
+            let m = mass.get(i as usize).copied().unwrap_or(0.0);
+            if d == 0 || m <= 0.0 {
+                continue;
+            }
+            let s = self.score(m, d);
+            if best.is_none_or(|(bs, _)| s > bs) && !taken.contains(&c) {
+                best = Some((s, i));
+            }
+        }
+        best.map(|(_, i)| grid.cell(i as usize))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

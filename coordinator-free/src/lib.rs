@@ -7,6 +7,7 @@
 pub mod action;
 pub mod battery;
 pub mod claims;
+pub mod detection;
 pub mod drone;
 pub mod grid;
 pub mod guidance;

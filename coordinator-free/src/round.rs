@@ -10,6 +10,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::action::{Action, step, valid_mask};
 use crate::battery::{Battery, BatteryConfig, Decision};
+use crate::detection::Detection;
 use crate::grid::{Cell, Grid};
 use crate::guidance::TargetScorer;
 use crate::merged_map::MergedMap;
@@ -29,6 +30,16 @@ pub fn cell_value(weight: f32, visits: u32) -> f32 {
 /// does in the simulator, before any landing on it; a cell known searched only from a digest counts
 /// one visit until its counters arrive.
 pub fn map_values(grid: &Grid, map: &MergedMap, spawn: Cell) -> Vec<f32> {
+    map_values_with(Detection::CERTAIN, grid, map, spawn)
+}
+
+/// [`map_values`] under a detection model: the passes over a cell are its merged visits.
+pub fn map_values_with(
+    detection: Detection,
+    grid: &Grid,
+    map: &MergedMap,
+    spawn: Cell,
+) -> Vec<f32> {
     let home = grid.contains(spawn).then(|| grid.index(spawn));
     let landings = map.landings();
     grid.weights()
@@ -39,7 +50,7 @@ pub fn map_values(grid: &Grid, map: &MergedMap, spawn: Cell) -> Vec<f32> {
                 return w;
             }
             let visits = landings[i] + u32::from(home == Some(i));
-            cell_value(w, visits.max(1))
+            detection.cell_value(w, visits.max(1))
         })
         .collect()
 }
@@ -48,6 +59,21 @@ pub fn map_values(grid: &Grid, map: &MergedMap, spawn: Cell) -> Vec<f32> {
 pub fn claim_candidates(grid: &Grid, is_searched: impl Fn(usize) -> bool) -> Vec<u32> {
     (0..grid.len() as u32)
         .filter(|&i| grid.weights()[i as usize] > 0.0 && !is_searched(i as usize))
+        .collect()
+}
+
+/// [`claim_candidates`] under a detection model: below P = 1 every cell of positive weight, searched
+/// or not (see [`Detection::claimable`]).
+pub fn claim_candidates_with(
+    detection: Detection,
+    grid: &Grid,
+    is_searched: impl Fn(usize) -> bool,
+) -> Vec<u32> {
+    if detection.is_certain() {
+        return claim_candidates(grid, is_searched);
+    }
+    (0..grid.len() as u32)
+        .filter(|&i| detection.claimable(grid.weights()[i as usize], 1))
         .collect()
 }
 
@@ -76,6 +102,34 @@ pub fn claim_targets(
     for c in claimants {
         let pick = match c {
             Claimant::At(pos) => scorer.best(grid, candidates, pos, &taken),
+            Claimant::Announced(t) => t,
+            Claimant::Out => None,
+        };
+        taken.extend(pick);
+        targets.push(pick);
+    }
+}
+
+/// [`claim_targets`] under a detection model. Below P = 1 candidates are scored by `values` (the
+/// cells' remaining probability, [`map_values_with`]) and a drone never claims the cell it stands on:
+/// a pass needs a landing, so that cell's next pass is a move away and back.
+pub fn claim_targets_with(
+    detection: Detection,
+    scorer: &TargetScorer,
+    grid: &Grid,
+    values: &[f32],
+    candidates: &[u32],
+    claimants: impl IntoIterator<Item = Claimant>,
+    targets: &mut Vec<Option<Cell>>,
+) {
+    if detection.is_certain() {
+        return claim_targets(scorer, grid, candidates, claimants, targets);
+    }
+    targets.clear();
+    let mut taken: Vec<Cell> = Vec::new();
+    for c in claimants {
+        let pick = match c {
+            Claimant::At(pos) => scorer.best_remaining(grid, values, candidates, pos, &taken),
             Claimant::Announced(t) => t,
             Claimant::Out => None,
         };
@@ -173,6 +227,43 @@ mod tests {
         let held = Claimant::Announced(Some(Cell::new(3, 0)));
         claim_targets(&scorer, &g, &cands, [held, at], &mut t);
         assert_eq!(t, vec![Some(Cell::new(3, 0)), None]);
+    }
+
+    #[test]
+    fn imperfect_detection_values_and_claims_read_remaining_probability() {
+        let g = Grid::new(3, 1, vec![4.0, 0.0, 2.0]).expect("grid");
+        let mut m = MergedMap::new(3);
+        m.land(1, 0);
+        m.land(2, 0);
+        let half = Detection::new(0.5).expect("pod");
+        let spawn = Cell::new(1, 0);
+        let values = map_values_with(half, &g, &m, spawn);
+        assert_eq!(values, vec![1.0, 0.0, 2.0]);
+        let certain = map_values_with(Detection::CERTAIN, &g, &m, spawn);
+        assert_eq!(certain, map_values(&g, &m, spawn));
+        let scorer = TargetScorer::new(&g);
+        let at = |x| Claimant::At(Cell::new(x, 0));
+        let mut t = Vec::new();
+        // Below P = 1 the searched cell is a candidate again, scored by what is left of it; nobody
+        // claims the cell it stands on.
+        let cands = claim_candidates_with(half, &g, |i| m.is_searched(i));
+        assert_eq!(cands, vec![0, 2]);
+        let order = [at(1), at(1), at(0)];
+        claim_targets_with(half, &scorer, &g, &values, &cands, order, &mut t);
+        assert_eq!(t, vec![Some(Cell::new(2, 0)), Some(Cell::new(0, 0)), None]);
+        // At P = 1 it is today's rule: the searched cell is never claimed again.
+        let cands = claim_candidates_with(Detection::CERTAIN, &g, |i| m.is_searched(i));
+        assert_eq!(cands, vec![2]);
+        claim_targets_with(
+            Detection::CERTAIN,
+            &scorer,
+            &g,
+            &certain,
+            &cands,
+            order,
+            &mut t,
+        );
+        assert_eq!(t, vec![Some(Cell::new(2, 0)), None, None]);
     }
 
     #[test]
