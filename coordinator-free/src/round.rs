@@ -248,9 +248,9 @@ mod tests {
         // claims the cell it stands on.
         let cands = claim_candidates_with(half, &g, |i| m.is_searched(i));
         assert_eq!(cands, vec![0, 2]);
-        let order = [at(1), at(1), at(0)];
+        let order = [at(1), at(0), at(1)];
         claim_targets_with(half, &scorer, &g, &values, &cands, order, &mut t);
-        assert_eq!(t, vec![Some(Cell::new(2, 0)), Some(Cell::new(0, 0)), None]);
+        assert_eq!(t, vec![Some(Cell::new(2, 0)), None, Some(Cell::new(0, 0))]);
         // At P = 1 it is today's rule: the searched cell is never claimed again.
         let cands = claim_candidates_with(Detection::CERTAIN, &g, |i| m.is_searched(i));
         assert_eq!(cands, vec![2]);

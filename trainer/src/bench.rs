@@ -4,6 +4,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use coordinator_free::action::valid_mask;
+use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{CLAIM_EXPONENT, TargetScorer};
 use coordinator_free::observation::observe;
@@ -73,13 +74,14 @@ impl std::fmt::Display for BenchReport {
 }
 
 /// Runs every measurement on `grid` (single-threaded).
-pub fn run(grid: &Grid, episodes: u64, decisions: u64) -> BenchReport {
+/// Training runs under `detection` (1: the original model).
+pub fn run(grid: &Grid, episodes: u64, decisions: u64, detection: Detection) -> BenchReport {
     let maps = [TrainingMap::new(
         "bench".into(),
         grid.clone(),
         poi::DEFAULT_COUNT,
     )];
-    let (table, throughput) = training_throughput(&maps, episodes);
+    let (table, throughput) = training_throughput(&maps, episodes, detection);
     let (loaded, bytes, table_load_ms) = reload(&table, episodes);
     let mut rng = SimRng::seed_from_u64(99);
     let scene = Scene::new(grid, &mut rng);
@@ -97,9 +99,14 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64) -> BenchReport {
 }
 
 /// Trains a seed-mode table for `episodes` and returns it with (moves/s, episodes/s).
-fn training_throughput(maps: &[TrainingMap], episodes: u64) -> (QTable, (f64, f64)) {
+fn training_throughput(
+    maps: &[TrainingMap],
+    episodes: u64,
+    detection: Detection,
+) -> (QTable, (f64, f64)) {
     let cfg = TrainConfig {
         episodes: episodes.max(1),
+        detection,
         ..TrainConfig::default()
     };
     let mut table = QTable::new();

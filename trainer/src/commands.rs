@@ -146,12 +146,19 @@ fn training_meta(cfg: &TrainConfig, heatmaps: Vec<String>) -> QTableMeta {
             guidance: cfg.rules.guidance.to_string(),
             spawn: cfg.spawn.to_string(),
             writer: format!("swarm-train {}", env!("CARGO_PKG_VERSION")),
-            notes: serde_json::json!({
-                "pois": cfg.pois,
-                "cap_moves": cfg.cap_moves,
-                "rules": cfg.rules.to_string(),
-                "shaping": cfg.shaping,
-            }),
+            notes: {
+                let mut notes = serde_json::json!({
+                    "pois": cfg.pois,
+                    "cap_moves": cfg.cap_moves,
+                    "rules": cfg.rules.to_string(),
+                    "shaping": cfg.shaping,
+                });
+                // Recorded only below 1, so a P = 1 table's header stays what it always was.
+                if !cfg.detection.is_certain() {
+                    notes["pod"] = serde_json::json!(cfg.detection.pod());
+                }
+                notes
+            },
         },
     }
 }
@@ -368,7 +375,12 @@ pub fn eval(
         let tick = || ticker.bar.inc(ticker.step);
         let results =
             eval::run_episodes(grid, &pois, name, table, cfg, &tick).map_err(anyhow::Error::msg)?;
-        let (median, low, high) = eval::found_bands(&results);
+        // Below P = 1 the figure shows POS, which goes on past the target until the survivor is found.
+        let (median, low, high) = if cfg.detection.is_certain() {
+            eval::found_bands(&results)
+        } else {
+            eval::pos_bands(&results)
+        };
         curves.push(FoundCurve {
             label: name.to_string(),
             median,
@@ -454,6 +466,43 @@ pub fn markdown_table(summaries: &[EvalSummary]) -> String {
             e.revisits_mean,
             e.overlap_mean,
             e.battery_deaths
+        ));
+    }
+    s
+}
+
+/// A Markdown table of the search-theory metrics (docs/model.md "Detection"): rounds to the POS target
+/// and time to find the simulated survivor, each also over `sweep-split`'s median when it ran.
+pub fn pos_table(summaries: &[EvalSummary]) -> String {
+    let mut s = String::from(
+        "| planner | POD | POS target | rounds to POS (median) | mean | p90 | sweep-split / this | time to find (median) | mean | p90 | found | sweep-split / this |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    let split = summaries.iter().find(|e| e.planner == "sweep-split");
+    let speedup = |theirs: Option<f64>, ours: Option<f64>| {
+        theirs
+            .zip(ours)
+            .map(|(t, o)| if o > 0.0 { t / o } else { f64::INFINITY })
+    };
+    for e in summaries {
+        let r = e.rounds_to_pos.as_ref();
+        let f = &e.time_to_find;
+        let split_pos = split.and_then(|x| x.rounds_to_pos.as_ref().map(|r| r.median));
+        let split_find = split.and_then(|x| x.time_to_find.median);
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0}% | {} |\n",
+            e.planner,
+            e.pod,
+            e.target,
+            opt(r.map(|r| r.median), 1),
+            opt(r.map(|r| r.mean), 1),
+            opt(r.map(|r| r.p90), 0),
+            opt(speedup(split_pos, r.map(|r| r.median)), 2),
+            opt(f.median, 1),
+            opt(f.mean, 1),
+            opt(f.p90, 0),
+            f.found_rate * 100.0,
+            opt(speedup(split_find, f.median), 2),
         ));
     }
     s
@@ -594,9 +643,8 @@ pub struct Suite<'a> {
 /// Every planner on every map of a folder: prints and writes a Markdown table, one PNG per map and JSON.
 pub fn suite(suite: &Suite<'_>, out: &Path, show_progress: bool) -> Result<Vec<SuiteRow>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let names: Vec<&str> = planner::NAMES
-        .iter()
-        .copied()
+    let names: Vec<&str> = planner::all_names(suite.base.detection)
+        .into_iter()
         .filter(|&n| n != "learned" || suite.policy.is_some())
         .collect();
     // Work is counted in cell-episodes, so a 128x128 map weighs 18x a 30x30 one and the ETA holds.
@@ -645,7 +693,22 @@ pub fn suite(suite: &Suite<'_>, out: &Path, show_progress: bool) -> Result<Vec<S
         rows.extend(suite_rows(&stem, summaries));
     }
     bar.finish_and_clear();
-    let md = suite_table(&rows);
+    let mut md = suite_table(&rows);
+    if !suite.base.detection.is_certain() {
+        for map in suite.maps.iter().map(|(name, _)| name) {
+            let stem = Path::new(map)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| map.clone());
+            let of_map: Vec<EvalSummary> = rows
+                .iter()
+                .filter(|r| r.map == stem)
+                .map(|r| r.summary.clone())
+                .collect();
+            md.push_str(&format!("\n{stem}, POD {}:\n\n", suite.base.detection));
+            md.push_str(&pos_table(&of_map));
+        }
+    }
     print!("{md}");
     let (md_path, json_path) = (out.join("suite.md"), out.join("suite.json"));
     write_atomic(&md_path, md.as_bytes())?;

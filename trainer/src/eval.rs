@@ -2,6 +2,7 @@
 
 use coordinator_free::action::Action;
 use coordinator_free::battery::BatteryConfig;
+use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::Guidance;
 use coordinator_free::poi;
@@ -12,6 +13,7 @@ use serde::Serialize;
 use crate::SimRng;
 use crate::bounds;
 use crate::planner::Planner;
+use crate::survivor::Survivor;
 use crate::world::{RoundDriver, Rules, Spawn, World};
 use coordinator_free::policy::Policy;
 
@@ -24,7 +26,7 @@ pub struct EvalConfig {
     pub episodes: u32,
     /// Base seed: episode `e` of every planner starts from the same spawn.
     pub seed: u64,
-    /// Found share that ends an episode as a success (0.8).
+    /// Found share (under imperfect detection: POS) that counts as a success (0.8).
     pub target: f64,
     /// Round cap; `None` = W*H rounds (the thesis text's step limit).
     pub cap_rounds: Option<u32>,
@@ -36,6 +38,8 @@ pub struct EvalConfig {
     pub battery: Option<BatteryConfig>,
     /// docs/model.md's rules or the thesis code's.
     pub rules: Rules,
+    /// The probability that one pass detects a survivor (1: the original model).
+    pub detection: Detection,
 }
 
 impl Default for EvalConfig {
@@ -50,6 +54,7 @@ impl Default for EvalConfig {
             pois: poi::DEFAULT_COUNT,
             battery: None,
             rules: Rules::default(),
+            detection: Detection::CERTAIN,
         }
     }
 }
@@ -82,6 +87,32 @@ pub struct EpisodeResult {
     pub paths: Option<Vec<Vec<Cell>>>,
     /// Learned planner: decisions on unseen observations and all decisions in this episode.
     pub lookups: Option<(u64, u64)>,
+    /// The round after which the simulated survivor was detected (0 = at the spawn), if within the cap.
+    pub time_to_find: Option<u32>,
+    /// POS after each round (index 0 = at spawn) until the episode ended: the found curve, continued
+    /// past the target while the survivor is still missing.
+    pub pos_curve: Vec<f32>,
+}
+
+/// What an episode's metrics say at the moment it reached the target (or the cap).
+struct AtTarget {
+    found: f64,
+    revisits: u64,
+    overlap: u64,
+    battery_deaths: u32,
+    lookups: Option<(u64, u64)>,
+}
+
+impl AtTarget {
+    fn of(world: &World, planner: &dyn Planner) -> Self {
+        AtTarget {
+            found: world.found(),
+            revisits: world.revisits(),
+            overlap: world.overlap(),
+            battery_deaths: world.battery_deaths,
+            lookups: planner.lookup_counts(),
+        }
+    }
 }
 
 /// Seeds of episode `e`: the spawn generator (shared by all planners) and the planner's own generator.
@@ -117,6 +148,9 @@ impl RoundDriver for PlannerDriver<'_, '_> {
 }
 
 /// Runs episode `e` of `planner` on `grid`.
+///
+/// The episode's metrics are those at the round it reached the target (or at the cap). It then goes on,
+/// still within the cap, only while the simulated survivor is not yet found, to measure the time to find.
 pub fn run_episode(
     grid: &Grid,
     pois: &[Cell],
@@ -127,7 +161,10 @@ pub fn run_episode(
 ) -> EpisodeResult {
     let (mut spawn_rng, mut rng) = episode_rngs(cfg.seed, e);
     let spawns = cfg.spawn.cells(grid, cfg.agents, &mut spawn_rng);
-    let mut world = World::new(grid, &spawns, pois, cfg.battery, cfg.rules);
+    let mut world =
+        World::with_detection(grid, &spawns, pois, cfg.battery, cfg.rules, cfg.detection);
+    let mut survivor = Survivor::draw(grid, cfg.detection, cfg.seed, e);
+    survivor.observe(&world);
     planner.reset(&world, &mut rng);
     let counts_before = planner.lookup_counts();
     let cap = cfg.cap_on(grid);
@@ -135,6 +172,7 @@ pub fn run_episode(
     let mut paths: Option<Vec<Vec<Cell>>> =
         record_paths.then(|| spawns.iter().map(|&s| vec![s]).collect());
     let mut reached = (world.found() >= cfg.target).then_some(0);
+    let mut at_target = reached.map(|_| AtTarget::of(&world, planner));
     // Under the drone's rules every drone breaks ties with its own generator, as a swarm-node does;
     // the thesis's rule sets keep the one episode generator their figures were measured with.
     let mut own: Vec<SimRng> = match cfg.rules.guidance {
@@ -148,8 +186,14 @@ pub fn run_episode(
         shared: &mut rng,
         own: &mut own,
     };
-    while reached.is_none() && world.round < cap {
+    let mut pos_curve = curve.clone();
+    while (reached.is_none() || !survivor.is_found()) && world.round < cap {
         world.play_round(&mut driver);
+        survivor.observe(&world);
+        pos_curve.push(world.found() as f32);
+        if reached.is_some() {
+            continue;
+        }
         curve.push(world.found() as f32);
         if let Some(p) = paths.as_mut() {
             for (path, d) in p.iter_mut().zip(&world.drones) {
@@ -160,22 +204,25 @@ pub fn run_episode(
         }
         if world.found() >= cfg.target {
             reached = Some(world.round);
+            at_target = Some(AtTarget::of(&world, &*driver.planner));
         }
     }
-    let planner = driver.planner;
+    let end = at_target.unwrap_or_else(|| AtTarget::of(&world, &*driver.planner));
     EpisodeResult {
         rounds_to_target: reached,
         found_curve: curve,
-        found_at_end: world.found(),
-        revisits: world.revisits(),
-        overlap: world.overlap(),
-        battery_deaths: world.battery_deaths,
+        found_at_end: end.found,
+        revisits: end.revisits,
+        overlap: end.overlap,
+        battery_deaths: end.battery_deaths,
         reach_bound: bounds::reach_rounds(grid, cfg.target, &spawns),
         paths,
-        lookups: planner
-            .lookup_counts()
+        lookups: end
+            .lookups
             .zip(counts_before)
             .map(|((u, d), (u0, d0))| (u - u0, d - d0)),
+        time_to_find: survivor.found_at,
+        pos_curve,
     }
 }
 
@@ -272,6 +319,63 @@ impl RoundStats {
     }
 }
 
+/// Median, mean and 90th percentile of rounds until the cumulative POS reached the target, over the
+/// episodes that reached it (at P = 1 the same numbers as `rounds_to_target`).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PosStats {
+    /// Median.
+    pub median: f64,
+    /// Mean.
+    pub mean: f64,
+    /// 90th percentile (nearest rank).
+    pub p90: f64,
+}
+
+/// Rounds until the simulated survivor was detected, over the episodes that found them within the cap.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FindStats {
+    /// Median (null when no episode found the survivor).
+    pub median: Option<f64>,
+    /// Mean.
+    pub mean: Option<f64>,
+    /// 90th percentile (nearest rank).
+    pub p90: Option<f64>,
+    /// Share of episodes that found the survivor within the cap.
+    pub found_rate: f64,
+}
+
+impl FindStats {
+    /// Statistics of the episodes' times to find.
+    pub fn of(results: &[EpisodeResult]) -> Self {
+        let times: Vec<f64> = results
+            .iter()
+            .filter_map(|r| r.time_to_find.map(f64::from))
+            .collect();
+        FindStats {
+            median: median(&times),
+            mean: (!times.is_empty()).then(|| times.iter().sum::<f64>() / times.len() as f64),
+            p90: percentile(&times, 90.0),
+            found_rate: times.len() as f64 / results.len().max(1) as f64,
+        }
+    }
+}
+
+/// Mean POS by round across episodes; an episode that ended holds its last value.
+pub fn pos_curve(results: &[EpisodeResult]) -> Vec<f64> {
+    let len = results.iter().map(|r| r.pos_curve.len()).max().unwrap_or(0);
+    let n = results.len().max(1) as f64;
+    (0..len)
+        .map(|t| {
+            let sum: f64 = results
+                .iter()
+                .filter_map(|r| r.pos_curve.get(t).or(r.pos_curve.last()))
+                .map(|&v| v as f64)
+                .sum();
+            sum / n
+        })
+        .collect()
+}
+
 /// The JSON summary of one planner's evaluation (the fields `swarm-train eval --json` writes).
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalSummary {
@@ -319,6 +423,14 @@ pub struct EvalSummary {
     pub rules: String,
     /// Learned planner only: share of decisions on observations never seen in training.
     pub unseen_observations: Option<f64>,
+    /// The probability of detection per pass (1: the original model).
+    pub pod: f32,
+    /// Rounds until the cumulative POS reached `target` (null if no episode reached it).
+    pub rounds_to_pos: Option<PosStats>,
+    /// Rounds until the simulated survivor was detected.
+    pub time_to_find: FindStats,
+    /// Mean cumulative POS by round (index 0 = at spawn).
+    pub pos_curve: Vec<f64>,
 }
 
 /// Summarises episode results.
@@ -343,6 +455,11 @@ pub fn summarize(
             .as_ref()
             .and_then(|s| (bound > 0.0).then(|| s.median / bound))
     };
+    let rounds_to_pos = stats.as_ref().map(|s| PosStats {
+        median: s.median,
+        mean: s.mean,
+        p90: s.p90,
+    });
     EvalSummary {
         planner: planner.into(),
         unseen_observations: {
@@ -371,6 +488,10 @@ pub fn summarize(
         overlap_mean: results.iter().map(|r| r.overlap as f64).sum::<f64>() / n,
         battery_deaths: results.iter().map(|r| r.battery_deaths as u64).sum(),
         rules: cfg.rules.to_string(),
+        pod: cfg.detection.pod(),
+        rounds_to_pos,
+        time_to_find: FindStats::of(results),
+        pos_curve: pos_curve(results),
         battery: cfg.battery.map(|b| {
             format!(
                 "capacity {} moves, recharge {} rounds, rule {}",
@@ -384,11 +505,20 @@ pub fn summarize(
 ///
 /// Episodes that stopped early hold their last value, which is what a finished search has found.
 pub fn found_bands(results: &[EpisodeResult]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let len = results
-        .iter()
-        .map(|r| r.found_curve.len())
-        .max()
-        .unwrap_or(0);
+    bands(results, |r| &r.found_curve)
+}
+
+/// [`found_bands`] of the POS curves, which go on past the target while the survivor is missing.
+pub fn pos_bands(results: &[EpisodeResult]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    bands(results, |r| &r.pos_curve)
+}
+
+/// Per-round median and 10th/90th percentiles of one curve of every episode.
+fn bands(
+    results: &[EpisodeResult],
+    curve_of: impl Fn(&EpisodeResult) -> &Vec<f32>,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let len = results.iter().map(|r| curve_of(r).len()).max().unwrap_or(0);
     let (mut med, mut low, mut high) = (
         Vec::with_capacity(len),
         Vec::with_capacity(len),
@@ -398,10 +528,8 @@ pub fn found_bands(results: &[EpisodeResult]) -> (Vec<f64>, Vec<f64>, Vec<f64>) 
     for t in 0..len {
         column.clear();
         column.extend(results.iter().filter_map(|r| {
-            r.found_curve
-                .get(t)
-                .or(r.found_curve.last())
-                .map(|&v| v as f64)
+            let c = curve_of(r);
+            c.get(t).or(c.last()).map(|&v| v as f64)
         }));
         med.push(median(&column).unwrap_or(0.0));
         low.push(percentile(&column, 10.0).unwrap_or(0.0));
@@ -459,6 +587,73 @@ mod tests {
                 .unwrap()[0][0]
         };
         assert_eq!(spawn_of("greedy"), spawn_of("random"));
+    }
+
+    #[test]
+    fn below_certain_detection_episodes_search_past_coverage_until_the_pos_target() {
+        let g = map();
+        let cfg = EvalConfig {
+            episodes: 4,
+            target: 0.9,
+            cap_rounds: Some(2000),
+            detection: Detection::new(0.4).unwrap(),
+            ..EvalConfig::default()
+        };
+        let pois = poi::place(&g, g.weights(), cfg.pois);
+        for name in ["claim-greedy", "sweep-split", "sweep-spaced"] {
+            let mut p = planner::by_name(name, None).unwrap();
+            let r = run_episode(&g, &pois, p.as_mut(), &cfg, 1, false);
+            let again = run_episode(&g, &pois, p.as_mut(), &cfg, 1, false);
+            assert_eq!(r.pos_curve, again.pos_curve, "{name} replays");
+            // 400 cells, 4 drones: one pass over everything takes 100 rounds and leaves POS at 0.4.
+            let t = r.rounds_to_target.expect(name);
+            assert!(t > 100, "{name} reached POS 0.9 in {t} rounds");
+            assert!(r.pos_curve.windows(2).all(|w| w[1] >= w[0]), "{name}");
+            assert!(r.found_at_end >= 0.9 && r.found_at_end < 1.0, "{name}");
+        }
+    }
+
+    #[test]
+    fn at_certain_detection_the_survivor_is_found_by_the_time_all_is_found() {
+        let g = map();
+        let cfg = EvalConfig {
+            episodes: 6,
+            target: 1.0,
+            ..EvalConfig::default()
+        };
+        let pois = poi::place(&g, g.weights(), cfg.pois);
+        let results = run_episodes(&g, &pois, "claim-greedy", None, &cfg, &|| {}).unwrap();
+        for r in &results {
+            let (found, all) = (r.time_to_find.unwrap(), r.rounds_to_target.unwrap());
+            assert!(found <= all, "found at {found}, all weight at {all}");
+            assert_eq!(r.pos_curve, r.found_curve, "nothing runs past the target");
+        }
+        let s = summarize("claim-greedy", "m", &g, &cfg, &results);
+        assert_eq!(s.time_to_find.found_rate, 1.0);
+        assert_eq!(
+            s.rounds_to_pos.unwrap().median,
+            s.rounds_to_target.unwrap().median
+        );
+    }
+
+    #[test]
+    fn the_spaced_sweep_beats_the_plain_one_on_pos() {
+        let g = crate::generate::generate(crate::generate::MapKind::Peaks, 32, 5).unwrap();
+        let cfg = EvalConfig {
+            episodes: 6,
+            detection: Detection::new(0.5).unwrap(),
+            ..EvalConfig::default()
+        };
+        let pois = poi::place(&g, g.weights(), cfg.pois);
+        let median = |name| {
+            let results = run_episodes(&g, &pois, name, None, &cfg, &|| {}).unwrap();
+            summarize(name, "m", &g, &cfg, &results)
+                .rounds_to_pos
+                .unwrap()
+                .median
+        };
+        let (spaced, split) = (median("sweep-spaced"), median("sweep-split"));
+        assert!(spaced < split, "spaced {spaced} vs split {split}");
     }
 
     proptest::proptest! {

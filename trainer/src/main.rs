@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
+use coordinator_free::detection::Detection;
 use coordinator_free::grid::Grid;
 use coordinator_free::heatmap::{GridSpec, HeatmapError, Resample};
 use coordinator_free::observation::Encoding;
@@ -84,6 +85,15 @@ struct SuiteArgs {
     /// Output folder.
     #[arg(long, default_value = "out/suite")]
     out: PathBuf,
+    /// Probability that one pass detects a survivor, in (0, 1] (docs/model.md "Detection").
+    #[arg(long, default_value = "1")]
+    pod: Detection,
+    /// Found share (POS under --pod) that counts as success, in (0, 1].
+    #[arg(long, default_value_t = 0.8, value_parser = share)]
+    target: f64,
+    /// Round cap (default W*H rounds).
+    #[arg(long, value_name = "N", value_parser = at_least_one::<u32>)]
+    cap_rounds: Option<u32>,
     #[command(flatten)]
     map: MapArgs,
     /// No progress output.
@@ -202,6 +212,10 @@ struct TrainArgs {
     /// thesis's reward) under model and thesis-code; or the preset's].
     #[arg(long, value_parser = non_negative)]
     shaping: Option<f32>,
+    /// Probability that one pass detects a survivor, in (0, 1]: below 1 a searched cell keeps its
+    /// remaining probability as its value and reward (docs/model.md "Detection").
+    #[arg(long, default_value = "1")]
+    pod: Detection,
     /// Output Q-table.
     #[arg(long, default_value = "policy.qtable")]
     out: PathBuf,
@@ -237,6 +251,7 @@ impl TrainArgs {
         cfg.episodes = self.episodes.unwrap_or(cfg.episodes);
         cfg.encoding = self.encoding.unwrap_or(cfg.encoding);
         cfg.shaping = self.shaping.unwrap_or(cfg.shaping);
+        cfg.detection = self.pod;
         cfg
     }
 }
@@ -253,7 +268,8 @@ struct EvalArgs {
     map: MapArgs,
     #[command(flatten)]
     episode: EpisodeArgs,
-    /// Planner: learned, sweep, sweep-split, greedy, claim-greedy, random, or all.
+    /// Planner: learned, sweep, sweep-split, greedy, claim-greedy, random, sweep-spaced, or all (which
+    /// adds sweep-spaced only below --pod 1).
     #[arg(long, default_value = "learned")]
     planner: String,
     /// Write the summary JSON here (an array with --planner all).
@@ -305,6 +321,10 @@ struct EpisodeArgs {
     /// policy was trained under.
     #[arg(long)]
     rules: Option<Rules>,
+    /// Probability that one pass over the survivor's cell detects them, in (0, 1]; 1 is the original
+    /// model, where the target and rounds to target count found weight (docs/model.md "Detection").
+    #[arg(long, default_value = "1")]
+    pod: Detection,
 }
 
 impl EpisodeArgs {
@@ -323,6 +343,7 @@ impl EpisodeArgs {
                 rule: self.return_rule,
             }),
             rules: self.rules.unwrap_or_default(),
+            detection: self.pod,
         }
     }
 }
@@ -358,6 +379,9 @@ struct BenchArgs {
     /// Decisions to time.
     #[arg(long, default_value_t = 2_000_000, value_parser = at_least_one::<u64>)]
     decisions: u64,
+    /// Probability of detection the timed training runs under, in (0, 1].
+    #[arg(long, default_value = "1")]
+    pod: Detection,
 }
 
 /// A whole number of at least 1 (drones, episodes, caps, batteries).
@@ -474,7 +498,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Suite(a) => run_suite(a)?,
         Command::Bench(a) => {
             let grid = bundled::heatmap(&GridSpec::default())?;
-            let report = bench::run(&grid, a.episodes, a.decisions);
+            let report = bench::run(&grid, a.episodes, a.decisions, a.pod);
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -531,7 +555,7 @@ fn run_eval(a: EvalArgs) -> Result<()> {
     let mut cfg = a.episode.config();
     let (name, grid) = load_map(a.heatmap.as_deref(), &a.map)?;
     check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
-    let names = planner_names(&a.planner)?;
+    let names = planner_names(&a.planner, cfg.detection)?;
     let policy = if names.contains(&"learned") || a.policy.is_some() {
         let (table, meta) = load_policy(a.policy.as_deref())?;
         if a.episode.rules.is_none() {
@@ -559,6 +583,9 @@ fn run_eval(a: EvalArgs) -> Result<()> {
     let summaries = commands::eval(&run, a.plot.as_deref(), &commands::Ticker::episodes(&bar))?;
     bar.finish_and_clear();
     print!("{}", commands::markdown_table(&summaries));
+    if !cfg.detection.is_certain() {
+        print!("\n{}", commands::pos_table(&summaries));
+    }
     if let Some(path) = &a.json {
         if a.planner == "all" {
             commands::write_json(path, &summaries)?;
@@ -646,6 +673,9 @@ fn run_suite(a: SuiteArgs) -> Result<()> {
         episodes: a.episodes,
         seed: a.seed,
         rules: commands::policy_rules(&meta),
+        detection: a.pod,
+        target: a.target,
+        cap_rounds: a.cap_rounds,
         ..Default::default()
     };
     let agents = match a.agents {
@@ -669,15 +699,16 @@ fn file_name(p: &Path) -> String {
         .unwrap_or_else(|| p.display().to_string())
 }
 
-fn planner_names(arg: &str) -> Result<Vec<&'static str>> {
+fn planner_names(arg: &str, detection: Detection) -> Result<Vec<&'static str>> {
     if arg == "all" {
-        return Ok(trainer::planner::NAMES.to_vec());
+        return Ok(trainer::planner::all_names(detection));
     }
-    match trainer::planner::NAMES.iter().find(|&&n| n == arg) {
-        Some(&n) => Ok(vec![n]),
+    match trainer::planner::known_name(arg) {
+        Some(n) => Ok(vec![n]),
         None => Err(UsageError(format!(
-            "unknown planner {arg:?}: use one of {} or all",
-            trainer::planner::NAMES.join(", ")
+            "unknown planner {arg:?}: use one of {}, {} or all",
+            trainer::planner::NAMES.join(", "),
+            trainer::planner::SPACED
         ))
         .into()),
     }

@@ -1,6 +1,7 @@
 //! Tabular Q-learning of the shared policy (docs/model.md "Policy and training").
 
 use coordinator_free::action::{Action, NUM_ACTIONS};
+use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 #[cfg(test)]
 use coordinator_free::observation::observe;
@@ -41,6 +42,8 @@ pub struct TrainConfig {
     /// Reward shaping: this much per step that brings a drone closer to its guidance point (0 = the
     /// thesis's reward). Potential-based, so it speeds learning without changing what is optimal.
     pub shaping: f32,
+    /// The probability that one pass detects a survivor (1: the original model).
+    pub detection: Detection,
 }
 
 impl Default for TrainConfig {
@@ -58,6 +61,7 @@ impl Default for TrainConfig {
             rules: Rules::default(),
             encoding: Encoding::Seed,
             shaping: 0.0,
+            detection: Detection::CERTAIN,
         }
     }
 }
@@ -230,7 +234,8 @@ pub fn train(
         learner.stats = EpisodeStats::default();
         let grid = &map.grid;
         let spawns = cfg.spawn.cells(grid, n, &mut learner.rng);
-        let mut world = World::new(grid, &spawns, &map.pois, None, cfg.rules);
+        let mut world =
+            World::with_detection(grid, &spawns, &map.pois, None, cfg.rules, cfg.detection);
         let cap_rounds = cfg
             .cap_moves
             .unwrap_or(grid.len() as u64)

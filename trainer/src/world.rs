@@ -2,6 +2,7 @@
 
 use coordinator_free::action::{Action, step, valid_mask};
 use coordinator_free::battery::{Battery, BatteryConfig};
+use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{CLAIM_EXPONENT, Guidance, TargetScorer};
 use coordinator_free::observation::{Observation, observe};
@@ -166,6 +167,8 @@ pub struct World<'g> {
     pub battery: Option<BatteryConfig>,
     /// Where the text and code of the thesis differ, which to follow.
     pub rules: Rules,
+    /// The probability that one pass detects a survivor (1: the original model).
+    pub detection: Detection,
     /// Drones that ran out of charge away from home.
     pub battery_deaths: u32,
     /// Rounds played.
@@ -207,13 +210,25 @@ pub trait RoundDriver {
 }
 
 impl<'g> World<'g> {
-    /// A fresh episode with drones at `spawns` and the given POIs.
+    /// A fresh episode with drones at `spawns` and the given POIs, under certain detection.
     pub fn new(
         grid: &'g Grid,
         spawns: &[Cell],
         pois: &[Cell],
         battery: Option<BatteryConfig>,
         rules: Rules,
+    ) -> Self {
+        Self::with_detection(grid, spawns, pois, battery, rules, Detection::CERTAIN)
+    }
+
+    /// A fresh episode under the detection model `detection`.
+    pub fn with_detection(
+        grid: &'g Grid,
+        spawns: &[Cell],
+        pois: &[Cell],
+        battery: Option<BatteryConfig>,
+        rules: Rules,
+        detection: Detection,
     ) -> Self {
         let mut w = World {
             grid,
@@ -226,6 +241,7 @@ impl<'g> World<'g> {
             drones: Vec::with_capacity(spawns.len()),
             battery,
             rules,
+            detection,
             battery_deaths: 0,
             round: 0,
             candidates: Vec::new(),
@@ -236,7 +252,7 @@ impl<'g> World<'g> {
         };
         if rules.guidance == Guidance::Claims {
             w.scorer = Some(TargetScorer::with_exponent(grid, CLAIM_EXPONENT));
-            w.candidates = round::claim_candidates(grid, |_| false);
+            w.candidates = round::claim_candidates_with(detection, grid, |_| false);
         }
         for (id, &s) in spawns.iter().enumerate() {
             assert!(grid.contains(s), "spawn {s} is off the grid");
@@ -256,7 +272,8 @@ impl<'g> World<'g> {
         w
     }
 
-    /// Share of the total weight found so far (docs/model.md eq. 1).
+    /// Share of the total weight found so far (docs/model.md eq. 1); under imperfect detection the
+    /// probability of success, POS (docs/model.md "Detection"), which at P = 1 is the same number.
     pub fn found(&self) -> f64 {
         self.found_weight / self.grid.total_weight()
     }
@@ -289,11 +306,15 @@ impl<'g> World<'g> {
             return;
         };
         let visits = &self.visits;
-        self.candidates.retain(|&i| visits[i as usize] == 0);
+        if self.detection.is_certain() {
+            self.candidates.retain(|&i| visits[i as usize] == 0);
+        }
         let order = self.drones.iter().map(|d| Claimant::At(d.pos));
-        round::claim_targets(
+        round::claim_targets_with(
+            self.detection,
             scorer,
             self.grid,
+            &self.values,
             &self.candidates,
             order,
             &mut self.targets,
@@ -334,12 +355,19 @@ impl<'g> World<'g> {
         let i = self.grid.index(c);
         let r = self.values[i];
         self.visits[i] += 1;
-        self.values[i] = round::cell_value(self.grid.weights()[i], self.visits[i]);
+        let w = self.grid.weights()[i];
         let tag = id as u16 + 1;
+        if self.detection.is_certain() {
+            self.values[i] = round::cell_value(w, self.visits[i]);
+        } else {
+            self.values[i] = self.detection.cell_value(w, self.visits[i]);
+            self.found_weight += self.detection.pass_gain(w as f64, self.visits[i]);
+        }
         if self.first_visitor[i] == 0 {
             self.first_visitor[i] = tag;
-            let w = self.grid.weights()[i];
-            self.found_weight += w as f64;
+            if self.detection.is_certain() {
+                self.found_weight += w as f64;
+            }
         } else if self.first_visitor[i] != tag {
             self.shared[i] = true;
         }
@@ -481,6 +509,31 @@ mod tests {
             "a searched cell drops by 2 more on each landing"
         );
         assert_eq!(w.revisits(), 2);
+    }
+
+    #[test]
+    fn pos_adds_each_pass_share_under_imperfect_detection() {
+        let g = grid();
+        let half = Detection::new(0.5).unwrap();
+        let spawn = [Cell::new(1, 0)];
+        let mut w = World::with_detection(&g, &spawn, &[], None, Rules::default(), half);
+        assert_eq!(
+            w.move_drone(0, 2),
+            10.0,
+            "the first pass is worth the prior"
+        );
+        assert!((w.found() - 0.25).abs() < 1e-9, "half of the 10 of 20");
+        assert_eq!(w.values[0], 5.0, "what is left of the cell");
+        w.move_drone(0, 0);
+        assert_eq!(
+            w.move_drone(0, 2),
+            5.0,
+            "a second pass is worth what is left"
+        );
+        assert!((w.found() - 0.375).abs() < 1e-9);
+        assert_eq!(w.values[0], 2.5);
+        // A cell of no prior keeps the revisit penalty.
+        assert_eq!(w.values[1], -4.0);
     }
 
     #[test]

@@ -36,15 +36,22 @@ impl Planner for ClaimGreedy {
     fn begin_round(&mut self, world: &World) {
         self.taken.clear();
         // Drop searched cells once per round so later scans stay short.
-        self.candidates.retain(|&i| world.visits[i as usize] == 0);
+        // Below P = 1 a searched cell stays a candidate, scored by its remaining probability.
+        if world.detection.is_certain() {
+            self.candidates.retain(|&i| world.visits[i as usize] == 0);
+        }
     }
 
     fn choose(&mut self, world: &World, id: usize, rng: &mut SimRng) -> Option<Action> {
         let pos = world.drones[id].pos;
-        let target = self
-            .scorer
-            .as_ref()
-            .and_then(|s| s.best(world.grid, &self.candidates, pos, &self.taken));
+        let (grid, cands, taken) = (world.grid, &self.candidates, &self.taken);
+        let target = self.scorer.as_ref().and_then(|s| {
+            if world.detection.is_certain() {
+                s.best(grid, cands, pos, taken)
+            } else {
+                s.best_remaining(grid, &world.values, cands, pos, taken)
+            }
+        });
         match target {
             Some(t) => {
                 self.taken.push(t);

@@ -5,14 +5,17 @@ mod greedy;
 mod learned;
 mod random;
 mod sweep;
+mod sweep_spaced;
 
 pub use claim_greedy::ClaimGreedy;
 pub use greedy::Greedy;
 pub use learned::Learned;
 pub use random::RandomWalk;
 pub use sweep::{Sweep, SweepSplit};
+pub use sweep_spaced::SweepSpaced;
 
 use coordinator_free::action::{Action, moves_toward, step};
+use coordinator_free::detection::Detection;
 use coordinator_free::grid::Cell;
 use coordinator_free::policy::Policy;
 
@@ -49,6 +52,24 @@ pub const NAMES: [&str; 6] = [
     "random",
 ];
 
+/// The baseline of imperfect detection (docs/model.md "The spaced sweep"): named on its own at any POD,
+/// and run by `all` only below P = 1, so `all` at P = 1 gives exactly the six planners it always did.
+pub const SPACED: &str = "sweep-spaced";
+
+/// The planners `all` runs under `detection`, in report order.
+pub fn all_names(detection: Detection) -> Vec<&'static str> {
+    let mut names = NAMES.to_vec();
+    if !detection.is_certain() {
+        names.push(SPACED);
+    }
+    names
+}
+
+/// The planner called `name`, if there is one.
+pub fn known_name(name: &str) -> Option<&'static str> {
+    NAMES.iter().copied().chain([SPACED]).find(|&n| n == name)
+}
+
 /// Builds a planner by name; `learned` needs a table.
 pub fn by_name<'q>(name: &str, table: Option<&'q Policy>) -> Result<Box<dyn Planner + 'q>, String> {
     Ok(match name {
@@ -60,9 +81,10 @@ pub fn by_name<'q>(name: &str, table: Option<&'q Policy>) -> Result<Box<dyn Plan
         "greedy" => Box::new(Greedy),
         "claim-greedy" => Box::new(ClaimGreedy::default()),
         "random" => Box::new(RandomWalk),
+        SPACED => Box::new(SweepSpaced::default()),
         _ => {
             return Err(format!(
-                "unknown planner {name:?}: use one of {} or all",
+                "unknown planner {name:?}: use one of {}, {SPACED} or all",
                 NAMES.join(", ")
             ));
         }

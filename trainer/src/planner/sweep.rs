@@ -44,6 +44,12 @@ impl Paths {
         while *next < path.len() && path[*next] == pos {
             *next += 1;
         }
+        if *next >= path.len() && !world.detection.is_certain() && path.len() > 1 {
+            // Below P = 1 a swept strip still holds probability: sweep it again, back the way it came.
+            self.paths[id].reverse();
+            self.next[id] = 0;
+            return self.choose(world, id, rng);
+        }
         if *next < path.len() {
             step_toward(world, pos, path[*next])
         } else {
@@ -73,6 +79,19 @@ impl Planner for Sweep {
     }
 }
 
+/// Drone `id`'s strip as columns `x0..x1` and rows `y0..y1` (half-open): the area split into one strip
+/// per drone along its longer side (with more drones than rows or columns, strips repeat).
+pub(super) fn strip(world: &World, id: usize) -> (i32, i32, i32, i32) {
+    let (w, h) = (world.grid.width() as i32, world.grid.height() as i32);
+    let n = world.drones.len() as i32;
+    let split_x = w >= h;
+    let side = if split_x { w } else { h };
+    let parts = n.min(side);
+    let k = (id as i32) % parts;
+    let (a, b) = (k * side / parts, (k + 1) * side / parts);
+    if split_x { (a, b, 0, h) } else { (0, w, a, b) }
+}
+
 /// The area split into one strip per drone along its longer side; each drone sweeps its own strip,
 /// starting from the strip corner nearest to it (travel included).
 #[derive(Default)]
@@ -84,24 +103,13 @@ impl Planner for SweepSplit {
     }
 
     fn reset(&mut self, world: &World, _rng: &mut SimRng) {
-        let (w, h) = (world.grid.width() as i32, world.grid.height() as i32);
-        let n = world.drones.len() as i32;
-        let split_x = w >= h;
-        let side = if split_x { w } else { h };
         self.0.paths = world
             .drones
             .iter()
             .enumerate()
             .map(|(id, d)| {
-                // With more drones than rows/columns, strips repeat.
-                let k = (id as i32) % n.min(side);
-                let parts = n.min(side);
-                let (a, b) = (k * side / parts, (k + 1) * side / parts);
-                if split_x {
-                    boustrophedon(a, b, 0, h, d.pos)
-                } else {
-                    boustrophedon(0, w, a, b, d.pos)
-                }
+                let (x0, x1, y0, y1) = strip(world, id);
+                boustrophedon(x0, x1, y0, y1, d.pos)
             })
             .collect();
         self.0.next = vec![0; world.drones.len()];
