@@ -78,6 +78,17 @@ impl Detection {
         prior * p * (1.0 - p).powi((pass - 1).min(i32::MAX as u32) as i32)
     }
 
+    /// The share of a cell's prior its first `passes` passes detect: `1 - (1 - P)^passes`.
+    pub fn detected_share(self, passes: u32) -> f64 {
+        if passes == 0 {
+            return 0.0;
+        }
+        if self.is_certain() {
+            return 1.0;
+        }
+        1.0 - (1.0 - self.pod as f64).powi(passes.min(i32::MAX as u32) as i32)
+    }
+
     /// A cell's value as the policy, the claims and the battery read it. At P = 1 (and on cells of no
     /// prior) it is the reward rule [`round::cell_value`]; otherwise it is the cell's remaining
     /// probability, which stays positive, so a cell searched before is still worth a later pass.

@@ -56,6 +56,17 @@ pub const FALLOFF_EXPONENT: f32 = 1.5;
 /// which measured 1-2 rounds faster on the thesis map (docs/benchmarks.md, "Guidance choices").
 pub const CLAIM_EXPONENT: f32 = 2.0;
 
+/// The claim-guidance exponent under `detection`: [`CLAIM_EXPONENT`] at P = 1; below it claim-greedy's
+/// 1.5, which measured faster to the POS target on the held-out maps (docs/benchmarks.md, "Imperfect
+/// detection"): when a target is a cell's remaining probability, far heavy cells stay worth the trip.
+pub fn claim_exponent(detection: crate::detection::Detection) -> f32 {
+    if detection.is_certain() {
+        CLAIM_EXPONENT
+    } else {
+        FALLOFF_EXPONENT
+    }
+}
+
 /// Scores candidate targets: weight / (Chebyshev distance + 1)^1.5, with the falloff tabulated.
 #[derive(Clone, Debug)]
 pub struct TargetScorer {

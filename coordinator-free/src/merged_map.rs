@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 
 use swarm_proto::{DroneCounts, DroneId, Visit};
 
+use crate::detection::Detection;
 use crate::grid::Grid;
 
 /// The merged searched set and per-drone visit counters of one mission's grid.
@@ -193,6 +194,27 @@ impl MergedMap {
         w / grid.total_weight()
     }
 
+    /// The probability of success (docs/model.md section 13): every cell's prior times the share its
+    /// passes detect, over the total. The spawn counts one pass, as in [`crate::round::map_values`]; at
+    /// P = 1 this is [`MergedMap::found`].
+    pub fn pos(&self, grid: &Grid, detection: Detection, spawn: Option<usize>) -> f64 {
+        if detection.is_certain() {
+            return self.found(grid);
+        }
+        let landings = self.landings();
+        let w: f64 = grid
+            .weights()
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| self.is_searched(i))
+            .map(|(i, &w)| {
+                let passes = (landings[i] + u32::from(spawn == Some(i))).max(1);
+                w as f64 * detection.detected_share(passes)
+            })
+            .sum();
+        w / grid.total_weight()
+    }
+
     /// A stable hash of the searched set alone.
     pub fn searched_hash(&self) -> u64 {
         swarm_proto::Fingerprint::default()
@@ -267,6 +289,13 @@ mod tests {
         assert_eq!(m.visits(1), 1, "searched from a digest: one visit");
         assert!((m.found(&g) - 5.0 / 7.0).abs() < 1e-9);
         assert_eq!(m.visits(0), 3);
+        let half = Detection::new(0.5).expect("pod");
+        // Cell 0: three passes leave 1/8 of its 5; cell 1 (no weight) adds nothing.
+        assert!((m.pos(&g, half, None) - 5.0 * 0.875 / 7.0).abs() < 1e-9);
+        // The spawn counts one pass: cell 2 half found.
+        m.mark(2);
+        assert!((m.pos(&g, half, Some(2)) - (5.0 * 0.875 + 1.0) / 7.0).abs() < 1e-9);
+        assert_eq!(m.pos(&g, Detection::CERTAIN, Some(2)), m.found(&g));
         // Off-grid cells are ignored, never a panic.
         assert!(!m.merge_visit(1, Visit { cell: 99, count: 1 }));
         assert!(!m.mark(99));

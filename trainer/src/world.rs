@@ -4,7 +4,7 @@ use coordinator_free::action::{Action, step, valid_mask};
 use coordinator_free::battery::{Battery, BatteryConfig};
 use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
-use coordinator_free::guidance::{CLAIM_EXPONENT, Guidance, TargetScorer};
+use coordinator_free::guidance::{Guidance, TargetScorer, claim_exponent};
 use coordinator_free::observation::{Observation, observe};
 use coordinator_free::poi;
 use coordinator_free::round::{self, Claimant};
@@ -251,7 +251,7 @@ impl<'g> World<'g> {
             proposed: Vec::with_capacity(spawns.len()),
         };
         if rules.guidance == Guidance::Claims {
-            w.scorer = Some(TargetScorer::with_exponent(grid, CLAIM_EXPONENT));
+            w.scorer = Some(TargetScorer::with_exponent(grid, claim_exponent(detection)));
             w.candidates = round::claim_candidates_with(detection, grid, |_| false);
         }
         for (id, &s) in spawns.iter().enumerate() {

@@ -18,8 +18,9 @@ use swarm_proto::DroneId;
 
 use crate::battery::Battery;
 use crate::claims::Claims;
+use crate::detection::Detection;
 use crate::grid::{Cell, Grid};
-use crate::guidance::{CLAIM_EXPONENT, TargetScorer};
+use crate::guidance::{CLAIM_EXPONENT, TargetScorer, claim_exponent};
 use crate::membership::Membership;
 use crate::merged_map::MergedMap;
 use crate::policy::Policy;
@@ -72,6 +73,8 @@ pub struct DroneCore {
     sent_hash: u64,
     /// Local time (ms) at which this drone first ticked as done.
     done_at: Option<u64>,
+    /// The probability that one pass detects a survivor (docs/model.md section 13).
+    detection: Detection,
 }
 
 impl DroneCore {
@@ -114,11 +117,31 @@ impl DroneCore {
             answer: false,
             sent_hash: 0,
             done_at: None,
+            detection: Detection::CERTAIN,
         }
     }
 
+    /// The same drone under the detection model `detection` (before its first tick): its values,
+    /// claims and progress read remaining probability and POS, as the simulator's do.
+    pub fn with_detection(mut self, detection: Detection) -> Self {
+        self.detection = detection;
+        self.scorer = TargetScorer::with_exponent(&self.grid, claim_exponent(detection));
+        self
+    }
+
+    /// The detection model this drone flies under.
+    pub fn detection(&self) -> Detection {
+        self.detection
+    }
+
+    /// The spawn's cell index, which counts as one pass.
+    fn home_index(&self) -> Option<usize> {
+        let s = self.cfg.spawn;
+        self.grid.contains(s).then(|| self.grid.index(s))
+    }
+
     fn check_done(&mut self) {
-        if !self.done && self.map.found(&self.grid) >= self.cfg.target_found {
+        if !self.done && self.found() >= self.cfg.target_found {
             self.done = true;
             self.reached_round = Some(self.round);
         }
@@ -139,9 +162,12 @@ impl DroneCore {
         &self.members
     }
 
-    /// Found share of the merged map.
+    /// Found share of the merged map (under imperfect detection its POS, the same number at P = 1).
     pub fn found(&self) -> f64 {
-        self.map.found(&self.grid)
+        if self.detection.is_certain() {
+            return self.map.found(&self.grid);
+        }
+        self.map.pos(&self.grid, self.detection, self.home_index())
     }
 
     /// Whether this drone stopped (target reached or cap).
