@@ -89,9 +89,11 @@ impl Detection {
         1.0 - (1.0 - self.pod as f64).powi(passes.min(i32::MAX as u32) as i32)
     }
 
-    /// A cell's value as the policy, the claims and the battery read it. At P = 1 (and on cells of no
-    /// prior) it is the reward rule [`round::cell_value`]; otherwise it is the cell's remaining
-    /// probability, which stays positive, so a cell searched before is still worth a later pass.
+    /// A cell's value as the policy and the battery read it. At P = 1 (and on cells of no prior) it is
+    /// the reward rule [`round::cell_value`]; otherwise it is the cell's remaining probability, which
+    /// stays positive, so a cell searched before is still worth a later pass. (Showing a searched cell
+    /// as positive only while half, or a fifth, of its prior is left measured slower: docs/benchmarks.md,
+    /// "Imperfect detection".)
     pub fn cell_value(self, weight: f32, visits: u32) -> f32 {
         if self.is_certain() || weight <= 0.0 {
             round::cell_value(weight, visits)
@@ -149,7 +151,11 @@ mod tests {
         assert_eq!(d.remaining(8.0, 0), 8.0);
         assert_eq!(d.remaining(8.0, 1), 4.0);
         assert_eq!(d.remaining(8.0, 3), 1.0);
-        assert_eq!(d.cell_value(8.0, 2), 2.0);
+        assert_eq!(
+            d.cell_value(8.0, 2),
+            2.0,
+            "a searched cell is worth what is left of it"
+        );
         // A cell of no prior keeps the reward rule's revisit penalty.
         assert_eq!(d.cell_value(0.0, 2), -4.0);
         assert!(d.claimable(1.0, 5) && !d.claimable(0.0, 0));

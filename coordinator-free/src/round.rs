@@ -55,6 +55,24 @@ pub fn map_values_with(
         .collect()
 }
 
+/// Every cell's remaining probability (docs/model.md section 13) as a drone reads it from its merged
+/// map: its weight times (1 - P) per pass, the spawn counting one pass.
+pub fn map_remaining(detection: Detection, grid: &Grid, map: &MergedMap, spawn: Cell) -> Vec<f32> {
+    let home = grid.contains(spawn).then(|| grid.index(spawn));
+    let landings = map.landings();
+    grid.weights()
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| {
+            if !map.is_searched(i) {
+                return w;
+            }
+            let passes = landings[i] + u32::from(home == Some(i));
+            detection.remaining(w, passes.max(1))
+        })
+        .collect()
+}
+
 /// The cells a drone may claim: unsearched cells of positive weight, in index order.
 pub fn claim_candidates(grid: &Grid, is_searched: impl Fn(usize) -> bool) -> Vec<u32> {
     (0..grid.len() as u32)
@@ -110,14 +128,14 @@ pub fn claim_targets(
     }
 }
 
-/// [`claim_targets`] under a detection model. Below P = 1 candidates are scored by `values` (the
-/// cells' remaining probability, [`map_values_with`]) and a drone never claims the cell it stands on:
+/// [`claim_targets`] under a detection model. Below P = 1 candidates are scored by `remaining` (the
+/// cells' remaining probability, [`map_remaining`]) and a drone never claims the cell it stands on:
 /// a pass needs a landing, so that cell's next pass is a move away and back.
 pub fn claim_targets_with(
     detection: Detection,
     scorer: &TargetScorer,
     grid: &Grid,
-    values: &[f32],
+    remaining: &[f32],
     candidates: &[u32],
     claimants: impl IntoIterator<Item = Claimant>,
     targets: &mut Vec<Option<Cell>>,
@@ -129,7 +147,7 @@ pub fn claim_targets_with(
     let mut taken: Vec<Cell> = Vec::new();
     for c in claimants {
         let pick = match c {
-            Claimant::At(pos) => scorer.best_remaining(grid, values, candidates, pos, &taken),
+            Claimant::At(pos) => scorer.best_remaining(grid, remaining, candidates, pos, &taken),
             Claimant::Announced(t) => t,
             Claimant::Out => None,
         };
@@ -239,6 +257,8 @@ mod tests {
         let spawn = Cell::new(1, 0);
         let values = map_values_with(half, &g, &m, spawn);
         assert_eq!(values, vec![1.0, 0.0, 2.0]);
+        let left = map_remaining(half, &g, &m, spawn);
+        assert_eq!(left, vec![1.0, 0.0, 2.0]);
         let certain = map_values_with(Detection::CERTAIN, &g, &m, spawn);
         assert_eq!(certain, map_values(&g, &m, spawn));
         let scorer = TargetScorer::new(&g);
@@ -249,7 +269,7 @@ mod tests {
         let cands = claim_candidates_with(half, &g, |i| m.is_searched(i));
         assert_eq!(cands, vec![0, 2]);
         let order = [at(1), at(0), at(1)];
-        claim_targets_with(half, &scorer, &g, &values, &cands, order, &mut t);
+        claim_targets_with(half, &scorer, &g, &left, &cands, order, &mut t);
         assert_eq!(t, vec![Some(Cell::new(2, 0)), None, Some(Cell::new(0, 0))]);
         // At P = 1 it is today's rule: the searched cell is never claimed again.
         let cands = claim_candidates_with(Detection::CERTAIN, &g, |i| m.is_searched(i));

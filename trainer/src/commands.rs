@@ -432,8 +432,14 @@ fn eval_title(run: &EvalRun<'_>) -> String {
         .battery
         .map(|b| format!(", battery {} moves", b.capacity))
         .unwrap_or_default();
+    // Below P = 1 the curves are POS (the found share generalised, docs/model.md section 13).
+    let pod = if cfg.detection.is_certain() {
+        String::new()
+    } else {
+        format!(", POD {} (found % = POS)", cfg.detection)
+    };
     format!(
-        "{}{policy}, rules {}: {} drones, {} episodes (seed {}), spawn {}{battery}",
+        "{}{policy}, rules {}: {} drones, {} episodes (seed {}), spawn {}{battery}{pod}",
         run.heatmap, cfg.rules, cfg.agents, cfg.episodes, cfg.seed, cfg.spawn
     )
 }

@@ -153,6 +153,8 @@ pub struct World<'g> {
     pub values: Vec<f32>,
     /// Times each cell was landed on (the spawn counts once).
     pub visits: Vec<u32>,
+    /// Each cell's remaining probability, weight * (1 - P)^visits (docs/model.md section 13).
+    remaining: Vec<f32>,
     /// First drone to visit each cell plus one (0 = never), for the overlap metric.
     first_visitor: Vec<u16>,
     /// Whether a second, different drone visited the cell.
@@ -234,6 +236,7 @@ impl<'g> World<'g> {
             grid,
             values: grid.weights().to_vec(),
             visits: vec![0; grid.len()],
+            remaining: grid.weights().to_vec(),
             first_visitor: vec![0; grid.len()],
             shared: vec![false; grid.len()],
             found_weight: 0.0,
@@ -278,6 +281,11 @@ impl<'g> World<'g> {
         self.found_weight / self.grid.total_weight()
     }
 
+    /// Every cell's remaining probability (its weight until searched; 0 once searched at P = 1).
+    pub fn remaining(&self) -> &[f32] {
+        &self.remaining
+    }
+
     /// Whether a cell has been searched.
     pub fn is_visited(&self, c: Cell) -> bool {
         self.visits[self.grid.index(c)] > 0
@@ -314,7 +322,7 @@ impl<'g> World<'g> {
             self.detection,
             scorer,
             self.grid,
-            &self.values,
+            &self.remaining,
             &self.candidates,
             order,
             &mut self.targets,
@@ -356,6 +364,7 @@ impl<'g> World<'g> {
         let r = self.values[i];
         self.visits[i] += 1;
         let w = self.grid.weights()[i];
+        self.remaining[i] = self.detection.remaining(w, self.visits[i]);
         let tag = id as u16 + 1;
         if self.detection.is_certain() {
             self.values[i] = round::cell_value(w, self.visits[i]);
@@ -531,7 +540,11 @@ mod tests {
             "a second pass is worth what is left"
         );
         assert!((w.found() - 0.375).abs() < 1e-9);
-        assert_eq!(w.values[0], 2.5);
+        assert_eq!(w.remaining()[0], 2.5);
+        assert_eq!(
+            w.values[0], 2.5,
+            "a searched cell is worth what is left of it"
+        );
         // A cell of no prior keeps the revisit penalty.
         assert_eq!(w.values[1], -4.0);
     }

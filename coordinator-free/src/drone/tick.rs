@@ -42,10 +42,9 @@ impl DroneCore {
             return self.idle(now);
         }
         let mut out = Vec::new();
-        // Claims never change the map, so the values read before them are the round's values.
-        let values = round::map_values_with(self.detection, &self.grid, &self.map, self.cfg.spawn);
-        self.claim_target(now, &values, &mut out);
+        self.claim_target(now, &mut out);
         let target = self.target;
+        let values = round::map_values_with(self.detection, &self.grid, &self.map, self.cfg.spawn);
         let decision = self.decide(&values, now);
         let action = round::decided_move(&self.grid, self.pos, decision);
         if let Some(a) = action {
@@ -116,13 +115,27 @@ impl DroneCore {
 
     /// Picks this round's target (the round rule's claim order, replayed from the merged map) and
     /// announces a change.
-    fn claim_target(&mut self, now: u64, values: &[f32], out: &mut Vec<Envelope>) {
+    fn claim_target(&mut self, now: u64, out: &mut Vec<Envelope>) {
         let (grid, map, det) = (&self.grid, &self.map, self.detection);
+        // At P = 1 claims read weights alone; below it, what is left of each cell.
+        let remaining = if det.is_certain() {
+            Vec::new()
+        } else {
+            round::map_remaining(det, grid, map, self.cfg.spawn)
+        };
         let candidates = round::claim_candidates_with(det, grid, |i| map.is_searched(i));
         let mut targets = Vec::new();
         let order = self.claim_order(now);
         let scorer = &self.scorer;
-        round::claim_targets_with(det, scorer, grid, values, &candidates, order, &mut targets);
+        round::claim_targets_with(
+            det,
+            scorer,
+            grid,
+            &remaining,
+            &candidates,
+            order,
+            &mut targets,
+        );
         let target = targets.last().copied().flatten();
         if target != self.target {
             if let Some(old) = self.target {

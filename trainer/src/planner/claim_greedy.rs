@@ -49,7 +49,7 @@ impl Planner for ClaimGreedy {
             if world.detection.is_certain() {
                 s.best(grid, cands, pos, taken)
             } else {
-                s.best_remaining(grid, &world.values, cands, pos, taken)
+                s.best_remaining(grid, world.remaining(), cands, pos, taken)
             }
         });
         match target {

@@ -79,7 +79,7 @@ impl SweepSpaced {
         let mass: Vec<f64> = (y0..y1)
             .map(|y| {
                 (x0..x1)
-                    .map(|x| world.values[grid.index(Cell::new(x, y))].max(0.0) as f64)
+                    .map(|x| world.remaining()[grid.index(Cell::new(x, y))] as f64)
                     .sum()
             })
             .collect();
