@@ -6,6 +6,7 @@ use std::sync::Arc;
 use anyhow::{Result, bail};
 use clap::Args;
 use coordinator_free::battery::{BatteryConfig, ReturnRule};
+use coordinator_free::detection::Detection;
 use coordinator_free::drone::mission_fingerprint;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::heatmap::GridSpec;
@@ -54,6 +55,10 @@ pub struct MissionArgs {
     /// When a drone heads home (with --battery): `threshold:PERCENT` or `safe[:MARGIN]`.
     #[arg(long, value_name = "RULE", default_value = "safe", value_parser = parse_rule, requires = "battery", env = "SWARM_RETURN_RULE")]
     pub return_rule: ReturnRule,
+    /// Probability that one pass detects a survivor, in (0, 1]; below 1 searched cells keep their
+    /// remaining probability and --target counts POS (docs/model.md section 13).
+    #[arg(long, default_value = "1", env = "SWARM_POD")]
+    pub pod: Detection,
 }
 
 fn parse_rule(s: &str) -> Result<ReturnRule, String> {
@@ -77,6 +82,8 @@ pub struct Mission {
     pub target: f64,
     /// Battery, if modelled.
     pub battery: Option<BatteryConfig>,
+    /// The probability that one pass detects a survivor.
+    pub detection: Detection,
     /// Where the map came from.
     pub heatmap_name: String,
     /// Where the policy came from.
@@ -134,10 +141,14 @@ impl MissionArgs {
         };
         let cap = self.cap_rounds.unwrap_or(grid.len() as u32);
         let battery = self.battery_config();
-        let params = format!(
+        let mut params = format!(
             "mission={};spawn={},{};target={};cap={cap};battery={:?}",
             self.mission, spawn.x, spawn.y, self.target, battery
         );
+        // Drones of different POD never mix; at P = 1 the fingerprint is what it always was.
+        if !self.pod.is_certain() {
+            params.push_str(&format!(";pod={}", self.pod));
+        }
         let fingerprint = mission_fingerprint(&grid, &bytes, &params);
         Ok(Mission {
             grid: Arc::new(grid),
@@ -147,6 +158,7 @@ impl MissionArgs {
             cap_rounds: cap,
             target: self.target,
             battery,
+            detection: self.pod,
             heatmap_name,
             policy_name,
         })
@@ -184,6 +196,9 @@ impl MissionArgs {
                 self.return_rule.to_string(),
             ]);
         }
+        if !self.pod.is_certain() {
+            a.extend(["--pod".into(), self.pod.to_string()]);
+        }
         a
     }
 
@@ -194,5 +209,45 @@ impl MissionArgs {
             recharge_rounds: self.recharge_rounds,
             rule: self.return_rule,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        mission: MissionArgs,
+    }
+
+    fn mission(flags: &[&str]) -> MissionArgs {
+        Cli::parse_from(std::iter::once("swarm-node").chain(flags.iter().copied())).mission
+    }
+
+    #[test]
+    fn the_pod_keeps_missions_apart_and_p1_keeps_the_old_fingerprint() {
+        let certain = mission(&[]).load().expect("bundled mission");
+        let half_args = mission(&["--pod", "0.5"]);
+        let half = half_args.load().expect("bundled mission");
+        assert_ne!(certain.fingerprint, half.fingerprint);
+        assert_eq!(half.detection.pod(), 0.5);
+        // P = 1 hashes the parameters exactly as before there was a POD.
+        let params = format!(
+            "mission=default;spawn={},{};target=0.8;cap={};battery=None",
+            certain.spawn.x, certain.spawn.y, certain.cap_rounds
+        );
+        let fp = mission_fingerprint(&certain.grid, bundled::POLICY_BYTES, &params);
+        assert_eq!(certain.fingerprint, fp);
+        // Child processes get the same POD.
+        let args = half_args.to_args();
+        let again: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert_eq!(
+            mission(&again).load().expect("again").fingerprint,
+            half.fingerprint
+        );
+        assert!(!mission(&[]).to_args().contains(&"--pod".to_string()));
     }
 }

@@ -73,7 +73,8 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         config(&args, &mission, incarnation, creds.as_ref()),
         mission.grid.clone(),
         mission.policy.clone(),
-    );
+    )
+    .with_detection(mission.detection);
     info!(
         id = args.id,
         mission = %format!("{fp:016x}"),

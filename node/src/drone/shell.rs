@@ -279,6 +279,7 @@ mod tests {
             battery: None,
             recharge_rounds: 10,
             return_rule: ReturnRule::Safe { margin: 2 },
+            pod: Default::default(),
         }
         .load()
         .expect("the bundled mission");
