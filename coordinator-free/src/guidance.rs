@@ -56,6 +56,17 @@ pub const FALLOFF_EXPONENT: f32 = 1.5;
 /// which measured 1-2 rounds faster on the thesis map (docs/benchmarks.md, "Guidance choices").
 pub const CLAIM_EXPONENT: f32 = 2.0;
 
+/// The claim-guidance exponent under `detection`: [`CLAIM_EXPONENT`] at P = 1; below it claim-greedy's
+/// 1.5, which measured faster to the POS target on the held-out maps (docs/benchmarks.md, "Imperfect
+/// detection"): when a target is a cell's remaining probability, far heavy cells stay worth the trip.
+pub fn claim_exponent(detection: crate::detection::Detection) -> f32 {
+    if detection.is_certain() {
+        CLAIM_EXPONENT
+    } else {
+        FALLOFF_EXPONENT
+    }
+}
+
 /// Scores candidate targets: weight / (Chebyshev distance + 1)^1.5, with the falloff tabulated.
 #[derive(Clone, Debug)]
 pub struct TargetScorer {
@@ -90,6 +101,34 @@ impl TargetScorer {
         for &i in candidates {
             let c = grid.cell(i as usize);
             let s = self.score(grid.weights()[i as usize], c.chebyshev(pos) as usize);
+            if best.is_none_or(|(bs, _)| s > bs) && !taken.contains(&c) {
+                best = Some((s, i));
+            }
+        }
+        best.map(|(_, i)| grid.cell(i as usize))
+    }
+}
+
+impl TargetScorer {
+    /// Like [`TargetScorer::best`], but scoring each candidate by `mass[i]` (a cell's remaining
+    /// probability under imperfect detection) and skipping the cell at `pos` itself.
+    pub fn best_remaining(
+        &self,
+        grid: &Grid,
+        mass: &[f32],
+        candidates: &[u32],
+        pos: Cell,
+        taken: &[Cell],
+    ) -> Option<Cell> {
+        let mut best: Option<(f32, u32)> = None;
+        for &i in candidates {
+            let c = grid.cell(i as usize);
+            let d = c.chebyshev(pos) as usize;
+            let m = mass.get(i as usize).copied().unwrap_or(0.0);
+            if d == 0 || m <= 0.0 {
+                continue;
+            }
+            let s = self.score(m, d);
             if best.is_none_or(|(bs, _)| s > bs) && !taken.contains(&c) {
                 best = Some((s, i));
             }

@@ -19,8 +19,9 @@ use swarm_proto::DroneId;
 
 use crate::battery::Battery;
 use crate::claims::Claims;
+use crate::detection::Detection;
 use crate::grid::{Cell, Grid};
-use crate::guidance::{CLAIM_EXPONENT, TargetScorer};
+use crate::guidance::{CLAIM_EXPONENT, TargetScorer, claim_exponent};
 use crate::membership::Membership;
 use crate::merged_map::MergedMap;
 use crate::policy::Policy;
@@ -87,6 +88,8 @@ pub struct DroneCore {
     paths: Paths,
     /// Each peer's message budget (see `rate`).
     rates: RateLimits,
+    /// The probability that one pass detects a survivor (docs/model.md section 13).
+    detection: Detection,
 }
 
 impl DroneCore {
@@ -133,11 +136,31 @@ impl DroneCore {
             clock: MissionClock::new(),
             paths: Paths::new(spawn),
             rates: RateLimits::new(agents),
+            detection: Detection::CERTAIN,
         }
     }
 
+    /// The same drone under the detection model `detection` (before its first tick): its values,
+    /// claims and progress read remaining probability and POS, as the simulator's do.
+    pub fn with_detection(mut self, detection: Detection) -> Self {
+        self.detection = detection;
+        self.scorer = TargetScorer::with_exponent(&self.grid, claim_exponent(detection));
+        self
+    }
+
+    /// The detection model this drone flies under.
+    pub fn detection(&self) -> Detection {
+        self.detection
+    }
+
+    /// The spawn's cell index, which counts as one pass.
+    fn home_index(&self) -> Option<usize> {
+        let s = self.cfg.spawn;
+        self.grid.contains(s).then(|| self.grid.index(s))
+    }
+
     fn check_done(&mut self) {
-        if !self.done && self.map.found(&self.grid) >= self.cfg.target_found {
+        if !self.done && self.found() >= self.cfg.target_found {
             self.done = true;
             self.reached_round = Some(self.round);
         }
@@ -166,9 +189,12 @@ impl DroneCore {
             .any(|(i, p)| i == id && p.incarnation == incarnation && p.confirmed && !p.gone)
     }
 
-    /// Found share of the merged map.
+    /// Found share of the merged map (under imperfect detection its POS, the same number at P = 1).
     pub fn found(&self) -> f64 {
-        self.map.found(&self.grid)
+        if self.detection.is_certain() {
+            return self.map.found(&self.grid);
+        }
+        self.map.pos(&self.grid, self.detection, self.home_index())
     }
 
     /// Whether this drone stopped (target reached or cap).

@@ -46,7 +46,7 @@ impl DroneCore {
         let mut out = Vec::new();
         self.claim_target(now, &mut out);
         let target = self.target;
-        let values = round::map_values(&self.grid, &self.map, self.cfg.spawn);
+        let values = round::map_values_with(self.detection, &self.grid, &self.map, self.cfg.spawn);
         let decision = self.decide(&values, now);
         let action = round::decided_move(&self.grid, self.pos, decision);
         if let Some(a) = action {
@@ -118,10 +118,26 @@ impl DroneCore {
     /// Picks this round's target (the round rule's claim order, replayed from the merged map) and
     /// announces a change.
     fn claim_target(&mut self, now: u64, out: &mut Vec<Envelope>) {
-        let candidates = round::claim_candidates(&self.grid, |i| self.map.is_searched(i));
+        let (grid, map, det) = (&self.grid, &self.map, self.detection);
+        // At P = 1 claims read weights alone; below it, what is left of each cell.
+        let remaining = if det.is_certain() {
+            Vec::new()
+        } else {
+            round::map_remaining(det, grid, map, self.cfg.spawn)
+        };
+        let candidates = round::claim_candidates_with(det, grid, |i| map.is_searched(i));
         let mut targets = Vec::new();
         let order = self.claim_order(now);
-        round::claim_targets(&self.scorer, &self.grid, &candidates, order, &mut targets);
+        let scorer = &self.scorer;
+        round::claim_targets_with(
+            det,
+            scorer,
+            grid,
+            &remaining,
+            &candidates,
+            order,
+            &mut targets,
+        );
         let target = targets.last().copied().flatten();
         if target != self.target {
             if let Some(old) = self.target {
