@@ -45,7 +45,7 @@ pub struct InjectArgs {
     /// Publish forged, well-formed messages in the live drones' names (an intruder), not malformed ones.
     #[arg(long)]
     pub forge: bool,
-    /// One of the attacks of issue 14 instead of the bad or forged batches.
+    /// One attack on live drones (see `Attack`) instead of the bad or forged batches.
     #[arg(long, value_enum, conflicts_with = "forge")]
     pub attack: Option<Attack>,
     /// Attack with a credential from this directory (see --as) over TLS, instead of none.
@@ -57,6 +57,10 @@ pub struct InjectArgs {
     /// Write what the intruder saw and sent here (JSON): samples received, messages published.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// `--attack snapshot`: how long to wait for the real drone's token before speaking as it, ms
+    /// (0: speak at once, as the thief of a drone that does not fly would).
+    #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(0..=60_000))]
+    pub patience_ms: u64,
 }
 
 /// The attacks `--attack` picks.
@@ -499,7 +503,9 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
         Some(Attack::Snapshot) => {
             // "While the real drone flies": the forgery races the real drone, not an empty id (unless
             // it does not fly: then the thief is the only drone of that id).
-            intruder.wait_for(sender, Duration::from_secs(5)).await;
+            intruder
+                .wait_for(sender, Duration::from_millis(args.patience_ms))
+                .await;
             let snap = forged_snapshot(fp, cells, sender, 0);
             Some(intruder.answer_queries(fp, sender, snap).await?)
         }

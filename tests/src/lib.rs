@@ -133,6 +133,19 @@ pub fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// A fresh mission credential directory for `agents` drones under `dir` (`swarm-node keys`).
+pub fn make_keys(dir: &Path, agents: u16) -> PathBuf {
+    let out = dir.join(format!("keys-{agents}"));
+    let st = Command::new(swarm_node())
+        .args(["keys", "--out"])
+        .arg(&out)
+        .args(["--agents", &agents.to_string()])
+        .output()
+        .expect("run swarm-node keys");
+    assert!(st.status.success(), "keys failed: {st:?}");
+    out
+}
+
 /// Reads a JSON file.
 pub fn read_json(p: &Path) -> serde_json::Value {
     let bytes = std::fs::read(p).unwrap_or_else(|e| panic!("reading {}: {e}", p.display()));

@@ -5,12 +5,11 @@
 //! in the same test (measured beside the attack, the ceiling follows this machine and this build rather
 //! than a figure written down on another).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 use std::time::Duration;
 
 use serde_json::Value;
-use swarm_tests::{Procs, drone_run, free_ports, read_json, scratch, swarm_node};
+use swarm_tests::{Procs, drone_run, free_ports, make_keys, read_json, scratch};
 
 const DRONES: usize = 4;
 /// A payload 16 times the protocol's largest message (`swarm_proto::MAX_MESSAGE_BYTES`).
@@ -22,18 +21,6 @@ const JUST_OVER: usize = swarm_proto::MAX_MESSAGE_BYTES + 16 * 1024;
 /// Missions take turns within this binary (nextest also puts it in the chaos-swarms group), so the
 /// memory and the 50 ms ticks are the mission's alone.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn make_keys(dir: &Path, agents: u16) -> PathBuf {
-    let out = dir.join(format!("keys-{agents}"));
-    let st = Command::new(swarm_node())
-        .args(["keys", "--out"])
-        .arg(&out)
-        .args(["--agents", &agents.to_string()])
-        .output()
-        .expect("run swarm-node keys");
-    assert!(st.status.success(), "keys failed: {st:?}");
-    out
-}
 
 /// What the attacker does.
 enum Attack<'a> {

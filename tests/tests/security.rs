@@ -2,28 +2,16 @@
 //! intruder (`swarm-lab inject --forge`) that publishes, in the live drones' names, messages marking
 //! every cell as searched. Accepted, they would end the mission at once with most of the map unsearched.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
 use serde_json::Value;
-use swarm_tests::{Procs, drone_run, free_ports, read_json, scratch, swarm_node};
+use swarm_tests::{Procs, drone_run, free_ports, make_keys, read_json, scratch, swarm_node};
 
 const DRONES: usize = 3;
 /// Cells of the bundled 30x30 map.
 const CELLS: u64 = 900;
-
-fn make_keys(dir: &Path, agents: u16) -> PathBuf {
-    let out = dir.join(format!("keys-{agents}"));
-    let st = Command::new(swarm_node())
-        .args(["keys", "--out"])
-        .arg(&out)
-        .args(["--agents", &agents.to_string()])
-        .output()
-        .expect("run swarm-node keys");
-    assert!(st.status.success(), "keys failed: {st:?}");
-    out
-}
 
 /// How the intruder attacks.
 struct Intruder<'a> {
@@ -400,6 +388,33 @@ fn a_stolen_credential_cannot_end_a_mission_with_a_forged_snapshot() {
     }
     assert_eq!(o.drones[2]["late_join"], true, "{}", o.drones[2]);
     assert!(n(&o.drones[2], "snapshot_replies") >= 1, "{}", o.drones[2]);
+    assert_peak(&o);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_stolen_credential_of_a_drone_not_flying_cannot_mark_more_than_it_could_fly() {
+    let dir = scratch("sec-absent-keys");
+    let keys = make_keys(&dir, 4);
+    // Keys for 4, drones 0-2 fly; the thief *is* drone 3 (nobody else speaks for it) and publishes
+    // every-cell snapshots as it. Before the growth bound this marked all 900 cells by round 29.
+    let thief = Intruder::holding(&keys, "drone:3")
+        .attack("snapshot", &["--patience-ms", "0", "--rounds", "40"]);
+    let o = run(&Plan {
+        name: "sec-absent",
+        keys: Some(&keys),
+        drones: 3,
+        late: &[],
+        wait_ms: Some(500),
+        intruders: &[thief],
+    });
+    assert_uncorrupted(&o.drones);
+    assert!(
+        dropped(&o.drones, "implausible") > 0,
+        "the thief's snapshots were not judged: {:?}",
+        o.drones
+    );
+    assert!(n(&o.intruders[0], "published") > 0);
     assert_peak(&o);
     let _ = std::fs::remove_dir_all(&dir);
 }
