@@ -225,6 +225,9 @@ fn a_late_joiner_never_bounds_growth_by_a_clock_it_cannot_know_but_checks_paths(
     }
     assert_eq!(drones[2].growth_bound(now), None);
     for j in [0, 1, 3] {
+        // Its peers' tokens come first (a joiner takes whole maps only from token holders).
+        let inc = header(&drones[j]).incarnation;
+        drones[2].peer_alive(j as u16, inc, now).expect("token");
         let snap = drones[j].snapshot(now);
         assert_eq!(drones[2].handle(snap, now), Ok(()), "catch-up from {j}");
     }
@@ -272,10 +275,33 @@ fn a_late_joiner_its_shell_did_not_tell_finds_out_from_its_peers_rounds() {
     drones[2] = DroneCore::new(cfg(2, 200), g, p);
     for j in [0, 1, 3] {
         drones[j].peer_gone(2, 102);
+        let inc = header(&drones[j]).incarnation;
+        drones[2].peer_alive(j as u16, inc, now).expect("token");
         let snap = drones[j].snapshot(now);
         assert_eq!(drones[2].handle(snap, now), Ok(()));
     }
     // Its peers fly 20 rounds ahead of its own clock: more than the slack, so it bounds nothing.
     play(&mut drones, 20, 30);
     assert_eq!(drones[2].growth_bound(30 * TICK), None);
+}
+
+#[test]
+fn a_joiner_takes_a_whole_map_only_from_a_token_holder() {
+    let (mut drones, now) = flown_20();
+    let (g, p) = (grid(), Arc::new(Policy::default()));
+    drones[2] = DroneCore::new(cfg(2, 200), Arc::clone(&g), p);
+    drones[2].joined_under_way();
+    // Drone 3's words arrive before its token: a second process speaking first as drone 3 (a stolen
+    // credential) would be taken for it, so its whole map is refused and takes no id.
+    let snap = drones[3].snapshot(now);
+    let before = drones[2].map().clone();
+    assert_eq!(
+        drones[2].handle(snap.clone(), now),
+        Err(DropReason::Unvouched)
+    );
+    assert_eq!(drones[2].map(), &before);
+    let inc = header(&drones[3]).incarnation;
+    drones[2].peer_alive(3, inc, now).expect("token");
+    assert_eq!(drones[2].handle(snap, now), Ok(()));
+    assert!(drones[2].map().searched_count() > before.searched_count());
 }

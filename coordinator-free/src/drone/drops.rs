@@ -29,6 +29,9 @@ pub enum DropReason {
     Implausible,
     /// Its sender spent its message budget (see `rate`).
     RateLimited,
+    /// A whole map from an incarnation whose token this drone has not seen, while it cannot bound
+    /// growth by its clock (joined under way, or not yet heard a flying peer).
+    Unvouched,
 }
 
 impl DropReason {
@@ -47,6 +50,7 @@ impl DropReason {
             DropReason::Oversized => "oversized",
             DropReason::Implausible => "implausible",
             DropReason::RateLimited => "rate_limited",
+            DropReason::Unvouched => "unvouched",
         }
     }
 }
@@ -94,6 +98,9 @@ pub struct Dropped {
     /// Over its sender's message budget.
     #[serde(default)]
     pub rate_limited: u64,
+    /// Whole maps from incarnations without a token, while growth could not be bounded.
+    #[serde(default)]
+    pub unvouched: u64,
 }
 
 impl Dropped {
@@ -111,6 +118,7 @@ impl Dropped {
             + self.oversized
             + self.implausible
             + self.rate_limited
+            + self.unvouched
     }
 
     /// Adds another drone's counters.
@@ -127,6 +135,7 @@ impl Dropped {
         self.oversized += o.oversized;
         self.implausible += o.implausible;
         self.rate_limited += o.rate_limited;
+        self.unvouched += o.unvouched;
     }
 
     pub(super) fn count(&mut self, r: &DropReason) {
@@ -143,6 +152,7 @@ impl Dropped {
             DropReason::Oversized => &mut self.oversized,
             DropReason::Implausible => &mut self.implausible,
             DropReason::RateLimited => &mut self.rate_limited,
+            DropReason::Unvouched => &mut self.unvouched,
         };
         *c += 1;
     }

@@ -85,6 +85,17 @@ impl DroneCore {
         // Validate everything before touching any state, so a bad message changes nothing.
         self.validate(&env.body)?;
         self.check_ids(h.sender, &env.body)?;
+        if matches!(env.body, Body::Snapshot(_))
+            && self.clock.bound(now).is_none()
+            && !self.vouched(h.sender, h.incarnation)
+            && !self.members.went(h.sender, h.incarnation)
+        {
+            // A drone that cannot bound growth by its clock yet (it joined under way, or has not heard a
+            // flying peer) takes a whole map only from the incarnation whose token the transport vouches
+            // for: otherwise a second process with a stolen credential that speaks first would hand it
+            // any map. What it refuses, the token holder's digests and snapshots bring later.
+            return Err(DropReason::Unvouched);
+        }
         let grid = &self.grid;
         let note = GrowthNote::of(&env.body, h.sender, |i| grid.cell(i as usize));
         // Every kind, snapshots included, passes the one-live-incarnation check: a second process with a

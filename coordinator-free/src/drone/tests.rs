@@ -372,6 +372,8 @@ fn a_late_joiner_catches_up_from_a_snapshot() {
     play(&mut drones, 10);
     let (g, t) = (grid(), Arc::new(Policy::default()));
     let mut late = DroneCore::new(cfg(9), g, t);
+    // Its peers' tokens come first: a joiner takes whole maps only from token holders.
+    late.peer_alive(0, cfg(0).incarnation, 1000).expect("token");
     late.handle(drones[0].snapshot(1000), 1000)
         .expect("snapshot");
     assert_eq!(late.map().searched_hash(), drones[0].map().searched_hash());
