@@ -40,24 +40,25 @@ pub fn map_values_with(
     map: &MergedMap,
     spawn: Cell,
 ) -> Vec<f32> {
-    let home = grid.contains(spawn).then(|| grid.index(spawn));
-    let landings = map.landings();
-    grid.weights()
-        .iter()
-        .enumerate()
-        .map(|(i, &w)| {
-            if !map.is_searched(i) {
-                return w;
-            }
-            let visits = landings[i] + u32::from(home == Some(i));
-            detection.cell_value(w, visits.max(1))
-        })
-        .collect()
+    per_searched_cell(grid, map, spawn, |w, passes| {
+        detection.cell_value(w, passes)
+    })
 }
 
 /// Every cell's remaining probability (docs/model.md section 13) as a drone reads it from its merged
 /// map: its weight times (1 - P) per pass, the spawn counting one pass.
 pub fn map_remaining(detection: Detection, grid: &Grid, map: &MergedMap, spawn: Cell) -> Vec<f32> {
+    per_searched_cell(grid, map, spawn, |w, passes| detection.remaining(w, passes))
+}
+
+/// Each cell's weight while unsearched, else `f(weight, passes)`: the passes are its merged landings,
+/// plus one on the spawn, and at least 1 (a cell known searched only from a digest).
+fn per_searched_cell(
+    grid: &Grid,
+    map: &MergedMap,
+    spawn: Cell,
+    f: impl Fn(f32, u32) -> f32,
+) -> Vec<f32> {
     let home = grid.contains(spawn).then(|| grid.index(spawn));
     let landings = map.landings();
     grid.weights()
@@ -68,7 +69,7 @@ pub fn map_remaining(detection: Detection, grid: &Grid, map: &MergedMap, spawn: 
                 return w;
             }
             let passes = landings[i] + u32::from(home == Some(i));
-            detection.remaining(w, passes.max(1))
+            f(w, passes.max(1))
         })
         .collect()
 }
