@@ -29,22 +29,22 @@ use node::secure::{Credentials, Role, Security};
 #[derive(Args, Clone, Debug)]
 pub struct FloodArgs {
     /// Idle TCP connections to open to --target.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=10_000))]
     pub idle_tcp: usize,
     /// The drone endpoint the idle connections go to (`tcp/IP:PORT` or `tls/IP:PORT`).
     #[arg(long)]
     pub target: Option<String>,
     /// Seconds to hold the idle connections.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(0..=86_400))]
     pub hold_s: u64,
     /// Reopen every idle connection the drone closes, so N stay open (or pending) all along.
     #[arg(long)]
     pub reopen: bool,
     /// Sizes in bytes of the oversized payloads to publish (comma-separated: --count of each).
-    #[arg(long, value_name = "BYTES", value_delimiter = ',')]
+    #[arg(long, value_name = "BYTES", value_delimiter = ',', value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=(1 << 30)))]
     pub oversized: Vec<usize>,
     /// Payloads of each size to publish (one every 200 ms).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=10_000))]
     pub count: u32,
     /// Publish only once this many drones of one mission are live (at most 30 s), so the payloads reach
     /// a mission in flight rather than nobody.
