@@ -116,11 +116,23 @@ pub fn claim_targets(
     claimants: impl IntoIterator<Item = Claimant>,
     targets: &mut Vec<Option<Cell>>,
 ) {
+    claim_in_order(claimants, targets, |pos, taken| {
+        scorer.best(grid, candidates, pos, taken)
+    });
+}
+
+/// The claim order itself: each drone searching from a cell takes `best(its cell, cells taken so far)`,
+/// one with an unknown position holds what it announced, a done one claims nothing.
+fn claim_in_order(
+    claimants: impl IntoIterator<Item = Claimant>,
+    targets: &mut Vec<Option<Cell>>,
+    best: impl Fn(Cell, &[Cell]) -> Option<Cell>,
+) {
     targets.clear();
     let mut taken: Vec<Cell> = Vec::new();
     for c in claimants {
         let pick = match c {
-            Claimant::At(pos) => scorer.best(grid, candidates, pos, &taken),
+            Claimant::At(pos) => best(pos, &taken),
             Claimant::Announced(t) => t,
             Claimant::Out => None,
         };
@@ -144,17 +156,9 @@ pub fn claim_targets_with(
     if detection.is_certain() {
         return claim_targets(scorer, grid, candidates, claimants, targets);
     }
-    targets.clear();
-    let mut taken: Vec<Cell> = Vec::new();
-    for c in claimants {
-        let pick = match c {
-            Claimant::At(pos) => scorer.best_remaining(grid, remaining, candidates, pos, &taken),
-            Claimant::Announced(t) => t,
-            Claimant::Out => None,
-        };
-        taken.extend(pick);
-        targets.push(pick);
-    }
+    claim_in_order(claimants, targets, |pos, taken| {
+        scorer.best_remaining(grid, remaining, candidates, pos, taken)
+    });
 }
 
 /// The policy's move for a drone at `pos`: observe `values`, the guide and the other drones, then take
