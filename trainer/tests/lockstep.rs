@@ -144,13 +144,7 @@ fn check_round(case: &Case, world: &World, drones: &[DroneCore], targets: &[Opti
             );
         }
         // Every drone heard every other's claim: the target it still holds after its move. Below P = 1
-        // a drone's claim table can lack a claim the simulator still holds (seen: a claim on a cell
-        // already searched, bundled map, 3 drones, seed 2, POD 0.5, round 72); moves and targets still
-        // agree, because with every position known the claim order never reads the table. Not yet
-        // checked there: open in issue 17.
-        if !case.pod.is_certain() {
-            continue;
-        }
+        // that includes a claim on a cell some drone reached before (a second pass).
         for (j, sim) in world.drones.iter().enumerate() {
             if j == k {
                 continue;

@@ -144,6 +144,7 @@ impl DroneCore {
     /// claims and progress read remaining probability and POS, as the simulator's do.
     pub fn with_detection(mut self, detection: Detection) -> Self {
         self.detection = detection;
+        self.claims = Claims::under(detection);
         self.scorer = TargetScorer::with_exponent(&self.grid, claim_exponent(detection));
         self
     }
