@@ -19,4 +19,5 @@ pub mod poi;
 pub mod policy;
 pub mod qtable;
 pub mod round;
+pub mod survivor;
 pub mod symmetry;

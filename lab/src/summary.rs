@@ -6,6 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use coordinator_free::detection::Detection;
+use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::survivor::Survivor;
 use node::drone::{DroneReport, DropCounts};
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +57,9 @@ pub struct Summary {
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
     #[serde(flatten, default)]
     pub chaos: ChaosSummary,
+    /// The probability of success and the simulated survivor (docs/model.md section 13).
+    #[serde(flatten, default)]
+    pub survivor: PosSummary,
     /// The per-drone reports.
     pub drones: Vec<DroneReport>,
 }
@@ -88,6 +94,54 @@ pub struct ChaosSummary {
     /// peer of the other side.
     #[serde(default)]
     pub repair_ms: Option<u64>,
+}
+
+/// What the summary says about the search's probability of success and its simulated survivor.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct PosSummary {
+    /// Final cumulative probability of success (POS): the highest over the drones' final merged maps
+    /// (each report's `found`, the POS of its map; at P = 1 the found share). Null without reports.
+    #[serde(default)]
+    pub pos: Option<f64>,
+    /// The simulated survivor's cell, drawn from the heatmap as eval's episode 0 under the mission seed
+    /// (`launch` only: `summary DIR` does not know the mission).
+    #[serde(default)]
+    pub survivor_cell: Option<Cell>,
+    /// The mission round after which a pass over the survivor's cell detected them (0: the spawn), each
+    /// pass detecting with probability P, rolled as eval rolls; null if no pass did before the drones
+    /// stopped. Passes are the reports' own landings, so under `--chaos kill` those of a killed
+    /// incarnation (which writes no report) do not count.
+    #[serde(default)]
+    pub survivor_found_round: Option<u32>,
+}
+
+impl PosSummary {
+    /// Places the mission's simulated survivor (seeded by `seed`, the mission's) and rolls detection for
+    /// every pass the reports flew over its cell, in round order on the swarm's clock.
+    pub fn place_survivor(
+        &mut self,
+        grid: &Grid,
+        detection: Detection,
+        seed: u64,
+        spawn: Cell,
+        reports: &[DroneReport],
+    ) {
+        let survivor = Survivor::draw(grid, detection, seed, 0);
+        let cell = survivor.cell;
+        let t0 = reports.iter().filter_map(|r| r.first_tick).min();
+        let mut rounds: Vec<u32> = reports
+            .iter()
+            .flat_map(|r| &r.passes)
+            .filter(|&&(c, _)| c as usize == cell)
+            .filter_map(|&(_, tick)| t0.map(|t0| (tick.saturating_sub(t0) + 1) as u32))
+            .collect();
+        // The spawn counts one pass before the first round, as in the simulator.
+        if grid.contains(spawn) && grid.index(spawn) == cell {
+            rounds.push(0);
+        }
+        self.survivor_cell = Some(grid.cell(cell));
+        self.survivor_found_round = survivor.found_round(&rounds);
+    }
 }
 
 /// Percentile (0..=100) of sorted values, nearest rank.
@@ -202,6 +256,10 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         peak_rss_kib_max: reports.iter().filter_map(|r| r.peak_rss_kib).max(),
         wall_s,
         chaos: Default::default(),
+        survivor: PosSummary {
+            pos: reports.iter().map(|r| r.found).reduce(f64::max),
+            ..Default::default()
+        },
         drones: reports,
     }
 }
@@ -246,6 +304,7 @@ pub fn print_summary(s: &Summary) {
         s.peak_rss_kib_max
             .map_or("-".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
     );
+    print_survivor(&s.survivor);
     if let Some(spec) = &s.chaos.chaos {
         let c = &s.chaos;
         println!("chaos {spec}: {}", c.faults_applied.join("; "));
@@ -264,6 +323,17 @@ pub fn print_summary(s: &Summary) {
             )),
         );
     }
+}
+
+/// The POS line: final POS, and where the simulated survivor was and when a pass found them.
+fn print_survivor(p: &PosSummary) {
+    let pos = p.pos.map_or("-".into(), |v| format!("{:.1}%", v * 100.0));
+    let survivor = match (p.survivor_cell, p.survivor_found_round) {
+        (None, _) => String::new(),
+        (Some(c), Some(r)) => format!("; simulated survivor at {c}: found after round {r}"),
+        (Some(c), None) => format!("; simulated survivor at {c}: not found"),
+    };
+    println!("probability of success (POS) {pos}{survivor}");
 }
 
 fn agents(s: &str) -> Result<usize, String> {
@@ -403,6 +473,39 @@ mod tests {
             v["reached_tick"] = reached.into();
         }
         serde_json::from_value(v).expect("a report")
+    }
+
+    #[test]
+    fn the_survivor_is_found_by_a_pass_on_the_swarm_clock() {
+        // All the weight on cell 1: the survivor lies there. Drone 1 started a tick later than drone 0.
+        let g = Grid::new(3, 1, vec![0.0, 1.0, 0.0]).expect("grid");
+        let mut r = vec![
+            report(0, None, Some((1000, 1000)), false),
+            report(1, None, Some((1001, 1001)), false),
+        ];
+        r[0].passes = vec![(2, 1000), (1, 1004), (2, 1005)];
+        r[1].passes = vec![(1, 1002)];
+        r[1].found = 0.5;
+        let spawn = Cell::new(0, 0);
+        let mut s = summarize(2, r.clone(), 0.8, 1.0).survivor;
+        assert_eq!(s.pos, Some(1.0), "the best merged map's POS");
+        assert_eq!((s.survivor_cell, s.survivor_found_round), (None, None));
+        // P = 1: the first pass over it, drone 1's in round 3 of the swarm's clock, finds them.
+        s.place_survivor(&g, Detection::CERTAIN, 9, spawn, &r);
+        assert_eq!(s.survivor_cell, Some(Cell::new(1, 0)));
+        assert_eq!(s.survivor_found_round, Some(3));
+        // Below P = 1 one of the passes (rounds 3 and 5) finds them, or none; over many seeds all three.
+        let half = Detection::new(0.5).expect("pod");
+        let mut seen = std::collections::BTreeSet::new();
+        for seed in 0..64 {
+            s.place_survivor(&g, half, seed, spawn, &r);
+            seen.insert(s.survivor_found_round);
+        }
+        assert_eq!(seen, [None, Some(3), Some(5)].into_iter().collect());
+        // A survivor at the spawn is found before the first round at P = 1.
+        let home = Grid::new(3, 1, vec![1.0, 0.0, 0.0]).expect("grid");
+        s.place_survivor(&home, Detection::CERTAIN, 9, spawn, &r);
+        assert_eq!(s.survivor_found_round, Some(0));
     }
 
     #[test]

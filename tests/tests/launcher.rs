@@ -433,3 +433,86 @@ fn observer_port_puts_drone_0_on_it_and_a_taken_port_is_refused_before_flying() 
     }
     assert!(status.success(), "the mission with --observer-port failed");
 }
+
+/// The rounds (on the swarm's clock, as the summary counts them) of every pass the summary's drone
+/// reports flew over `cell`.
+fn pass_rounds(s: &serde_json::Value, cell: u64) -> Vec<u64> {
+    let drones = s["drones"].as_array().expect("the drones' reports");
+    let t0 = drones
+        .iter()
+        .filter_map(|d| d["first_tick"].as_u64())
+        .min()
+        .expect("tick numbers");
+    drones
+        .iter()
+        .flat_map(|d| d["passes"].as_array().expect("passes").clone())
+        .filter(|p| p[0].as_u64() == Some(cell))
+        .map(|p| p[1].as_u64().expect("a tick") - t0 + 1)
+        .collect()
+}
+
+#[test]
+fn launch_reports_pos_and_when_the_simulated_survivor_was_found() {
+    let tmp = scratch("launch-survivor");
+    // All the weight on the east cell of a 5 x 1 map: the survivor lies there, and its passes are the
+    // mission's progress (POS = 1 - (1 - P)^passes).
+    let map = tmp.join("east.csv");
+    std::fs::write(&map, "0,0,0,0,10\n").expect("write the map");
+    let (map, tick) = (map.to_string_lossy().into_owned(), TICK_MS.to_string());
+    for pod in ["1", "0.5"] {
+        let o = run(
+            &swarm_lab(),
+            &[
+                "launch",
+                "--agents",
+                "2",
+                "--heatmap",
+                &map,
+                "--spawn",
+                "0,0",
+                "--pod",
+                pod,
+                "--target",
+                "0.9",
+                "--cap-rounds",
+                "80",
+                "--tick-ms",
+                &tick,
+                "--timeout-s",
+                "60",
+                "--json",
+            ],
+        );
+        assert!(o.status.success(), "POD {pod}: {}", text(&o));
+        let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON summary");
+        assert_eq!(
+            s["survivor_cell"],
+            serde_json::json!({"x": 4, "y": 0}),
+            "{s}"
+        );
+        let pos = s["pos"].as_f64().expect("pos");
+        let found = s["found"].as_f64().expect("found");
+        assert!(
+            pos >= 0.9 && pos >= found,
+            "POD {pod}: pos {pos}, found {found}"
+        );
+        let passes = pass_rounds(&s, 4);
+        let found_round = s["survivor_found_round"].as_u64();
+        if pod == "1" {
+            // The first pass clears the cell: it reaches the target and finds the survivor (both drones
+            // may land there in that round).
+            let first = passes.iter().copied().min();
+            assert!(
+                first.is_some_and(|f| passes.iter().all(|&p| p == f)),
+                "{passes:?}"
+            );
+            assert_eq!(found_round, first, "{s}");
+            assert_eq!(s["rounds_to_target"].as_u64(), found_round, "{s}");
+        } else {
+            // POS 0.9 at P = 0.5 takes four passes over it; one of them found the survivor, or none.
+            assert!(passes.len() >= 4, "POD {pod}: {passes:?}");
+            assert!(found_round.is_none_or(|r| passes.contains(&r)), "{s}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}

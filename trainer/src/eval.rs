@@ -13,7 +13,7 @@ use serde::Serialize;
 use crate::SimRng;
 use crate::bounds;
 use crate::planner::Planner;
-use crate::survivor::Survivor;
+use crate::survivor::{ObserveWorld, Survivor};
 use crate::world::{RoundDriver, Rules, Spawn, World};
 use coordinator_free::policy::Policy;
 

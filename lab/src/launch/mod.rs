@@ -15,6 +15,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use coordinator_free::detection::Detection;
 use node::drone::DroneReport;
 
 pub use args::{LaunchArgs, MAX_AGENTS};
@@ -84,9 +85,12 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     // Dropped last, after the drones are gone, however this ends.
     let scratch = Scratch::create(args.dir.as_deref())?;
     let mut l = Launch::prepare(args, bins, scratch.dir.clone())?;
-    l.announce(mission.fingerprint);
+    l.announce(mission.fingerprint, mission.detection);
     let kernel_notes = l.kernel_faults()?;
     let mut summary = l.fly(kernel_notes, mission.target)?;
+    let (grid, seed) = (&mission.grid, args.mission.seed);
+    let reports = &summary.drones;
+    (summary.survivor).place_survivor(grid, mission.detection, seed, mission.spawn, reports);
     summary.chaos.rounds_without_chaos = rounds_without_chaos.filter(|_| args.chaos.is_some());
     Ok(summary)
 }
@@ -147,9 +151,14 @@ impl<'a> Launch<'a> {
     }
 
     /// Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any
-    /// drone starts: drone 0's address; the mission fingerprint tells this mission apart from others.
-    fn announce(&self, fingerprint: u64) {
+    /// drone starts: drone 0's address; the mission fingerprint tells this mission apart from others,
+    /// and below P = 1 the POD is what the observer needs for its `--pod` (it is not on the wire).
+    fn announce(&self, fingerprint: u64, detection: Detection) {
         let shown = &self.endpoints[0];
+        let pod = match detection.is_certain() {
+            true => String::new(),
+            false => format!(", --pod {detection}"),
+        };
         let credentials = match &self.args.secure {
             Some(d) => format!(", credentials --secure {}", d.display()),
             None => String::new(),
@@ -158,8 +167,9 @@ impl<'a> Launch<'a> {
             Some(n) => format!(" in network namespace {}", n.plan.ns(0)),
             None => String::new(),
         };
-        let line =
-            format!("observer endpoint: {shown}{place} (mission {fingerprint:016x}{credentials})");
+        let line = format!(
+            "observer endpoint: {shown}{place} (mission {fingerprint:016x}{pod}{credentials})"
+        );
         if self.args.json {
             eprintln!("{line}");
         } else {

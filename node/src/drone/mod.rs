@@ -270,6 +270,7 @@ impl Drone<'_> {
                 .iter()
                 .map(|d| (d.drone, d.visits.iter().map(|v| v.count).sum()))
                 .collect(),
+            passes: shell.passes.clone(),
             messages_sent: shell.messages_sent,
             bytes_sent: shell.bytes_sent,
             messages_received: shell.messages_received,

@@ -68,6 +68,10 @@ pub struct DroneReport {
     pub map_hash: String,
     /// Landings per drone in its merged map: (drone, sum of that drone's visit counters).
     pub landings: Vec<(u16, u32)>,
+    /// Its own landings, in order: (cell index, tick on the swarm's clock, as `first_tick`); `launch`
+    /// rolls the simulated survivor's detection over them.
+    #[serde(default)]
+    pub passes: Vec<(u32, u64)>,
     /// Messages published.
     pub messages_sent: u64,
     /// Payload bytes published.

@@ -105,6 +105,9 @@ pub struct Shell {
     pub first_tick: Option<u64>,
     /// Tick at which the merged map first showed the target.
     pub reached_tick: Option<u64>,
+    /// Its own landings: (cell, tick on the swarm's clock), one per move (what `launch` rolls the
+    /// simulated survivor's detection over).
+    pub passes: Vec<(u32, u64)>,
 }
 
 impl Shell {
@@ -127,6 +130,7 @@ impl Shell {
             tick_ms: tick_ms.max(1),
             first_tick: None,
             reached_tick: None,
+            passes: Vec::new(),
         }
     }
 
@@ -138,6 +142,11 @@ impl Shell {
         self.first_tick.get_or_insert(now);
         if core.reached_round().is_some() {
             self.reached_tick.get_or_insert(now);
+        }
+        for m in &t.out {
+            if let Body::Searched(s) = &m.body {
+                self.passes.extend(s.visits.iter().map(|v| (v.cell, now)));
+            }
         }
         if let Some(j) = self.journal.as_mut() {
             j.record(t);
