@@ -107,6 +107,10 @@ def watch_parser() -> argparse.ArgumentParser:
     p.add_argument("--heatmap", type=Path, help="the mission's heatmap file (.csv/.npy); default: the bundled map")
     p.add_argument("--target", type=_number(float, lambda v: 0 < v <= 1, "a share in (0, 1]"), default=0.8,
                    help="the mission's target found share, drawn on the found plot (default 0.8, as launch's)")
+    p.add_argument("--pod", type=_number(float, lambda v: 0 < v <= 1, "a probability of detection in (0, 1]"),
+                   default=1.0, help="the mission's probability of detection (its --pod, which `swarm-lab launch` "
+                   "prints below 1; not on the wire): below 1 the map shows remaining probability and the plot POS "
+                   "(default 1)")
     p.add_argument("--text", action="store_true", help="no window: print one status line a second")
     p.add_argument("--record", type=Path, metavar="FILE.jsonl", help="record every decoded message with a timestamp")
     p.add_argument("--snapshot", type=Path, metavar="OUT.png", help="write the final picture when the mission ends")
@@ -204,11 +208,11 @@ def watch(argv: list[str]) -> int:
     plt = None if a.text else gui_pyplot()
     from .net import Link
 
-    st = MissionState(hm, mission, a.target, mission_size(a))
+    st = MissionState(hm, mission, a.target, mission_size(a), a.pod)
     link = Link(a.connect, mission, a.connect_timeout, a.secure)
     rec = None
     try:
-        rec = Recorder(record, hm, a.target) if record else None
+        rec = Recorder(record, hm, a.target, a.pod) if record else None
         fig, how = _follow(a, link, st, rec, plt)
     finally:
         link.close()
@@ -297,7 +301,7 @@ def replay_state(path: Path) -> tuple[MissionState, list[dict[str, Any]]]:
     """Rebuilds the mission from a recording; also returns its events (for animation)."""
     r = read(path)
     evs = list(r.events)
-    st = MissionState(r.heatmap, target=r.target)
+    st = MissionState(r.heatmap, target=r.target, pod=r.pod)
     for e in evs:
         _apply_recorded(st, e)
     return st, evs
@@ -353,7 +357,7 @@ def write_gif(path: Path, evs: list[dict[str, Any]], out: Path, frames: int, las
     if not times:
         raise RecordingError(f"{path}: no events to animate")
     t0, t1 = min(times), max(times)
-    st = MissionState(r.heatmap, target=r.target)
+    st = MissionState(r.heatmap, target=r.target, pod=r.pod)
     fig = new_figure()
     images = []
     i = 0

@@ -2,7 +2,8 @@
 
 The first line describes the map (`{"type": "meta", "heatmap": ..., "width": ..., "height": ...,
 "weights": [...], "target": 0.8}`) so a replay needs no other file (`target`, the found share that ends the
-mission as given to the observer, is absent in older recordings: 0.8). Then, stamped with wall-clock seconds `t`:
+mission as given to the observer, is absent in older recordings: 0.8; `pod`, the mission's probability of
+detection as given to the observer's `--pod`, is absent in older recordings: 1). Then, stamped with wall-clock seconds `t`:
 - `{"type": "msg", "t", "key", "via": "data"|"reply", "msg": <decoded message, as the golden .json files>}`
 - `{"type": "bad", "t", "key", "reason", "hex"}` for payloads that were counted and skipped,
 - `{"type": "alive" | "gone", "t", "key"}` for liveliness tokens.
@@ -16,12 +17,13 @@ from pathlib import Path
 from typing import Any, Iterator, TextIO
 
 from .heatmap import Heatmap
+from .pos import check_pod
 
 
 class Recorder:
     """Appends events to a `.jsonl` file, line-buffered so a killed observer leaves a usable file."""
 
-    def __init__(self, path: str | Path, heatmap: Heatmap, target: float = 0.8) -> None:
+    def __init__(self, path: str | Path, heatmap: Heatmap, target: float = 0.8, pod: float = 1.0) -> None:
         self.path = Path(path)
         self.f: TextIO = self.path.open("w", buffering=1)
         self.write(
@@ -32,6 +34,7 @@ class Recorder:
                 "height": heatmap.height,
                 "weights": heatmap.weights,
                 "target": target,
+                "pod": pod,
             }
         )
 
@@ -53,6 +56,7 @@ class Recording:
     heatmap: Heatmap
     target: float
     events: Iterator[dict[str, Any]]
+    pod: float = 1.0
 
 
 def read(path: str | Path) -> Recording:
@@ -67,6 +71,7 @@ def read(path: str | Path) -> Recording:
         meta = json.loads(first)
         hm = Heatmap(int(meta["width"]), int(meta["height"]), [float(v) for v in meta["weights"]], meta["heatmap"])
         target = float(meta.get("target", 0.8))
+        pod = check_pod(float(meta.get("pod", 1.0)))
     except (ValueError, KeyError, TypeError) as e:
         f.close()
         raise RecordingError(f"{p}: line 1 is not a recording header ({e})") from None
@@ -85,4 +90,4 @@ def read(path: str | Path) -> Recording:
                     # A line cut short by a killed observer: the rest of the file is still useful.
                     continue
 
-    return Recording(hm, target, events())
+    return Recording(hm, target, events(), pod)

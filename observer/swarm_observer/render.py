@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .outputs import write_atomic
+from .pos_view import draw_pos, map_values, shows_detection, title_suffix
 from .state import MissionState
 
 HEAT_CMAP = "YlOrRd"  # no greys in it, so the grey of searched cells stands out on every weight
@@ -37,7 +38,7 @@ def title_of(st: MissionState) -> str:
     mission = f"{st.mission:016x}" if st.mission is not None else "(none heard yet)"
     return (
         f"map {Path(st.heatmap.name).name}, mission {mission}: "
-        f"round {st.round}, found {st.found * 100:.1f}% (target {st.target * 100:.0f}%)"
+        f"round {st.round}, found {st.found * 100:.1f}%{title_suffix(st)} (target {st.target * 100:.0f}%)"
     )
 
 
@@ -53,7 +54,10 @@ def draw(fig: Any, st: MissionState, note: str = "", max_round: int | None = Non
     fig.suptitle(title_of(st), fontsize=11)
     if note:
         ax.set_title(note, fontsize=10, color="tab:red" if "over" in note or "stopped" in note else "black")
-    _draw_found(fig.add_subplot(gs[0, 1]), st, max_round)
+    if shows_detection(st):
+        draw_pos(fig.add_subplot(gs[0, 1]), st, max_round)
+    else:
+        _draw_found(fig.add_subplot(gs[0, 1]), st, max_round)
     _draw_table(fig.add_subplot(gs[1, 1]), st)
     fig.tight_layout()
 
@@ -65,15 +69,17 @@ def _draw_map(fig: Any, ax: Any, st: MissionState) -> None:
 
     hm = st.heatmap
     w, h = hm.width, hm.height
-    weights = np.array(hm.weights, dtype=float).reshape(h, w)
+    values, label = map_values(st)
+    weights = np.array(values, dtype=float).reshape(h, w)
     im = ax.imshow(weights, origin="lower", cmap=HEAT_CMAP, vmin=0, vmax=10, interpolation="nearest", zorder=0)
-    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="cell weight (map rescaled to 0-10)")
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label=label)
+    # Below P = 1 a searched cell keeps remaining probability: hatch it without hiding its colour.
+    face, edge = ((0, 0, 0, 0), SEARCHED_RGBA) if shows_detection(st) else (SEARCHED_RGBA, "white")
     cells = [c for c, s in enumerate(st.searched) if s]
     boxes = [[(c % w - 0.5, c // w - 0.5), (c % w + 0.5, c // w - 0.5), (c % w + 0.5, c // w + 0.5),
               (c % w - 0.5, c // w + 0.5)] for c in cells]
     ax.add_collection(
-        PolyCollection(boxes, facecolors=[SEARCHED_RGBA], edgecolors=["white"], linewidths=0, hatch="////",
-                       zorder=1)
+        PolyCollection(boxes, facecolors=[face], edgecolors=[edge], linewidths=0, hatch="////", zorder=1)
     )
     for d in st.drones.values():
         if len(d.trail) > 1:

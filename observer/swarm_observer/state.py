@@ -2,8 +2,9 @@
 
 It follows the receivers' merge rules of `docs/protocol.md` in a simplified, read-only way: the searched set
 only grows (deltas, `Reached`, digests, snapshots, and every cell a drone reports standing on, which covers
-the spawn), claims are one register per holder, `Reached` is final. Input that cannot be used is counted by
-cause in `dropped` and skipped; nothing here raises on network input.
+the spawn), claims are one register per holder, `Reached` is final at P = 1 (below it a reached cell may be
+claimed again). The landing counters give each cell's passes and the POS (`pos.py`). Input that cannot be
+used is counted by cause in `dropped` and skipped; nothing here raises on network input.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 from .decode import DecodeError, Message, OversizedError, VersionError, decode
 from .heatmap import Heatmap
+from .pos import Passes
 
 TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
@@ -50,9 +52,17 @@ class MissionState:
     """The observer's view of one mission, fed with decoded messages and liveliness events."""
 
     def __init__(
-        self, heatmap: Heatmap, mission: int | None = None, target: float = 0.8, agents: int | None = None
+        self,
+        heatmap: Heatmap,
+        mission: int | None = None,
+        target: float = 0.8,
+        agents: int | None = None,
+        pod: float = 1.0,
     ) -> None:
         self.heatmap = heatmap
+        # The mission's probability of detection (its `--pod`): passes, remaining probability and POS.
+        self.passes = Passes(heatmap, pod)
+        self.pos_rounds: list[tuple[int, float]] = []
         # Drone ids are 0..agents: the roster's count in secure mode, `--agents` in open mode.
         self.agents = agents if agents is not None else MAX_DRONES
         self.target = target
@@ -86,6 +96,21 @@ class MissionState:
         return self._found_weight / total if total > 0 else 0.0
 
     @property
+    def pod(self) -> float:
+        """The mission's probability of detection, as given to the observer."""
+        return self.passes.pod
+
+    @property
+    def pos(self) -> float:
+        """The probability of success of the passes heard, 0..1 (the found share at P = 1)."""
+        return self.passes.pos
+
+    def _reached_is_final(self, cell: int) -> bool:
+        """Whether `cell` can no longer be claimed: reached, at P = 1 (below it a reached cell keeps
+        remaining probability and may be claimed again, as in `coordinator-free/src/claims.rs`)."""
+        return self.pod >= 1.0 and cell in self.reached
+
+    @property
     def round(self) -> int:
         """The highest round any drone reported."""
         return max((d.round for d in self.drones.values()), default=0)
@@ -113,13 +138,14 @@ class MissionState:
         return f"dropped: {total} ({causes})"
 
     def status_line(self, now: float) -> str:
-        """One line for `--text`: round, found %, alive drones, messages per second."""
+        """One line for `--text`: round, found % (and POS below P = 1), alive drones, messages per second."""
         t = now - self.start if self.start is not None else 0.0
         alive = self.alive_ids()
         modes = ",".join(f"{i}:{self.drones[i].mode}" for i in sorted(self.drones))
         mission = f"{self.mission:016x}" if self.mission is not None else "-"
+        pos = f"POS {self.pos * 100:5.1f}% (POD {self.pod:g}) " if self.pod < 1.0 else ""
         return (
-            f"t={t:6.1f}s mission {mission} round {self.round:4d} found {self.found * 100:5.1f}% "
+            f"t={t:6.1f}s mission {mission} round {self.round:4d} found {self.found * 100:5.1f}% {pos}"
             f"alive {len(alive)} {alive} msgs/s {self.rate(now):5.0f} dropped {sum(self.dropped.values())} "
             f"modes {modes or '-'}"
         )
@@ -130,6 +156,7 @@ class MissionState:
         if not self.searched[cell]:
             self.searched[cell] = 1
             self._found_weight += self.heatmap.weights[cell]
+            self.passes.on_searched(cell)
 
     def _cell_ok(self, cell: int) -> bool:
         return 0 <= cell < len(self.searched)
@@ -210,6 +237,8 @@ class MissionState:
         if not self.found_history or self.found_history[-1][1] != self.found:
             self.found_history.append((now, self.found))
             self.found_rounds.append((self.round, self.found))
+        if not self.pos_rounds or self.pos_rounds[-1][1] != self.pos:
+            self.pos_rounds.append((self.round, self.pos))
         return cause is None
 
     def _on_state(self, d: Drone, v: dict[str, Any]) -> str | None:
@@ -224,7 +253,9 @@ class MissionState:
             d.trail.append((x, y))
         d.x, d.y, d.round, d.mode, d.battery, d.target = x, y, v["round"], v["mode"], v["battery"], v["target"]
         self._mark(y * self.heatmap.width + x)
-        if v["target"] is not None and v["target"] not in self.reached:
+        if v["round"] == 0:
+            self.passes.on_spawn(y * self.heatmap.width + x)  # a drone before its first move stands on it
+        if v["target"] is not None and not self._reached_is_final(v["target"]):
             self.claims[d.id] = v["target"]
         elif v["target"] is None:
             self.claims.pop(d.id, None)
@@ -236,12 +267,14 @@ class MissionState:
             return "off_grid"
         for c in cells:
             self._mark(c)
+        for vis in v["visits"]:
+            self.passes.on_visit(d.id, vis["cell"], vis["count"])
         return None
 
     def _on_claim(self, d: Drone, v: dict[str, Any]) -> str | None:
         if (cause := self._poi(v["cell"])) is not None:
             return cause
-        if v["cell"] not in self.reached:
+        if not self._reached_is_final(v["cell"]):
             self.claims[d.id] = v["cell"]
             if self.claimed_at.get(d.id, (None, 0))[0] != v["cell"]:
                 self.claimed_at[d.id] = (v["cell"], v["round"])
@@ -264,7 +297,7 @@ class MissionState:
             self.trips.setdefault(cell, d.id)
         self._mark(cell)
         for holder, c in list(self.claims.items()):
-            if c == cell:
+            if c == cell and (holder == d.id or self.pod >= 1.0):
                 del self.claims[holder]
         return None
 
@@ -275,11 +308,16 @@ class MissionState:
         named = [c["drone"] for c in v["counts"]] + [c[0] for c in v["claims"]]
         if not all(self._known(i) for i in named):
             return "unknown_drone"
+        if not all(self._cell_ok(vis["cell"]) for c in v["counts"] for vis in c["visits"]):
+            return "off_grid"
         if not self._bits(v["bits"]):
             return "off_grid"
         self.snapshots += 1
+        for c in v["counts"]:
+            for vis in c["visits"]:
+                self.passes.on_visit(c["drone"], vis["cell"], vis["count"])
         for holder, _inc, round_, cell in v["claims"]:
-            if self._cell_ok(cell) and cell not in self.reached and holder not in self.claims:
+            if self._cell_ok(cell) and not self._reached_is_final(cell) and holder not in self.claims:
                 self.claims[holder] = cell
                 self.claimed_at.setdefault(holder, (cell, round_))
         return None
