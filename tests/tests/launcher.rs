@@ -499,13 +499,10 @@ fn launch_reports_pos_and_when_the_simulated_survivor_was_found() {
         let passes = pass_rounds(&s, 4);
         let found_round = s["survivor_found_round"].as_u64();
         if pod == "1" {
-            // The first pass clears the cell: it reaches the target and finds the survivor (both drones
-            // may land there in that round).
+            // The first pass clears the cell: it reaches the target and finds the survivor. (A drone
+            // that had not heard of it yet may land there too, in that round or a later one.)
             let first = passes.iter().copied().min();
-            assert!(
-                first.is_some_and(|f| passes.iter().all(|&p| p == f)),
-                "{passes:?}"
-            );
+            assert!(first.is_some(), "{s}");
             assert_eq!(found_round, first, "{s}");
             assert_eq!(s["rounds_to_target"].as_u64(), found_round, "{s}");
         } else {
