@@ -15,6 +15,7 @@ pub mod heatmap;
 pub mod membership;
 pub mod merged_map;
 pub mod observation;
+pub mod plan;
 pub mod poi;
 pub mod policy;
 pub mod qtable;

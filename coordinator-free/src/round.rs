@@ -15,6 +15,7 @@ use crate::grid::{Cell, Grid};
 use crate::guidance::TargetScorer;
 use crate::merged_map::MergedMap;
 use crate::observation::observe;
+use crate::plan;
 use crate::policy::{Lookup, Policy};
 
 /// The reward rule: a cell is worth its weight until first searched, then -2 per visit (-2, -4, ...).
@@ -96,18 +97,10 @@ pub fn claim_candidates_with(
         .collect()
 }
 
-/// One drone in the claim order, as the drone computing the targets knows it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Claimant {
-    /// Searching from this cell: it picks its own target.
-    At(Cell),
-    /// Position unknown: it holds the target it announced, if any.
-    Announced(Option<Cell>),
-    /// Done: it claims nothing.
-    Out,
-}
+/// One drone in the claim order (defined beside the planner that reads it).
+pub use crate::plan::Claimant;
 
-/// The targets of drones in id order: each takes the best candidate the drones before it left.
+/// The targets of drones in id order, at P = 1: the default policy's planner ([`plan::claim_bundles`]).
 /// Every drone that computes this from the same map and positions gets the same answer.
 pub fn claim_targets(
     scorer: &TargetScorer,
@@ -116,29 +109,17 @@ pub fn claim_targets(
     claimants: impl IntoIterator<Item = Claimant>,
     targets: &mut Vec<Option<Cell>>,
 ) {
-    claim_in_order(claimants, targets, |pos, taken| {
-        scorer.best(grid, candidates, pos, taken)
-    });
-}
-
-/// The claim order itself: each drone searching from a cell takes `best(its cell, cells taken so far)`,
-/// one with an unknown position holds what it announced, a done one claims nothing.
-fn claim_in_order(
-    claimants: impl IntoIterator<Item = Claimant>,
-    targets: &mut Vec<Option<Cell>>,
-    best: impl Fn(Cell, &[Cell]) -> Option<Cell>,
-) {
-    targets.clear();
-    let mut taken: Vec<Cell> = Vec::new();
-    for c in claimants {
-        let pick = match c {
-            Claimant::At(pos) => best(pos, &taken),
-            Claimant::Announced(t) => t,
-            Claimant::Out => None,
-        };
-        taken.extend(pick);
-        targets.push(pick);
-    }
+    let rule = plan::DEFAULT_RULE;
+    plan::claim_bundles(
+        rule,
+        scorer,
+        grid,
+        grid.weights(),
+        candidates,
+        false,
+        claimants,
+        targets,
+    );
 }
 
 /// [`claim_targets`] under a detection model. Below P = 1 candidates are scored by `remaining` (the
@@ -156,9 +137,10 @@ pub fn claim_targets_with(
     if detection.is_certain() {
         return claim_targets(scorer, grid, candidates, claimants, targets);
     }
-    claim_in_order(claimants, targets, |pos, taken| {
-        scorer.best_remaining(grid, remaining, candidates, pos, taken)
-    });
+    let rule = plan::DEFAULT_RULE;
+    plan::claim_bundles(
+        rule, scorer, grid, remaining, candidates, true, claimants, targets,
+    );
 }
 
 /// The policy's move for a drone at `pos`: observe `values`, the guide and the other drones, then take

@@ -11,6 +11,7 @@ use coordinator_free::observation::observe;
 use coordinator_free::poi;
 use coordinator_free::policy::best_action;
 use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
+use coordinator_free::round;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use swarm_assets as bundled;
@@ -32,6 +33,9 @@ pub struct BenchReport {
     pub decide_default_ns: f64,
     /// Mean time for one drone to pick its claimed target on the 30x30 map (half searched), ns.
     pub claim_target_ns: f64,
+    /// Mean ns for one of 16 drones on a 128x128 map, half searched, to plan its target: the claim
+    /// candidates and the claim order of every drone up to it (what `DroneCore` runs each round).
+    pub plan_16_on_128_ns: f64,
     /// Time to parse the trained table from its file bytes, in milliseconds.
     pub table_load_ms: f64,
     /// Observations in the trained table.
@@ -63,6 +67,11 @@ impl std::fmt::Display for BenchReport {
             "target:    {:>12.1} ns (one drone picks its claimed target)",
             self.claim_target_ns
         )?;
+        writeln!(
+            f,
+            "planning:  {:>12.1} ns (one of 16 drones plans its target on 128x128, claim order included)",
+            self.plan_16_on_128_ns
+        )?;
         write!(
             f,
             "table:     {:>12} entries, {} bytes, loads in {:.2} ms",
@@ -92,6 +101,7 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64, detection: Detection) -> 
         decide_ns: seed_decision_ns(&scene, &maps[0].pois, &loaded, decisions, &mut rng),
         decide_default_ns: default_decision_ns(&scene, decisions, &mut rng),
         claim_target_ns: claim_target_ns(&scene, (decisions / 10).max(1)),
+        plan_16_on_128_ns: plan_ns((decisions / 2000).max(1), &mut rng),
         table_load_ms,
         table_entries: loaded.len(),
         table_bytes: bytes,
@@ -240,4 +250,33 @@ fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
         black_box(scorer.best(grid, &candidates, p[0], &p[1..]));
     }
     started.elapsed().as_secs_f64() * 1e9 / targets as f64
+}
+
+/// Mean ns for one drone of a 16-drone swarm on a generated 128x128 map, half searched, to plan: its
+/// claim candidates, then the claim order of the drones up to it (the mean over the 16 ids).
+fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
+    const DRONES: usize = 16;
+    let Ok(grid) = crate::generate::generate(crate::generate::MapKind::Mixed, 128, 1) else {
+        return f64::NAN;
+    };
+    let searched: Vec<bool> = (0..grid.len()).map(|_| rng.random_bool(0.5)).collect();
+    let scorer = TargetScorer::with_exponent(&grid, CLAIM_EXPONENT);
+    let swarms: Vec<Vec<Cell>> = (0..swarms.min(64))
+        .map(|_| {
+            (0..DRONES)
+                .map(|_| grid.cell(rng.random_range(0..grid.len())))
+                .collect()
+        })
+        .collect();
+    let mut targets = Vec::new();
+    let started = Instant::now();
+    for swarm in &swarms {
+        for id in 0..DRONES {
+            let candidates = round::claim_candidates(&grid, |i| searched[i]);
+            let order = swarm[..=id].iter().map(|&p| round::Claimant::At(p));
+            round::claim_targets(&scorer, &grid, &candidates, order, &mut targets);
+            black_box(&targets);
+        }
+    }
+    started.elapsed().as_secs_f64() * 1e9 / (swarms.len() * DRONES) as f64
 }
