@@ -234,6 +234,7 @@ mod tests {
             battery: None,
             mode: Mode::Searching,
             target: None,
+            update: 0,
         }
     }
 

@@ -4,7 +4,9 @@
 //! messages arrive: the searched set only grows and merges by union, and each drone's per-cell landing
 //! count is a grow-only counter merged by maximum (only its owner increments it). The merged visits of a
 //! cell are the sum of the drones' counters, and at least 1 once the cell is searched (a digest can mark
-//! a cell searched before the delta that says who searched it arrives).
+//! a cell searched before the delta that says who searched it arrives). The operator's map update is a
+//! last-writer-wins register ordered by (version, content hash) (see [`crate::map_layer`]): every value
+//! a drone plans on reads the prior through it ([`MergedMap::prior`]).
 
 use std::collections::BTreeMap;
 
@@ -12,6 +14,7 @@ use swarm_proto::{DroneCounts, DroneId, Visit};
 
 use crate::detection::Detection;
 use crate::grid::Grid;
+use crate::map_layer::MapLayer;
 
 /// The merged searched set and per-drone visit counters of one mission's grid.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -21,6 +24,8 @@ pub struct MergedMap {
     counts: BTreeMap<DroneId, Vec<u32>>,
     /// Per drone, the sum of its counters (its landings), kept so a receiver can bound growth cheaply.
     landings: BTreeMap<DroneId, u64>,
+    /// The winning operator update, if any.
+    layer: Option<MapLayer>,
 }
 
 impl MergedMap {
@@ -31,6 +36,7 @@ impl MergedMap {
             searched_count: 0,
             counts: BTreeMap::new(),
             landings: BTreeMap::new(),
+            layer: None,
         }
     }
 
@@ -130,8 +136,34 @@ impl MergedMap {
         new
     }
 
-    /// Merges another map (same size) in: union and pointwise max.
+    /// The operator's update this map plans on, if any.
+    pub fn layer(&self) -> Option<&MapLayer> {
+        self.layer.as_ref()
+    }
+
+    /// Takes `layer` if it outranks the current one; returns whether it did.
+    pub fn merge_layer(&mut self, layer: &MapLayer) -> bool {
+        if self
+            .layer
+            .as_ref()
+            .is_some_and(|l| l.rank() >= layer.rank())
+        {
+            return false;
+        }
+        self.layer = Some(layer.clone());
+        true
+    }
+
+    /// The prior every value is read from: the winning update's, else the mission's grid `base`.
+    pub fn prior<'a>(&'a self, base: &'a Grid) -> &'a Grid {
+        self.layer.as_ref().map_or(base, |l| l.prior())
+    }
+
+    /// Merges another map (same size) in: union, pointwise max, and the greater layer.
     pub fn merge(&mut self, other: &MergedMap) {
+        if let Some(l) = &other.layer {
+            self.merge_layer(l);
+        }
         for (i, &s) in other.searched.iter().enumerate() {
             if s {
                 self.mark(i);
@@ -193,8 +225,10 @@ impl MergedMap {
         sums
     }
 
-    /// Share of the total weight searched (docs/model.md eq. 1).
+    /// Share of the total weight searched (docs/model.md eq. 1), of the updated prior when the
+    /// operator re-weighted it (`grid` is the mission's own).
     pub fn found(&self, grid: &Grid) -> f64 {
+        let grid = self.prior(grid);
         let w: f64 = grid
             .weights()
             .iter()
@@ -212,6 +246,7 @@ impl MergedMap {
         if detection.is_certain() {
             return self.found(grid);
         }
+        let grid = self.prior(grid);
         let landings = self.landings();
         let w: f64 = grid
             .weights()
@@ -233,9 +268,13 @@ impl MergedMap {
             .finish()
     }
 
-    /// A stable hash of the whole map: searched set and every counter.
+    /// A stable hash of the whole map: searched set, every counter, and the layer's rank.
     pub fn hash(&self) -> u64 {
         let mut f = swarm_proto::Fingerprint::default().field("searched", &self.bits());
+        if let Some(l) = &self.layer {
+            let (v, h) = l.rank();
+            f = f.field("layer", &[v.to_le_bytes(), h.to_le_bytes()].concat());
+        }
         for (d, c) in &self.counts {
             f = f.field("drone", &d.to_le_bytes());
             for (i, &n) in c.iter().enumerate() {
@@ -258,13 +297,31 @@ mod tests {
     enum Op {
         Visit(DroneId, u32, u32),
         Mark(u32),
+        /// An operator update: its version, and which of a few clues (same versions may differ).
+        Layer(u64, u16),
     }
 
     fn op() -> impl Strategy<Value = Op> {
         prop_oneof![
             (0u16..4, 0u32..20, 1u32..5).prop_map(|(d, c, n)| Op::Visit(d, c, n)),
             (0u32..20).prop_map(Op::Mark),
+            (1u64..4, 0u16..3).prop_map(|(v, k)| Op::Layer(v, k)),
         ]
+    }
+
+    fn layer(version: u64, k: u16) -> MapLayer {
+        let g = Grid::new(20, 1, vec![1.0; 20]).expect("grid");
+        let clue = swarm_proto::Clue {
+            x: k * 5,
+            y: 0,
+            radius: 1,
+            weight: 2.0 + f32::from(k),
+        };
+        let u = swarm_proto::MapUpdate {
+            version,
+            layer: swarm_proto::Layer::Clues(vec![clue]),
+        };
+        MapLayer::new(&g, u).expect("layer")
     }
 
     fn build(ops: &[Op]) -> MergedMap {
@@ -277,9 +334,43 @@ mod tests {
                 Op::Mark(c) => {
                     m.mark(c as usize);
                 }
+                Op::Layer(v, k) => {
+                    m.merge_layer(&layer(v, k));
+                }
             }
         }
         m
+    }
+
+    #[test]
+    fn the_highest_version_wins_and_ties_go_by_content() {
+        let g = Grid::new(20, 1, vec![1.0; 20]).expect("grid");
+        let mut m = MergedMap::new(20);
+        assert_eq!(m.prior(&g), &g);
+        assert!(m.merge_layer(&layer(2, 0)));
+        assert!(!m.merge_layer(&layer(1, 2)), "an older version loses");
+        assert!(
+            !m.merge_layer(&layer(2, 0)),
+            "the same update changes nothing"
+        );
+        assert_eq!(m.prior(&g).weights()[0], 2.0);
+        // Same version, other content: the greater content hash wins, whichever arrives first.
+        let (a, b) = (layer(3, 1), layer(3, 2));
+        let winner = if a.rank() > b.rank() { &a } else { &b };
+        let (mut x, mut y) = (m.clone(), m.clone());
+        x.merge_layer(&a);
+        x.merge_layer(&b);
+        y.merge_layer(&b);
+        y.merge_layer(&a);
+        assert_eq!(x.layer(), Some(winner));
+        assert_eq!(x, y);
+        assert_eq!(x.hash(), y.hash());
+        assert_ne!(x.hash(), MergedMap::new(20).hash());
+        // The found share is a share of the updated prior's mass: cell 5 weighs 3 of 26 (cells 4-6 tripled).
+        let mut z = MergedMap::new(20);
+        z.mark(5);
+        z.merge_layer(&layer(1, 1));
+        assert!((z.found(&g) - 3.0 / 26.0).abs() < 1e-9);
     }
 
     fn merged(a: &MergedMap, b: &MergedMap) -> MergedMap {

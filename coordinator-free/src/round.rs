@@ -52,7 +52,9 @@ pub fn map_remaining(detection: Detection, grid: &Grid, map: &MergedMap, spawn: 
 }
 
 /// Each cell's weight while unsearched, else `f(weight, passes)`: the passes are its merged landings,
-/// plus one on the spawn, and at least 1 (a cell known searched only from a digest).
+/// plus one on the spawn, and at least 1 (a cell known searched only from a digest). The weights are the
+/// map's prior: the mission's grid, re-weighted by the operator's update if one arrived
+/// ([`MergedMap::prior`]); `grid` is the mission's own.
 fn per_searched_cell(
     grid: &Grid,
     map: &MergedMap,
@@ -61,7 +63,8 @@ fn per_searched_cell(
 ) -> Vec<f32> {
     let home = grid.contains(spawn).then(|| grid.index(spawn));
     let landings = map.landings();
-    grid.weights()
+    map.prior(grid)
+        .weights()
         .iter()
         .enumerate()
         .map(|(i, &w)| {

@@ -102,6 +102,7 @@ fn body() -> impl Strategy<Value = Body> {
                 battery: None,
                 mode,
                 target,
+                update: 0,
             })),
         (0u32..50, 0u32..50, visits()).prop_map(|(seq, round, visits)| Body::Searched(Searched {
             seq,
@@ -130,6 +131,7 @@ fn body() -> impl Strategy<Value = Body> {
                 bits,
                 counts,
                 claims,
+                update: None,
             })),
     ]
 }
@@ -272,6 +274,7 @@ fn flown_drone() -> DroneCore {
             battery: None,
             mode: Mode::Searching,
             target: None,
+            update: 0,
         }),
     };
     d.handle(peer, 250).expect("a flying peer");
@@ -319,6 +322,7 @@ fn growth_body() -> impl Strategy<Value = Body> {
                 bits,
                 counts,
                 claims: vec![],
+                update: None,
             })
         }),
         (0u32..40, prop::collection::vec((0u32..100, count()), 1..3)).prop_map(|(round, v)| {

@@ -4,7 +4,8 @@
 //! in their names that would end the mission at once if accepted (every cell searched). With `--secure`
 //! it attacks with a credential (a stolen drone's or the observer's) instead of none. `--attack` picks
 //! one of the attacks of issue 14 instead: a stolen credential's forged snapshot, made-up drone ids, or
-//! a forged liveliness token held before the real drone starts (see [`Attack`]).
+//! a forged liveliness token held before the real drone starts, or forged operator map updates (see
+//! [`Attack`]).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -15,8 +16,8 @@ use std::time::Duration;
 use anyhow::{Result, bail};
 use clap::Args;
 use swarm_proto::{
-    Body, ClaimMsg, Digest, DroneCounts, Envelope, Header, Mode, PROTOCOL_VERSION, Searched,
-    Snapshot, State, Visit, topics,
+    Body, ClaimMsg, Digest, DroneCounts, Envelope, Header, Layer, MapUpdate, Mode, OPERATOR_ID,
+    PROTOCOL_VERSION, Searched, Snapshot, State, Visit, topics,
 };
 
 use node::drone::transport::{zenoh_config, zenoh_error};
@@ -76,6 +77,9 @@ pub enum Attack {
     /// Declares the liveliness token of `--victim` with a made-up incarnation at once and holds it for
     /// the whole run, without a word (open mode: before the real drone starts).
     Token,
+    /// Forged operator map updates (all the weight on cell 0, the newest possible version): under the
+    /// credential's own key with its own header and with the operator's, and under the operator's key.
+    Operator,
 }
 
 /// The incarnation a forger makes up: the newest possible, which would supersede any real one.
@@ -188,6 +192,7 @@ pub fn forged_snapshot(fp: u64, cells: u32, sender: u16, round: u32) -> Vec<u8> 
             visits: (0..cells).map(|cell| Visit { cell, count: 1 }).collect(),
         }],
         claims: vec![],
+        update: None,
     });
     Envelope {
         header: made_up(fp, sender),
@@ -220,6 +225,7 @@ pub fn fake_id_batch(
             bits: vec![0; (cells as usize).div_ceil(8)],
             counts,
             claims: vec![],
+            update: None,
         })
     };
     let mut out = Vec::new();
@@ -263,6 +269,7 @@ pub fn bad_batch(
             battery: None,
             mode: Mode::Searching,
             target: None,
+            update: 0,
         })
     };
     let rogue = 900 + round as u16;
@@ -436,11 +443,40 @@ fn security(args: &InjectArgs) -> Result<(Security, Option<u16>)> {
     let r = role(&args.who)?;
     let own = match r {
         Role::Drone(id) => Some(id),
-        Role::Observer => None,
+        Role::Observer | Role::Operator => None,
     };
     // An intruder brings no access control of its own: what stops it must be the drones'.
     let creds = Credentials::load(dir, r)?;
     Ok((Security::Mutual { creds, acl: None }, own))
+}
+
+/// Forged operator updates: the whole map's weight on cell 0 at the newest possible version, under
+/// `sender`'s own update key with its own header (drones refuse: not the operator), with the
+/// operator's header (refused: impersonation), and under the operator's key (in secure mode access
+/// control stops it, since only the `operator` credential may write there).
+pub fn forged_updates(fp: u64, cells: u32, sender: u16) -> Vec<(String, Vec<u8>)> {
+    let mut w = vec![0.0; cells as usize];
+    if let Some(first) = w.first_mut() {
+        *first = 1.0;
+    }
+    let body = Body::MapUpdate(MapUpdate {
+        version: MADE_UP,
+        layer: Layer::Heatmap(w),
+    });
+    let own_key = topics::of(fp, "update", sender);
+    let as_operator = Header {
+        sender: OPERATOR_ID,
+        ..made_up(fp, sender)
+    };
+    let envelope = |header| Envelope {
+        header,
+        body: body.clone(),
+    };
+    vec![
+        (own_key.clone(), envelope(made_up(fp, sender)).encode()),
+        (own_key, envelope(as_operator).encode()),
+        (topics::update(fp), envelope(as_operator).encode()),
+    ]
 }
 
 /// Batch `round` of what `args` asks for, in `sender`'s name where the attack needs one.
@@ -462,6 +498,7 @@ fn batch(
         }
         Some(Attack::FakeIds) => fake_id_batch(fp, cells, sender, own, round),
         Some(Attack::Token) => vec![],
+        Some(Attack::Operator) => forged_updates(fp, cells, sender),
         None if args.forge => {
             let mut v = intruder.victims();
             if v.is_empty() {

@@ -51,6 +51,13 @@ pub struct Summary {
     pub peak_rss_kib_max: Option<u64>,
     /// Wall-clock seconds from start to the last exit.
     pub wall_s: f64,
+    /// Operator map updates every drone applied: the minimum over the reports of the updates each
+    /// adopted (0 without reports).
+    #[serde(default)]
+    pub operator_updates: u32,
+    /// What each `launch --operator-at` operator printed (its JSON line), or why it failed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub operator_runs: Vec<String>,
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
     #[serde(flatten, default)]
     pub chaos: ChaosSummary,
@@ -201,9 +208,20 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         cpu_per_drone: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
         peak_rss_kib_max: reports.iter().filter_map(|r| r.peak_rss_kib).max(),
         wall_s,
+        operator_updates: operator_updates(&reports),
+        operator_runs: Vec::new(),
         chaos: Default::default(),
         drones: reports,
     }
+}
+
+/// The operator's updates every drone applied: the fewest any reporting drone adopted.
+pub fn operator_updates(reports: &[DroneReport]) -> u32 {
+    reports
+        .iter()
+        .map(|r| r.operator.updates)
+        .min()
+        .unwrap_or(0)
 }
 
 /// Prints a human-readable summary.
@@ -246,6 +264,15 @@ pub fn print_summary(s: &Summary) {
         s.peak_rss_kib_max
             .map_or("-".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
     );
+    if s.operator_updates > 0 || !s.operator_runs.is_empty() {
+        println!(
+            "operator updates applied by every drone: {}",
+            s.operator_updates
+        );
+        for r in &s.operator_runs {
+            println!("operator: {r}");
+        }
+    }
     if let Some(spec) = &s.chaos.chaos {
         let c = &s.chaos;
         println!("chaos {spec}: {}", c.faults_applied.join("; "));

@@ -27,7 +27,7 @@ use rcgen::{
 };
 use time::{Duration, OffsetDateTime};
 
-use crate::secure::{OBSERVER, Roster, drone_name};
+use crate::secure::{OBSERVER, OPERATOR, Roster, drone_name};
 
 /// The longest validity `--days` accepts: ten years.
 pub const MAX_DAYS: u64 = 3650;
@@ -129,10 +129,10 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
     for i in 0..args.agents {
         issue(&drone_name(i), true)?;
     }
-    // The observer only ever connects: without the server-auth usage no drone accepts it as a peer it
-    // dials, only as a client.
-    issue(OBSERVER, false)?;
-
+    // The observer and the operator only connect: without server-auth usage drones take them as clients.
+    [OBSERVER, OPERATOR]
+        .iter()
+        .try_for_each(|c| issue(c, false))?;
     let roster = Roster {
         format: Roster::FORMAT,
         agents: args.agents,
@@ -173,12 +173,15 @@ fn write_file(path: &Path, bytes: &[u8], mode: u32) -> Result<()> {
 pub fn print_keys(args: &KeysArgs, r: &Roster) {
     let d = args.out.display();
     println!(
-        "mission credentials for drones 0..{} and the observer in {d} (valid {} days)",
+        "mission credentials for drones 0..{}, the observer and the operator in {d} (valid {} days)",
         r.agents - 1,
         args.days
     );
     println!("  a drone needs {d}/ca.pem, {d}/roster.json and its own {d}/drone-<id>/");
     println!("  the observer needs {d}/ca.pem and {d}/observer/");
+    println!(
+        "  the operator (`swarm-node operator --secure {d}`) needs {d}/ca.pem and {d}/operator/"
+    );
     println!("  the CA's private key was not kept: nothing in {d} can sign another credential");
     println!("  run: swarm-lab launch --agents {} --secure {d}", r.agents);
 }

@@ -3,12 +3,14 @@
 //! - [`drone`]: one drone's process: options, zenoh transport, start barrier, mission loop, report.
 //! - [`faults`]: the seam a test lab plugs faults into (a flying drone uses [`faults::NoFaults`]).
 //! - [`mission`]: what every drone of one mission must agree on.
+//! - [`operator`]: `swarm-node operator`, which publishes an operator's map update into a mission.
 //! - [`secure`] and [`keys`]: mutual TLS, access control, and the credentials they need.
 
 pub mod drone;
 pub mod faults;
 pub mod keys;
 pub mod mission;
+pub mod operator;
 pub mod secure;
 
 /// Runs a future on a small tokio runtime (a drone needs little: one worker thread keeps CPU low).

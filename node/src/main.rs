@@ -20,8 +20,11 @@ struct Cli {
 enum Cmd {
     /// Run one drone: wait for the expected peers, search until the merged map reaches the target.
     Run(Box<drone::RunArgs>),
-    /// Create a mission CA and credentials for N drones and the observer (for `--secure DIR`).
+    /// Create a mission CA and credentials for N drones, the observer and the operator (`--secure DIR`).
     Keys(keys::KeysArgs),
+    /// Re-task a running mission: publish a map update (clues or a new heatmap) until every live drone
+    /// plans on it; exit 0 once they all do, 1 at the timeout.
+    Operator(Box<node::operator::OperatorArgs>),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +32,7 @@ fn main() -> ExitCode {
     node::init_logging();
     let result = match cli.command {
         Some(Cmd::Run(a)) => node::fly(*a, Box::new(NoFaults)).map(|r| r.success),
+        Some(Cmd::Operator(a)) => node::operator::operate(*a),
         Some(Cmd::Keys(a)) => keys::keys(&a).map(|r| {
             keys::print_keys(&a, &r);
             true

@@ -19,6 +19,9 @@ use swarm_proto::{DroneId, topics};
 /// The observer's common name.
 pub const OBSERVER: &str = "observer";
 
+/// The operator's common name: the only credential that may publish map updates.
+pub const OPERATOR: &str = "operator";
+
 /// The common name (and directory) of drone `id`'s credential.
 pub fn drone_name(id: DroneId) -> String {
     format!("drone-{id}")
@@ -47,6 +50,8 @@ pub enum Role {
     Drone(DroneId),
     /// The observer: reads only.
     Observer,
+    /// The operator: reads, and publishes map updates under the operator's key only.
+    Operator,
 }
 
 /// One process's credential files, checked to exist.
@@ -91,6 +96,7 @@ impl Credentials {
             ),
             Role::Drone(id) => drone_name(id),
             Role::Observer => OBSERVER.to_string(),
+            Role::Operator => OPERATOR.to_string(),
         };
         let now = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -148,7 +154,7 @@ pub fn access_control(mission: u64, agents: DroneId) -> Value {
             "flows": ["ingress"],
             "permission": "allow",
             // Wider than the mission: an observer may listen before it knows the mission's
-            // fingerprint (`swarm/v1/**`); only this mission's keys ever flow out (rule "send").
+            // fingerprint (`swarm/v2/**`); only this mission's keys ever flow out (rule "send").
             "key_exprs": ["swarm/**"],
         }),
         json!({
@@ -163,6 +169,21 @@ pub fn access_control(mission: u64, agents: DroneId) -> Value {
     let mut subjects = vec![json!({ "id": OBSERVER, "cert_common_names": [OBSERVER] })];
     let mut policies =
         vec![json!({ "id": OBSERVER, "rules": ["read", "send"], "subjects": [OBSERVER] })];
+    // The operator writes map updates under the operator's key and nothing else (no drone's key
+    // matches it: drone ids stop below swarm_proto::OPERATOR_ID).
+    rules.push(json!({
+        "id": "write-operator",
+        "messages": ["put"],
+        "flows": ["ingress"],
+        "permission": "allow",
+        "key_exprs": [topics::update(mission)],
+    }));
+    subjects.push(json!({ "id": OPERATOR, "cert_common_names": [OPERATOR] }));
+    policies.push(json!({
+        "id": OPERATOR,
+        "rules": ["read", "send", "write-operator"],
+        "subjects": [OPERATOR],
+    }));
     for i in 0..agents {
         let name = drone_name(i);
         let write = format!("write-{i}");
@@ -273,6 +294,7 @@ mod tests {
         let creds = Credentials::load(&dir, Role::Drone(1)).expect("drone 1");
         assert!(Credentials::load(&dir, Role::Drone(2)).is_err());
         assert!(Credentials::load(&dir, Role::Observer).is_ok());
+        assert!(Credentials::load(&dir, Role::Operator).is_ok());
         let s = Security::Mutual {
             creds,
             acl: Some(7),
@@ -297,8 +319,8 @@ mod tests {
         assert_eq!(
             write1["key_exprs"],
             json!([
-                "swarm/v1/00000000000000ab/*/1",
-                "swarm/v1/00000000000000ab/alive/1/*"
+                "swarm/v2/00000000000000ab/*/1",
+                "swarm/v2/00000000000000ab/alive/1/*"
             ])
         );
         let observer = acl["policies"]
@@ -308,6 +330,14 @@ mod tests {
             .find(|p| p["id"] == OBSERVER)
             .expect("observer policy");
         assert_eq!(observer["rules"], json!(["read", "send"]));
+        let operator = rules
+            .iter()
+            .find(|r| r["id"] == "write-operator")
+            .expect("write-operator");
+        assert_eq!(
+            operator["key_exprs"],
+            json!(["swarm/v2/00000000000000ab/update/65535"])
+        );
         assert_eq!(acl["default_permission"], "deny");
     }
 }

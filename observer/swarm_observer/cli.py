@@ -177,7 +177,10 @@ def _feed(st: MissionState, ev: Any, rec: Recorder | None) -> None:
             rec.write({"type": ev.kind, "t": ev.t, "key": ev.key})
         return
     before = dict(st.dropped)
+    updates_before = len(st.update_log)
     msg = st.on_payload(ev.payload, ev.t, ev.key)
+    for _t, round_, what in st.update_log[updates_before:]:
+        print(f"operator update {what} (round {round_})", flush=True)
     if rec is None:
         return
     if msg is not None:

@@ -1,32 +1,36 @@
-"""A small postcard decoder (and encoder) for the swarm wire protocol, version 1.
+"""A small postcard decoder (and encoder) for the swarm wire protocol, version 2.
 
 The schema is `swarm-proto/src/lib.rs` (described in `docs/protocol.md`). A decoded message has exactly the
 shape serde_json gives the Rust `Envelope`, so the golden `.json` files written by the Rust tests compare
 equal to what this module decodes from the matching `.bin` files:
 
-    {"header": {"version": 1, "mission": ..., "sender": 3, "incarnation": ...},
-     "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905}}}
+    {"header": {"version": 2, "mission": ..., "sender": 3, "incarnation": ...},
+     "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905, "update": 0}}}
 
 Postcard: unsigned integers wider than a byte are LEB128 varints, `u8` is one raw byte, an `Option` is a
 byte 0/1 then the value, a `Vec` is a varint length then the elements, an enum a varint variant index then
-its fields, structs and tuples their fields in order.
+its fields, structs and tuples their fields in order, an `f32` four little-endian IEEE 754 bytes.
 """
 
 from __future__ import annotations
 
+import struct
 from typing import Any, Callable
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAX_MESSAGE_BYTES = 4 << 20
 
 MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
-BODIES: list[str] = ["State", "Searched", "Claim", "Release", "Reached", "Digest", "Snapshot"]
+BODIES: list[str] = ["State", "Searched", "Claim", "Release", "Reached", "Digest", "Snapshot", "MapUpdate"]
+LAYERS: list[str] = ["Heatmap", "Clues"]
+# The sender id of every operator map update (`swarm_proto::OPERATOR_ID`).
+OPERATOR_ID = 0xFFFF
 
 Message = dict[str, Any]
 
 
 class DecodeError(ValueError):
-    """Bytes that are not one complete, well-formed message of protocol version 1."""
+    """Bytes that are not one complete, well-formed message of protocol version 2."""
 
 
 class OversizedError(DecodeError):
@@ -81,6 +85,13 @@ class _Reader:
     def u64(self) -> int:
         return self.varint(64)
 
+    def f32(self) -> float:
+        if self.pos + 4 > len(self.data):
+            raise DecodeError(f"message ends early at byte {self.pos}")
+        (v,) = struct.unpack_from("<f", self.data, self.pos)
+        self.pos += 4
+        return float(v)
+
     def option(self, inner: Callable[[], Any]) -> Any:
         tag = self.byte()
         if tag == 0:
@@ -114,6 +125,17 @@ def _visit(r: _Reader) -> dict[str, int]:
     return {"cell": r.u32(), "count": r.u32()}
 
 
+def _update(r: _Reader) -> dict[str, Any]:
+    """An operator's map update: its version and its layer (a whole heatmap, or clue disks)."""
+    version = r.u64()
+    kind = r.variant(LAYERS, "layer")
+    if kind == "Heatmap":
+        layer: Any = r.vec(r.f32)
+    else:
+        layer = r.vec(lambda: {"x": r.u16(), "y": r.u16(), "radius": r.u16(), "weight": r.f32()})
+    return {"version": version, "layer": {kind: layer}}
+
+
 def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
     kind = r.variant(BODIES, "body")
     if kind == "State":
@@ -124,6 +146,7 @@ def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
             "battery": r.option(r.u32),
             "mode": r.variant(MODES, "mode"),
             "target": r.option(r.u32),
+            "update": r.u64(),
         }
     elif kind == "Searched":
         v = {"seq": r.u32(), "round": r.u32(), "visits": r.vec(lambda: _visit(r))}
@@ -131,12 +154,15 @@ def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
         v = {"round": r.u32(), "cell": r.u32()}
     elif kind == "Digest":
         v = {"round": r.u32(), "searched": r.u32(), "bits": r.vec(r.u8)}
+    elif kind == "MapUpdate":
+        v = _update(r)
     else:
         v = {
             "round": r.u32(),
             "bits": r.vec(r.u8),
             "counts": r.vec(lambda: {"drone": r.u16(), "visits": r.vec(lambda: _visit(r))}, drones),
             "claims": r.vec(lambda: [r.u16(), r.u64(), r.u32(), r.u32()], drones),
+            "update": r.option(lambda: _update(r)),
         }
     return {kind: v}
 
@@ -185,6 +211,20 @@ def _enc_visit(v: dict[str, int]) -> bytes:
     return _varint(v["cell"], 32) + _varint(v["count"], 32)
 
 
+def _f32(v: float) -> bytes:
+    return struct.pack("<f", v)
+
+
+def _enc_update(u: dict[str, Any]) -> bytes:
+    ((kind, layer),) = u["layer"].items()
+    out = _varint(u["version"], 64) + _varint(LAYERS.index(kind), 32)
+    if kind == "Heatmap":
+        return out + _vec(layer, _f32)
+    return out + _vec(
+        layer, lambda c: _varint(c["x"], 16) + _varint(c["y"], 16) + _varint(c["radius"], 16) + _f32(c["weight"])
+    )
+
+
 def encode(msg: Message) -> bytes:
     """Encodes a message of the shape `decode` returns (the inverse of `decode`)."""
     h = msg["header"]
@@ -204,6 +244,7 @@ def encode(msg: Message) -> bytes:
             + _opt(v["battery"], 32)
             + _varint(MODES.index(v["mode"]), 32)
             + _opt(v["target"], 32)
+            + _varint(v.get("update", 0), 64)
         )
     elif kind == "Searched":
         out += _varint(v["seq"], 32) + _varint(v["round"], 32) + _vec(v["visits"], _enc_visit)
@@ -211,6 +252,8 @@ def encode(msg: Message) -> bytes:
         out += _varint(v["round"], 32) + _varint(v["cell"], 32)
     elif kind == "Digest":
         out += _varint(v["round"], 32) + _varint(v["searched"], 32) + _vec(v["bits"], lambda b: bytes([b]))
+    elif kind == "MapUpdate":
+        out += _enc_update(v)
     else:
         out += (
             _varint(v["round"], 32)
@@ -220,5 +263,6 @@ def encode(msg: Message) -> bytes:
                 v["claims"],
                 lambda c: _varint(c[0], 16) + _varint(c[1], 64) + _varint(c[2], 32) + _varint(c[3], 32),
             )
+            + (b"\x00" if v.get("update") is None else b"\x01" + _enc_update(v["update"]))
         )
     return out

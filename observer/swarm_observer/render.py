@@ -65,7 +65,8 @@ def _draw_map(fig: Any, ax: Any, st: MissionState) -> None:
 
     hm = st.heatmap
     w, h = hm.width, hm.height
-    weights = np.array(hm.weights, dtype=float).reshape(h, w)
+    # The drones plan on the prior through the operator's update: show that, and outline its clues.
+    weights = np.array(st.prior(), dtype=float).reshape(h, w)
     im = ax.imshow(weights, origin="lower", cmap=HEAT_CMAP, vmin=0, vmax=10, interpolation="nearest", zorder=0)
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="cell weight (map rescaled to 0-10)")
     cells = [c for c, s in enumerate(st.searched) if s]
@@ -96,10 +97,26 @@ def _draw_map(fig: Any, ax: Any, st: MissionState) -> None:
                 mew=0.8, ls="", zorder=5)
         ax.annotate(str(d.id), (d.x, d.y), color="white", fontsize=7, fontweight="bold", ha="center",
                     va="center", zorder=6)
+    _draw_update(ax, st)
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(-0.5, h - 0.5)
     ax.set_xlabel("x (cells, east)")
     ax.set_ylabel("y (cells, north)")
+
+
+def _draw_update(ax: Any, st: MissionState) -> None:
+    """The operator's update: its clue disks as dashed circles, and its version in a corner."""
+    from matplotlib.patches import Circle
+
+    if st.update is None:
+        return
+    ((kind, layer),) = st.update["layer"].items()
+    if kind == "Clues":
+        for c in layer:
+            ax.add_patch(Circle((c["x"], c["y"]), c["radius"] + 0.5, fill=False, ec="tab:blue", lw=1.6, ls="--",
+                                zorder=4))
+    ax.text(0.01, 0.99, f"operator update v{st.update['version']}", transform=ax.transAxes, ha="left", va="top",
+            fontsize=8, color="tab:blue", zorder=7)
 
 
 def _legend_handles() -> list[Any]:

@@ -14,14 +14,15 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from .decode import DecodeError, Message, OversizedError, VersionError, decode
+from . import updates
+from .decode import OPERATOR_ID, DecodeError, Message, OversizedError, VersionError, decode
 from .heatmap import Heatmap
 
 TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
 # keeps per-drone state only for ids below the mission's size, so made-up ids cost nothing.
 MAX_DRONES = 512
-_ALIVE = re.compile(r"^swarm/v1/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
+_ALIVE = re.compile(r"^swarm/v2/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
 
 
 @dataclass
@@ -76,12 +77,21 @@ class MissionState:
         self.ever_alive = False
         self._recent: deque[float] = deque()
         self._found_weight = 0.0
+        # The operator's winning map update (None: the mission's own map), and every one adopted:
+        # (time, round, description).
+        self.update: dict[str, Any] | None = None
+        self.update_log: list[tuple[float, int, str]] = []
 
     # --- derived values ---------------------------------------------------------------------------------
 
     @property
     def found(self) -> float:
-        """Share of the total weight searched, 0..1 (eq. 1 of docs/model.md)."""
+        """Share of the total weight searched, 0..1 (eq. 1 of docs/model.md); after an operator update, of
+        the updated map's weight, as the drones count it."""
+        if self.update is not None:
+            prior = self.prior()
+            total = sum(prior)
+            return sum(w for w, s in zip(prior, self.searched) if s) / total if total > 0 else 0.0
         total = self.heatmap.total
         return self._found_weight / total if total > 0 else 0.0
 
@@ -161,7 +171,7 @@ class MissionState:
     def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
         """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
         was counted and skipped. As in the drones, a message must come under its own sender's key
-        (`swarm/v1/<mission>/<kind>/<sender>`, docs/protocol.md), else it is an impersonation."""
+        (`swarm/v2/<mission>/<kind>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
         try:
@@ -193,6 +203,8 @@ class MissionState:
         h = msg["header"]
         if not self._accept_mission(h["mission"]):
             return False
+        if "MapUpdate" in msg["body"]:
+            return self._on_operator(h["sender"], msg["body"]["MapUpdate"], now)
         if not self._known(h["sender"]):
             self.dropped["unknown_drone"] += 1
             return False
@@ -278,11 +290,40 @@ class MissionState:
         if not self._bits(v["bits"]):
             return "off_grid"
         self.snapshots += 1
+        if v.get("update") is not None:
+            self.take_update(v["update"], self.start or 0.0)
         for holder, _inc, round_, cell in v["claims"]:
             if self._cell_ok(cell) and cell not in self.reached and holder not in self.claims:
                 self.claims[holder] = cell
                 self.claimed_at.setdefault(holder, (cell, round_))
         return None
+
+    def _on_operator(self, sender: int, v: dict[str, Any], now: float) -> bool:
+        """An operator's map update: only the operator's id may send one (the drones' rule too)."""
+        if sender != OPERATOR_ID:
+            self.dropped["unauthorised"] += 1
+            return False
+        if not updates.fits(v, self.heatmap.width, self.heatmap.height):
+            self.dropped["bad_update"] += 1
+            return False
+        self.by_kind["MapUpdate"] += 1
+        self.take_update(v, now)
+        return True
+
+    def take_update(self, v: dict[str, Any], now: float) -> bool:
+        """Adopts `v` if its version is greater than the one shown; returns whether it did."""
+        if self.update is not None and self.update["version"] >= v["version"]:
+            return False
+        self.update = v
+        self.update_log.append((now, self.round, updates.describe(v)))
+        return True
+
+    def prior(self) -> list[float]:
+        """The weights the drones plan on: the heatmap through the operator's update, if one came."""
+        hm = self.heatmap
+        if self.update is None:
+            return list(hm.weights)
+        return updates.layered(list(hm.weights), hm.width, hm.height, self.update)
 
     def on_liveliness(self, key: str, put: bool, now: float) -> bool:
         """A liveliness token appeared (`put`) or went; False (and counted) for a foreign or odd key."""
@@ -308,14 +349,14 @@ class MissionState:
         return True
 
 
-TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim"}
+TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim", "MapUpdate": "update"}
 
 
 def expected_key(msg: Message) -> str:
     """The key a message's sender publishes it under (`swarm_proto::topics::of`)."""
     h = msg["header"]
     (kind,) = msg["body"]
-    return f"swarm/v1/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
+    return f"swarm/v2/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
 
 
 def now() -> float:

@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Version of the wire format below; drones of another version drop each other's messages.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
 pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -61,6 +61,8 @@ pub enum Body {
     Digest(Digest),
     /// The sender's whole merged map, answering a late joiner's query.
     Snapshot(Snapshot),
+    /// An operator's re-weighting of the map (sender [`OPERATOR_ID`], see [`MapUpdate`]).
+    MapUpdate(MapUpdate),
 }
 
 impl Body {
@@ -72,6 +74,7 @@ impl Body {
             Body::Claim(_) | Body::Release(_) | Body::Reached(_) => "claim",
             Body::Digest(_) => "digest",
             Body::Snapshot(_) => "snapshot",
+            Body::MapUpdate(_) => "update",
         }
     }
 }
@@ -110,6 +113,8 @@ pub struct State {
     pub mode: Mode,
     /// Its current claim, repeated every tick as the claim's lease renewal.
     pub target: Option<CellIndex>,
+    /// Version of the operator's map update it plans on (0: none): how an operator sees it applied.
+    pub update: u64,
 }
 
 /// One drone's landings on one cell.
@@ -153,7 +158,7 @@ pub struct Digest {
 }
 
 /// The sender's whole merged map, for a late joiner.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
     /// The sender's round.
     pub round: u32,
@@ -163,6 +168,59 @@ pub struct Snapshot {
     pub counts: Vec<DroneCounts>,
     /// Every live claim the sender knows: (holder, incarnation, round, cell).
     pub claims: Vec<(DroneId, u64, u32, CellIndex)>,
+    /// The operator's map update the sender plans on, so a late joiner plans on it too.
+    pub update: Option<MapUpdate>,
+}
+
+/// The sender id of every operator message: no drone has it (a mission has at most 65535 drones).
+pub const OPERATOR_ID: DroneId = DroneId::MAX;
+
+/// Most clue disks one update may carry.
+pub const MAX_CLUES: usize = 64;
+
+/// An operator's versioned layer over the mission's prior: the highest version wins everywhere (ties
+/// broken by the layer's content hash), and every drone plans on the prior through it (docs/model.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapUpdate {
+    /// Greater supersedes smaller; 0 is no update.
+    pub version: u64,
+    /// What the update does to the prior.
+    pub layer: Layer,
+}
+
+impl MapUpdate {
+    /// A stable hash of the layer (not the version): the tie-break between two updates of one version.
+    pub fn content_hash(&self) -> u64 {
+        let bytes = postcard::to_stdvec(&self.layer).unwrap_or_default();
+        Fingerprint::default().field("layer", &bytes).finish()
+    }
+
+    /// The merge order of updates: version first, then content hash; the greater wins everywhere.
+    pub fn rank(&self) -> (u64, u64) {
+        (self.version, self.content_hash())
+    }
+}
+
+/// What an update does to the mission's prior (its heatmap's weights).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Layer {
+    /// A whole new prior: one weight per cell, in cell-index order.
+    Heatmap(Vec<f32>),
+    /// The mission's prior with every cell inside each disk multiplied by its weight.
+    Clues(Vec<Clue>),
+}
+
+/// A clue: cells within `radius` cells (Euclidean, centre to centre) of (x, y) are weighted by `weight`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Clue {
+    /// Column of the centre, 0 = west.
+    pub x: u16,
+    /// Row of the centre, 0 = south.
+    pub y: u16,
+    /// Radius in cells (0: the centre alone).
+    pub radius: u16,
+    /// Factor on the prior inside the disk (0 rules the area out, above 1 raises it).
+    pub weight: f32,
 }
 
 /// One drone's visit counters.
@@ -265,7 +323,7 @@ impl Fingerprint {
     }
 }
 
-/// Key expressions. Everything of one mission lives under `swarm/v1/<mission as 16 hex digits>/`.
+/// Key expressions. Everything of one mission lives under `swarm/v2/<mission as 16 hex digits>/`.
 pub mod topics {
     use super::DroneId;
 
@@ -299,6 +357,11 @@ pub mod topics {
         let rest = key.strip_prefix(&format!("{}/alive/", root(mission)))?;
         let (id, inc) = rest.split_once('/')?;
         Some((id.parse().ok()?, u64::from_str_radix(inc, 16).ok()?))
+    }
+
+    /// Where the operator publishes map updates (the only key the `operator` credential may write).
+    pub fn update(mission: u64) -> String {
+        of(mission, "update", super::OPERATOR_ID)
     }
 
     /// The queryable of drone `id` answering snapshot queries.
@@ -376,7 +439,7 @@ mod tests {
     fn topics_parse() {
         assert_eq!(
             topics::of(1, "state", 3),
-            "swarm/v1/0000000000000001/state/3"
+            "swarm/v2/0000000000000001/state/3"
         );
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));

@@ -28,6 +28,7 @@ fn vectors() -> Vec<(&'static str, Body)> {
                 battery: Some(88),
                 mode: Mode::Searching,
                 target: Some(905),
+                update: 0,
             }),
         ),
         (
@@ -80,6 +81,22 @@ fn vectors() -> Vec<(&'static str, Body)> {
                     visits: vec![Visit { cell: 0, count: 2 }, Visit { cell: 1, count: 1 }],
                 }],
                 claims: vec![(3, 1_765_000_000_000, 20, 5)],
+                update: Some(MapUpdate {
+                    version: 2,
+                    layer: Layer::Heatmap(vec![0.0, 1.5]),
+                }),
+            }),
+        ),
+        (
+            "update",
+            Body::MapUpdate(MapUpdate {
+                version: 1_765_000_123_456,
+                layer: Layer::Clues(vec![Clue {
+                    x: 12,
+                    y: 20,
+                    radius: 3,
+                    weight: 5.0,
+                }]),
             }),
         ),
     ]
@@ -137,10 +154,10 @@ fn golden_vectors_are_stable() {
     }
     let listing = index.join("\n") + "\n";
     golden(&dir.join("index.txt"), listing.as_bytes());
-    // The header: version 1, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
+    // The header: version 2, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
     let claim = index
         .iter()
         .find(|l| l.starts_with("claim "))
         .expect("claim");
-    assert_eq!(claim, "claim 01ef9bafcdf8acd191010380e4ca91af33020c8907");
+    assert_eq!(claim, "claim 02ef9bafcdf8acd191010380e4ca91af33020c8907");
 }

@@ -492,3 +492,27 @@ fn a_forged_liveliness_token_held_before_a_drone_starts_does_not_lock_it_out() {
     }
     assert!(n(&o.drones[2], "moves") > 0, "{}", o.drones[2]);
 }
+
+#[test]
+fn forged_operator_updates_are_counted_and_dropped() {
+    let dir = scratch("sec-operator-keys");
+    // Drone 3's credential, stolen (drone 3 does not fly), publishes map updates three ways.
+    let keys = make_keys(&dir, 4);
+    let thief = Intruder::holding(&keys, "drone:3").attack("operator", &[]);
+    let (drones, intruders) = mission("sec-operator", Some(&keys), &[thief]);
+    assert_uncorrupted(&drones);
+    assert!(n(&intruders[0], "published") > 0);
+    for r in &drones {
+        // Under its own key with its own header: not the operator. With the operator's header:
+        // impersonation. Under the operator's key: access control never lets it through.
+        assert!(n(&r["dropped"], "unauthorised") > 0, "{r}");
+        assert!(n(&r["dropped"], "impersonation") > 0, "{r}");
+        assert_eq!(
+            n(&r["operator"], "updates"),
+            0,
+            "a forged update was applied: {r}"
+        );
+        assert_eq!(n(&r["operator"], "version"), 0, "{r}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

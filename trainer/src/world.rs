@@ -5,6 +5,7 @@ use coordinator_free::battery::{Battery, BatteryConfig};
 use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{Guidance, TargetScorer, claim_exponent};
+use coordinator_free::map_layer::MapLayer;
 use coordinator_free::observation::{Observation, observe};
 use coordinator_free::poi;
 use coordinator_free::round::{self, Claimant};
@@ -366,10 +367,8 @@ impl<'g> World<'g> {
         let w = self.grid.weights()[i];
         self.remaining[i] = self.detection.remaining(w, self.visits[i]);
         let tag = id as u16 + 1;
-        if self.detection.is_certain() {
-            self.values[i] = round::cell_value(w, self.visits[i]);
-        } else {
-            self.values[i] = self.detection.cell_value(w, self.visits[i]);
+        self.values[i] = self.value_of(w, self.visits[i]);
+        if !self.detection.is_certain() {
             self.found_weight += self.detection.pass_gain(w as f64, self.visits[i]);
         }
         if self.first_visitor[i] == 0 {
@@ -388,6 +387,42 @@ impl<'g> World<'g> {
             }
         }
         r
+    }
+
+    /// The value of a cell of weight `w` after `visits` landings (the reward rule; under imperfect
+    /// detection its remaining probability, or the revisit penalty).
+    fn value_of(&self, w: f32, visits: u32) -> f32 {
+        match visits {
+            0 => w,
+            v if self.detection.is_certain() => round::cell_value(w, v),
+            v => self.detection.cell_value(w, v),
+        }
+    }
+
+    /// Plans from now on on `layer`'s prior (an operator's map update, docs/model.md "Operator
+    /// updates"): every cell keeps its visits, and its value, remaining probability, share of the found
+    /// mass and candidacy are read again from the new weights, as a drone's merged map reads them.
+    pub fn apply_layer(&mut self, layer: &'g MapLayer) {
+        let grid = layer.prior();
+        assert_eq!(grid.len(), self.grid.len(), "a layer of another grid");
+        self.grid = grid;
+        let det = self.detection;
+        self.found_weight = 0.0;
+        for (i, &w) in grid.weights().iter().enumerate() {
+            let v = self.visits[i];
+            self.values[i] = self.value_of(w, v);
+            self.remaining[i] = det.remaining(w, v);
+            if v > 0 {
+                self.found_weight += w as f64 * det.detected_share(v);
+            }
+        }
+        if self.scorer.is_some() {
+            let visits = &self.visits;
+            self.candidates = round::claim_candidates_with(det, grid, |i| visits[i] > 0);
+        }
+        if self.battery.is_some() {
+            self.round_values.clone_from(&self.values);
+        }
     }
 
     /// Moves drone `id` by `action` (must be valid) and returns the reward it receives.

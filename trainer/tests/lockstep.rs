@@ -16,10 +16,12 @@ use coordinator_free::detection::Detection;
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::heatmap::GridSpec;
+use coordinator_free::map_layer::MapLayer;
 use coordinator_free::policy::Policy;
 use coordinator_free::round;
 use rand::SeedableRng;
 use swarm_assets as bundled;
+use swarm_proto::{Body, Clue, Envelope, Header, Layer, MapUpdate, OPERATOR_ID, PROTOCOL_VERSION};
 use trainer::SimRng;
 use trainer::generate::{MapKind, generate};
 use trainer::twin::OwnGenerators;
@@ -37,6 +39,8 @@ struct Case {
     battery: Option<BatteryConfig>,
     /// The probability of detection both sides fly under.
     pod: Detection,
+    /// An operator's map update both sides apply before the given round.
+    update: Option<(u32, MapUpdate)>,
 }
 
 /// How both sides ended.
@@ -171,6 +175,10 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
     let grid = Arc::new(case.grid.clone());
     let mut drones = swarm(case, &grid, policy, spawn);
     let spawns = vec![spawn; case.drones];
+    let layer = case.update.as_ref().map(|(round, u)| {
+        let l = MapLayer::new(&case.grid, u.clone()).expect("a valid update");
+        (*round, l, operator_message(case.seed, u))
+    });
     let mut world = World::with_detection(
         &case.grid,
         &spawns,
@@ -193,6 +201,14 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
     let mut revisits = 0;
     while reached.is_none() && world.round < cap {
         let now = (world.round as u64 + 1) * TICK_MS;
+        if let Some((_, l, msg)) = layer.as_ref().filter(|(r, ..)| *r == world.round) {
+            // The operator's update reaches every drone between two ticks, as it does the simulator.
+            world.apply_layer(l);
+            for d in drones.iter_mut() {
+                d.handle_bytes(msg, now).expect("the operator's update");
+                assert_eq!(d.update_version(), l.version(), "{}", case.name);
+            }
+        }
         let mut sent = Vec::with_capacity(drones.len());
         let mut targets = Vec::with_capacity(drones.len());
         for d in drones.iter_mut() {
@@ -235,6 +251,20 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
         recharged,
         revisits,
     }
+}
+
+/// The operator's update as it travels.
+fn operator_message(mission: u64, u: &MapUpdate) -> Vec<u8> {
+    Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            mission,
+            sender: OPERATOR_ID,
+            incarnation: 1,
+        },
+        body: Body::MapUpdate(u.clone()),
+    }
+    .encode()
 }
 
 fn battery(capacity: u32, rule: ReturnRule) -> Option<BatteryConfig> {
@@ -299,6 +329,7 @@ fn lockstep_swarm_flies_the_simulators_episode() {
                     seed,
                     battery: None,
                     pod: Detection::CERTAIN,
+                    update: None,
                 };
                 let out = fly(&case, &policy);
                 // The default policy reaches the target on all of these: rounds to target compared.
@@ -331,6 +362,7 @@ fn lockstep_holds_with_batteries_that_recharge() {
                     seed,
                     battery: battery(capacity, rule),
                     pod: Detection::CERTAIN,
+                    update: None,
                 };
                 let out = fly(&case, &policy);
                 flown += 1;
@@ -365,6 +397,7 @@ fn lockstep_holds_below_certain_detection() {
                     seed,
                     battery: None,
                     pod: Detection::new(pod).expect("a POD in (0, 1]"),
+                    update: None,
                 };
                 let out = fly(&case, &policy);
                 assert!(out.reached.is_some(), "{}: hit the cap", case.name);
@@ -374,4 +407,51 @@ fn lockstep_holds_below_certain_detection() {
     }
     // The drones agreed on claims that send a drone back over searched cells, not only on fresh ones.
     assert!(revisits > 0, "no claim went to a searched cell");
+}
+
+#[test]
+fn lockstep_holds_across_an_operator_update() {
+    let policy = policy();
+    let mut changed = 0;
+    for (map, grid) in maps().into_iter().take(3) {
+        let w = grid.width() as u16;
+        // A clue far from the heaviest corner, and a whole new heatmap: the prior mirrored.
+        let clue = Layer::Clues(vec![Clue {
+            x: w - 2,
+            y: 1,
+            radius: w / 5,
+            weight: 40.0,
+        }]);
+        let mirrored = Layer::Heatmap(
+            (0..grid.len())
+                .map(|i| grid.weights()[grid.len() - 1 - i])
+                .collect(),
+        );
+        for (kind, layer) in [("clue", clue), ("heatmap", mirrored)] {
+            for (drones, seed, pod) in [(1, 1, 1.0), (4, 2, 1.0), (3, 3, 0.5)] {
+                let update = MapUpdate {
+                    version: 7,
+                    layer: layer.clone(),
+                };
+                let mut case = Case {
+                    name: format!("{map}, {drones} drones, seed {seed}, POD {pod}, {kind} at 6"),
+                    grid: grid.clone(),
+                    drones,
+                    seed,
+                    battery: None,
+                    pod: Detection::new(pod).expect("a POD in (0, 1]"),
+                    update: Some((6, update)),
+                };
+                let with = fly(&case, &policy);
+                case.update = None;
+                let without = fly(&case, &policy);
+                changed += u32::from(with.reached != without.reached);
+            }
+        }
+    }
+    // The update changed how the episodes went, not only the values both sides agreed on.
+    assert!(
+        changed > 0,
+        "no update changed an episode's rounds to target"
+    );
 }

@@ -82,6 +82,7 @@ fn a_forged_snapshot_with_every_cell_searched_at_round_20_is_dropped() {
             bits: every_cell(),
             counts,
             claims: vec![],
+            update: None,
         }),
     };
     let mine = DroneCounts {

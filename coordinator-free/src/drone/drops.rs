@@ -32,6 +32,10 @@ pub enum DropReason {
     /// A whole map from an incarnation whose token this drone has not seen, while it cannot bound
     /// growth by its clock (joined under way, or not yet heard a flying peer).
     Unvouched,
+    /// A map update from anyone but the operator (its header's sender is not [`swarm_proto::OPERATOR_ID`]).
+    Unauthorised,
+    /// A map update that is no valid layer of the mission's grid (see [`crate::map_layer::LayerError`]).
+    BadUpdate,
 }
 
 impl DropReason {
@@ -51,6 +55,8 @@ impl DropReason {
             DropReason::Implausible => "implausible",
             DropReason::RateLimited => "rate_limited",
             DropReason::Unvouched => "unvouched",
+            DropReason::Unauthorised => "unauthorised",
+            DropReason::BadUpdate => "bad_update",
         }
     }
 }
@@ -101,6 +107,12 @@ pub struct Dropped {
     /// Whole maps from incarnations without a token, while growth could not be bounded.
     #[serde(default)]
     pub unvouched: u64,
+    /// Map updates not from the operator.
+    #[serde(default)]
+    pub unauthorised: u64,
+    /// Map updates that are no valid layer of the grid.
+    #[serde(default)]
+    pub bad_update: u64,
 }
 
 impl Dropped {
@@ -119,6 +131,8 @@ impl Dropped {
             + self.implausible
             + self.rate_limited
             + self.unvouched
+            + self.unauthorised
+            + self.bad_update
     }
 
     /// Adds another drone's counters.
@@ -136,6 +150,8 @@ impl Dropped {
         self.implausible += o.implausible;
         self.rate_limited += o.rate_limited;
         self.unvouched += o.unvouched;
+        self.unauthorised += o.unauthorised;
+        self.bad_update += o.bad_update;
     }
 
     pub(super) fn count(&mut self, r: &DropReason) {
@@ -153,6 +169,8 @@ impl Dropped {
             DropReason::Implausible => &mut self.implausible,
             DropReason::RateLimited => &mut self.rate_limited,
             DropReason::Unvouched => &mut self.unvouched,
+            DropReason::Unauthorised => &mut self.unauthorised,
+            DropReason::BadUpdate => &mut self.bad_update,
         };
         *c += 1;
     }

@@ -223,7 +223,7 @@ impl DroneCore {
                             + u64::from(!self.map.is_searched(c.cell as usize)),
                     )
             }
-            Body::Claim(_) | Body::Release(_) => true,
+            Body::Claim(_) | Body::Release(_) | Body::MapUpdate(_) => true,
             Body::Digest(d) => {
                 within(u64::from(d.round)) && set_within(self.searched_after(&d.bits, &[]))
             }
@@ -322,6 +322,8 @@ impl GrowthNote {
                 drones: s.counts.iter().map(|d| d.drone).collect(),
                 ..GrowthNote::default()
             },
+            // The operator flies nothing.
+            Body::MapUpdate(_) => GrowthNote::default(),
         }
     }
 }

@@ -1,7 +1,8 @@
 //! Messages in: decoding, validation against the grid, and merging into the map, claims and membership.
 
 use swarm_proto::{
-    Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, PROTOCOL_VERSION, Snapshot,
+    Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, MapUpdate, OPERATOR_ID,
+    PROTOCOL_VERSION, Snapshot,
 };
 
 use super::growth::GrowthNote;
@@ -9,6 +10,7 @@ use super::stop::PeerDigest;
 use super::{DroneCore, DropReason};
 use crate::claims::{ClaimEntry, ClaimKind};
 use crate::grid::Cell;
+use crate::map_layer::{self, LayerError, MapLayer};
 use crate::membership::Refusal;
 use crate::merged_map::MergedMap;
 
@@ -68,6 +70,10 @@ impl DroneCore {
         }
         if h.mission != self.cfg.mission {
             return Err(DropReason::Mission(h.mission));
+        }
+        if let Body::MapUpdate(u) = env.body {
+            // Not a drone's message: no membership, budget or growth applies, only who may send it.
+            return self.take_update(h.sender, u);
         }
         if h.sender == self.cfg.id {
             // Our own echo is harmless; another process using our id is a conflict.
@@ -155,7 +161,13 @@ impl DroneCore {
                 }
             }
             Body::Claim(c) | Body::Release(c) | Body::Reached(c) => {
-                if !on_grid(c.cell) || self.grid.weights()[c.cell as usize] <= 0.0 {
+                // A target of the mission's map or of the operator's update: a drone releases (or
+                // reaches) a target the update has just zeroed, and one that has not heard it yet
+                // still claims by the old map.
+                let prior = self.map.prior(&self.grid);
+                let i = c.cell as usize;
+                if !on_grid(c.cell) || (self.grid.weights()[i] <= 0.0 && prior.weights()[i] <= 0.0)
+                {
                     return Err(DropReason::UnknownPoi);
                 }
             }
@@ -181,7 +193,12 @@ impl DroneCore {
                 if !bits_ok(&s.bits) || !cells_ok || !s.claims.iter().all(|c| on_grid(c.3)) {
                     return Err(DropReason::OffGrid);
                 }
+                if let Some(u) = &s.update {
+                    map_layer::check(&self.grid, u).map_err(Self::layer_refusal)?;
+                }
             }
+            // Handled before validation (`take_update`).
+            Body::MapUpdate(_) => {}
         }
         Ok(())
     }
@@ -210,7 +227,7 @@ impl DroneCore {
                 // The state renews the claim's lease; it also carries the claim, for a drone that
                 // missed the claim message itself.
                 if let Some(t) = s.target
-                    && self.grid.weights()[t as usize] > 0.0
+                    && self.map.prior(&self.grid).weights()[t as usize] > 0.0
                 {
                     self.claims.apply(
                         h.sender,
@@ -243,7 +260,8 @@ impl DroneCore {
             Body::Snapshot(s) => {
                 self.merge_snapshot_map(h, &s);
                 for (holder, incarnation, round, cell) in s.claims {
-                    if holder != self.cfg.id && self.grid.weights()[cell as usize] > 0.0 {
+                    let w = self.map.prior(&self.grid).weights()[cell as usize];
+                    if holder != self.cfg.id && w > 0.0 {
                         self.claims.apply(
                             holder,
                             ClaimEntry {
@@ -256,13 +274,26 @@ impl DroneCore {
                     }
                 }
             }
+            Body::MapUpdate(u) => self.take_update(h.sender, u)?,
         }
         Ok(())
     }
 
-    /// Merges a snapshot's searched set and counters (not its claims), and keeps it as the sender's digest.
+    /// Merges a snapshot's searched set, counters and layer (not its claims), and keeps it as the
+    /// sender's digest.
     fn merge_snapshot_map(&mut self, h: Header, s: &Snapshot) {
-        let peer = self.snapshot_map(&s.bits, &s.counts);
+        let mut peer = self.snapshot_map(&s.bits, &s.counts);
+        // A relayed update is how a late joiner learns it; one that fails as a layer (checked
+        // structurally already) is counted, and the rest of the snapshot still merges.
+        if let Some(u) = &s.update {
+            match MapLayer::new(&self.grid, u.clone()) {
+                Ok(l) => {
+                    peer.merge_layer(&l);
+                    self.adopt(&l);
+                }
+                Err(_) => self.dropped.count(&DropReason::BadUpdate),
+            }
+        }
         self.map.merge_bits(&s.bits);
         let searched = s.bits.iter().map(|b| b.count_ones()).sum();
         for d in &s.counts {
@@ -315,6 +346,41 @@ impl DroneCore {
                     map,
                 },
             );
+        }
+    }
+
+    /// A map update: only the operator may send one (in secure mode the network lets only the
+    /// `operator` credential publish under the operator's key, and `decode_from` binds the header to the
+    /// key). An older one than the layer held is stale; the same one again changes nothing.
+    fn take_update(&mut self, sender: DroneId, u: MapUpdate) -> Result<(), DropReason> {
+        if sender != OPERATOR_ID {
+            return Err(DropReason::Unauthorised);
+        }
+        if self.map.layer().is_some_and(|l| l.version() > u.version) {
+            return Err(DropReason::Stale);
+        }
+        let layer = MapLayer::new(&self.grid, u).map_err(Self::layer_refusal)?;
+        self.adopt(&layer);
+        self.check_done();
+        Ok(())
+    }
+
+    /// Merges a layer in and counts it when it won.
+    fn adopt(&mut self, layer: &MapLayer) {
+        if self.map.merge_layer(layer) {
+            self.updates += 1;
+            self.update_round = Some(self.round);
+            self.replanned = None;
+            // Maps that differ now only in their layers must be told apart by done drones too.
+            self.answer = true;
+        }
+    }
+
+    fn layer_refusal(e: LayerError) -> DropReason {
+        match e {
+            LayerError::WrongLength { .. } | LayerError::TooManyClues(_) => DropReason::Oversized,
+            LayerError::ClueOffGrid { .. } => DropReason::OffGrid,
+            _ => DropReason::BadUpdate,
         }
     }
 

@@ -90,6 +90,12 @@ pub struct DroneCore {
     rates: RateLimits,
     /// The probability that one pass detects a survivor (docs/model.md section 13).
     detection: Detection,
+    /// Operator updates this drone adopted (each one that outranked the layer it held).
+    updates: u32,
+    /// The round at which it adopted its latest update.
+    update_round: Option<u32>,
+    /// The first claim decided after adopting it: its round and target (what it re-planned to).
+    replanned: Option<(u32, Option<Cell>)>,
 }
 
 impl DroneCore {
@@ -137,6 +143,9 @@ impl DroneCore {
             paths: Paths::new(spawn),
             rates: RateLimits::new(agents),
             detection: Detection::CERTAIN,
+            updates: 0,
+            update_round: None,
+            replanned: None,
         }
     }
 
@@ -247,6 +256,22 @@ impl DroneCore {
         self.members.live(now).count()
     }
 
+    /// Operator updates adopted: each that outranked the layer held (docs/model.md, "Operator updates").
+    pub fn updates_applied(&self) -> u32 {
+        self.updates
+    }
+
+    /// The round at which this drone adopted its latest operator update, and the first claim it decided
+    /// after it (round and target): how soon it re-planned.
+    pub fn replan(&self) -> (Option<u32>, Option<(u32, Option<Cell>)>) {
+        (self.update_round, self.replanned)
+    }
+
+    /// The version of the operator's update this drone plans on (0: none).
+    pub fn update_version(&self) -> u64 {
+        self.map.layer().map_or(0, |l| l.version())
+    }
+
     /// The configuration.
     pub fn config(&self) -> &DroneConfig {
         &self.cfg
@@ -257,3 +282,5 @@ impl DroneCore {
 mod bounds_tests;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod update_tests;

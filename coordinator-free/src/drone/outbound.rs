@@ -49,6 +49,7 @@ impl DroneCore {
             battery: self.battery.map(|b| b.level),
             mode: self.mode(),
             target: self.target.map(|t| self.grid.index(t) as u32),
+            update: self.map.layer().map_or(0, |l| l.version()),
         }))
     }
 
@@ -91,6 +92,7 @@ impl DroneCore {
             bits: self.map.bits(),
             counts: self.map.drone_counts(),
             claims,
+            update: self.map.layer().map(|l| l.update().clone()),
         }))
     }
 

@@ -88,6 +88,7 @@ fn snapshot(counts: Vec<DroneCounts>, claims: Vec<(DroneId, u64, u32, u32)>) -> 
         bits: vec![0xff; 13],
         counts,
         claims,
+        update: None,
     }
 }
 
@@ -102,6 +103,7 @@ fn flown(round: u32, drone: DroneId, cells: u32) -> Snapshot {
         bits,
         counts: vec![counts(drone, cells)],
         claims: vec![],
+        update: None,
     }
 }
 
@@ -143,6 +145,7 @@ fn state(round: u32, x: u16) -> State {
         battery: None,
         mode: Mode::Searching,
         target: None,
+        update: 0,
     }
 }
 
@@ -157,7 +160,7 @@ fn bad_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
 /// Messages that cannot be decoded, belong elsewhere, or name cells, drones or sizes outside the mission.
 fn malformed_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
     let mut other_version = env(Body::State(state(0, 0)));
-    other_version.header.version = 2;
+    other_version.header.version = PROTOCOL_VERSION + 1;
     let mut other_mission = env(Body::State(state(0, 0)));
     other_mission.header.mission = 1;
     let zero_weight = (0..100u32)
@@ -205,6 +208,7 @@ fn malformed_inputs(d: &DroneCore) -> Vec<(Vec<u8>, &'static str)> {
                     }],
                 }],
                 claims: vec![],
+                update: None,
             }))
             .encode(),
             "off_grid",

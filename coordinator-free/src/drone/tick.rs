@@ -118,7 +118,9 @@ impl DroneCore {
     /// Picks this round's target (the round rule's claim order, replayed from the merged map) and
     /// announces a change.
     fn claim_target(&mut self, now: u64, out: &mut Vec<Envelope>) {
-        let (grid, map, det) = (&self.grid, &self.map, self.detection);
+        let (map, det) = (&self.map, self.detection);
+        // Claims read the prior through the operator's update, as values do (`round::map_values_with`).
+        let grid = map.prior(&self.grid);
         // At P = 1 claims read weights alone; below it, what is left of each cell.
         let remaining = if det.is_certain() {
             Vec::new()
@@ -139,6 +141,9 @@ impl DroneCore {
             &mut targets,
         );
         let target = targets.last().copied().flatten();
+        if self.update_round.is_some() && self.replanned.is_none() {
+            self.replanned = Some((self.round, target));
+        }
         if target != self.target {
             if let Some(old) = self.target {
                 out.push(self.release(old));

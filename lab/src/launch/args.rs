@@ -8,6 +8,8 @@ use node::mission::MissionArgs;
 
 use crate::chaos::Chaos;
 
+use super::operator::OperatorAt;
+
 fn tick_ms(s: &str) -> Result<u64, String> {
     bounded(s, 1, node::drone::args::MAX_MS, "milliseconds")
 }
@@ -94,6 +96,15 @@ pub struct LaunchArgs {
     /// first, with `--connect tcp/127.0.0.1:PORT`, and watch from the first round; default: a free port.
     #[arg(long, value_name = "PORT", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..))]
     pub observer_port: Option<u16>,
+    /// Fire an operator's map update at mission round ROUND (repeatable): ARGS are `swarm-node
+    /// operator`'s own options, e.g. '10:--clue-cell 25,25 --radius-cells 4 --weight 50' or
+    /// '10:--heatmap new.csv'. The operator's output lands in the summary's `operator_runs`.
+    #[arg(
+        long = "operator-at",
+        value_name = "ROUND:ARGS",
+        conflicts_with = "netns"
+    )]
+    pub operator_at: Vec<OperatorAt>,
 }
 
 impl LaunchArgs {
@@ -132,6 +143,9 @@ impl LaunchArgs {
         }
         if let Some(s) = self.chaos_seed {
             a.extend(["--chaos-seed".into(), s.to_string()]);
+        }
+        for o in &self.operator_at {
+            a.extend(["--operator-at".into(), o.to_string()]);
         }
         for (on, flag) in [
             (self.json, "--json"),

@@ -9,6 +9,7 @@ pub mod args;
 pub mod drones;
 pub mod files;
 pub mod interrupt;
+pub mod operator;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -319,8 +320,13 @@ impl<'a> Launch<'a> {
         if let Some(d) = director.as_mut() {
             d.procs = procs;
         }
+        let operators = self.start_operators()?;
         let watched = self.watch(&mut children, director.as_mut(), started);
         drop(children);
+        let operator_runs = operators
+            .into_iter()
+            .map(|o| o.finish(Duration::from_secs(2)))
+            .collect();
         // The namespaces go only once every drone in them is gone.
         self.net = None;
         let wall_s = started.elapsed().as_secs_f64();
@@ -330,6 +336,7 @@ impl<'a> Launch<'a> {
         };
         let reports = self.read_reports(&ids);
         let mut summary = summarize(args.agents, reports, target, wall_s);
+        summary.operator_runs = operator_runs;
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
         }
@@ -343,6 +350,18 @@ impl<'a> Launch<'a> {
             summary: Box::new(summary),
         }
         .into())
+    }
+
+    /// Starts one operator per `--operator-at`, against drone 0 (each waits for its round itself).
+    fn start_operators(&self) -> Result<Vec<operator::Operator>> {
+        let a = self.args;
+        a.operator_at
+            .iter()
+            .enumerate()
+            .map(|(k, at)| {
+                operator::start(&self.bins.node, at, k, &self.endpoints[0], a, &self.dir)
+            })
+            .collect()
     }
 
     /// Polls the children until all exited (or the timeout, or a SIGINT or SIGTERM), stepping the

@@ -282,6 +282,7 @@ impl Drone<'_> {
             late_join: f.late_join,
             snapshot_replies: f.snapshot_replies,
             rejoins: core.rejoins(),
+            operator: report::OperatorSeen::of(core),
             faults: shell.faults.report(),
             searched_bits: core
                 .map()

@@ -122,6 +122,38 @@ pub struct DroneReport {
     /// Ticks whose `--journal` lines were dropped because the disk was behind.
     #[serde(default)]
     pub journal_dropped: u64,
+    /// The operator's map updates as this drone saw them.
+    #[serde(default)]
+    pub operator: OperatorSeen,
+}
+
+/// The operator's map updates as one drone saw them (docs/model.md, "Operator updates").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OperatorSeen {
+    /// Updates it adopted (each that outranked the one it held).
+    pub updates: u32,
+    /// The version it planned on at the end (0: none).
+    pub version: u64,
+    /// Its round when it adopted the latest one.
+    pub update_round: Option<u32>,
+    /// The round of its first claim after that (the re-plan), and the target it claimed, as X,Y.
+    pub replanned_round: Option<u32>,
+    /// That target.
+    pub replanned_target: Option<(i32, i32)>,
+}
+
+impl OperatorSeen {
+    /// What `core` saw of the operator.
+    pub fn of(core: &coordinator_free::drone::DroneCore) -> Self {
+        let (update_round, replanned) = core.replan();
+        OperatorSeen {
+            updates: core.updates_applied(),
+            version: core.update_version(),
+            update_round,
+            replanned_round: replanned.map(|(r, _)| r),
+            replanned_target: replanned.and_then(|(_, t)| t).map(|c| (c.x, c.y)),
+        }
+    }
 }
 
 /// This process's peak resident memory so far, KiB: `VmHWM` of /proc/self/status (Linux); `None`

@@ -221,8 +221,16 @@ impl Shell {
             Body::Searched(s) => Some((env.header.sender, s.seq)),
             _ => None,
         };
+        let updates = core.updates_applied();
         match core.handle(env, now) {
             Ok(()) => {
+                if core.updates_applied() > updates {
+                    tracing::info!(
+                        version = core.update_version(),
+                        round = core.round(),
+                        "adopted the operator's map update"
+                    );
+                }
                 if let Some((sender, seq)) = delta.filter(|&(s, _)| s != core.config().id) {
                     self.merged_at.push((sender, seq, wall_us()));
                 }
