@@ -3,9 +3,9 @@
 //!
 //! Authentication is zenoh's TLS link with `enable_mtls`: a peer without a certificate signed by the
 //! mission CA cannot open a link at all. Authorisation is zenoh's access control, applied by every drone
-//! to what arrives on each link: the subject is the certificate's common name (`drone-<i>` or
-//! `observer`), and `drone-<i>` may put, reply, declare a queryable or a liveliness token only on keys
-//! ending in its own id. The node then checks that a message's header names the drone its key names
+//! to what arrives on each link: the subject is the certificate's common name (`drone-<i>`, `observer`
+//! or `operator`), `drone-<i>` may put, reply, declare a queryable or a liveliness token only on keys
+//! ending in its own id, and `operator` may put only on the map-update key. The node then checks that a message's header names the drone its key names
 //! (`DroneCore::decode_from`), which closes the chain: certificate -> key -> header.
 
 use std::net::IpAddr;

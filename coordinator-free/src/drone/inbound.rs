@@ -35,7 +35,7 @@ impl DroneCore {
     }
 
     /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
-    /// header's sender publishes this kind under (`swarm/v1/<mission>/<kind>/<sender>`). In secure mode the
+    /// header's sender publishes this kind under (`swarm/v2/<mission>/<kind>/<sender>`). In secure mode the
     /// network lets a drone publish only under its own id, so this check binds the header to the
     /// authenticated publisher; in open mode it still stops a sender from speaking under two names.
     pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
