@@ -40,6 +40,9 @@ class Passes:
 
     def __init__(self, heatmap: Heatmap, pod: float = 1.0) -> None:
         self.heatmap = heatmap
+        # The prior the passes are weighed against: the heatmap, or an operator's update of it.
+        self.weights = list(heatmap.weights)
+        self.total = heatmap.total
         self.pod = check_pod(pod)
         n = heatmap.width * heatmap.height
         self.counts: dict[int, dict[int, int]] = {}
@@ -52,8 +55,7 @@ class Passes:
     @property
     def pos(self) -> float:
         """The probability of success of the passes heard, 0..1."""
-        total = self.heatmap.total
-        return self._detected_weight / total if total > 0 else 0.0
+        return self._detected_weight / self.total if self.total > 0 else 0.0
 
     def passes(self, cell: int) -> int:
         """The passes over `cell`: landings, plus one on the spawn, at least one once searched."""
@@ -61,7 +63,14 @@ class Passes:
 
     def remaining(self) -> list[float]:
         """Every cell's remaining probability: its weight times (1 - P) per pass."""
-        return [w * (1.0 - detected_share(self.pod, k)) for w, k in zip(self.heatmap.weights, self._passes)]
+        return [w * (1.0 - detected_share(self.pod, k)) for w, k in zip(self.weights, self._passes)]
+
+    def reweight(self, weights: list[float]) -> None:
+        """Weighs the passes against `weights` from now on (an operator's update replaced the prior, and
+        POS is a share of the updated map, docs/model.md section 14)."""
+        self.weights = list(weights)
+        self.total = sum(self.weights)
+        self._detected_weight = sum(w * detected_share(self.pod, k) for w, k in zip(self.weights, self._passes))
 
     def on_searched(self, cell: int) -> None:
         """`cell` is known searched (a delta, a digest, a reached notice, a drone standing on it)."""
@@ -93,6 +102,6 @@ class Passes:
             passes = max(passes, 1)
         old = self._passes[cell]
         if passes != old:
-            w = self.heatmap.weights[cell]
+            w = self.weights[cell]
             self._detected_weight += w * (detected_share(self.pod, passes) - detected_share(self.pod, old))
             self._passes[cell] = passes

@@ -26,7 +26,7 @@ def map_values(st: MissionState) -> tuple[list[float], str]:
     """What the map's colour layer shows and its colour-bar label: the weights at P = 1, else every cell's
     remaining probability."""
     if not shows_detection(st):
-        return list(st.heatmap.weights), "cell weight (map rescaled to 0-10)"
+        return st.prior(), "cell weight (map rescaled to 0-10)"
     return st.passes.remaining(), REMAINING_LABEL
 
 
