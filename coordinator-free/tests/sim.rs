@@ -19,7 +19,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeSet, BinaryHeap};
 use std::sync::Arc;
 
-use coordinator_free::drone::{DroneConfig, DroneCore};
+use coordinator_free::drone::{DroneConfig, DroneCore, StopReason};
 use coordinator_free::grid::{Cell, Grid};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -593,7 +593,12 @@ enum StopRule {
     /// The rule `swarm-node run` had until 2026-12-13: every peer it considers live reports done for
     /// `LINGER` ticks in a row (a peer that lapsed no longer holds it back).
     LivePeersDone,
-    /// [`DroneCore::may_stop`], after `MIN_LINGER` ticks done, as `swarm-node run` does now.
+    /// [`DroneCore::may_stop`] at a tick after `MIN_LINGER` ticks done, as `swarm-node run` did until
+    /// 2026-12-15: it often left at the first tick the rule held, so the snapshot of that tick was its
+    /// only confirmation, and it was lost when the session closed.
+    CoreOnce,
+    /// [`DroneCore::may_stop`] held at more than `MIN_LINGER` ticks in a row, as `swarm-node run` does
+    /// now: the core sends its snapshot at each, so its peers get the final map before it leaves.
     Core,
 }
 
@@ -608,6 +613,8 @@ struct StallStats {
     ended: u64,
     /// Drones whose map when they left differs from the first drone's, counters included.
     maps_differ: usize,
+    /// Drones that left by the grace ([`StopReason::Grace`]): some peer never confirmed its map.
+    graced: usize,
     /// Messages put on the network (one per receiver) and their bytes.
     sent: u64,
     bytes: u64,
@@ -698,6 +705,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     let mut published = BTreeSet::new();
     let mut linger = vec![0u32; drones];
     let mut settled = vec![0u32; drones];
+    let mut held = vec![0u32; drones];
     // Messages in flight, one tick of latency: (to, from, bytes); a stalled link's wait in `queued`.
     let mut inflight: Vec<(usize, usize, Vec<u8>)> = Vec::new();
     let mut queued: Vec<(usize, usize, Vec<u8>)> = Vec::new();
@@ -744,6 +752,8 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 continue;
             }
             let tick = cores[d].tick(now);
+            // What this tick sends is still in zenoh's queues if the drone leaves right after it.
+            let unsent = inflight.len();
             for env in &tick.out {
                 if let Body::Searched(s) = &env.body {
                     published.extend(s.visits.iter().map(|v| v.cell));
@@ -771,12 +781,19 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                     settled[d] = if all_done { settled[d] + 1 } else { 0 };
                     settled[d] > LINGER
                 }
-                StopRule::Core => c.may_stop(now) && linger[d] > MIN_LINGER,
+                StopRule::CoreOnce => c.may_stop(now) && linger[d] > MIN_LINGER,
+                StopRule::Core => {
+                    held[d] = if c.may_stop(now) { held[d] + 1 } else { 0 };
+                    held[d] > MIN_LINGER
+                }
             };
             let capped = c.done_for(now).is_some_and(|x| x >= cap_ms);
             if stop || capped {
                 stats.capped += usize::from(!stop);
+                stats.graced += usize::from(stop && c.stop_check(now) == Some(StopReason::Grace));
                 left[d] = Some(c.map().clone());
+                // Closing the session loses what it had not sent yet: this tick's messages.
+                inflight.truncate(unsent);
                 // Its session closes: every peer sees its token go.
                 for j in (0..drones).filter(|&j| j != d && left[j].is_none()) {
                     cores[j].peer_gone(d as u16, inc(d));
@@ -870,6 +887,49 @@ fn under_loss_drones_leave_with_identical_maps_counters_included() {
         failed.len()
     );
     assert!(failed.is_empty(), "{failed:?}");
+}
+
+/// Issue 15, the wall time: at 10% loss the last drone of `chaos ten_percent_loss` waited out the 5 s
+/// grace in 8 of 10 runs, because its peers left at the first tick the rule held and the snapshot of
+/// that tick, the one that would have confirmed their map, was still queued when their session closed.
+/// Leaving only once the rule held for a few ticks (the core sends its snapshot at each) ends nearly
+/// every mission synced.
+#[test]
+fn under_loss_drones_confirm_each_other_before_leaving() {
+    let n: u64 = std::env::var("SIM_LOSSY")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
+    let loss = Faults::Loss {
+        drones: 4,
+        loss: 0.1,
+    };
+    let (mut once, mut held, mut ended_once, mut ended_held) = (0, 0, 0, 0);
+    for seed in 0..n {
+        let o = stall_mission(seed, StopRule::CoreOnce, loss);
+        let h = stall_mission(seed, StopRule::Core, loss);
+        assert_eq!(
+            (h.lost, h.maps_differ, h.capped),
+            (0, 0, 0),
+            "seed {seed}: {h:?}"
+        );
+        once += usize::from(o.graced > 0);
+        held += usize::from(h.graced > 0);
+        (ended_once, ended_held) = (ended_once + o.ended, ended_held + h.ended);
+    }
+    eprintln!(
+        "{n} 4-drone missions at 10% loss: some drone left by the grace in {once} leaving at the \
+         first tick the rule held (last drone left at tick {ended_once} in sum), in {held} once it \
+         held 3 ticks in a row (tick {ended_held})"
+    );
+    assert!(
+        once > n as usize / 4,
+        "the old node rule waits the grace often: {once} of {n}"
+    );
+    assert!(
+        held * 10 <= once,
+        "{held} of {n} missions still waited the grace (old rule {once})"
+    );
 }
 
 /// What the stopping rule costs on a fault-free 4-drone mission: messages, bytes and the tick the last

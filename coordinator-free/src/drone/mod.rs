@@ -82,6 +82,9 @@ pub struct DroneCore {
     sent_hash: u64,
     /// Local time (ms) at which this drone first ticked as done.
     done_at: Option<u64>,
+    /// Local time (ms) of its latest tick after a gap longer than the lease (0 before any): it was
+    /// not listening before that, so a peer's silence is counted from then (see `may_stop`).
+    awake_since: u64,
     /// Rounds the mission can have played, by this drone's ticks (see `growth`).
     clock: MissionClock,
     /// Each peer's newest reported position (see `path`).
@@ -133,6 +136,7 @@ impl DroneCore {
             answer: false,
             sent_hash: 0,
             done_at: None,
+            awake_since: 0,
             clock: MissionClock::new(),
             paths: Paths::new(spawn),
             rates: RateLimits::new(agents),

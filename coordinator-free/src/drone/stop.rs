@@ -51,7 +51,12 @@ impl DroneCore {
     ///   snapshot, of that state's round or later (so sent after its last move), holding exactly this
     ///   drone's whole map, searched set and every visit counter: maps only grow, so the peer holds at
     ///   least all this drone has; or
-    /// - it has not been heard for [`STOP_GRACE_LEASES`] leases (killed, or cut off for that long).
+    /// - its liveliness token is gone (or was never seen) and it has not been heard for
+    ///   [`STOP_GRACE_LEASES`] leases while this drone was listening (killed, left, or cut off that
+    ///   long). A peer whose token is still held is reachable: however long it is silent, it holds this
+    ///   drone back (the caller's cap bounds that wait). Silence is counted from this drone's last tick
+    ///   after a gap longer than the lease, if later: a drone that was hung, starved or blocked heard
+    ///   nothing meanwhile, and what its peers sent may still wait in its inbox (issue 15).
     ///
     /// A digest never makes a peer synced: it carries the searched set alone, and two drones can agree
     /// on that while a counter differs (issue 15: a drone left with a peer's counter at 56 of 58).
@@ -83,7 +88,12 @@ impl DroneCore {
                     })
             });
             if !synced {
-                if now.saturating_sub(p.last_heard) <= grace {
+                // A token still held says the transport still reaches the peer: its silence is a
+                // stuck process or a lossy link, not a departure, so it holds this drone back.
+                let reachable = p.confirmed && !p.gone;
+                // Silence counts only while this drone was listening (see `awake_since`).
+                let silent = now.saturating_sub(p.last_heard.max(self.awake_since));
+                if reachable || silent <= grace {
                     return None;
                 }
                 reason = StopReason::Grace;

@@ -435,6 +435,93 @@ fn a_done_drone_waits_for_every_peer_to_hold_its_map_or_fall_silent() {
     assert!(drones[0].may_stop(now + grace + 1));
 }
 
+/// Drones 1-3 of a done 4-drone swarm, and drone 0 done too, holding one landing of drone 1's that
+/// none of them has (as if drone 1's delta reached drone 0 only and drone 1 then went quiet). Every
+/// token is confirmed. Returns the swarm and the time of the last round.
+fn swarm_with_a_counter_only_drone_0_has() -> (Vec<DroneCore>, u64) {
+    let mut drones = swarm(4);
+    play(&mut drones, 100);
+    let now = 100 * 100;
+    for d in drones.iter_mut() {
+        for peer in 0..4u16 {
+            d.peer_alive(peer, 100 + u64::from(peer), now)
+                .expect("token");
+        }
+    }
+    let cell = drones[0].grid.index(drones[1].pos()) as u32;
+    let count = drones[1].map().count(1, cell as usize) + 1;
+    let grown = Envelope {
+        header: drones[1].header(),
+        body: Body::Searched(Searched {
+            seq: 999,
+            round: drones[1].round(),
+            visits: vec![Visit { cell, count }],
+        }),
+    };
+    drones[0].handle(grown, now).expect("a delta");
+    assert_ne!(drones[0].map(), drones[1].map());
+    (drones, now)
+}
+
+/// Issue 15 under load: a done drone that did not tick for longer than the lease (hung, starved, or
+/// blocked in a publish) heard nothing meanwhile, and its peers' messages may still wait in its inbox:
+/// it must not take their silence for a departure and leave by the grace.
+#[test]
+fn a_drone_that_was_not_listening_does_not_count_its_peers_silence() {
+    let (mut drones, now) = swarm_with_a_counter_only_drone_0_has();
+    let grace = 1000 * STOP_GRACE_LEASES;
+    // Every peer's token goes (as if each link had closed), so only silence could let drone 0 go.
+    for peer in 1..4 {
+        drones[0].peer_gone(peer, 100 + u64::from(peer));
+    }
+    drones[0].tick(now);
+    assert!(!drones[0].may_stop(now));
+    // Its next tick comes after a gap of more than the grace.
+    let late = now + grace + 100;
+    drones[0].tick(late);
+    assert_eq!(drones[0].stop_check(late), None, "it was not listening");
+    // Listening again for the grace, still without a word from them: now they count as silent.
+    assert_eq!(
+        drones[0].stop_check(late + grace + 1),
+        Some(StopReason::Grace)
+    );
+}
+
+/// Issue 15: a peer whose liveliness token is still held is reachable, so its silence never lets a done
+/// drone leave with a map that differs from the peer's; once its token goes, the grace runs.
+#[test]
+fn a_silent_peer_whose_token_is_held_holds_a_done_drone_back() {
+    let (mut drones, now) = swarm_with_a_counter_only_drone_0_has();
+    let grace = 1000 * STOP_GRACE_LEASES;
+    // Drone 0 keeps ticking; nothing arrives from anyone.
+    for t in 0..=(grace / 100 + 5) {
+        drones[0].tick(now + 100 * t);
+    }
+    let later = now + grace + 600;
+    assert_eq!(drones[0].stop_check(later), None, "their tokens are held");
+    for peer in 1..4 {
+        drones[0].peer_gone(peer, 100 + u64::from(peer));
+    }
+    assert_eq!(drones[0].stop_check(later), Some(StopReason::Grace));
+}
+
+/// A done drone at which the stopping rule holds sends its snapshot at every tick, so peers that lost one
+/// copy (or whose copy was still queued when its session closed) still confirm its final map.
+#[test]
+fn a_drone_about_to_leave_sends_its_map_at_every_tick() {
+    let mut drones = swarm(4);
+    play(&mut drones, 100);
+    let now = 100 * 100;
+    assert!(drones[0].may_stop(now));
+    for t in 1..=3 {
+        let out = drones[0].tick(now + 100 * t).out;
+        assert!(
+            out.iter().any(|e| matches!(e.body, Body::Snapshot(_))),
+            "tick {t}: no snapshot"
+        );
+    }
+}
+
 /// Issue 15: a done peer whose searched set equals this drone's but whose counter is short is not synced,
 /// neither on a digest nor on a snapshot; its snapshot is answered, and once it holds the whole map it is.
 #[test]

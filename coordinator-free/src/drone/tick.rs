@@ -30,7 +30,12 @@ impl DroneCore {
     pub fn tick(&mut self, now: u64) -> Tick {
         let gap = self.last_tick.map(|t| now.saturating_sub(t));
         self.last_tick = Some(now);
-        let rejoined = gap.is_some_and(|g| g > self.cfg.lease_ms) && !self.done;
+        let deaf = gap.is_some_and(|g| g > self.cfg.lease_ms);
+        if deaf {
+            // Hung, starved or blocked: it heard nothing meanwhile (see `may_stop`).
+            self.awake_since = now;
+        }
+        let rejoined = deaf && !self.done;
         self.clock.on_tick(now, self.cfg.lease_ms, rejoined);
         if rejoined {
             return self.rejoin();
@@ -97,10 +102,14 @@ impl DroneCore {
             // It also answers at once when its map grew since its last snapshot (a counter too),
             // when a peer's digest or snapshot differed from its map, or when a peer came back: that
             // is what lets two done drones confirm they hold the same map (see `may_stop`).
+            // And it sends its map on every tick at which it may leave: the caller leaves only after
+            // a few such ticks, so its peers get the final map more than once (one copy can be lost,
+            // and what is queued when the session closes often is), and can confirm it in turn.
             self.idle_ticks += 1;
             let periodic =
                 self.cfg.digest_every > 0 && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
-            if periodic || self.answer || self.map.hash() != self.sent_hash {
+            let leaving = self.stop_check(now).is_some();
+            if periodic || leaving || self.answer || self.map.hash() != self.sent_hash {
                 out.push(self.snapshot(now));
             }
         }

@@ -69,9 +69,9 @@ pub struct RunArgs {
     /// Publish a digest of the searched set every this many rounds.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     pub digest_every: u32,
-    /// Ticks a done drone keeps listening (without moving) at least, even once every peer holds its map
-    /// (or is gone for a few leases); it stops anyway after ten times as many ticks (or two grace
-    /// periods of 5 leases, if longer) without that confirmation.
+    /// A done drone stops once every peer has held its map (or been gone for a few leases) at more
+    /// than this many ticks in a row, sending its map at each; it stops anyway after ten times as many
+    /// ticks done (or two grace periods of 5 leases, if longer) without that confirmation.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(..=100_000))]
     pub linger_ticks: u32,
     /// Stop after this many seconds whatever happens (a safety net for tests and launchers); a drone

@@ -10,11 +10,12 @@ use super::barrier::until;
 use super::clock::wall_us;
 use super::transport::Event;
 
-/// Where the mission loop is: how long it has been done, and whether it saw the peers confirm.
+/// Where the mission loop is: how long it has been done, and for how many ticks in a row the
+/// stopping rule has held.
 #[derive(Default)]
 struct Done {
     linger: u32,
-    synced: bool,
+    held: u32,
 }
 
 impl Drone<'_> {
@@ -40,6 +41,7 @@ impl Drone<'_> {
             let due = self.shell.next_due();
             tokio::select! {
                 _ = ticker.tick() => {
+                    self.drain(events).await;
                     replies += self.tick(events).await;
                     if let Some(why) = self.stop(&mut done) {
                         return (why, replies);
@@ -51,6 +53,18 @@ impl Drone<'_> {
                 }
                 Some(ev) = events.recv() => self.event(ev).await,
                 _ = until(due), if due.is_some() => self.release_held(),
+            }
+        }
+    }
+
+    /// Hands the core what was already queued when the tick fired. `select!` picks a ready branch at
+    /// random, so after a stall (a busy machine, a blocked publish) a tick could run, and the stopping
+    /// rule judge the peers silent, while their messages still waited in the inbox.
+    async fn drain(&mut self, events: &mut mpsc::Receiver<Event>) {
+        for _ in 0..events.len() {
+            match events.try_recv() {
+                Ok(ev) => self.event(ev).await,
+                Err(_) => break,
             }
         }
     }
@@ -77,11 +91,14 @@ impl Drone<'_> {
 
     /// The stopping rule, checked after each tick: why to stop now, if so.
     ///
-    /// Stop once the core says no cell would leave with this drone or be missed by it (every peer done
-    /// with the same map, or unheard for a few leases: see `DroneCore::may_stop`), after at least
-    /// --linger-ticks ticks; in any case once done for ten times that or twice the grace, whichever is
-    /// longer, so a peer that never answers cannot hold this drone forever (--max-seconds stays the
-    /// last resort).
+    /// Stop once the core has said, at more than --linger-ticks ticks in a row, that no cell would
+    /// leave with this drone or be missed by it (every peer done with the same map, or gone and unheard
+    /// for a few leases: see `DroneCore::may_stop`). The core sends its snapshot at each of those ticks,
+    /// so the peers get this drone's final map more than once before its session closes (what is still
+    /// queued then is often lost), and can confirm it in turn instead of waiting out the grace. In any
+    /// case stop once done for ten times --linger-ticks ticks or twice the grace, whichever is longer,
+    /// so a peer that never answers cannot hold this drone forever (--max-seconds stays the last
+    /// resort).
     fn stop(&mut self, done: &mut Done) -> Option<&'static str> {
         if !self.core.is_done() {
             return None;
@@ -89,18 +106,18 @@ impl Drone<'_> {
         done.linger += 1;
         let now = self.clock.ms();
         let check = self.core.stop_check(now);
-        if let Some(r) = check.filter(|_| !done.synced) {
+        if let Some(r) = check.filter(|_| done.held == 0) {
             info!(
                 ticks_done = done.linger,
                 why = r.name(),
                 "every peer holds this map or is gone; stopping"
             );
         }
-        done.synced = check.is_some();
+        done.held = if check.is_some() { done.held + 1 } else { 0 };
         let linger = self.args.linger_ticks;
         let cap_ms = (u64::from(linger) * 10 * self.args.tick_ms)
             .max(2 * self.args.lease_ms * coordinator_free::drone::STOP_GRACE_LEASES);
-        if let Some(r) = check.filter(|_| done.linger > linger) {
+        if let Some(r) = check.filter(|_| done.held > linger) {
             return Some(r.name());
         }
         if self.core.done_for(now).is_some_and(|d| d >= cap_ms) {
