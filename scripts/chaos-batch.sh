@@ -57,10 +57,12 @@ for s in $(seq "$first" "$last"); do
     n=$((n + 1))
     dir="$work/seed-$s"
     mkdir -p "$dir"
-    if ! "$lab" launch --agents "$agents" "${netns[@]}" --chaos "$chaos" --chaos-seed "$s" \
-        --json --dir "$dir" --report "$dir/summary.json" "$@" >"$dir/stdout" 2>"$dir/stderr" \
-        || [ ! -s "$dir/summary.json" ]; then
-        echo "| $s | no summary (exit code, see $dir/stderr) | - | - | - | - | - | - |"
+    # A failed mission exits 1 with its summary written; no summary means the launch itself failed.
+    rc=0
+    "$lab" launch --agents "$agents" "${netns[@]}" --chaos "$chaos" --chaos-seed "$s" \
+        --json --dir "$dir" --report "$dir/summary.json" "$@" >"$dir/stdout" 2>"$dir/stderr" || rc=$?
+    if [ ! -s "$dir/summary.json" ]; then
+        echo "| $s | no summary (exit code $rc, see $dir/stderr) | - | - | - | - | - | - |"
         continue
     fi
     row=$(jq -r '[.success, .cells_lost, .maps_identical,

@@ -8,8 +8,18 @@ use std::process::{Child, Command};
 use anyhow::{Context, Result, bail};
 use node::mission::MissionArgs;
 
-/// The zenoh runtime setting that cuts each drone process to ~3 threads.
-pub const ZENOH_RUNTIME: &str = "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),app:(worker_threads:1,max_blocking_threads:2))";
+/// The zenoh runtime setting that cuts each idle drone process to ~3 threads: every zenoh runtime runs
+/// on one worker.
+///
+/// The blocking threads are not capped low: zenoh tears a closed transport down inside
+/// `block_in_place`, which parks the worker and needs a fresh thread to take its place, and each
+/// transport closing at the same time holds one. With `max_blocking_threads:2`, three links closing at
+/// once under 20% loss (zenoh's lease) left no thread to run the tasks the teardowns waited for: the
+/// process deadlocked, and when that came before its first tick it was "the drone that blocked before
+/// its first tick" (all three zenoh threads in `terminate_all`). The cap leaves one thread for every
+/// session a drone may hold (`MAX_AGENTS` drones plus node's `SPARE_SESSIONS`); threads are only made
+/// when needed.
+pub const ZENOH_RUNTIME: &str = "(rx:(handover:app),tx:(handover:app),acc:(handover:app),net:(handover:app),app:(worker_threads:1,max_blocking_threads:544))";
 
 /// The two executables a launch needs: `swarm-node` (a drone) and `swarm-lab` (drones with in-drone
 /// faults, and the delay-queue helper).
@@ -170,6 +180,21 @@ impl DroneFlags<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zenoh_has_a_thread_for_every_transport_it_may_tear_down_at_once() {
+        let cap: usize = ZENOH_RUNTIME
+            .split("max_blocking_threads:")
+            .nth(1)
+            .and_then(|r| r.split(')').next())
+            .and_then(|n| n.parse().ok())
+            .expect("max_blocking_threads in ZENOH_RUNTIME");
+        let sessions = super::super::args::MAX_AGENTS + node::drone::transport::SPARE_SESSIONS;
+        assert!(
+            cap > sessions,
+            "{cap} blocking threads for {sessions} sessions"
+        );
+    }
 
     #[test]
     fn seeds_are_the_first_two_drones_but_never_oneself() {
