@@ -269,13 +269,14 @@ impl<'a> Launch<'a> {
         };
         // A process resumed after SIGSTOP can deadlock zenoh's session teardown when every zenoh runtime
         // is handed over to one worker thread (seen in 3 of 6 `stop` runs): stop faults keep zenoh's own
-        // threads.
+        // threads. So do real network faults (`--netns`): under 20% kernel loss a drone on the one
+        // worker could stay cut off from every peer for the whole mission (docs/reliability.md).
         let stops = self
             .args
             .chaos
             .as_ref()
             .is_some_and(|c| c.faults.iter().any(|f| matches!(f, Fault::Stop { .. })));
-        if stops {
+        if stops || self.net.is_some() {
             cmd.env_remove("ZENOH_RUNTIME");
         } else {
             cmd.env("ZENOH_RUNTIME", ZENOH_RUNTIME);
