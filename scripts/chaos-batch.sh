@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs one chaos mix over a range of chaos seeds and prints a table of what each run ended with, then
-# the totals (docs/reliability.md, "Heavy loss in namespaces", records the tables this printed).
+# the totals (docs/reliability.md, "Heavy loss and a loaded machine", records the tables this printed).
 #
 #   scripts/chaos-batch.sh [--seeds A-B] [--agents N] [--netns] [--keep DIR] -- CHAOS [launch flags...]
 #   sudo scripts/chaos-batch.sh --seeds 1-10 --agents 6 --netns -- 'loss:20%,delay:50~20' --tick-ms 50
