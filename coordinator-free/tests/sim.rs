@@ -25,6 +25,10 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use swarm_proto::{Body, Envelope};
 
+/// The simulated radio: range-limited, moving links and multi-hop (issue 15).
+#[path = "radio/mod.rs"]
+mod radio;
+
 const TICK_MS: u64 = 100;
 const LEASE_MS: u64 = 1000;
 const DIGEST_EVERY: u32 = 5;
