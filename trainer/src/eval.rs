@@ -13,9 +13,11 @@ use serde::Serialize;
 use crate::SimRng;
 use crate::bounds;
 use crate::planner::Planner;
+use crate::radio::{RadioMission, RadioSwarm};
 use crate::survivor::Survivor;
 use crate::world::{RoundDriver, Rules, Spawn, World};
 use coordinator_free::policy::Policy;
+use std::sync::Arc;
 
 /// Evaluation parameters.
 #[derive(Clone, Debug)]
@@ -40,6 +42,9 @@ pub struct EvalConfig {
     pub rules: Rules,
     /// The probability that one pass detects a survivor (1: the original model).
     pub detection: Detection,
+    /// Radio range in cells (Euclidean): the learned drones fly as `DroneCore`s over a network whose
+    /// links follow it (see `radio`). `None`: unlimited, every drone knows what every other does.
+    pub radio_range: Option<f64>,
 }
 
 impl Default for EvalConfig {
@@ -55,6 +60,7 @@ impl Default for EvalConfig {
             battery: None,
             rules: Rules::default(),
             detection: Detection::CERTAIN,
+            radio_range: None,
         }
     }
 }
@@ -92,6 +98,9 @@ pub struct EpisodeResult {
     /// POS after each round (index 0 = at spawn) until the episode ended: the found curve, continued
     /// past the target while the survivor is still missing.
     pub pos_curve: Vec<f32>,
+    /// Under a radio range: drone-rounds, until the target, in which a searching drone chased a target
+    /// another searching drone also chased.
+    pub duplicate_chases: Option<u64>,
 }
 
 /// What an episode's metrics say at the moment it reached the target (or the cap).
@@ -147,6 +156,28 @@ impl RoundDriver for PlannerDriver<'_, '_> {
     }
 }
 
+/// Plays an episode's rounds: the planner's proposals, or under a radio range the cores' moves.
+struct EpisodeDriver<'p, 'r> {
+    plan: PlannerDriver<'p, 'r>,
+    radio: Option<RadioSwarm>,
+}
+
+impl RoundDriver for EpisodeDriver<'_, '_> {
+    fn begin(&mut self, world: &World) {
+        match self.radio.as_mut() {
+            Some(r) => r.begin(world),
+            None => self.plan.begin(world),
+        }
+    }
+
+    fn propose(&mut self, world: &World, id: usize) -> Option<Action> {
+        match self.radio.as_mut() {
+            Some(r) => r.propose(world, id),
+            None => self.plan.propose(world, id),
+        }
+    }
+}
+
 /// Runs episode `e` of `planner` on `grid`.
 ///
 /// The episode's metrics are those at the round it reached the target (or at the cap). It then goes on,
@@ -155,6 +186,52 @@ pub fn run_episode(
     grid: &Grid,
     pois: &[Cell],
     planner: &mut dyn Planner,
+    cfg: &EvalConfig,
+    e: u32,
+    record_paths: bool,
+) -> EpisodeResult {
+    play_episode(grid, pois, planner, None, cfg, e, record_paths)
+}
+
+/// [`run_episode`] with the learned drones flying `policy` as `DroneCore`s over a radio of
+/// `cfg.radio_range` (see `radio`); `planner` (the learned one) only counts its lookups.
+pub fn run_radio_episode(
+    grid: &Grid,
+    pois: &[Cell],
+    planner: &mut dyn Planner,
+    policy: &Arc<Policy>,
+    cfg: &EvalConfig,
+    e: u32,
+    record_paths: bool,
+) -> EpisodeResult {
+    play_episode(grid, pois, planner, Some(policy), cfg, e, record_paths)
+}
+
+/// The episode's drones as `DroneCore`s over a radio of `range` cells, seeded `seed` as a swarm is.
+fn radio_swarm(
+    grid: &Grid,
+    policy: &Arc<Policy>,
+    cfg: &EvalConfig,
+    spawn: Cell,
+    seed: u64,
+    range: f64,
+) -> RadioSwarm {
+    let m = RadioMission {
+        agents: cfg.agents,
+        spawn,
+        seed,
+        cap_rounds: cfg.cap_on(grid),
+        range,
+        detection: cfg.detection,
+    };
+    RadioSwarm::new(grid, Arc::clone(policy), &m)
+}
+
+fn play_episode(
+    grid: &Grid,
+    pois: &[Cell],
+    planner: &mut dyn Planner,
+    radio_policy: Option<&Arc<Policy>>,
     cfg: &EvalConfig,
     e: u32,
     record_paths: bool,
@@ -175,18 +252,29 @@ pub fn run_episode(
     let mut at_target = reached.map(|_| AtTarget::of(&world, planner));
     // Under the drone's rules every drone breaks ties with its own generator, as a swarm-node does;
     // the thesis's rule sets keep the one episode generator their figures were measured with.
+    let mut radio = None;
     let mut own: Vec<SimRng> = match cfg.rules.guidance {
-        Guidance::Claims => (0..cfg.agents)
-            .map(|id| round::drone_rng(rng.random(), id as u16))
-            .collect(),
+        Guidance::Claims => {
+            let seed = rng.random();
+            radio = radio_policy
+                .zip(cfg.radio_range)
+                .map(|(policy, range)| radio_swarm(grid, policy, cfg, spawns[0], seed, range));
+            (0..cfg.agents)
+                .map(|id| round::drone_rng(seed, id as u16))
+                .collect()
+        }
         Guidance::SeedPois => Vec::new(),
     };
-    let mut driver = PlannerDriver {
-        planner,
-        shared: &mut rng,
-        own: &mut own,
+    let mut driver = EpisodeDriver {
+        plan: PlannerDriver {
+            planner,
+            shared: &mut rng,
+            own: &mut own,
+        },
+        radio,
     };
     let mut pos_curve = curve.clone();
+    let mut chases_at_target = None;
     while (reached.is_none() || !survivor.is_found()) && world.round < cap {
         world.play_round(&mut driver);
         survivor.observe(&world);
@@ -204,10 +292,13 @@ pub fn run_episode(
         }
         if world.found() >= cfg.target {
             reached = Some(world.round);
-            at_target = Some(AtTarget::of(&world, &*driver.planner));
+            at_target = Some(AtTarget::of(&world, &*driver.plan.planner));
+            chases_at_target = driver.radio.as_ref().map(RadioSwarm::duplicate_chases);
         }
     }
-    let end = at_target.unwrap_or_else(|| AtTarget::of(&world, &*driver.planner));
+    let end = at_target.unwrap_or_else(|| AtTarget::of(&world, &*driver.plan.planner));
+    let duplicate_chases =
+        chases_at_target.or(driver.radio.as_ref().map(RadioSwarm::duplicate_chases));
     EpisodeResult {
         rounds_to_target: reached,
         found_curve: curve,
@@ -223,6 +314,42 @@ pub fn run_episode(
             .map(|((u, d), (u0, d0))| (u - u0, d - d0)),
         time_to_find: survivor.found_at,
         pos_curve,
+        duplicate_chases,
+    }
+}
+
+/// Whether `cfg.radio_range` can be modelled for the planner `name`: the cores are the learned drones,
+/// all starting on one cell, under the claims rules, with no battery model yet. The error says what
+/// to change.
+pub fn check_radio(name: &str, cfg: &EvalConfig) -> Result<(), String> {
+    let Some(r) = cfg.radio_range else {
+        return Ok(());
+    };
+    let why = if name != "learned" {
+        format!("only the learned planner, not {name}")
+    } else if cfg.rules != Rules::CLAIMS {
+        format!("only the claims rules, not {}", cfg.rules)
+    } else if cfg.battery.is_some() {
+        "no battery yet (drop --battery)".to_string()
+    } else if cfg.spawn == Spawn::Random {
+        "only drones spawned together, not random".to_string()
+    } else {
+        return Ok(());
+    };
+    Err(format!("--radio-range {r} models {why}"))
+}
+
+/// Under a radio range, the policy the learned drones fly as cores.
+fn radio_policy(
+    name: &str,
+    policy: Option<&Policy>,
+    cfg: &EvalConfig,
+) -> Result<Option<Arc<Policy>>, String> {
+    check_radio(name, cfg)?;
+    match (cfg.radio_range, policy) {
+        (None, _) => Ok(None),
+        (Some(_), None) => Err("--radio-range needs the learned planner's policy".to_string()),
+        (Some(_), Some(p)) => Ok(Some(Arc::new(p.clone()))),
     }
 }
 
@@ -236,6 +363,8 @@ pub fn run_episodes(
     cfg: &EvalConfig,
     on_done: &(dyn Fn() + Sync),
 ) -> Result<Vec<EpisodeResult>, String> {
+    let radio = radio_policy(name, policy, cfg)?;
+    let radio = radio.as_ref();
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(cfg.episodes.max(1) as usize);
@@ -249,7 +378,13 @@ pub fn run_episodes(
                     let end = (((t + 1) * chunk) as u32).min(cfg.episodes);
                     Ok((start..end)
                         .map(|e| {
-                            let r = run_episode(grid, pois, planner.as_mut(), cfg, e, e == 0);
+                            let p = planner.as_mut();
+                            let r = match radio {
+                                Some(table) => {
+                                    run_radio_episode(grid, pois, p, table, cfg, e, e == 0)
+                                }
+                                None => run_episode(grid, pois, p, cfg, e, e == 0),
+                            };
                             on_done();
                             r
                         })
@@ -431,6 +566,13 @@ pub struct EvalSummary {
     pub time_to_find: FindStats,
     /// Mean cumulative POS by round (index 0 = at spawn).
     pub pos_curve: Vec<f64>,
+    /// Radio range in cells, when modelled (absent: unlimited).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub radio_range: Option<f64>,
+    /// Under a radio range: mean drone-rounds per episode, until the target, in which a searching
+    /// drone chased a target another searching drone also chased.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duplicate_chases_mean: Option<f64>,
 }
 
 /// Summarises episode results.
@@ -492,6 +634,14 @@ pub fn summarize(
         rounds_to_pos,
         time_to_find: FindStats::of(results),
         pos_curve: pos_curve(results),
+        radio_range: cfg.radio_range,
+        duplicate_chases_mean: cfg.radio_range.map(|_| {
+            results
+                .iter()
+                .filter_map(|r| r.duplicate_chases)
+                .sum::<u64>() as f64
+                / n
+        }),
         battery: cfg.battery.map(|b| {
             format!(
                 "capacity {} moves, recharge {} rounds, rule {}",

@@ -7,6 +7,7 @@ pub mod eval;
 pub mod generate;
 pub mod planner;
 pub mod plot;
+pub mod radio;
 pub mod survivor;
 pub mod train;
 pub mod twin;

@@ -272,6 +272,11 @@ struct EvalArgs {
     /// adds sweep-spaced only below --pod 1).
     #[arg(long, default_value = "learned")]
     planner: String,
+    /// Radio range in cells (Euclidean), 0 to 10000; 0 = unlimited. Above 0 the learned drones fly as
+    /// DroneCores whose messages reach only drones within this range, so each drone's map and claims
+    /// are its own (learned planner, claims rules, drones spawned together, no battery).
+    #[arg(long, value_name = "R", default_value_t = 0.0, value_parser = radio_range)]
+    radio_range: f64,
     /// Write the summary JSON here (an array with --planner all).
     #[arg(long)]
     json: Option<PathBuf>,
@@ -344,6 +349,7 @@ impl EpisodeArgs {
             }),
             rules: self.rules.unwrap_or_default(),
             detection: self.pod,
+            radio_range: None,
         }
     }
 }
@@ -404,6 +410,15 @@ where
         Ok(v) if v.into().is_finite() && ok(v.into()) => Ok(v),
         _ => Err(format!("must be {what}")),
     }
+}
+
+/// A radio range in cells, in [0, 10000] (0: unlimited).
+fn radio_range(s: &str) -> Result<f64, String> {
+    number_in(
+        s,
+        |v| (0.0..=10_000.0).contains(&v),
+        "a number of cells in [0, 10000] (0: unlimited)",
+    )
 }
 
 /// A share of the map in (0, 1].
@@ -556,6 +571,7 @@ fn run_eval(a: EvalArgs) -> Result<()> {
     let (name, grid) = load_map(a.heatmap.as_deref(), &a.map)?;
     check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
     let names = planner_names(&a.planner, cfg.detection)?;
+    cfg.radio_range = (a.radio_range > 0.0).then_some(a.radio_range);
     let policy = if names.contains(&"learned") || a.policy.is_some() {
         let (table, meta) = load_policy(a.policy.as_deref())?;
         if a.episode.rules.is_none() {
@@ -569,6 +585,7 @@ fn run_eval(a: EvalArgs) -> Result<()> {
     } else {
         None
     };
+    check_radio(&cfg, &names)?;
     let run = commands::EvalRun {
         heatmap: &name,
         grid: &grid,
@@ -585,6 +602,14 @@ fn run_eval(a: EvalArgs) -> Result<()> {
     print!("{}", commands::markdown_table(&summaries));
     if !cfg.detection.is_certain() {
         print!("\n{}", commands::pos_table(&summaries));
+    }
+    for s in &summaries {
+        if let (Some(r), Some(chases)) = (s.radio_range, s.duplicate_chases_mean) {
+            println!(
+                "\nradio range {r} cells: {chases:.1} drone-rounds per episode spent chasing a target \
+                 another drone also chased"
+            );
+        }
     }
     if let Some(path) = &a.json {
         if a.planner == "all" {
@@ -712,6 +737,14 @@ fn planner_names(arg: &str, detection: Detection) -> Result<Vec<&'static str>> {
         ))
         .into()),
     }
+}
+
+/// `--radio-range` models the learned drones as cores: refuses what they cannot fly yet.
+fn check_radio(cfg: &trainer::eval::EvalConfig, planners: &[&str]) -> Result<()> {
+    for name in planners {
+        trainer::eval::check_radio(name, cfg).map_err(UsageError)?;
+    }
+    Ok(())
 }
 
 fn check_spawn<'a>(
