@@ -18,5 +18,6 @@ pub mod observation;
 pub mod poi;
 pub mod policy;
 pub mod qtable;
+pub mod radio;
 pub mod round;
 pub mod symmetry;

@@ -17,6 +17,7 @@ use coordinator_free::detection::Detection;
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::policy::Policy;
+use coordinator_free::radio::in_range;
 
 use crate::world::{RoundDriver, World};
 
@@ -26,12 +27,6 @@ pub const TICK_MS: u64 = 100;
 pub const LEASE_ROUNDS: u64 = 10;
 /// Every drone publishes a digest of its searched set every this many rounds, as `swarm-node` does.
 pub const DIGEST_EVERY: u32 = 5;
-
-/// Whether drones at `a` and `b` hear each other within `range` cells (Euclidean).
-pub fn in_range(a: Cell, b: Cell, range: f64) -> bool {
-    let (dx, dy) = ((a.x - b.x) as f64, (a.y - b.y) as f64);
-    dx * dx + dy * dy <= range * range
-}
 
 /// What a mission's drones need to fly as cores.
 #[derive(Clone, Copy, Debug)]

@@ -27,6 +27,7 @@ use std::sync::Arc;
 
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::radio::in_range;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use swarm_proto::{Body, Envelope};
@@ -48,10 +49,7 @@ impl Topology {
     /// Whether drones `a` and `b`, at `pa` and `pb`, hear each other at tick `t`.
     fn up(&self, t: u64, (a, pa): (usize, Cell), (b, pb): (usize, Cell)) -> bool {
         match *self {
-            Topology::Range { range, until } => {
-                let (dx, dy) = ((pa.x - pb.x) as f64, (pa.y - pb.y) as f64);
-                t >= until || dx * dx + dy * dy <= range * range
-            }
+            Topology::Range { range, until } => t >= until || in_range(pa, pb, range),
             Topology::Chain => a.abs_diff(b) == 1,
             Topology::Isolated { drone, from, to } => {
                 !((a == drone || b == drone) && (from..to).contains(&t))
