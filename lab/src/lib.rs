@@ -4,7 +4,8 @@
 //! - [`launch`]: start N drone processes on loopback or in network namespaces, watch, summarize.
 //! - [`chaos`]: the `--chaos` spec, the director that applies it, the in-drone fault filters.
 //! - [`drone`]: `swarm-lab drone`, the drone library with the lab's filters in its fault seam.
-//! - [`netns`] and [`delay_queue`]: real kernel faults on the drones' links.
+//! - [`netns`] and [`delay_queue`]: real kernel faults on the drones' links; [`radio_links`]: links
+//!   that follow radio range.
 //! - [`inject`]: an intruder publishing bad or forged input.
 //! - [`flood`]: an attacker exhausting resources (idle connections, oversized payloads).
 //! - [`bench`]: the runtime's measurements; [`summary`]: the swarm summary.
@@ -17,4 +18,5 @@ pub mod flood;
 pub mod inject;
 pub mod launch;
 pub mod netns;
+pub mod radio_links;
 pub mod summary;

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use swarm_lab::{bench, delay_queue, drone, flood, inject, launch, summary};
+use swarm_lab::{bench, delay_queue, drone, flood, inject, launch, radio_links, summary};
 
 /// The lab around a peer-to-peer swarm of search drones: launch, chaos, intruders, benchmarks.
 ///
@@ -35,6 +35,10 @@ enum Cmd {
     /// Delay the packets of netfilter queue 0 (`launch --netns` without sch_netem; needs root).
     #[command(hide = true)]
     DelayQueue(delay_queue::DelayQueueArgs),
+    /// Raise and cut the drones' links as they fly in and out of range (`launch --netns --radio-range`;
+    /// runs in the hub namespace, needs root).
+    #[command(hide = true)]
+    RadioLinks(radio_links::RadioLinksArgs),
 }
 
 fn print(s: &summary::Summary, json: bool) -> bool {
@@ -91,6 +95,7 @@ fn main() -> ExitCode {
         Some(Cmd::Flood(a)) => node::tokio_main(flood::flood(*a)).map(|()| true),
         Some(Cmd::Summary(a)) => summary::summary(&a).map(|s| print(&s, a.json)),
         Some(Cmd::DelayQueue(a)) => delay_queue::delay_queue(&a).map(|()| true),
+        Some(Cmd::RadioLinks(a)) => node::tokio_main(radio_links::radio_links(a)).map(|()| true),
         None => launch::launch(&launch::LaunchArgs::default_mission()).map(|s| print(&s, false)),
     };
     match result {

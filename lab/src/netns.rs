@@ -210,6 +210,39 @@ impl Plan {
         c
     }
 
+    /// The hub's own address on the bridge, 10.201.0.2: where the launcher's read-only radio watcher
+    /// (`swarm-lab radio-links`) listens, so it hears every drone without being one.
+    pub fn hub_addr(&self) -> Ipv4Addr {
+        Ipv4Addr::new(10, 201, 0, 2)
+    }
+
+    /// Gives the hub's bridge its address (for the radio watcher).
+    pub fn hub_address(&self) -> Cmd {
+        let a = format!("{}/16", self.hub_addr());
+        cmd(&["ip", "-n", &self.hub(), "addr", "add", &a, "dev", "br0"])
+    }
+
+    /// The radio's kernel rules in drone `i`'s namespace: an nftables set of the peers it cannot hear
+    /// (empty: every link up) and a rule dropping every packet to or from them. Its own table, so it
+    /// never meets the loss rule or a partition's routes.
+    pub fn radio_table(&self, i: usize) -> Cmd {
+        let script = "add table inet swarm_radio;              add set inet swarm_radio cut { type ipv4_addr; };              add chain inet swarm_radio out { type filter hook output priority -1; policy accept; };              add chain inet swarm_radio in { type filter hook input priority -1; policy accept; };              add rule inet swarm_radio out ip daddr @cut drop;              add rule inet swarm_radio in ip saddr @cut drop";
+        cmd(&["ip", "netns", "exec", &self.ns(i), "nft", script])
+    }
+
+    /// Raises (`up`) or cuts the radio link between drones `a` and `b`: each leaves or joins the other's
+    /// `cut` set, in both namespaces.
+    pub fn radio_link(&self, a: usize, b: usize, up: bool) -> Vec<Cmd> {
+        let verb = if up { "delete" } else { "add" };
+        [(a, b), (b, a)]
+            .iter()
+            .map(|&(i, j)| {
+                let script = format!("{verb} element inet swarm_radio cut {{ {} }}", self.addr(j));
+                cmd(&["ip", "netns", "exec", &self.ns(i), "nft", &script])
+            })
+            .collect()
+    }
+
     /// The command prefix that runs a program in drone `i`'s namespace (`ip netns exec` execs in place,
     /// so the child's pid is the drone's: kill and stop reach it directly).
     pub fn exec(&self, i: usize) -> Cmd {
@@ -577,6 +610,35 @@ mod tests {
         let heal = p.partition(&[0], &[1], false);
         assert_eq!(heal[0][4], "del");
         assert_eq!(p.exec(2).join(" "), "ip netns exec swarm42-2");
+    }
+
+    #[test]
+    fn radio_links_become_nft_set_elements_in_both_namespaces() {
+        let p = plan();
+        let t = p.radio_table(1);
+        assert_eq!(&t[..5], &["ip", "netns", "exec", "swarm42-1", "nft"]);
+        assert!(t[5].contains("ip daddr @cut drop") && t[5].contains("ip saddr @cut drop"));
+        let cut: Vec<String> = p
+            .radio_link(0, 2, false)
+            .iter()
+            .map(|c| c.join(" "))
+            .collect();
+        assert_eq!(
+            cut,
+            [
+                "ip netns exec swarm42-0 nft add element inet swarm_radio cut { 10.201.0.12 }",
+                "ip netns exec swarm42-2 nft add element inet swarm_radio cut { 10.201.0.10 }",
+            ]
+        );
+        assert!(
+            p.radio_link(0, 2, true)[0]
+                .join(" ")
+                .contains("delete element")
+        );
+        assert_eq!(
+            p.hub_address().join(" "),
+            "ip -n swarm42-hub addr add 10.201.0.2/16 dev br0"
+        );
     }
 
     #[test]

@@ -51,6 +51,12 @@ pub struct Summary {
     pub peak_rss_kib_max: Option<u64>,
     /// Wall-clock seconds from start to the last exit.
     pub wall_s: f64,
+    /// `launch --netns --radio-range`: the range in cells (absent: unlimited).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radio_range: Option<f64>,
+    /// Links raised or cut during the mission as the drones flew in and out of range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_changes: Option<u64>,
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
     #[serde(flatten, default)]
     pub chaos: ChaosSummary,
@@ -201,6 +207,8 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         cpu_per_drone: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
         peak_rss_kib_max: reports.iter().filter_map(|r| r.peak_rss_kib).max(),
         wall_s,
+        radio_range: None,
+        link_changes: None,
         chaos: Default::default(),
         drones: reports,
     }
@@ -246,6 +254,10 @@ pub fn print_summary(s: &Summary) {
         s.peak_rss_kib_max
             .map_or("-".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
     );
+    if let Some(r) = s.radio_range {
+        let changes = s.link_changes.map_or("-".into(), |n| n.to_string());
+        println!("radio range {r} cells: {changes} links raised or cut");
+    }
     if let Some(spec) = &s.chaos.chaos {
         let c = &s.chaos;
         println!("chaos {spec}: {}", c.faults_applied.join("; "));

@@ -56,3 +56,39 @@ fn a_real_partition_heals_and_both_sides_repair() {
     assert_eq!(s["alive_at_end"], 6);
     assert_no_namespace_left();
 }
+
+/// `--radio-range 3`: links follow the drones' positions (nftables sets in their namespaces, raised and
+/// cut by the launcher's read-only `radio-links` watcher). Links must actually change and every drone
+/// must still reach the target on its own map. Identical final maps are not asserted: a drone that
+/// finishes out of everyone's range leaves with its own map (docs/reliability.md "Radio range").
+#[test]
+#[ignore = "needs root: network namespaces, nftables (scripts/test.sh runs it as root)"]
+fn a_limited_radio_range_cuts_and_raises_links_and_every_drone_finishes() {
+    require_netns();
+    let dir = swarm_tests::scratch("netns-radio");
+    let summary = dir.join("summary.json");
+    let mut a = swarm_tests::test_launch(6, 60, Some(summary.clone()));
+    a.netns = true;
+    a.radio_range = 3.0;
+    let mut procs = swarm_tests::Procs::default();
+    procs.lab(&a.to_args());
+    for st in procs.wait_all(std::time::Duration::from_secs(90)) {
+        assert!(st.success(), "launch --netns --radio-range 3 failed: {st}");
+    }
+    let s = swarm_tests::read_json(&summary);
+    eprintln!(
+        "radio range 3: {} link changes, rounds {}..{}, maps identical {}, wall {} s",
+        s["link_changes"],
+        s["rounds_to_target"],
+        s["rounds_to_target_max"],
+        s["maps_identical"],
+        s["wall_s"]
+    );
+    assert_eq!(s["radio_range"], 3.0, "{s}");
+    assert!(s["link_changes"].as_u64().expect("link_changes") > 0, "{s}");
+    assert_eq!(s["success"], true, "{s}");
+    assert_eq!(s["alive_at_end"], 6);
+    assert_eq!(s["dropped"]["implausible"], 0, "{s}");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_no_namespace_left();
+}

@@ -90,13 +90,32 @@ pub struct LaunchArgs {
     /// Ctrl-C; ones left by a launcher killed with -9 are removed by the next --netns launch.
     #[arg(long, verbatim_doc_comment)]
     pub netns: bool,
+    /// Radio range in cells (Euclidean), 0 to 10000; 0 = unlimited. With --netns a link between two
+    /// drones is up only while they are within this range: the launcher learns their positions from
+    /// their state messages (a read-only subscriber in the hub namespace) and cuts or raises each pair's
+    /// link with nftables rules in their namespaces. Not with --secure yet.
+    #[arg(long, value_name = "R", default_value_t = 0.0, value_parser = radio_range, requires = "netns", conflicts_with = "secure")]
+    pub radio_range: f64,
     /// Drone 0 listens on this loopback port (the observer's endpoint), so an observer can be started
     /// first, with `--connect tcp/127.0.0.1:PORT`, and watch from the first round; default: a free port.
     #[arg(long, value_name = "PORT", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..))]
     pub observer_port: Option<u16>,
 }
 
+/// A radio range in cells, in [0, 10000] (0: unlimited).
+fn radio_range(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=10_000.0).contains(&v) => Ok(v),
+        _ => Err("must be a number of cells in [0, 10000] (0: unlimited)".into()),
+    }
+}
+
 impl LaunchArgs {
+    /// The radio range, if limited.
+    pub fn radio(&self) -> Option<f64> {
+        (self.radio_range > 0.0).then_some(self.radio_range)
+    }
+
     /// The bundled mission `swarm-lab` runs with no arguments: 4 drones, default map and policy.
     pub fn default_mission() -> Self {
         #[derive(clap::Parser)]
@@ -132,6 +151,9 @@ impl LaunchArgs {
         }
         if let Some(s) = self.chaos_seed {
             a.extend(["--chaos-seed".into(), s.to_string()]);
+        }
+        if self.radio_range > 0.0 {
+            a.extend(["--radio-range".into(), self.radio_range.to_string()]);
         }
         for (on, flag) in [
             (self.json, "--json"),
@@ -184,6 +206,10 @@ mod tests {
             &["--agents", "0"],
             &["--agents", "513"],
             &["--agents", "10000"],
+            &["--radio-range", "3"],
+            &["--netns", "--radio-range", "-1"],
+            &["--netns", "--radio-range", "nan"],
+            &["--netns", "--radio-range", "3", "--secure", "/tmp"],
         ] {
             let e = Cli::try_parse_from(std::iter::once(&"swarm-lab").chain(bad))
                 .err()

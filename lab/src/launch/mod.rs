@@ -41,6 +41,8 @@ struct Launch<'a> {
     /// The delay the drones apply themselves (none when the kernel does it).
     node_delay: Option<(u64, u64)>,
     started_files: Vec<PathBuf>,
+    /// `--radio-range`: the `radio-links` helper in the hub namespace, and the file it counts in.
+    radio: Option<(Child, PathBuf)>,
 }
 
 /// Starts the drones (found next to this executable), waits for them and summarizes.
@@ -86,6 +88,7 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     let mut l = Launch::prepare(args, bins, scratch.dir.clone())?;
     l.announce(mission.fingerprint);
     let kernel_notes = l.kernel_faults()?;
+    l.start_radio(mission.fingerprint)?;
     let mut summary = l.fly(kernel_notes, mission.target)?;
     summary.chaos.rounds_without_chaos = rounds_without_chaos.filter(|_| args.chaos.is_some());
     Ok(summary)
@@ -143,6 +146,7 @@ impl<'a> Launch<'a> {
             chaos_seed: args.chaos_seed.unwrap_or(args.mission.seed),
             node_delay: args.chaos.as_ref().and_then(Chaos::delay),
             started_files,
+            radio: None,
         })
     }
 
@@ -200,6 +204,58 @@ impl<'a> Launch<'a> {
             }
         }
         Ok(notes)
+    }
+
+    /// With `--radio-range`: the radio's kernel rules in every drone's namespace (every link up: all
+    /// drones start on the spawn), and the `radio-links` helper that follows their moves, started in the
+    /// hub namespace before any drone.
+    fn start_radio(&mut self, fingerprint: u64) -> Result<()> {
+        let (Some(n), Some(range)) = (self.net.as_ref(), self.args.radio()) else {
+            return Ok(());
+        };
+        let plan = &n.plan;
+        crate::netns::run(&plan.hub_address()).context("radio: the hub's address")?;
+        for i in 0..plan.n {
+            crate::netns::run(&plan.radio_table(i))
+                .context("radio: nftables in a drone's namespace")?;
+        }
+        let count = self.dir.join("radio-link-changes");
+        let mut cmd = Command::new("ip");
+        cmd.args(["netns", "exec", &plan.hub()])
+            .arg(&self.bins.lab)
+            .args([
+                "radio-links",
+                "--range",
+                &range.to_string(),
+                "--prefix",
+                &plan.prefix,
+            ])
+            .args([
+                "--agents",
+                &plan.n.to_string(),
+                "--mission",
+                &format!("{fingerprint:016x}"),
+            ])
+            .arg("--count-file")
+            .arg(&count)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .env("RUST_LOG", "warn,zenoh=off");
+        tie_to_launcher(&mut cmd);
+        let child = cmd
+            .spawn()
+            .context("starting the radio (swarm-lab radio-links)")?;
+        self.radio = Some((child, count));
+        Ok(())
+    }
+
+    /// Stops the radio helper; the links it raised or cut (`None` without a radio, or if it never
+    /// counted).
+    fn stop_radio(&mut self) -> Option<u64> {
+        let (child, count) = self.radio.as_mut()?;
+        let _ = child.kill();
+        let _ = child.wait();
+        std::fs::read_to_string(count).ok()?.trim().parse().ok()
     }
 
     /// The program and arguments of drone `id`'s `k`-th process, and its journal.
@@ -321,6 +377,7 @@ impl<'a> Launch<'a> {
         }
         let watched = self.watch(&mut children, director.as_mut(), started);
         drop(children);
+        let link_changes = self.stop_radio();
         // The namespaces go only once every drone in them is gone.
         self.net = None;
         let wall_s = started.elapsed().as_secs_f64();
@@ -330,6 +387,8 @@ impl<'a> Launch<'a> {
         };
         let reports = self.read_reports(&ids);
         let mut summary = summarize(args.agents, reports, target, wall_s);
+        summary.radio_range = args.radio().filter(|_| self.radio.is_some());
+        summary.link_changes = link_changes;
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
         }

@@ -1,0 +1,195 @@
+//! `swarm-lab radio-links`: the radio of `launch --netns --radio-range R`. A link between two drones is
+//! up only while they are within `R` cells of each other (`coordinator_free::radio::in_range`, the rule
+//! the simulator and the deterministic simulation use).
+//!
+//! It runs in the launch's hub namespace, on the bridge's own address, as a read-only zenoh peer (as
+//! the observer is): it never publishes, and peers do not relay, so it carries no drone's message to
+//! another. From every drone's state messages it learns where the drones are, and as soon as a move
+//! takes a pair in or out of range it raises or cuts their link with the kernel rules of
+//! [`crate::netns::Plan::radio_link`] (nftables set elements in both drones' namespaces), so a link
+//! follows a move within the tick. It counts the changes in `--count-file` for the launcher's summary.
+
+use std::path::PathBuf;
+use std::sync::mpsc;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use coordinator_free::grid::Cell;
+use coordinator_free::radio::in_range;
+use node::drone::transport::{zenoh_config, zenoh_error};
+use node::secure::Security;
+use swarm_proto::{Body, Envelope, topics};
+
+use crate::netns::{PORT, Plan, run};
+
+/// `swarm-lab radio-links` (started by the launcher inside the hub namespace).
+#[derive(Args, Clone, Debug)]
+pub struct RadioLinksArgs {
+    /// Link range in cells (Euclidean), above 0.
+    #[arg(long, value_parser = positive_range)]
+    pub range: f64,
+    /// The launch's namespace prefix (`swarm<pid>`).
+    #[arg(long)]
+    pub prefix: String,
+    /// Drones in the launch.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub agents: u16,
+    /// The mission fingerprint, 16 hex digits (the drones' topics).
+    #[arg(long, value_parser = fingerprint)]
+    pub mission: u64,
+    /// Rewritten with the number of links raised or cut so far after every change.
+    #[arg(long, value_name = "FILE")]
+    pub count_file: PathBuf,
+}
+
+fn positive_range(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 10_000.0 => Ok(v),
+        _ => Err("must be a number of cells in (0, 10000]".into()),
+    }
+}
+
+fn fingerprint(s: &str) -> Result<u64, String> {
+    u64::from_str_radix(s.trim(), 16).map_err(|e| format!("must be 16 hex digits: {e}"))
+}
+
+/// Which pairs of drones hear each other, from the positions heard so far. A drone not heard yet keeps
+/// its links up (every drone starts on the one spawn cell).
+#[derive(Clone, Debug)]
+pub struct Links {
+    range: f64,
+    pos: Vec<Option<Cell>>,
+    /// up[a][b] for a < b.
+    up: Vec<Vec<bool>>,
+    /// Links raised or cut so far.
+    pub changes: u64,
+}
+
+impl Links {
+    /// Every link of `n` drones up, none heard yet.
+    pub fn new(n: usize, range: f64) -> Self {
+        Links {
+            range,
+            pos: vec![None; n],
+            up: vec![vec![true; n]; n],
+            changes: 0,
+        }
+    }
+
+    /// Drone `id` is at `at`: the links that must change, as (a, b, up) with a < b.
+    pub fn moved(&mut self, id: usize, at: Cell) -> Vec<(usize, usize, bool)> {
+        if id >= self.pos.len() || self.pos[id] == Some(at) {
+            return Vec::new();
+        }
+        self.pos[id] = Some(at);
+        let mut out = Vec::new();
+        for other in (0..self.pos.len()).filter(|&o| o != id) {
+            let Some(p) = self.pos[other] else {
+                continue;
+            };
+            let (a, b) = (id.min(other), id.max(other));
+            let want = in_range(at, p, self.range);
+            if self.up[a][b] != want {
+                self.up[a][b] = want;
+                self.changes += 1;
+                out.push((a, b, want));
+            }
+        }
+        out
+    }
+
+    /// Whether drones `a` and `b` hear each other now.
+    pub fn is_up(&self, a: usize, b: usize) -> bool {
+        self.up[a.min(b)][a.max(b)]
+    }
+}
+
+/// Runs the radio until the launcher kills it.
+pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
+    let plan = Plan {
+        prefix: args.prefix.clone(),
+        n: args.agents as usize,
+    };
+    let listen = vec![format!("tcp/{}:{PORT}", plan.hub_addr())];
+    let connect: Vec<String> = (0..plan.n).map(|i| plan.endpoint(i)).collect();
+    // The namespaces' addresses are not loopback; no route leaves them.
+    let security = Security::Open { insecure: true };
+    let session = zenoh::open(zenoh_config(&listen, &connect, 1000, &security)?)
+        .await
+        .map_err(|e| zenoh_error("opening zenoh", e))?;
+    let (tx, rx) = mpsc::channel::<(usize, Cell)>();
+    let fp = args.mission;
+    let _sub = session
+        .declare_subscriber(topics::all(fp))
+        .callback(move |sample| {
+            let bytes = sample.payload().to_bytes();
+            if let Ok(Envelope {
+                header,
+                body: Body::State(s),
+            }) = Envelope::decode(&bytes, fp)
+            {
+                let _ = tx.send((header.sender as usize, Cell::new(s.x as i32, s.y as i32)));
+            }
+        })
+        .await
+        .map_err(|e| zenoh_error("subscribing", e))?;
+    tokio::task::spawn_blocking(move || follow(&plan, &args, &rx))
+        .await
+        .context("the radio's link thread")?
+}
+
+/// Applies every move's link changes as they come.
+fn follow(plan: &Plan, args: &RadioLinksArgs, rx: &mpsc::Receiver<(usize, Cell)>) -> Result<()> {
+    let mut links = Links::new(plan.n, args.range);
+    write_count(&args.count_file, 0)?;
+    while let Ok((id, at)) = rx.recv() {
+        let changes = links.moved(id, at);
+        for &(a, b, up) in &changes {
+            for c in plan.radio_link(a, b, up) {
+                run(&c).with_context(|| format!("radio link {a}-{b}"))?;
+            }
+        }
+        if !changes.is_empty() {
+            write_count(&args.count_file, links.changes)?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes the count whole (a temporary file renamed over it), so the launcher never reads half of it.
+fn write_count(path: &std::path::Path, n: u64) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, n.to_string()).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn links_follow_moves_in_and_out_of_range() {
+        let mut l = Links::new(3, 2.0);
+        assert!(
+            l.moved(0, Cell::new(0, 0)).is_empty(),
+            "nobody else heard yet"
+        );
+        assert!(l.moved(1, Cell::new(1, 1)).is_empty(), "in range: stays up");
+        assert_eq!(l.moved(1, Cell::new(3, 0)), vec![(0, 1, false)]);
+        assert!(!l.is_up(1, 0));
+        assert!(l.moved(1, Cell::new(3, 0)).is_empty(), "no move, no change");
+        assert_eq!(
+            l.moved(2, Cell::new(2, 0)),
+            Vec::<(usize, usize, bool)>::new()
+        );
+        assert_eq!(
+            l.moved(0, Cell::new(5, 0)),
+            vec![(0, 1, true), (0, 2, false)]
+        );
+        assert_eq!(l.changes, 3);
+        assert!(
+            l.moved(9, Cell::new(0, 0)).is_empty(),
+            "an id outside the launch is ignored"
+        );
+    }
+}
