@@ -20,6 +20,7 @@ pub mod plan;
 pub mod poi;
 pub mod policy;
 pub mod qtable;
+pub mod radio;
 pub mod round;
 pub mod survivor;
 pub mod symmetry;

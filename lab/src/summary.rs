@@ -61,6 +61,12 @@ pub struct Summary {
     /// What each `launch --operator-at` operator printed (its JSON line), or why it failed.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub operator_runs: Vec<String>,
+    /// `launch --netns --radio-range`: the range in cells (absent: unlimited).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radio_range: Option<f64>,
+    /// Links raised or cut during the mission as the drones flew in and out of range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_changes: Option<u64>,
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
     #[serde(flatten, default)]
     pub chaos: ChaosSummary,
@@ -264,6 +270,8 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         wall_s,
         operator_updates: operator_updates(&reports),
         operator_runs: Vec::new(),
+        radio_range: None,
+        link_changes: None,
         chaos: Default::default(),
         survivor: PosSummary {
             pos: reports.iter().map(|r| r.found).reduce(f64::max),
@@ -331,6 +339,10 @@ pub fn print_summary(s: &Summary) {
         for r in &s.operator_runs {
             println!("operator: {r}");
         }
+    }
+    if let Some(r) = s.radio_range {
+        let changes = s.link_changes.map_or("-".into(), |n| n.to_string());
+        println!("radio range {r} cells: {changes} links raised or cut");
     }
     if let Some(spec) = &s.chaos.chaos {
         let c = &s.chaos;
