@@ -30,13 +30,21 @@ pub enum FileError {
     },
     /// The file extension names no heatmap format.
     #[error(
-        "{path}: unsupported file extension {extension:?}: supported formats are .csv, .npy and .png"
+        "{path}: unsupported file extension {extension:?}: supported formats are .csv, .npy, .png and .tif"
     )]
     UnknownFormat {
         /// The file.
         path: String,
         /// The extension found (empty if none).
         extension: String,
+    },
+    /// The file is not what it must be; the message names the field, tag or line.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong, and where in the file.
+        message: String,
     },
     /// The file was read but is not a valid heatmap.
     #[error(transparent)]

@@ -8,8 +8,13 @@ use coordinator_free::heatmap::{self, Format, GridSpec, RawHeatmap};
 use crate::FileError;
 use crate::whole_file;
 
-/// Reads a heatmap, choosing the parser by extension (.csv, .npy, .png; case-insensitive).
+/// Reads a heatmap, choosing the parser by extension (.csv, .npy, .png, .tif; case-insensitive); a
+/// GeoTIFF's geo-reference is dropped here (`crate::geomap` keeps it).
 pub fn load(path: &Path) -> Result<RawHeatmap, FileError> {
+    if crate::geomap::is_geotiff(path) {
+        let name = path.display().to_string();
+        return Ok(crate::geotiff::parse(&name, &whole_file::read(path)?)?.0);
+    }
     let extension = path
         .extension()
         .map(|e| e.to_string_lossy().into_owned())
@@ -57,10 +62,10 @@ mod tests {
 
     #[test]
     fn unknown_extension_names_supported_formats() {
-        let msg = err_text(load(Path::new("maps/area.tif")));
+        let msg = err_text(load(Path::new("maps/area.shp")));
         assert_eq!(
             msg,
-            r#"maps/area.tif: unsupported file extension "tif": supported formats are .csv, .npy and .png"#
+            r#"maps/area.shp: unsupported file extension "shp": supported formats are .csv, .npy, .png and .tif"#
         );
         assert!(err_text(load(Path::new("maps/noext"))).contains(r#"extension """#));
     }
