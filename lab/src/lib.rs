@@ -13,6 +13,7 @@ pub mod bench;
 pub mod chaos;
 pub mod delay_queue;
 pub mod drone;
+pub mod field;
 pub mod flood;
 pub mod inject;
 pub mod launch;

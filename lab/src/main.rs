@@ -25,7 +25,7 @@ enum Cmd {
     /// Run one drone as `swarm-node run` does, with in-drone faults (the launcher's `--chaos`).
     Drone(Box<drone::DroneArgs>),
     /// Measure the swarm runtime: parity with the simulator, bytes, latency, CPU, swarm sizes.
-    Bench(bench::BenchArgs),
+    Bench(Box<bench::BenchArgs>),
     /// Publish every kind of bad input into a mission (for testing the drones' defences).
     Inject(Box<inject::InjectArgs>),
     /// Try to exhaust the drones' resources: idle TCP connections, oversized payloads (for tests).

@@ -54,6 +54,9 @@ pub struct Summary {
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
     #[serde(flatten, default)]
     pub chaos: ChaosSummary,
+    /// Rounds as minutes of flight, and what `--export` wrote.
+    #[serde(flatten, default)]
+    pub field: crate::field::FieldSummary,
     /// The per-drone reports.
     pub drones: Vec<DroneReport>,
 }
@@ -202,6 +205,7 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         peak_rss_kib_max: reports.iter().filter_map(|r| r.peak_rss_kib).max(),
         wall_s,
         chaos: Default::default(),
+        field: Default::default(),
         drones: reports,
     }
 }
@@ -218,6 +222,20 @@ pub fn print_summary(s: &Summary) {
         s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
         s.rounds_to_target_max.map_or("-".into(), |r| r.to_string()),
     );
+    match (&s.field.minutes_note, s.field.minutes_to_target) {
+        (Some(note), _) => println!("{note}"),
+        (None, Some(m)) => println!(
+            "minutes to target {m:.1} (last drone {}), {} s per round",
+            s.field
+                .minutes_to_target_max
+                .map_or("-".into(), |v| format!("{v:.1}")),
+            opt(s.field.minutes_per_round.map(|v| v * 60.0))
+        ),
+        _ => {}
+    }
+    if !s.field.exported.is_empty() {
+        println!("exported {}", s.field.exported.join(", "));
+    }
     let moves: Vec<String> = s.moves.iter().map(u32::to_string).collect();
     let moves = if moves.is_empty() {
         "-".to_string()

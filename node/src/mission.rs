@@ -14,14 +14,30 @@ use coordinator_free::policy::Policy;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use swarm_assets as bundled;
-use swarm_files::heatmap;
+use swarm_files::geomap::{self, GeoOptions};
+use swarm_geo::{GeoRef, Vehicle};
 
 /// Mission options shared by `swarm-node run` and the lab's `launch`, `bench` and `inject`; every drone of a mission must get the same.
 #[derive(Args, Clone, Debug)]
 pub struct MissionArgs {
-    /// Heatmap file (csv, npy or png); default: the bundled thesis map.
+    /// Heatmap file (csv, npy, png, or a single-band GeoTIFF .tif in WGS84 or UTM); default: the bundled
+    /// thesis map.
     #[arg(long, env = "SWARM_HEATMAP")]
     pub heatmap: Option<PathBuf>,
+    /// Search-area polygon (.geojson or .kml, WGS84): cells outside it get zero likelihood, so no drone
+    /// needs to search them (they may still be crossed). Needs a GeoTIFF --heatmap.
+    #[arg(long, value_name = "FILE", env = "SWARM_AREA")]
+    pub area: Option<PathBuf>,
+    /// Cell side in metres (a sensor's footprint): a GeoTIFF is resampled to it; any other map is taken
+    /// to have cells this big (for minutes in reports). 0.1 ..= 10000.
+    #[arg(long, value_name = "M", value_parser = cell_metres, env = "SWARM_CELL_M")]
+    pub cell_m: Option<f64>,
+    /// Vehicle cruise speed, m/s (turns rounds into minutes), 0.1 ..= 100.
+    #[arg(long, default_value_t = DEFAULT_SPEED_MPS, value_parser = speed, env = "SWARM_SPEED_MPS")]
+    pub speed_mps: f64,
+    /// Flight height above the take-off point, m (flight plans and exports), 1 ..= 10000.
+    #[arg(long, default_value_t = DEFAULT_ALT_M, value_parser = altitude, env = "SWARM_ALT_M")]
+    pub alt_m: f64,
     /// Q-table policy file; default: the bundled policy.
     #[arg(long, env = "SWARM_POLICY")]
     pub policy: Option<PathBuf>,
@@ -65,6 +81,33 @@ fn parse_rule(s: &str) -> Result<ReturnRule, String> {
     s.parse()
 }
 
+/// Default `--speed-mps`: a survey multirotor's cruise.
+pub const DEFAULT_SPEED_MPS: f64 = 10.0;
+/// Default `--alt-m`: below the 120 m most rules allow, high enough to clear trees.
+pub const DEFAULT_ALT_M: f64 = 60.0;
+
+/// A finite number within `lo..=hi` (`unit` names it in the message).
+pub fn number_within(s: &str, lo: f64, hi: f64, unit: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && (lo..=hi).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a number of {unit} within {lo}..={hi}"
+        )),
+    }
+}
+
+fn cell_metres(s: &str) -> Result<f64, String> {
+    number_within(s, 0.1, 10_000.0, "metres")
+}
+
+fn speed(s: &str) -> Result<f64, String> {
+    number_within(s, 0.1, 100.0, "metres per second")
+}
+
+fn altitude(s: &str) -> Result<f64, String> {
+    number_within(s, 1.0, 10_000.0, "metres")
+}
+
 /// A loaded mission.
 #[derive(Clone, Debug)]
 pub struct Mission {
@@ -88,21 +131,50 @@ pub struct Mission {
     pub heatmap_name: String,
     /// Where the policy came from.
     pub policy_name: String,
+    /// Where the grid lies on the Earth (GeoTIFF maps).
+    pub geo: Option<GeoRef>,
+    /// A cell's side, metres, if known (from the geo-reference or --cell-m).
+    pub cell_m: Option<f64>,
+    /// Speed and flight height.
+    pub vehicle: Vehicle,
+}
+
+impl Mission {
+    /// Where a cell's centre is, as `lon,lat` (WGS84 degrees), or `-` for a map without a geo-reference.
+    pub fn place(&self, c: Cell) -> String {
+        match self.geo.as_ref().map(|g| g.cell_centre(c.x, c.y)) {
+            Some(Ok(p)) => format!("{:.6},{:.6}", p.lon, p.lat),
+            _ => "-".into(),
+        }
+    }
+
+    /// Minutes `rounds` take, if a cell's size is known (a geo-referenced map or --cell-m).
+    pub fn minutes(&self, rounds: f64) -> Option<f64> {
+        self.cell_m.map(|m| self.vehicle.minutes(rounds, m))
+    }
 }
 
 impl MissionArgs {
     /// Loads map and policy, checks the parameters, and computes the fingerprint.
     pub fn load(&self) -> Result<Mission> {
-        let (heatmap_name, grid) = match &self.heatmap {
-            Some(p) => (
-                p.display().to_string(),
-                heatmap::load_grid(p, &GridSpec::default())?,
-            ),
+        let options = GeoOptions {
+            spec: GridSpec::default(),
+            area: self.area.as_deref(),
+            cell_m: self.cell_m,
+        };
+        let (heatmap_name, map) = match &self.heatmap {
+            Some(p) => (p.display().to_string(), geomap::load(p, &options)?),
+            None if self.area.is_some() => bail!("--area needs a GeoTIFF --heatmap"),
             None => (
                 bundled::HEATMAP_NAME.to_string(),
-                bundled::heatmap(&GridSpec::default())?,
+                geomap::GeoMap {
+                    grid: bundled::heatmap(&GridSpec::default())?,
+                    geo: None,
+                    cell_m: self.cell_m,
+                },
             ),
         };
+        let grid = map.grid;
         let (policy_name, bytes) = match &self.policy {
             Some(p) => (p.display().to_string(), swarm_files::read(p)?),
             None => (
@@ -149,6 +221,10 @@ impl MissionArgs {
         if !self.pod.is_certain() {
             params.push_str(&format!(";pod={}", self.pod));
         }
+        // Drones with different geo-references never mix; without one the fingerprint is unchanged.
+        if let Some(g) = &map.geo {
+            params.push_str(&format!(";geo={}", g.fingerprint_text()));
+        }
         let fingerprint = mission_fingerprint(&grid, &bytes, &params);
         Ok(Mission {
             grid: Arc::new(grid),
@@ -161,6 +237,9 @@ impl MissionArgs {
             detection: self.pod,
             heatmap_name,
             policy_name,
+            geo: map.geo,
+            cell_m: map.cell_m,
+            vehicle: self.vehicle(),
         })
     }
 
@@ -176,6 +255,19 @@ impl MissionArgs {
         ];
         if let Some(h) = &self.heatmap {
             a.extend(["--heatmap".into(), h.display().to_string()]);
+        }
+        if let Some(p) = &self.area {
+            a.extend(["--area".into(), p.display().to_string()]);
+        }
+        if let Some(m) = self.cell_m {
+            a.extend(["--cell-m".into(), m.to_string()]);
+        }
+        // Only when set, so the drones' command lines stay as they were.
+        if self.speed_mps != DEFAULT_SPEED_MPS {
+            a.extend(["--speed-mps".into(), self.speed_mps.to_string()]);
+        }
+        if self.alt_m != DEFAULT_ALT_M {
+            a.extend(["--alt-m".into(), self.alt_m.to_string()]);
         }
         if let Some(p) = &self.policy {
             a.extend(["--policy".into(), p.display().to_string()]);
@@ -200,6 +292,14 @@ impl MissionArgs {
             a.extend(["--pod".into(), self.pod.to_string()]);
         }
         a
+    }
+
+    /// The vehicle `--speed-mps` and `--alt-m` describe.
+    pub fn vehicle(&self) -> Vehicle {
+        Vehicle {
+            speed_mps: self.speed_mps,
+            alt_m: self.alt_m,
+        }
     }
 
     /// The battery model the three battery options describe, if any.
@@ -249,5 +349,51 @@ mod tests {
             half.fingerprint
         );
         assert!(!mission(&[]).to_args().contains(&"--pod".to_string()));
+    }
+
+    #[test]
+    fn the_geo_reference_is_part_of_the_fingerprint() {
+        let field = concat!(env!("CARGO_MANIFEST_DIR"), "/../benchmarks/field");
+        let tif = format!("{field}/feldberg-trail-64.tif");
+        let area = format!("{field}/sector.kml");
+        let m = mission(&["--heatmap", &tif, "--area", &area])
+            .load()
+            .expect("the field map");
+        let geo = m.geo.expect("a GeoTIFF has a geo-reference");
+        assert_eq!(
+            (geo.crs.epsg(), geo.width, m.cell_m),
+            (32632, 64, Some(30.0))
+        );
+        let params = format!(
+            "mission=default;spawn={},{};target=0.8;cap={};battery=None",
+            m.spawn.x, m.spawn.y, m.cap_rounds
+        );
+        let without = mission_fingerprint(&m.grid, bundled::POLICY_BYTES, &params);
+        let with = format!("{params};geo={}", geo.fingerprint_text());
+        assert_eq!(
+            m.fingerprint,
+            mission_fingerprint(&m.grid, bundled::POLICY_BYTES, &with)
+        );
+        assert_ne!(
+            m.fingerprint, without,
+            "the same grid elsewhere is another mission"
+        );
+        // Resampled to 60 m cells: another grid and another reference.
+        let coarse = mission(&["--heatmap", &tif, "--cell-m", "60"])
+            .load()
+            .expect("60 m");
+        assert_eq!((coarse.grid.width(), coarse.cell_m), (32, Some(60.0)));
+        assert_ne!(coarse.fingerprint, m.fingerprint);
+        // Minutes: one diagonal of a 30 m cell at 10 m/s a round.
+        assert!(
+            (m.minutes(100.0).expect("a cell size") - 100.0 * 30.0 * 2f64.sqrt() / 600.0).abs()
+                < 1e-9
+        );
+        assert!(mission(&[]).load().expect("bundled").minutes(1.0).is_none());
+        // Children get the same geo options.
+        let args = mission(&["--heatmap", &tif, "--area", &area, "--alt-m", "80"]).to_args();
+        assert!(args.windows(2).any(|w| w == ["--area", area.as_str()]));
+        assert!(args.windows(2).any(|w| w == ["--alt-m", "80"]));
+        assert!(!mission(&[]).to_args().contains(&"--speed-mps".to_string()));
     }
 }

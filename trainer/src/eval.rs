@@ -308,6 +308,16 @@ pub fn percentile(values: &[f64], p: f64) -> Option<f64> {
 }
 
 impl RoundStats {
+    /// Every figure times `k` (rounds to minutes).
+    pub fn scaled(&self, k: f64) -> Self {
+        RoundStats {
+            median: self.median * k,
+            mean: self.mean * k,
+            p90: self.p90 * k,
+            max: self.max * k,
+        }
+    }
+
     /// Statistics of `rounds`; `None` when no episode succeeded.
     pub fn of(rounds: &[f64]) -> Option<Self> {
         Some(RoundStats {
@@ -431,6 +441,15 @@ pub struct EvalSummary {
     pub time_to_find: FindStats,
     /// Mean cumulative POS by round (index 0 = at spawn).
     pub pos_curve: Vec<f64>,
+    /// `rounds_to_target` in minutes of flight (a round is one diagonal cell at `--speed-mps`);
+    /// absent when a cell has no size (see `minutes_note`).
+    pub minutes_to_target: Option<RoundStats>,
+    /// Why minutes are missing, if they are.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub minutes_note: Option<String>,
+    /// Where the grid lies on the Earth (GeoTIFF maps).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub georef: Option<swarm_geo::GeoRef>,
 }
 
 /// Summarises episode results.
@@ -492,6 +511,9 @@ pub fn summarize(
         rounds_to_pos,
         time_to_find: FindStats::of(results),
         pos_curve: pos_curve(results),
+        minutes_to_target: None,
+        minutes_note: None,
+        georef: None,
         battery: cfg.battery.map(|b| {
             format!(
                 "capacity {} moves, recharge {} rounds, rule {}",

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod bounds;
 pub mod commands;
 pub mod eval;
+pub mod field;
 pub mod generate;
 pub mod planner;
 pub mod plot;

@@ -135,6 +135,59 @@ struct MapArgs {
     resample: ResampleArg,
 }
 
+/// The map on the Earth, the vehicle, and the exports (eval only).
+#[derive(Args, Clone)]
+struct FieldArgs {
+    /// Search-area polygon (.geojson or .kml, WGS84): cells outside get zero likelihood, so no drone needs
+    /// to search them. Needs a GeoTIFF --heatmap.
+    #[arg(long, value_name = "FILE")]
+    area: Option<PathBuf>,
+    /// Cell side in metres: a GeoTIFF is resampled to it (instead of --grid); any other map is taken to
+    /// have cells this big (for minutes). 0.1 ..= 10000.
+    #[arg(long, value_name = "M", conflicts_with = "grid", value_parser = cell_metres)]
+    cell_m: Option<f64>,
+    /// Vehicle cruise speed, m/s (rounds become minutes), 0.1 ..= 100.
+    #[arg(long, default_value_t = 10.0, value_parser = speed)]
+    speed_mps: f64,
+    /// Flight height above the take-off point, m (exports and flight plans), 1 ..= 10000.
+    #[arg(long, default_value_t = 60.0, value_parser = altitude)]
+    alt_m: f64,
+    /// Write episode 0 of the first planner here, in WGS84: mission.geojson, mission.gpx, mission.kml,
+    /// drone-<id>.plan (QGroundControl) and georef.json. Needs a GeoTIFF --heatmap.
+    #[arg(long, value_name = "DIR")]
+    export: Option<PathBuf>,
+}
+
+impl FieldArgs {
+    fn vehicle(&self) -> swarm_geo::Vehicle {
+        swarm_geo::Vehicle {
+            speed_mps: self.speed_mps,
+            alt_m: self.alt_m,
+        }
+    }
+}
+
+/// A finite number in `lo..=hi`.
+fn within(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
+    number_in(
+        s,
+        |v| (lo..=hi).contains(&v),
+        &format!("a number from {lo} to {hi}"),
+    )
+}
+
+fn cell_metres(s: &str) -> Result<f64, String> {
+    within(s, 0.1, 10_000.0)
+}
+
+fn speed(s: &str) -> Result<f64, String> {
+    within(s, 0.1, 100.0)
+}
+
+fn altitude(s: &str) -> Result<f64, String> {
+    within(s, 1.0, 10_000.0)
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum ResampleArg {
     Bilinear,
@@ -261,11 +314,14 @@ struct EvalArgs {
     /// Q-table for the learned planner (default: the bundled policy).
     #[arg(long, value_name = "FILE")]
     policy: Option<PathBuf>,
-    /// Heatmap to evaluate on (default: the bundled map).
+    /// Heatmap to evaluate on (.csv, .npy, .png, or a single-band GeoTIFF .tif in WGS84 or UTM; default:
+    /// the bundled map).
     #[arg(long, value_name = "FILE")]
     heatmap: Option<PathBuf>,
     #[command(flatten)]
     map: MapArgs,
+    #[command(flatten)]
+    field: FieldArgs,
     #[command(flatten)]
     episode: EpisodeArgs,
     /// Planner: learned, sweep, sweep-split, greedy, claim-greedy, random, sweep-spaced, or all (which
@@ -457,6 +513,54 @@ fn load_map(path: Option<&Path>, map: &MapArgs) -> Result<(String, Grid), FileEr
     }
 }
 
+/// One line per planner with its rounds to target in minutes of flight, or the note why there are none.
+fn minutes_lines(summaries: &[trainer::eval::EvalSummary]) -> String {
+    if let Some(note) = summaries.first().and_then(|s| s.minutes_note.as_ref()) {
+        return format!("\n{note}\n");
+    }
+    let mut out = String::from("\n");
+    for s in summaries {
+        match &s.minutes_to_target {
+            Some(m) => out.push_str(&format!(
+                "{}: minutes to target median {:.1}, mean {:.1}, p90 {:.1}\n",
+                s.planner, m.median, m.mean, m.p90
+            )),
+            None => out.push_str(&format!("{}: minutes to target -\n", s.planner)),
+        }
+    }
+    out
+}
+
+/// Loads a heatmap (or the bundled one) with its geo-reference, area mask and cell size.
+fn load_geo_map(
+    path: Option<&Path>,
+    map: &MapArgs,
+    field: &FieldArgs,
+) -> Result<(String, swarm_files::geomap::GeoMap)> {
+    let options = swarm_files::geomap::GeoOptions {
+        spec: map.spec(),
+        area: field.area.as_deref(),
+        cell_m: field.cell_m,
+    };
+    match path {
+        Some(p) => Ok((
+            p.display().to_string(),
+            swarm_files::geomap::load(p, &options)?,
+        )),
+        None if field.area.is_some() => {
+            Err(UsageError("--area needs a GeoTIFF --heatmap".into()).into())
+        }
+        None => Ok((
+            bundled::HEATMAP_NAME.into(),
+            swarm_files::geomap::GeoMap {
+                grid: bundled::heatmap(&map.spec())?,
+                geo: None,
+                cell_m: field.cell_m,
+            },
+        )),
+    }
+}
+
 /// Loads a policy file, or the bundled one, checking it observes the way this build does.
 fn load_policy(path: Option<&Path>) -> Result<(Policy, QTableMeta)> {
     Ok(match path {
@@ -553,7 +657,12 @@ fn run_train(a: TrainArgs) -> Result<()> {
 
 fn run_eval(a: EvalArgs) -> Result<()> {
     let mut cfg = a.episode.config();
-    let (name, grid) = load_map(a.heatmap.as_deref(), &a.map)?;
+    let (name, map) = load_geo_map(a.heatmap.as_deref(), &a.map, &a.field)?;
+    if a.field.export.is_some() {
+        trainer::field::check_exportable(map.geo.as_ref(), &name)
+            .map_err(|e| UsageError(e.to_string()))?;
+    }
+    let grid = map.grid;
     check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
     let names = planner_names(&a.planner, cfg.detection)?;
     let policy = if names.contains(&"learned") || a.policy.is_some() {
@@ -580,9 +689,27 @@ fn run_eval(a: EvalArgs) -> Result<()> {
         commands::create_parent(path)?;
     }
     let bar = commands::eval_bar(&run, !a.quiet);
-    let summaries = commands::eval(&run, a.plot.as_deref(), &commands::Ticker::episodes(&bar))?;
+    let mut summaries = commands::eval(&run, a.plot.as_deref(), &commands::Ticker::episodes(&bar))?;
     bar.finish_and_clear();
+    for s in &mut summaries {
+        trainer::field::add_minutes(s, map.geo.as_ref(), map.cell_m, a.field.vehicle());
+    }
+    if let (Some(dir), Some(geo)) = (&a.field.export, &map.geo) {
+        let episode = trainer::field::ExportEpisode {
+            planner: names[0],
+            policy: run.policy.map(|(t, _)| t),
+            grid: &grid,
+            geo,
+            cfg: &cfg,
+            vehicle: a.field.vehicle(),
+            heatmap: &name,
+        };
+        let written = trainer::field::export_episode(dir, &episode)?;
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        eprintln!("exported {}", names.join(", "));
+    }
     print!("{}", commands::markdown_table(&summaries));
+    print!("{}", minutes_lines(&summaries));
     if !cfg.detection.is_certain() {
         print!("\n{}", commands::pos_table(&summaries));
     }

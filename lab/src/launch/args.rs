@@ -50,6 +50,12 @@ pub struct LaunchArgs {
     /// after the summary is printed).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write each drone's track and the searched area here, in WGS84: mission.geojson (RFC 7946),
+    /// mission.gpx (GPX 1.1), mission.kml (KML 2.2), drone-<id>.plan (QGroundControl, waypoints at
+    /// --alt-m) and georef.json. Needs a geo-referenced --heatmap (a GeoTIFF); checked before any drone
+    /// flies.
+    #[arg(long, value_name = "DIR")]
+    pub export: Option<PathBuf>,
     /// Keep the per-drone reports in this directory (default: a temporary one, removed afterwards).
     #[arg(long)]
     pub dir: Option<PathBuf>,
@@ -126,6 +132,7 @@ impl LaunchArgs {
         };
         a.extend(path("--report", &self.report));
         a.extend(path("--dir", &self.dir));
+        a.extend(path("--export", &self.export));
         a.extend(path("--secure", &self.secure));
         if let Some(c) = &self.chaos {
             a.extend(["--chaos".into(), c.spec.clone()]);

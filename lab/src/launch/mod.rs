@@ -61,6 +61,9 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     }
     // Check the mission here once, so a bad file fails before N processes start.
     let mission = args.mission.load()?;
+    if args.export.is_some() {
+        crate::field::check_exportable(&mission)?;
+    }
     if let Some(c) = &args.chaos {
         c.check(args.agents, mission.cap_rounds)?;
     }
@@ -75,6 +78,7 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
                 compare: false,
                 report: None,
                 dir: None,
+                export: None,
                 ..args.clone()
             };
             launch_with(&clean, bins)?.rounds_to_target
@@ -88,6 +92,15 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     let kernel_notes = l.kernel_faults()?;
     let mut summary = l.fly(kernel_notes, mission.target)?;
     summary.chaos.rounds_without_chaos = rounds_without_chaos.filter(|_| args.chaos.is_some());
+    summary.field = crate::field::FieldSummary::of(
+        &mission,
+        summary.rounds_to_target,
+        summary.rounds_to_target_max,
+    );
+    if let Some(dir) = &args.export {
+        let written = crate::field::export(dir, &mission, &summary.drones)?;
+        summary.field.exported = written.iter().map(|p| p.display().to_string()).collect();
+    }
     Ok(summary)
 }
 

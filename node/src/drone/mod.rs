@@ -82,6 +82,7 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         heatmap = %mission.heatmap_name,
         policy = %mission.policy_name,
         spawn = %format!("{},{}", mission.spawn.x, mission.spawn.y),
+        place = %mission.place(mission.spawn),
         "starting drone"
     );
     let journal = match &args.journal {
@@ -300,6 +301,8 @@ impl Drone<'_> {
             merged_at: shell.merged_at.items.clone(),
             traces_dropped: shell.sent_at.dropped + shell.merged_at.dropped,
             journal_dropped: shell.journal.as_ref().map_or(0, |j| j.dropped),
+            path: shell.path.items.clone(),
+            path_dropped: shell.path.dropped,
         };
         info!(
             success = report.success,

@@ -122,6 +122,13 @@ pub struct DroneReport {
     /// Ticks whose `--journal` lines were dropped because the disk was behind.
     #[serde(default)]
     pub journal_dropped: u64,
+    /// Its own path, grid cells (x, y): the spawn, then each cell it moved to (the first
+    /// `shell::PATH`); the track `swarm-lab launch --export` writes.
+    #[serde(default)]
+    pub path: Vec<(i32, i32)>,
+    /// Cells of its path not kept (the path is bounded).
+    #[serde(default)]
+    pub path_dropped: u64,
 }
 
 /// This process's peak resident memory so far, KiB: `VmHWM` of /proc/self/status (Linux); `None`

@@ -19,6 +19,9 @@ const HELD: usize = 8192;
 /// Entries each latency trace keeps; later ones are counted, not kept.
 pub const TRACE: usize = 50_000;
 
+/// The most cells of its own path a drone keeps for its report (the track `launch --export` writes).
+pub const PATH: usize = 100_000;
+
 /// Logs a warning at most once a second, counting what it held back.
 #[derive(Default)]
 struct WarnLimiter {
@@ -105,6 +108,8 @@ pub struct Shell {
     pub first_tick: Option<u64>,
     /// Tick at which the merged map first showed the target.
     pub reached_tick: Option<u64>,
+    /// Its own path: the spawn, then each cell it moved to.
+    pub path: BoundedLog<(i32, i32)>,
 }
 
 impl Shell {
@@ -127,6 +132,7 @@ impl Shell {
             tick_ms: tick_ms.max(1),
             first_tick: None,
             reached_tick: None,
+            path: BoundedLog::new(PATH),
         }
     }
 
@@ -141,6 +147,14 @@ impl Shell {
         }
         if let Some(j) = self.journal.as_mut() {
             j.record(t);
+        }
+        if self.path.items.is_empty() {
+            let s = core.config().spawn;
+            self.path.push((s.x, s.y));
+        }
+        let pos = core.pos();
+        if self.path.items.last() != Some(&(pos.x, pos.y)) {
+            self.path.push((pos.x, pos.y));
         }
         self.faults.after_tick(core, t);
     }
@@ -270,6 +284,10 @@ mod tests {
     fn core(id: u16) -> DroneCore {
         let m = MissionArgs {
             heatmap: None,
+            area: None,
+            cell_m: None,
+            speed_mps: crate::mission::DEFAULT_SPEED_MPS,
+            alt_m: crate::mission::DEFAULT_ALT_M,
             policy: None,
             mission: "shell-test".into(),
             seed: 1,
