@@ -73,6 +73,9 @@ pub struct Summary {
     /// The probability of success and the simulated survivor (docs/model.md section 13).
     #[serde(flatten, default)]
     pub survivor: PosSummary,
+    /// Rounds as minutes of flight, and what `--export` wrote.
+    #[serde(flatten, default)]
+    pub field: crate::field::FieldSummary,
     /// The per-drone reports.
     pub drones: Vec<DroneReport>,
 }
@@ -277,6 +280,7 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
             pos: reports.iter().map(|r| r.found).reduce(f64::max),
             ..Default::default()
         },
+        field: Default::default(),
         drones: reports,
     }
 }
@@ -302,6 +306,20 @@ pub fn print_summary(s: &Summary) {
         s.rounds_to_target.map_or("-".into(), |r| r.to_string()),
         s.rounds_to_target_max.map_or("-".into(), |r| r.to_string()),
     );
+    match (&s.field.minutes_note, s.field.minutes_to_target) {
+        (Some(note), _) => println!("{note}"),
+        (None, Some(m)) => println!(
+            "minutes to target {m:.1} (last drone {}), {} s per round",
+            s.field
+                .minutes_to_target_max
+                .map_or("-".into(), |v| format!("{v:.1}")),
+            opt(s.field.minutes_per_round.map(|v| v * 60.0))
+        ),
+        _ => {}
+    }
+    if !s.field.exported.is_empty() {
+        println!("exported {}", s.field.exported.join(", "));
+    }
     let moves: Vec<String> = s.moves.iter().map(u32::to_string).collect();
     let moves = if moves.is_empty() {
         "-".to_string()

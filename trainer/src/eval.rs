@@ -443,6 +443,16 @@ pub fn percentile(values: &[f64], p: f64) -> Option<f64> {
 }
 
 impl RoundStats {
+    /// Every figure times `k` (rounds to minutes).
+    pub fn scaled(&self, k: f64) -> Self {
+        RoundStats {
+            median: self.median * k,
+            mean: self.mean * k,
+            p90: self.p90 * k,
+            max: self.max * k,
+        }
+    }
+
     /// Statistics of `rounds`; `None` when no episode succeeded.
     pub fn of(rounds: &[f64]) -> Option<Self> {
         Some(RoundStats {
@@ -573,6 +583,15 @@ pub struct EvalSummary {
     /// drone chased a target another searching drone also chased.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub duplicate_chases_mean: Option<f64>,
+    /// `rounds_to_target` in minutes of flight (a round is one diagonal cell at `--speed-mps`);
+    /// absent when a cell has no size (see `minutes_note`).
+    pub minutes_to_target: Option<RoundStats>,
+    /// Why minutes are missing, if they are.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub minutes_note: Option<String>,
+    /// Where the grid lies on the Earth (GeoTIFF maps).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub georef: Option<swarm_geo::GeoRef>,
 }
 
 /// Summarises episode results.
@@ -642,6 +661,9 @@ pub fn summarize(
                 .sum::<u64>() as f64
                 / n
         }),
+        minutes_to_target: None,
+        minutes_note: None,
+        georef: None,
         battery: cfg.battery.map(|b| {
             format!(
                 "capacity {} moves, recharge {} rounds, rule {}",

@@ -129,6 +129,13 @@ pub struct DroneReport {
     /// The operator's map updates as this drone saw them.
     #[serde(default)]
     pub operator: OperatorSeen,
+    /// Its own path, grid cells (x, y): the spawn, then each cell it moved to (the first
+    /// `shell::PATH`); the track `swarm-lab launch --export` writes.
+    #[serde(default)]
+    pub path: Vec<(i32, i32)>,
+    /// Cells of its path not kept (the path is bounded).
+    #[serde(default)]
+    pub path_dropped: u64,
 }
 
 /// The operator's map updates as one drone saw them (docs/model.md, "Operator updates").
