@@ -53,6 +53,17 @@ impl GeoRef {
         self.grid_to_lonlat(f64::from(x) + 0.5, f64::from(y) + 0.5)
     }
 
+    /// The cell (x, y) holding a longitude and latitude, or `None` off the grid (or for a degenerate
+    /// transform): the inverse of [`GeoRef::cell_centre`], for clues an operator gives as LAT,LON.
+    pub fn cell_of(&self, p: LonLat) -> Option<(i32, i32)> {
+        let (cx, cy) = self.crs.from_lonlat(p.lon, p.lat);
+        let (col, row) = self.transform.invert(cx, cy)?;
+        let (x, y) = (col.floor(), (self.height as f64 - row).floor());
+        let inside =
+            (0.0..self.width as f64).contains(&x) && (0.0..self.height as f64).contains(&y);
+        inside.then_some((x as i32, y as i32))
+    }
+
     /// The four corners of cell (x, y), counter-clockwise from its south-west corner, and that corner
     /// again (a closed ring, as GeoJSON and KML want).
     pub fn cell_ring(&self, x: i32, y: i32) -> Result<[LonLat; 5], CrsError> {
@@ -229,5 +240,20 @@ mod tests {
             (ch - 55.6).abs() < 0.1 && (cw - 37.2).abs() < 0.1,
             "{cw} {ch}"
         );
+    }
+
+    #[test]
+    fn a_cells_centre_lies_in_that_cell_and_off_grid_points_in_none() {
+        let g = utm_grid();
+        for (x, y) in [(0, 0), (63, 47), (17, 30), (63, 0)] {
+            let p = g.cell_centre(x, y).expect("inside");
+            assert_eq!(g.cell_of(p), Some((x, y)));
+        }
+        let sw = g.cell_centre(0, 0).expect("inside");
+        let west = LonLat {
+            lon: sw.lon - 0.01,
+            lat: sw.lat,
+        };
+        assert_eq!(g.cell_of(west), None);
     }
 }

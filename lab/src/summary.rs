@@ -103,6 +103,10 @@ pub struct ChaosSummary {
     /// survivor): must be 0.
     #[serde(default)]
     pub cells_lost: usize,
+    /// Cells a killed incarnation published last, in the tick `kill -9` may have cut short, that no
+    /// survivor holds (not promised, so not in `cells_lost`).
+    #[serde(default)]
+    pub cells_in_flight_at_kill: usize,
     /// Rounds to target of the same mission without chaos (`--compare`).
     #[serde(default)]
     pub rounds_without_chaos: Option<u32>,
@@ -369,10 +373,11 @@ pub fn print_summary(s: &Summary) {
             println!("chaos not applied: {}", c.faults_not_applied.join("; "));
         }
         println!(
-            "drones lost {}, cells searched by drones that died {}, cells lost {}, rounds to target without chaos {}{}",
+            "drones lost {}, cells searched by drones that died {}, cells lost {} (+{} in flight at a kill), rounds to target without chaos {}{}",
             c.drones_lost,
             c.cells_by_dead,
             c.cells_lost,
+            c.cells_in_flight_at_kill,
             c.rounds_without_chaos
                 .map_or("- (--compare)".into(), |r| r.to_string()),
             c.repair_ms.map_or(String::new(), |r| format!(

@@ -49,13 +49,18 @@ def draw_pos(ax: Any, st: MissionState, max_round: int | None) -> None:
     if pts:
         ax.step([r for r, _ in pts], [p * 100 for _, p in pts], where="post", color="tab:green", lw=1.8,
                 label=f"POS (POD {st.pod:g})")
+    finish_progress_axes(ax, st, max_round, "% of the map's weight", POS_TITLE)
+
+
+def finish_progress_axes(ax: Any, st: MissionState, max_round: int | None, ylabel: str, title: str) -> None:
+    """What every progress plot shares: the target line, the round axis, 0-100 %, labels and legend."""
     ax.axhline(st.target * 100, color="tab:red", ls="--", lw=1, label=f"target {st.target * 100:.0f}%")
     last = max(max_round or 0, st.round, 10)
     ax.set_xlim(0, last * 1.05)
     ax.set_ylim(0, 100)
     ax.set_xlabel("round (highest any drone reported)")
-    ax.set_ylabel("% of the map's weight")
-    ax.set_title(POS_TITLE, fontsize=10)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
     ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
 

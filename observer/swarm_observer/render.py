@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .outputs import write_atomic
-from .pos_view import draw_pos, map_values, shows_detection, title_suffix
+from .pos_view import draw_pos, finish_progress_axes, map_values, shows_detection, title_suffix
 from .state import MissionState
 
 HEAT_CMAP = "YlOrRd"  # no greys in it, so the grey of searched cells stands out on every weight
@@ -150,15 +150,7 @@ def _draw_found(ax: Any, st: MissionState, max_round: int | None) -> None:
     if pts:
         pts.append((max(st.round, pts[-1][0]), pts[-1][1]))  # the line reaches the current round
         ax.step([r for r, _ in pts], [f * 100 for _, f in pts], where="post", color="tab:blue", label="found")
-    ax.axhline(st.target * 100, color="tab:red", ls="--", lw=1, label=f"target {st.target * 100:.0f}%")
-    last = max(max_round or 0, st.round, 10)
-    ax.set_xlim(0, last * 1.05)
-    ax.set_ylim(0, 100)
-    ax.set_xlabel("round (highest any drone reported)")
-    ax.set_ylabel("found (% of the map's weight)")
-    ax.set_title("found share by round", fontsize=10)
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
+    finish_progress_axes(ax, st, max_round, "found (% of the map's weight)", "found share by round")
 
 
 def _draw_table(ax: Any, st: MissionState) -> None:

@@ -614,7 +614,7 @@ fn the_crdt_carries_the_map_across_hops_of_a_chain() {
 /// what it searched meanwhile (the repair bound is checked in `fly`).
 #[test]
 fn a_drone_out_of_everyones_range_searches_alone_and_merges_when_back() {
-    let mut alone = 0;
+    let (mut alone, mut lapsed, mut cut_with_a_claim) = (0, 0, 0);
     for seed in 0..20 {
         let topology = Topology::Isolated {
             drone: 2,
@@ -624,14 +624,19 @@ fn a_drone_out_of_everyones_range_searches_alone_and_merges_when_back() {
         let plan = RadioPlan::perfect(14, 14, 4, topology);
         let s = fly(seed, plan, Some(2)).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         alone += s.isolated_moves;
-        assert!(
-            s.lapsed_claims > 0,
-            "seed {seed}: its claim never lapsed at its peers: {s:?}"
-        );
+        lapsed += s.lapsed_claims;
+        // A drone cut off while it holds no claim (its target just reached) leaves nothing to lapse.
+        cut_with_a_claim += u64::from(s.lapsed_claims > 0);
         assert!(s.repair_ticks <= 2 * DIGEST_EVERY as u64 + 3, "{s:?}");
     }
     assert!(
         alone >= 20 * 10,
         "the cut-off drone made only {alone} moves alone in 20 missions"
+    );
+    // `check_lapse` fails a mission in which a peer honours the unheard claim; this makes sure the
+    // missions put it to the test.
+    assert!(
+        cut_with_a_claim >= 15,
+        "a claim lapsed in only {cut_with_a_claim} of 20 missions ({lapsed} lapsed registers)"
     );
 }

@@ -78,7 +78,8 @@ fn earliest_stamp(files: impl Iterator<Item = PathBuf>) -> Option<u64> {
 }
 
 /// The cells a journal lists (none if it is missing: that incarnation published nothing).
-fn journal_cells(p: &Path) -> BTreeSet<u32> {
+/// The cells of a flight log, in the order they were published.
+fn journal_cells(p: &Path) -> Vec<u32> {
     std::fs::read_to_string(p)
         .unwrap_or_default()
         .lines()
@@ -411,13 +412,19 @@ impl Director {
     pub fn summarize(&self, s: &mut Summary, spec: &str) {
         let mut all = BTreeSet::new();
         let mut by_dead = BTreeSet::new();
+        // A killed incarnation's last journaled cell was handed to zenoh, but `kill -9` may land before
+        // zenoh sends it: no copy left the process, which nothing can repair (docs/reliability.md, "Not
+        // promised"). It is counted apart, not as lost, unless another incarnation published it too.
+        let mut last_of_dead = BTreeSet::new();
         for p in &self.procs {
-            let cells = journal_cells(&p.journal);
+            let mut cells = journal_cells(&p.journal);
             if p.killed {
                 by_dead.extend(cells.iter().copied());
+                last_of_dead.extend(cells.pop());
             }
             all.extend(cells);
         }
+        let in_flight: BTreeSet<u32> = last_of_dead.difference(&all).copied().collect();
         let survivors: BTreeSet<usize> = self
             .procs
             .iter()
@@ -425,12 +432,15 @@ impl Director {
             .map(|p| p.id)
             .collect();
         let ids: BTreeSet<usize> = self.procs.iter().map(|p| p.id).collect();
-        let cells_lost = s
-            .drones
-            .iter()
-            .map(|r| missing(&all, &r.searched_bits))
-            .max()
-            .unwrap_or(0);
+        let worst = |cells: &BTreeSet<u32>| {
+            s.drones
+                .iter()
+                .map(|r| missing(cells, &r.searched_bits))
+                .max()
+                .unwrap_or(0)
+        };
+        let cells_lost = worst(&all);
+        s.chaos.cells_in_flight_at_kill = worst(&in_flight);
         let same = |f: fn(&DroneReport) -> &String| {
             s.drones
                 .first()

@@ -271,7 +271,8 @@ impl Drone<'_> {
                 .iter()
                 .map(|d| (d.drone, d.visits.iter().map(|v| v.count).sum()))
                 .collect(),
-            passes: shell.passes.clone(),
+            passes: shell.passes.items.clone(),
+            passes_dropped: shell.passes.dropped,
             messages_sent: shell.messages_sent,
             bytes_sent: shell.bytes_sent,
             messages_received: shell.messages_received,

@@ -72,6 +72,9 @@ pub struct DroneReport {
     /// rolls the simulated survivor's detection over them.
     #[serde(default)]
     pub passes: Vec<(u32, u64)>,
+    /// Landings not kept in `passes` (it is bounded, as `path` is).
+    #[serde(default)]
+    pub passes_dropped: u64,
     /// Messages published.
     pub messages_sent: u64,
     /// Payload bytes published.

@@ -19,7 +19,8 @@ const HELD: usize = 8192;
 /// Entries each latency trace keeps; later ones are counted, not kept.
 pub const TRACE: usize = 50_000;
 
-/// The most cells of its own path a drone keeps for its report (the track `launch --export` writes).
+/// The most cells of its own path (and of its own landings) a drone keeps for its report: the track
+/// `launch --export` writes and the passes `launch` rolls the simulated survivor over.
 pub const PATH: usize = 100_000;
 
 /// Logs a warning at most once a second, counting what it held back.
@@ -110,7 +111,7 @@ pub struct Shell {
     pub reached_tick: Option<u64>,
     /// Its own landings: (cell, tick on the swarm's clock), one per move (what `launch` rolls the
     /// simulated survivor's detection over).
-    pub passes: Vec<(u32, u64)>,
+    pub passes: BoundedLog<(u32, u64)>,
     /// Its own path: the spawn, then each cell it moved to.
     pub path: BoundedLog<(i32, i32)>,
 }
@@ -135,7 +136,7 @@ impl Shell {
             tick_ms: tick_ms.max(1),
             first_tick: None,
             reached_tick: None,
-            passes: Vec::new(),
+            passes: BoundedLog::new(PATH),
             path: BoundedLog::new(PATH),
         }
     }
@@ -151,7 +152,9 @@ impl Shell {
         }
         for m in &t.out {
             if let Body::Searched(s) = &m.body {
-                self.passes.extend(s.visits.iter().map(|v| (v.cell, now)));
+                for v in &s.visits {
+                    self.passes.push((v.cell, now));
+                }
             }
         }
         if let Some(j) = self.journal.as_mut() {

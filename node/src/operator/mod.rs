@@ -85,7 +85,7 @@ fn now_ms() -> u64 {
 /// Runs `swarm-node operator`: `Ok(true)` once every live drone acknowledged the update.
 pub fn operate(args: OperatorArgs) -> Result<bool> {
     let mission = args.mission.load()?;
-    let layer = args.layer(&mission.grid)?;
+    let layer = args.layer(&mission)?;
     let security = match &args.secure {
         Some(dir) => Security::Mutual {
             creds: Credentials::load(dir, Role::Operator)?,
