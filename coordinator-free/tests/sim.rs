@@ -58,6 +58,24 @@ struct Plan {
 }
 
 impl Plan {
+    /// A map's shape and its drones, with no fault at all.
+    fn fault_free(width: usize, height: usize, drones: usize) -> Plan {
+        Plan {
+            width,
+            height,
+            drones,
+            heal: 0,
+            loss: 0.0,
+            dup: 0.0,
+            max_delay_ms: 0,
+            partition: None,
+            kills: Vec::new(),
+            restart: None,
+            hang: None,
+            late: None,
+        }
+    }
+
     fn draw(rng: &mut Xoshiro256PlusPlus) -> Plan {
         let drones = rng.random_range(2..=6usize);
         let heal = rng.random_range(10..70u64);
@@ -651,20 +669,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
         drones = n;
     }
     let (w, h) = (rng.random_range(8..=12), rng.random_range(8..=12));
-    let plan = Plan {
-        width: w,
-        height: h,
-        drones,
-        heal: 0,
-        loss: 0.0,
-        dup: 0.0,
-        max_delay_ms: 0,
-        partition: None,
-        kills: Vec::new(),
-        restart: None,
-        hang: None,
-        late: None,
-    };
+    let plan = Plan::fault_free(w, h, drones);
     let g = grid(&plan, &mut rng);
     let policy = Arc::new(swarm_assets::policy().expect("policy").0);
     let spawn = Cell::new(rng.random_range(0..w as i32), rng.random_range(0..h as i32));

@@ -170,20 +170,7 @@ struct Radio {
 impl Radio {
     fn new(seed: u64, plan: RadioPlan) -> Result<Radio, String> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let shape = Plan {
-            width: plan.width,
-            height: plan.height,
-            drones: plan.drones,
-            heal: 0,
-            loss: 0.0,
-            dup: 0.0,
-            max_delay_ms: 0,
-            partition: None,
-            kills: Vec::new(),
-            restart: None,
-            hang: None,
-            late: None,
-        };
+        let shape = Plan::fault_free(plan.width, plan.height, plan.drones);
         let g: Arc<Grid> = grid(&shape, &mut rng);
         let policy = Arc::new(swarm_assets::policy().map_err(|e| e.to_string())?.0);
         let spawn = Cell::new(

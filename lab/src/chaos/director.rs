@@ -87,6 +87,39 @@ fn journal_cells(p: &Path) -> Vec<u32> {
         .collect()
 }
 
+/// What the incarnations' flight logs say was published.
+struct Published {
+    /// Every cell some copy of may have left a process: what no survivor may lack.
+    all: BTreeSet<u32>,
+    /// Every cell a killed incarnation journaled.
+    by_dead: BTreeSet<u32>,
+    /// Killed incarnations' last journaled cells that nobody else published: handed to zenoh, but
+    /// `kill -9` may land before zenoh sends them, and no copy left the process, which nothing can
+    /// repair (docs/reliability.md, "Not done yet"). Counted apart, not as lost.
+    in_flight: BTreeSet<u32>,
+}
+
+impl Published {
+    /// From each incarnation's journaled cells (in order) and whether it was killed.
+    fn of(journals: impl IntoIterator<Item = (Vec<u32>, bool)>) -> Published {
+        let (mut all, mut by_dead, mut last_of_dead) =
+            (BTreeSet::new(), BTreeSet::new(), BTreeSet::new());
+        for (mut cells, killed) in journals {
+            if killed {
+                by_dead.extend(cells.iter().copied());
+                last_of_dead.extend(cells.pop());
+            }
+            all.extend(cells);
+        }
+        let in_flight = last_of_dead.difference(&all).copied().collect();
+        Published {
+            all,
+            by_dead,
+            in_flight,
+        }
+    }
+}
+
 /// How many of `cells` the hex bitset `bits` (a report's `searched_bits`) lacks.
 fn missing(cells: &BTreeSet<u32>, bits: &str) -> usize {
     let bytes: Vec<u8> = (0..bits.len() / 2)
@@ -410,21 +443,15 @@ impl Director {
 
     /// Fills the chaos part of a summary from the journals and the survivors' reports.
     pub fn summarize(&self, s: &mut Summary, spec: &str) {
-        let mut all = BTreeSet::new();
-        let mut by_dead = BTreeSet::new();
-        // A killed incarnation's last journaled cell was handed to zenoh, but `kill -9` may land before
-        // zenoh sends it: no copy left the process, which nothing can repair (docs/reliability.md, "Not
-        // promised"). It is counted apart, not as lost, unless another incarnation published it too.
-        let mut last_of_dead = BTreeSet::new();
-        for p in &self.procs {
-            let mut cells = journal_cells(&p.journal);
-            if p.killed {
-                by_dead.extend(cells.iter().copied());
-                last_of_dead.extend(cells.pop());
-            }
-            all.extend(cells);
-        }
-        let in_flight: BTreeSet<u32> = last_of_dead.difference(&all).copied().collect();
+        let journals = self
+            .procs
+            .iter()
+            .map(|p| (journal_cells(&p.journal), p.killed));
+        let Published {
+            all,
+            by_dead,
+            in_flight,
+        } = Published::of(journals);
         let survivors: BTreeSet<usize> = self
             .procs
             .iter()
@@ -483,6 +510,20 @@ mod tests {
         assert_eq!(missing(&cells, "0902"), 1);
         assert_eq!(missing(&cells, ""), 4);
         assert_eq!(missing(&cells, "ff03"), 0);
+    }
+
+    #[test]
+    fn only_a_killed_incarnations_last_cell_is_in_flight_and_only_if_nobody_else_published_it() {
+        let p = Published::of([
+            (vec![1, 2, 3], true),  // killed: 3 may not have left
+            (vec![4, 5], true),     // killed: 5 did leave, drone 2 published it too
+            (vec![5, 6, 7], false), // a survivor's last cell is published as any other
+            (vec![], true),         // killed before it published anything
+        ]);
+        let set = |v: &[u32]| v.iter().copied().collect::<BTreeSet<u32>>();
+        assert_eq!(p.all, set(&[1, 2, 4, 5, 6, 7]));
+        assert_eq!(p.by_dead, set(&[1, 2, 3, 4, 5]));
+        assert_eq!(p.in_flight, set(&[3]));
     }
 
     #[test]
