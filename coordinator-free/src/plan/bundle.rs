@@ -200,43 +200,32 @@ impl<'a> Board<'a> {
 
     /// The best cell left on earlier drones' paths, for a drone that finds nothing open.
     fn best_path_cell(&self, pos: Cell) -> Option<usize> {
-        let mut best: Option<(f32, usize)> = None;
-        for &i in self.candidates {
-            let i = i as usize;
-            if self.slots.get(i) != Some(&Slot::Path) {
-                continue;
-            }
-            let Some((m, d)) = self.worth(i, pos, pos) else {
-                continue;
-            };
-            let s = self.scorer.score(m, d as usize);
-            if best.is_none_or(|(bs, _)| s > bs) {
-                best = Some((s, i));
-            }
-        }
-        best.map(|(_, i)| i)
+        first_best(
+            self.candidates
+                .iter()
+                .map(|&i| i as usize)
+                .filter(|&i| self.slots.get(i) == Some(&Slot::Path))
+                .filter_map(|i| self.scored(i, pos, pos)),
+        )
     }
 
     /// The best open cell within `reach` of `from` (row by row, so the lowest index wins ties).
     fn next_on_path(&self, from: Cell, reach: i32, own: Cell) -> Option<usize> {
         let (w, h) = (self.grid.width() as i32, self.grid.height() as i32);
-        let mut best: Option<(f32, usize)> = None;
-        for y in (from.y - reach).max(0)..=(from.y + reach).min(h - 1) {
-            for x in (from.x - reach).max(0)..=(from.x + reach).min(w - 1) {
-                let i = self.grid.index(Cell::new(x, y));
-                if self.slots[i] != Slot::Open {
-                    continue;
-                }
-                let Some((m, d)) = self.worth(i, from, own) else {
-                    continue;
-                };
-                let s = self.scorer.score(m, d as usize);
-                if best.is_none_or(|(bs, _)| s > bs) {
-                    best = Some((s, i));
-                }
-            }
-        }
-        best.map(|(_, i)| i)
+        let rows = (from.y - reach).max(0)..=(from.y + reach).min(h - 1);
+        let cols = (from.x - reach).max(0)..=(from.x + reach).min(w - 1);
+        first_best(
+            rows.flat_map(|y| cols.clone().map(move |x| Cell::new(x, y)))
+                .map(|c| self.grid.index(c))
+                .filter(|&i| self.slots[i] == Slot::Open)
+                .filter_map(|i| self.scored(i, from, own)),
+        )
+    }
+
+    /// Cell `i`'s score seen from `from` (see `worth`), with its index; `None` if it is worth nothing.
+    fn scored(&self, i: usize, from: Cell, own: Cell) -> Option<(f32, usize)> {
+        let (m, d) = self.worth(i, from, own)?;
+        Some((self.scorer.score(m, d as usize), i))
     }
 
     /// Closes `target` and reserves the rest of its bundle for the drone at `own`.
@@ -282,6 +271,17 @@ pub fn claim_bundles(
         }
         targets.push(pick.map(|(t, _)| grid.cell(t)));
     }
+}
+
+/// The index of the highest score, the first one seen winning ties (callers scan in index order).
+fn first_best(scored: impl Iterator<Item = (f32, usize)>) -> Option<usize> {
+    let mut best: Option<(f32, usize)> = None;
+    for (s, i) in scored {
+        if best.is_none_or(|(bs, _)| s > bs) {
+            best = Some((s, i));
+        }
+    }
+    best.map(|(_, i)| i)
 }
 
 #[cfg(test)]
