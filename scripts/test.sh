@@ -5,8 +5,9 @@ cd "$(dirname "$0")/.."
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 # The multi-process tests (tests/) start the real swarm-node and swarm-lab binaries: build them first,
-# same profile.
-cargo build --release --workspace --bins
+# same profile. --all-targets, not --bins: a build without the test targets resolves the dependencies'
+# features without the dev-dependencies, so nextest below would compile zenoh and its tree a second time.
+cargo build --release --workspace --all-targets
 if cargo nextest --version >/dev/null 2>&1; then
   cargo nextest run --release --workspace --no-fail-fast
 else
