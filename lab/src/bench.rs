@@ -182,6 +182,7 @@ fn bench_tls(b: &BenchArgs) -> Result<()> {
         out: dir.clone(),
         agents: u16::try_from(most)?,
         days: 1,
+        routers: 0,
     })?;
     println!(
         "### Secure mode cost ({} missions per row, medians)",

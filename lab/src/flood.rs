@@ -182,7 +182,7 @@ fn credential(secure: Option<&PathBuf>, who: &str) -> Result<(Security, Option<u
     let role = crate::inject::role(who)?;
     let own = match role {
         Role::Drone(id) => Some(id),
-        Role::Observer | Role::Operator => None,
+        Role::Observer | Role::Operator | Role::Router(_) => None,
     };
     let creds = Credentials::load(dir, role)?;
     Ok((Security::Mutual { creds, acl: None }, own))

@@ -443,7 +443,7 @@ fn security(args: &InjectArgs) -> Result<(Security, Option<u16>)> {
     let r = role(&args.who)?;
     let own = match r {
         Role::Drone(id) => Some(id),
-        Role::Observer | Role::Operator => None,
+        Role::Observer | Role::Operator | Role::Router(_) => None,
     };
     // An intruder brings no access control of its own: what stops it must be the drones'.
     let creds = Credentials::load(dir, r)?;

@@ -67,6 +67,13 @@ pub struct Summary {
     /// Links raised or cut during the mission as the drones flew in and out of range.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link_changes: Option<u64>,
+    /// `launch --routers K`: the drones attached to K zenoh routers (absent: one flat peer mesh).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub routers: Option<usize>,
+    /// The slowest drone's start-up: ms from its process start until its expected peers were seen
+    /// (its `wait_ms`; absent without reports).
+    #[serde(default)]
+    pub ready_ms_max: Option<u64>,
     /// Faults injected by `launch --chaos` and what they cost (absent fields: no chaos).
     #[serde(flatten, default)]
     pub chaos: ChaosSummary,
@@ -279,6 +286,8 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         operator_runs: Vec::new(),
         radio_range: None,
         link_changes: None,
+        routers: None,
+        ready_ms_max: reports.iter().map(|r| r.wait_ms).max(),
         chaos: Default::default(),
         survivor: PosSummary {
             pos: reports.iter().map(|r| r.found).reduce(f64::max),
@@ -353,6 +362,12 @@ pub fn print_summary(s: &Summary) {
             .map_or("-".into(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
     );
     print_survivor(&s.survivor);
+    println!(
+        "topology: {}; slowest drone ready after {} ms",
+        s.routers
+            .map_or("flat peer mesh".into(), |k| format!("{k} zenoh routers")),
+        s.ready_ms_max.map_or("-".into(), |m| m.to_string())
+    );
     if s.operator_updates > 0 || !s.operator_runs.is_empty() {
         println!(
             "operator updates applied by every drone: {}",

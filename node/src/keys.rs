@@ -9,6 +9,8 @@
 //! DIR/drone-<i>/key.pem      its private key (mode 0600)
 //! DIR/observer/cert.pem      the observer's certificate, common name "observer" (client use only)
 //! DIR/observer/key.pem
+//! DIR/operator/...           the operator's, common name "operator" (client use only)
+//! DIR/router-<k>/...         router k's (`swarm-node router --id K`), common name "router-<k>"
 //! ```
 //!
 //! The CA's private key is never written: once the credentials are signed it is dropped, so nothing in
@@ -27,7 +29,7 @@ use rcgen::{
 };
 use time::{Duration, OffsetDateTime};
 
-use crate::secure::{OBSERVER, OPERATOR, Roster, drone_name};
+use crate::secure::{OBSERVER, OPERATOR, Roster, drone_name, router_name};
 
 /// The longest validity `--days` accepts: ten years.
 pub const MAX_DAYS: u64 = 3650;
@@ -52,6 +54,10 @@ pub struct KeysArgs {
     /// Days the credentials stay valid (1 ..= 3650).
     #[arg(long, default_value_t = 30, value_parser = days)]
     pub days: u32,
+    /// Zenoh routers (`swarm-node router`, `swarm-lab launch --routers K`): credentials for routers
+    /// 0 .. K-1, each trusted to forward every member's messages.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u16).range(..=1024))]
+    pub routers: u16,
 }
 
 /// Creates the mission CA and every credential in `args.out`, atomically: everything is written to a
@@ -129,6 +135,10 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
     for i in 0..args.agents {
         issue(&drone_name(i), true)?;
     }
+    // Routers accept the drones' links (server) and dial each other (client).
+    for k in 0..args.routers {
+        issue(&router_name(k), true)?;
+    }
     // The observer and the operator only connect: without server-auth usage drones take them as clients.
     [OBSERVER, OPERATOR]
         .iter()
@@ -137,6 +147,7 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
         format: Roster::FORMAT,
         agents: args.agents,
         not_after: not_after.unix_timestamp(),
+        routers: args.routers,
     };
     write_file(
         &tmp.path().join("roster.json"),
@@ -182,6 +193,12 @@ pub fn print_keys(args: &KeysArgs, r: &Roster) {
     println!(
         "  the operator (`swarm-node operator --secure {d}`) needs {d}/ca.pem and {d}/operator/"
     );
+    if r.routers > 0 {
+        println!(
+            "  router k (`swarm-node router --id k --secure {d}`, k < {}) needs {d}/ca.pem, {d}/roster.json and {d}/router-<k>/",
+            r.routers
+        );
+    }
     println!("  the CA's private key was not kept: nothing in {d} can sign another credential");
     println!("  run: swarm-lab launch --agents {} --secure {d}", r.agents);
 }
@@ -198,16 +215,18 @@ mod tests {
             out: out.clone(),
             agents: 3,
             days: 2,
+            routers: 1,
         };
         let r = keys(&args).expect("keys");
         assert_eq!(r.agents, 3);
-        for name in ["drone-0", "drone-1", "drone-2", "observer"] {
+        assert_eq!(r.routers, 1);
+        for name in ["drone-0", "drone-1", "drone-2", "observer", "router-0"] {
             assert!(out.join(name).join("cert.pem").is_file(), "{name}");
             let key = out.join(name).join("key.pem");
             let mode = fs::metadata(&key).expect("key").permissions().mode();
             assert_eq!(mode & 0o777, 0o600, "{name}'s key is private");
         }
-        assert!(!out.join("drone-3").exists());
+        assert!(!out.join("drone-3").exists() && !out.join("router-1").exists());
         assert!(out.join("ca.pem").is_file());
         let err = keys(&args).expect_err("second run");
         assert!(err.to_string().contains("not empty"), "{err}");
@@ -225,6 +244,7 @@ mod tests {
             out: file.clone(),
             agents: 2,
             days: 2,
+            routers: 0,
         };
         let err = keys(&args).expect_err("a regular file");
         assert!(err.to_string().contains("not a directory"), "{err}");

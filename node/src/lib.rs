@@ -4,6 +4,7 @@
 //! - [`faults`]: the seam a test lab plugs faults into (a flying drone uses [`faults::NoFaults`]).
 //! - [`mission`]: what every drone of one mission must agree on.
 //! - [`operator`]: `swarm-node operator`, which publishes an operator's map update into a mission.
+//! - [`router`]: `swarm-node router`, zenoh's own router for swarms past one flat mesh (docs/scale.md).
 //! - [`secure`] and [`keys`]: mutual TLS, access control, and the credentials they need.
 
 pub mod drone;
@@ -11,6 +12,7 @@ pub mod faults;
 pub mod keys;
 pub mod mission;
 pub mod operator;
+pub mod router;
 pub mod secure;
 
 /// Runs a future on a small tokio runtime (a drone needs little: one worker thread keeps CPU low).

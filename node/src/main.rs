@@ -20,11 +20,15 @@ struct Cli {
 enum Cmd {
     /// Run one drone: wait for the expected peers, search until the merged map reaches the target.
     Run(Box<drone::RunArgs>),
-    /// Create a mission CA and credentials for N drones, the observer and the operator (`--secure DIR`).
+    /// Create a mission CA and credentials for N drones, the observer, the operator and the routers
+    /// (`--secure DIR`).
     Keys(keys::KeysArgs),
     /// Re-task a running mission: publish a map update (clues or a new heatmap) until every live drone
     /// plans on it; exit 0 once they all do, 1 at the timeout.
     Operator(Box<node::operator::OperatorArgs>),
+    /// Run a zenoh router (zenoh's own, in router mode) that drones attach to with `run --client`,
+    /// linked to other routers; runs until SIGTERM or SIGINT (docs/scale.md).
+    Router(Box<node::router::RouterArgs>),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +37,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Cmd::Run(a)) => node::fly(*a, Box::new(NoFaults)).map(|r| r.success),
         Some(Cmd::Operator(a)) => node::operator::operate(*a),
+        Some(Cmd::Router(a)) => node::router::route(&a),
         Some(Cmd::Keys(a)) => keys::keys(&a).map(|r| {
             keys::print_keys(&a, &r);
             true

@@ -22,6 +22,11 @@ pub const OBSERVER: &str = "observer";
 /// The operator's common name: the only credential that may publish map updates.
 pub const OPERATOR: &str = "operator";
 
+/// The common name (and directory) of router `k`'s credential (`swarm-node router --id K`).
+pub fn router_name(k: u16) -> String {
+    format!("router-{k}")
+}
+
 /// The common name (and directory) of drone `id`'s credential.
 pub fn drone_name(id: DroneId) -> String {
     format!("drone-{id}")
@@ -36,6 +41,9 @@ pub struct Roster {
     pub agents: u16,
     /// The credentials expire at this Unix time (seconds).
     pub not_after: i64,
+    /// Credentials exist for routers 0 .. routers-1 (absent in rosters written before routers: none).
+    #[serde(default)]
+    pub routers: u16,
 }
 
 impl Roster {
@@ -52,6 +60,8 @@ pub enum Role {
     Observer,
     /// The operator: reads, and publishes map updates under the operator's key only.
     Operator,
+    /// A zenoh router (`swarm-node router`): forwards every member's messages.
+    Router(u16),
 }
 
 /// One process's credential files, checked to exist.
@@ -95,6 +105,12 @@ impl Credentials {
                 roster.agents.saturating_sub(1)
             ),
             Role::Drone(id) => drone_name(id),
+            Role::Router(k) if k >= roster.routers => bail!(
+                "{} has credentials for {} routers, not for router {k} (`swarm-node keys --routers N`)",
+                dir.display(),
+                roster.routers
+            ),
+            Role::Router(k) => router_name(k),
             Role::Observer => OBSERVER.to_string(),
             Role::Operator => OPERATOR.to_string(),
         };
@@ -145,7 +161,16 @@ pub fn tls_link(c: &Credentials) -> Value {
 /// Zenoh's `access_control` for a mission of `agents` drones: deny by default; every member may
 /// subscribe and query; drone i may write only on keys ending in its id; the observer writes nothing.
 pub fn access_control(mission: u64, agents: DroneId) -> Value {
-    let root = topics::root(mission);
+    access_control_under(&topics::root(mission), agents)
+}
+
+/// The key expression every mission's keys sit under (a router serves any mission of its roster).
+pub fn any_mission_root() -> String {
+    format!("swarm/v{}/*", swarm_proto::PROTOCOL_VERSION)
+}
+
+/// [`access_control`] for the missions under `root` (one mission's root, or [`any_mission_root`]).
+pub fn access_control_under(root: &str, agents: DroneId) -> Value {
     let all = format!("{root}/**");
     let mut rules = vec![
         json!({
@@ -176,7 +201,7 @@ pub fn access_control(mission: u64, agents: DroneId) -> Value {
         "messages": ["put"],
         "flows": ["ingress"],
         "permission": "allow",
-        "key_exprs": [topics::update(mission)],
+        "key_exprs": [format!("{root}/update/{}", swarm_proto::OPERATOR_ID)],
     }));
     subjects.push(json!({ "id": OPERATOR, "cert_common_names": [OPERATOR] }));
     policies.push(json!({
@@ -204,6 +229,39 @@ pub fn access_control(mission: u64, agents: DroneId) -> Value {
         "subjects": subjects,
         "policies": policies,
     })
+}
+
+/// Lets the mission's `routers` forward every member's messages under `root`: a router checks each
+/// drone's writes against its credential where the drone attaches (the same rules as above, applied
+/// by the router), so what a router hands on was checked at the first hop.
+pub fn allow_routers(acl: &mut Value, root: &str, routers: u16) {
+    if routers == 0 {
+        return;
+    }
+    let names: Vec<String> = (0..routers).map(router_name).collect();
+    let mut add = |key: &str, v: Value| {
+        if let Some(list) = acl[key].as_array_mut() {
+            list.push(v);
+        }
+    };
+    add(
+        "rules",
+        json!({
+            "id": "forward",
+            "messages": ["put", "reply", "declare_queryable", "liveliness_token"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [format!("{root}/**")],
+        }),
+    );
+    add(
+        "subjects",
+        json!({ "id": "routers", "cert_common_names": names }),
+    );
+    add(
+        "policies",
+        json!({ "id": "routers", "rules": ["read", "send", "forward"], "subjects": ["routers"] }),
+    );
 }
 
 /// The IP address of an endpoint such as `tcp/127.0.0.1:7500` (IP literals only: no name lookups).
@@ -289,9 +347,12 @@ mod tests {
             out: dir.clone(),
             agents: 2,
             days: 1,
+            routers: 1,
         })
         .expect("keys");
         let creds = Credentials::load(&dir, Role::Drone(1)).expect("drone 1");
+        assert!(Credentials::load(&dir, Role::Router(0)).is_ok());
+        assert!(Credentials::load(&dir, Role::Router(1)).is_err());
         assert!(Credentials::load(&dir, Role::Drone(2)).is_err());
         assert!(Credentials::load(&dir, Role::Observer).is_ok());
         assert!(Credentials::load(&dir, Role::Operator).is_ok());
@@ -339,5 +400,53 @@ mod tests {
             json!(["swarm/v2/00000000000000ab/update/65535"])
         );
         assert_eq!(acl["default_permission"], "deny");
+        // One rule text for one mission and for a router serving any mission.
+        let any = access_control_under(&any_mission_root(), 3);
+        let op = |a: &Value| {
+            a["rules"]
+                .as_array()
+                .expect("rules")
+                .iter()
+                .find(|r| r["id"] == "write-operator")
+                .cloned()
+        };
+        assert_eq!(
+            op(&any).expect("operator")["key_exprs"],
+            json!(["swarm/v2/*/update/65535"])
+        );
+        assert_eq!(
+            format!("{}/update/{}", topics::root(0xab), swarm_proto::OPERATOR_ID),
+            topics::update(0xab)
+        );
+    }
+
+    #[test]
+    fn routers_may_forward_every_members_messages_and_only_routers() {
+        let mut acl = access_control(0xab, 2);
+        let before = acl.clone();
+        allow_routers(&mut acl, &topics::root(0xab), 0);
+        assert_eq!(acl, before, "no routers, no rule");
+        allow_routers(&mut acl, &topics::root(0xab), 2);
+        let subject = acl["subjects"]
+            .as_array()
+            .expect("subjects")
+            .iter()
+            .find(|s| s["id"] == "routers")
+            .expect("routers subject");
+        assert_eq!(
+            subject["cert_common_names"],
+            json!(["router-0", "router-1"])
+        );
+        let forward = acl["rules"]
+            .as_array()
+            .expect("rules")
+            .iter()
+            .find(|r| r["id"] == "forward")
+            .expect("forward rule");
+        assert_eq!(
+            forward["key_exprs"],
+            json!(["swarm/v2/00000000000000ab/**"])
+        );
+        assert_eq!(forward["flows"], json!(["ingress"]));
     }
 }

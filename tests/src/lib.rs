@@ -59,6 +59,7 @@ pub fn drone_run(id: usize, ports: &[u16], report: &Path, secure: Option<&Path>)
         max_seconds: 45,
         secure,
         insecure: false,
+        routers: None,
     };
     std::iter::once("run".to_string())
         .chain(flags.for_drone(id, report))

@@ -50,6 +50,8 @@ pub struct Director {
     stop_ends: Vec<(u32, usize)>,
     /// Every process started, by child index.
     pub procs: Vec<Incarnation>,
+    /// The routers' process ids, by router number (`launch --routers K`; empty for a flat mesh).
+    pub router_pids: Vec<u32>,
     /// What was applied.
     pub applied: Vec<String>,
 }
@@ -150,6 +152,7 @@ impl Director {
             cut: vec![false; n],
             stop_ends: Vec::new(),
             procs: Vec::new(),
+            router_pids: Vec::new(),
             applied: Vec::new(),
         }
     }
@@ -204,6 +207,10 @@ impl Director {
             let (n, at) = match fault {
                 Fault::Kill { n, at } | Fault::Restart { n, at } => (n, at),
                 Fault::Stop { n, from, .. } => (n, from),
+                Fault::KillRouter { router, at } => {
+                    self.kill_router(f, router, at, round);
+                    continue;
+                }
                 _ => {
                     self.network_fault(f, &fault, round, net)?;
                     continue;
@@ -348,6 +355,24 @@ impl Director {
             }
         }
         Ok(())
+    }
+
+    /// Kills router `router` with -9 once round `at` is reached: its drones must fail over.
+    fn kill_router(&mut self, f: usize, router: usize, at: u32, round: u32) {
+        if round < at {
+            return;
+        }
+        self.done[f] = true;
+        match self.router_pids.get(router) {
+            Some(&pid) => {
+                signal(pid, "-KILL");
+                self.applied
+                    .push(format!("round {round}: kill -9 router {router}"));
+            }
+            None => self
+                .applied
+                .push(format!("round {round}: no router {router} to kill")),
+        }
     }
 
     /// Kills or stops one live drone chosen by the seeded generator; `false` when none is left.

@@ -22,6 +22,8 @@ pub enum Fault {
     Loss { percent: f64 },
     /// Hold every received sample `ms` ms plus a seeded share of `jitter_ms`.
     Delay { ms: u64, jitter_ms: u64 },
+    /// Kill -9 zenoh router `router` (`launch --routers K`) at round `at`.
+    KillRouter { router: usize, at: u32 },
 }
 
 /// A parsed `--chaos` spec.
@@ -105,6 +107,13 @@ impl std::str::FromStr for Chaos {
                         at: num(&r, kind)?,
                     }
                 }
+                "kill-router" => {
+                    let (router, r) = at(rest)?;
+                    Fault::KillRouter {
+                        router,
+                        at: num(&r, kind)?,
+                    }
+                }
                 "restart" => {
                     let (n, r) = at(rest)?;
                     Fault::Restart {
@@ -151,7 +160,9 @@ impl std::str::FromStr for Chaos {
                     Fault::Delay { ms, jitter_ms }
                 }
                 k => {
-                    bail!("unknown chaos fault {k:?} (kill, stop, restart, partition, loss, delay)")
+                    bail!(
+                        "unknown chaos fault {k:?} (kill, stop, restart, partition, loss, delay, kill-router)"
+                    )
                 }
             });
         }
@@ -236,6 +247,7 @@ impl std::fmt::Display for Fault {
             Fault::Loss { percent } => write!(f, "loss:{percent}%"),
             Fault::Delay { ms, jitter_ms: 0 } => write!(f, "delay:{ms}"),
             Fault::Delay { ms, jitter_ms } => write!(f, "delay:{ms}~{jitter_ms}"),
+            Fault::KillRouter { router, at } => write!(f, "kill-router:{router}@{at}"),
         }
     }
 }
@@ -244,7 +256,9 @@ impl Fault {
     /// The round a process or partition fault first acts at (none for loss and delay: from the start).
     pub fn round(&self) -> Option<u32> {
         match self {
-            Fault::Kill { at, .. } | Fault::Restart { at, .. } => Some(*at),
+            Fault::Kill { at, .. } | Fault::Restart { at, .. } | Fault::KillRouter { at, .. } => {
+                Some(*at)
+            }
             Fault::Stop { from, .. } | Fault::Partition { from, .. } => Some(*from),
             Fault::Loss { .. } | Fault::Delay { .. } => None,
         }
@@ -302,6 +316,32 @@ impl Chaos {
             }
         }
         self.check_lives(agents)
+    }
+
+    /// Refuses router faults a launch of `routers` routers (0: a flat mesh) cannot apply, and killing
+    /// every router (the drones would have none to fail over to).
+    pub fn check_routers(&self, routers: usize) -> Result<()> {
+        let mut killed = std::collections::BTreeSet::new();
+        for f in &self.faults {
+            if let Fault::KillRouter { router, .. } = f {
+                if *router >= routers {
+                    bail!(
+                        "chaos fault {f}: no router {router} (--routers {routers}: {})",
+                        match routers {
+                            0 => "a flat mesh has none".to_string(),
+                            k => format!("routers 0-{}", k - 1),
+                        }
+                    );
+                }
+                killed.insert(*router);
+                if killed.len() == routers {
+                    bail!(
+                        "chaos fault {f}: kills the last router, the drones would have none left"
+                    );
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Walks kills and restarts in round order (spec order within a round): a restart needs a drone
@@ -380,6 +420,9 @@ mod tests {
         let c: Chaos = spec.parse().expect("spec");
         let back: Vec<String> = c.faults.iter().map(ToString::to_string).collect();
         assert_eq!(back.join(","), spec);
+        let c: Chaos = "kill-router:1@12,kill:1@3".parse().expect("spec");
+        assert_eq!(c.faults[0], Fault::KillRouter { router: 1, at: 12 });
+        assert_eq!(c.faults[0].to_string(), "kill-router:1@12");
         let c: Chaos = "partition:5,0,1|2,4,6-8@3-9,delay:5".parse().expect("spec");
         assert_eq!(c.faults[0].to_string(), "partition:0,1,5|2,4,6-8@3-9");
         assert_eq!(c.faults[1].to_string(), "delay:5");
@@ -419,6 +462,28 @@ mod tests {
         assert!(refusal("kill:0@3", 4).contains("kill:0@3"));
         assert!(refusal("partition:0-2|2-3@1-3", 4).contains("both sides"));
         assert!(refusal("loss:5%,loss:10%", 4).contains("loss:10%"));
+        let c: Chaos = "kill-router:1@10".parse().expect("spec");
+        c.check(8, 900).expect("drones are not routers");
+        c.check_routers(2).expect("router 1 of 2");
+        let e = c.check_routers(0).expect_err("flat mesh").to_string();
+        assert!(
+            e.contains("kill-router:1@10") && e.contains("flat mesh"),
+            "{e}"
+        );
+        assert!(c.check_routers(1).is_err());
+        let both: Chaos = "kill-router:0@5,kill-router:1@10".parse().expect("spec");
+        let e = both.check_routers(2).expect_err("both").to_string();
+        assert!(
+            e.contains("kill-router:1@10") && e.contains("last router"),
+            "{e}"
+        );
+        assert!(
+            "kill-router:1@900"
+                .parse::<Chaos>()
+                .expect("spec")
+                .check(8, 900)
+                .is_err()
+        );
         // A restart at the kill's round, after it in the spec, starts the drone just killed.
         let c: Chaos = "kill:1@5,restart:1@5".parse().expect("spec");
         c.check(4, 900).expect("kill then restart");

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use clap::builder::TypedValueParser;
 use node::drone::args::bounded;
 use node::mission::MissionArgs;
 
@@ -98,6 +99,11 @@ pub struct LaunchArgs {
     /// Ctrl-C; ones left by a launcher killed with -9 are removed by the next --netns launch.
     #[arg(long, verbatim_doc_comment)]
     pub netns: bool,
+    /// Start K zenoh routers (`swarm-node router`, 1 to 64), linked in a full mesh, and attach the
+    /// drones to them as clients in regions: drone i to router i mod K, failing over to router
+    /// i+1 mod K. Without it the drones form one flat peer mesh (docs/scale.md). Not with --netns yet.
+    #[arg(long, value_name = "K", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..=64).map(usize::from))]
+    pub routers: Option<usize>,
     /// Radio range in cells (Euclidean), 0 to 10000; 0 = unlimited. With --netns a link between two
     /// drones is up only while they are within this range: the launcher learns their positions from
     /// their state messages (a read-only subscriber in the hub namespace) and cuts or raises each pair's
@@ -173,6 +179,9 @@ impl LaunchArgs {
         for o in &self.operator_at {
             a.extend(["--operator-at".into(), o.to_string()]);
         }
+        if let Some(k) = self.routers {
+            a.extend(["--routers".into(), k.to_string()]);
+        }
         if self.radio_range > 0.0 {
             a.extend(["--radio-range".into(), self.radio_range.to_string()]);
         }
@@ -208,6 +217,15 @@ mod tests {
         a.chaos_seed = Some(7);
         a.netns = true;
         a.dir = Some("/tmp/x".into());
+        let mut r = a.clone();
+        r.netns = false;
+        r.routers = Some(3);
+        let back = Cli::try_parse_from(
+            std::iter::once("swarm-lab").chain(r.to_args()[1..].iter().map(String::as_str)),
+        )
+        .expect("parses")
+        .launch;
+        assert_eq!(back.routers, Some(3));
         let args = a.to_args();
         let back = Cli::try_parse_from(
             std::iter::once("swarm-lab").chain(args[1..].iter().map(String::as_str)),
@@ -231,6 +249,9 @@ mod tests {
             &["--netns", "--radio-range", "-1"],
             &["--netns", "--radio-range", "nan"],
             &["--netns", "--radio-range", "3", "--secure", "/tmp"],
+            &["--routers", "0"],
+            &["--routers", "65"],
+            &["--routers", "2", "--netns"],
         ] {
             let e = Cli::try_parse_from(std::iter::once(&"swarm-lab").chain(bad))
                 .err()

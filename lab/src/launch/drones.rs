@@ -135,6 +135,8 @@ pub struct DroneFlags<'a> {
     pub secure: Option<&'a Path>,
     /// Open mode off loopback (`--insecure`; the namespaces' addresses are not loopback).
     pub insecure: bool,
+    /// `launch --routers K`: the drones attach to these routers as clients instead of meshing.
+    pub routers: Option<&'a super::routers::RouterPlan>,
 }
 
 impl DroneFlags<'_> {
@@ -149,11 +151,16 @@ impl DroneFlags<'_> {
             .filter(|&(i, _)| i != id)
             .map(|(_, e)| e.clone())
             .collect();
-        let mut a = vec![
-            "--id".to_string(),
-            id.to_string(),
-            "--listen".into(),
-            self.endpoints[id].clone(),
+        let mut a = vec!["--id".to_string(), id.to_string()];
+        match self.routers {
+            Some(plan) => a.extend([
+                "--client".into(),
+                "--connect".into(),
+                plan.for_drone(id).join(","),
+            ]),
+            None => a.extend(["--listen".into(), self.endpoints[id].clone()]),
+        }
+        a.extend([
             "--agents-expected".into(),
             self.endpoints.len().to_string(),
             "--tick-ms".into(),
@@ -162,8 +169,8 @@ impl DroneFlags<'_> {
             report.display().to_string(),
             "--max-seconds".into(),
             self.max_seconds.to_string(),
-        ];
-        if !seeds.is_empty() {
+        ]);
+        if !seeds.is_empty() && self.routers.is_none() {
             a.push("--connect".into());
             a.push(seeds.join(","));
         }
@@ -208,6 +215,7 @@ mod tests {
             max_seconds: 10,
             secure: None,
             insecure: false,
+            routers: None,
         };
         let a = f.for_drone(0, p);
         let c = a.iter().position(|x| x == "--connect").expect("--connect");
@@ -216,6 +224,23 @@ mod tests {
         let c = a.iter().position(|x| x == "--connect").expect("--connect");
         assert_eq!(a[c + 1], "tcp/127.0.0.1:7000,tcp/127.0.0.1:7001");
         assert!(!a.contains(&"--insecure".to_string()));
+        let plan = super::super::routers::RouterPlan {
+            endpoints: loopback_endpoints(&[7600, 7601], false),
+        };
+        let a = DroneFlags {
+            routers: Some(&plan),
+            ..f
+        }
+        .for_drone(1, p)
+        .join(" ");
+        assert!(
+            a.contains("--client --connect tcp/127.0.0.1:7601,tcp/127.0.0.1:7600"),
+            "{a}"
+        );
+        assert!(
+            !a.contains("--listen") && a.matches("--connect").count() == 1,
+            "{a}"
+        );
     }
 
     #[test]
@@ -229,6 +254,7 @@ mod tests {
             max_seconds: 10,
             secure: Some(Path::new("keys")),
             insecure: true,
+            routers: None,
         };
         let a = f.for_drone(1, Path::new("r.json")).join(" ");
         assert!(a.contains("--listen tls/127.0.0.1:7001"), "{a}");

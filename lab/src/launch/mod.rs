@@ -10,6 +10,7 @@ pub mod drones;
 pub mod files;
 pub mod interrupt;
 pub mod operator;
+pub mod routers;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -45,6 +46,10 @@ struct Launch<'a> {
     started_files: Vec<PathBuf>,
     /// `--radio-range`: the `radio-links` helper in the hub namespace, and the file it counts in.
     radio: Option<(Child, PathBuf)>,
+    /// `--routers K`: where the routers listen (drones attach to them instead of meshing).
+    router_plan: Option<routers::RouterPlan>,
+    /// The routers, once started: they outlive the drones (this is dropped after `fly`'s children).
+    routers: Option<routers::Routers>,
 }
 
 /// Starts the drones (found next to this executable), waits for them and summarizes.
@@ -70,10 +75,15 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     }
     if let Some(c) = &args.chaos {
         c.check(args.agents, mission.cap_rounds)?;
+        c.check_routers(args.routers.unwrap_or(0))?;
     }
     if let Some(dir) = &args.secure {
         let last = u16::try_from(args.agents - 1).context("--agents is too large")?;
         node::secure::Credentials::load(dir, node::secure::Role::Drone(last))?;
+        if let Some(k) = args.routers {
+            let last = u16::try_from(k - 1).context("--routers is too large")?;
+            node::secure::Credentials::load(dir, node::secure::Role::Router(last))?;
+        }
     }
     let rounds_without_chaos = match (&args.chaos, args.compare) {
         (Some(_), true) => {
@@ -95,6 +105,7 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     l.announce(mission.fingerprint, mission.detection);
     let kernel_notes = l.kernel_faults()?;
     l.start_radio(mission.fingerprint)?;
+    l.start_routers()?;
     let mut summary = l.fly(kernel_notes, mission.target)?;
     let (grid, seed) = (&mission.grid, args.mission.seed);
     let reports = &summary.drones;
@@ -112,20 +123,21 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     Ok(summary)
 }
 
-/// The drones' loopback ports: drone 0 on `--observer-port` when given (checked free now, so a taken
-/// port fails before any drone starts), the others on free ports.
-fn loopback_ports(args: &LaunchArgs) -> Result<Vec<u16>> {
+/// `n` loopback ports: the first on `--observer-port` when given (checked free now, so a taken port
+/// fails before any drone starts), the others on free ports. The observer's is drone 0's, or router
+/// 0's with `--routers`.
+fn loopback_ports(args: &LaunchArgs, n: usize) -> Result<Vec<u16>> {
     let Some(first) = args.observer_port else {
-        return free_ports(args.agents);
+        return free_ports(n);
     };
     std::net::TcpListener::bind(("127.0.0.1", first))
         .with_context(|| format!("--observer-port {first}: the port is not free on 127.0.0.1"))?;
     let mut ports = vec![first];
     ports.extend(
-        free_ports(args.agents)?
+        free_ports(n)?
             .into_iter()
             .filter(|&p| p != first)
-            .take(args.agents - 1),
+            .take(n - 1),
     );
     Ok(ports)
 }
@@ -150,7 +162,14 @@ impl<'a> Launch<'a> {
                     false => e,
                 })
                 .collect(),
-            None => loopback_endpoints(&loopback_ports(args)?, secure),
+            None if args.routers.is_some() => loopback_endpoints(&free_ports(args.agents)?, secure),
+            None => loopback_endpoints(&loopback_ports(args, args.agents)?, secure),
+        };
+        let router_plan = match args.routers {
+            Some(k) => Some(routers::RouterPlan {
+                endpoints: loopback_endpoints(&loopback_ports(args, k)?, secure),
+            }),
+            None => None,
         };
         let started_files = (0..args.agents)
             .map(|id| dir.join(format!("started-{id}")))
@@ -165,14 +184,36 @@ impl<'a> Launch<'a> {
             node_delay: args.chaos.as_ref().and_then(Chaos::delay),
             started_files,
             radio: None,
+            router_plan,
+            routers: None,
         })
+    }
+
+    /// Where an observer or operator joins: router 0 with `--routers`, else drone 0.
+    fn entry_endpoint(&self) -> &str {
+        match &self.router_plan {
+            Some(p) => &p.endpoints[0],
+            None => &self.endpoints[0],
+        }
+    }
+
+    /// With `--routers K`: starts the routers and waits until they listen, before any drone.
+    fn start_routers(&mut self) -> Result<()> {
+        let Some(plan) = self.router_plan.clone() else {
+            return Ok(());
+        };
+        let secure = self.args.secure.as_deref();
+        // The drones' default lease (`swarm-node run --lease-ms`), so both ends of a link agree.
+        let lease = 1000;
+        self.routers = Some(routers::start(self.bins, plan, lease, secure, &self.dir)?);
+        Ok(())
     }
 
     /// Where an observer (`observer/`: `python -m swarm_observer --connect ...`) can join, before any
     /// drone starts: drone 0's address; the mission fingerprint tells this mission apart from others,
     /// and below P = 1 the POD is what the observer needs for its `--pod` (it is not on the wire).
     fn announce(&self, fingerprint: u64, detection: Detection) {
-        let shown = &self.endpoints[0];
+        let shown = self.entry_endpoint();
         let pod = match detection.is_certain() {
             true => String::new(),
             false => format!(", --pod {detection}"),
@@ -291,6 +332,7 @@ impl<'a> Launch<'a> {
             max_seconds: self.args.timeout_s,
             secure: self.args.secure.as_deref(),
             insecure: self.net.is_some(),
+            routers: self.router_plan.as_ref(),
         };
         let report = self.dir.join(format!("drone-{id}.json"));
         let journal = self.dir.join(format!("drone-{id}-{k}.journal"));
@@ -387,6 +429,7 @@ impl<'a> Launch<'a> {
             let files = self.started_files.clone();
             let mut d = Director::new(c, self.chaos_seed, args.tick_ms, files);
             d.applied.extend(kernel_notes);
+            d.router_pids = self.routers.as_ref().map(|r| r.pids()).unwrap_or_default();
             d
         });
         let mut children = Children::default();
@@ -420,6 +463,7 @@ impl<'a> Launch<'a> {
         summary.operator_runs = operator_runs;
         summary.radio_range = args.radio().filter(|_| self.radio.is_some());
         summary.link_changes = link_changes;
+        summary.routers = args.routers;
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
         }
@@ -442,7 +486,7 @@ impl<'a> Launch<'a> {
             .iter()
             .enumerate()
             .map(|(k, at)| {
-                operator::start(&self.bins.node, at, k, &self.endpoints[0], a, &self.dir)
+                operator::start(&self.bins.node, at, k, self.entry_endpoint(), a, &self.dir)
             })
             .collect()
     }

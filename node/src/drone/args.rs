@@ -43,12 +43,22 @@ pub struct RunArgs {
     /// This drone's id (unique within the mission).
     #[arg(long, env = "SWARM_ID")]
     pub id: u16,
-    /// Zenoh endpoint to listen on, an explicit address such as tcp/127.0.0.1:7503.
-    #[arg(long, env = "SWARM_LISTEN")]
-    pub listen: String,
-    /// Seed peers to connect to (comma-separated or repeated), e.g. tcp/127.0.0.1:7500.
+    /// Zenoh endpoint to listen on, an explicit address such as tcp/127.0.0.1:7503 (not with --client).
+    #[arg(
+        long,
+        env = "SWARM_LISTEN",
+        required_unless_present = "client",
+        conflicts_with = "client"
+    )]
+    pub listen: Option<String>,
+    /// Seed peers to connect to (comma-separated or repeated), e.g. tcp/127.0.0.1:7500; with --client,
+    /// the routers, tried in this order (the later ones are the failover).
     #[arg(long, value_delimiter = ',', env = "SWARM_CONNECT")]
     pub connect: Vec<String>,
+    /// Attach as a zenoh client to the routers in --connect (`swarm-node router`) instead of joining a
+    /// flat peer mesh: one session to the first router that answers, the next one when it goes.
+    #[arg(long, env = "SWARM_CLIENT", requires = "connect")]
+    pub client: bool,
     /// The mission.
     #[command(flatten)]
     pub mission: MissionArgs,
@@ -143,6 +153,37 @@ mod tests {
                 .err()
                 .unwrap_or_else(|| panic!("{bad:?} accepted"));
             assert_eq!(e.exit_code(), 2, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn a_client_names_routers_and_no_listen_endpoint() {
+        let c = Cli::try_parse_from([
+            "x",
+            "--id",
+            "1",
+            "--client",
+            "--connect",
+            "tcp/127.0.0.1:7600",
+        ])
+        .expect("client")
+        .run;
+        assert!(c.client && c.listen.is_none());
+        for bad in [
+            &["x", "--id", "1", "--client"][..],
+            &["x", "--id", "1"],
+            &[
+                "x",
+                "--id",
+                "1",
+                "--client",
+                "--connect",
+                "tcp/127.0.0.1:7600",
+                "--listen",
+                "tcp/127.0.0.1:7601",
+            ],
+        ] {
+            assert!(Cli::try_parse_from(bad).is_err(), "{bad:?} accepted");
         }
     }
 

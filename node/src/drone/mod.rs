@@ -28,7 +28,7 @@ use crate::mission::Mission;
 use crate::secure::{Credentials, Role, Security};
 use clock::{Stopwatch, cpu_ms, wall_us};
 use shell::Shell;
-use transport::{Event, Transport, limit_sessions, zenoh_config};
+use transport::{Event, Transport, attach_as_client, limit_sessions, zenoh_config};
 
 /// How long past `--max-seconds` a stuck drone process is ended by its watchdog (exit code 3); the
 /// normal deadline check stops a ticking drone sooner, with its report.
@@ -161,7 +161,7 @@ fn config(
 }
 
 /// The zenoh configuration of this drone: its listen address, its seeds (never itself), its security,
-/// sessions enough for a mission of `agents` drones.
+/// sessions enough for a mission of `agents` drones; with `--client`, a client of the routers it names.
 fn session_config(
     args: &RunArgs,
     fp: u64,
@@ -171,7 +171,7 @@ fn session_config(
     let connect: Vec<String> = args
         .connect
         .iter()
-        .filter(|c| **c != args.listen)
+        .filter(|c| Some(*c) != args.listen.as_ref())
         .cloned()
         .collect();
     let security = match creds {
@@ -183,13 +183,12 @@ fn session_config(
             insecure: args.insecure,
         },
     };
-    let mut cfg = zenoh_config(
-        std::slice::from_ref(&args.listen),
-        &connect,
-        args.lease_ms,
-        &security,
-    )?;
-    limit_sessions(&mut cfg, agents)?;
+    let listen: Vec<String> = args.listen.iter().cloned().collect();
+    let mut cfg = zenoh_config(&listen, &connect, args.lease_ms, &security)?;
+    match args.client {
+        true => attach_as_client(&mut cfg, args.wait_ms)?,
+        false => limit_sessions(&mut cfg, agents)?,
+    }
     Ok(cfg)
 }
 

@@ -18,7 +18,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::query::{ConsolidationMode, Query, QueryTarget};
 use zenoh::sample::SampleKind;
 
-use crate::secure::{Security, access_control, tls_link};
+use crate::secure::{Security, access_control, allow_routers, tls_link};
 
 /// Inbound events the zenoh callbacks queue for the drone's task.
 pub const INBOX: usize = 8192;
@@ -143,7 +143,9 @@ pub fn zenoh_config(
             l.extend(tls);
         }
         if let Some(mission) = acl {
-            cfg["access_control"] = access_control(*mission, creds.roster.agents);
+            let mut rules = access_control(*mission, creds.roster.agents);
+            allow_routers(&mut rules, &topics::root(*mission), creds.roster.routers);
+            cfg["access_control"] = rules;
         }
     }
     let mut transport = limits();
@@ -152,6 +154,22 @@ pub fn zenoh_config(
     }
     cfg["transport"] = transport;
     zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| zenoh_error("zenoh config", e))
+}
+
+/// Turns a configuration from [`zenoh_config`] (no listen endpoint) into a zenoh client's of the
+/// routers it connects to (`swarm-node router`): one session, to the first router that answers, in the
+/// order given; when that router goes, zenoh dials the list again, so the others are its failover.
+/// A client does not gossip or dial other drones: its router carries everything, and its cost does not
+/// grow with the swarm's size. Opening gives up after `wait_ms` without a router.
+pub fn attach_as_client(cfg: &mut zenoh::Config, wait_ms: u64) -> Result<()> {
+    let set = |cfg: &mut zenoh::Config, k: &str, v: &str| {
+        cfg.insert_json5(k, v)
+            .map_err(|e| zenoh_error(&format!("zenoh config {k}"), e))
+    };
+    set(cfg, "mode", r#""client""#)?;
+    set(cfg, "listen/endpoints", "[]")?;
+    // Zenoh's client default (0) tries each router once: a router still starting fails the drone.
+    set(cfg, "connect/timeout_ms", &wait_ms.max(1).to_string())
 }
 
 /// A zenoh error as the user reads it: `what`, then zenoh's text without the source locations of the
@@ -478,5 +496,25 @@ mod tests {
         assert_eq!(get("transport/unicast/open_timeout"), "2000");
         // The link's own settings survive beside the limits.
         assert_eq!(get("transport/link/tx/lease"), "1500");
+    }
+
+    #[test]
+    fn a_client_of_routers_listens_nowhere_and_waits_for_a_router() {
+        let open = Security::Open { insecure: false };
+        let routers = [
+            "tcp/127.0.0.1:7600".to_string(),
+            "tcp/127.0.0.1:7601".into(),
+        ];
+        let mut cfg = zenoh_config(&[], &routers, 1000, &open).expect("config");
+        attach_as_client(&mut cfg, 10_000).expect("client");
+        let get = |k: &str| cfg.get_json(k).expect(k);
+        assert_eq!(get("mode"), r#""client""#);
+        assert_eq!(get("listen/endpoints"), "[]");
+        assert_eq!(
+            get("connect/endpoints"),
+            r#"["tcp/127.0.0.1:7600","tcp/127.0.0.1:7601"]"#
+        );
+        assert_eq!(get("connect/timeout_ms"), "10000");
+        assert_eq!(get("scouting/multicast/enabled"), "false");
     }
 }

@@ -1,0 +1,91 @@
+//! Drones attached to zenoh routers (`swarm-lab launch --routers K`): a mission through routers, one
+//! where a router is killed mid-mission and its drones fail over to another, and the same in secure
+//! mode. Every run must end with every drone at the target, identical maps and zero cells lost. The
+//! runs take turns (one swarm at a time; nextest puts this binary in the chaos test group).
+
+use std::time::Duration;
+
+use swarm_tests::{Procs, make_keys, read_json, scratch, test_launch};
+
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs `launch --routers <routers>` with `agents` drones (and `chaos`, and credentials when
+/// `secure`), asserts success, identical maps and no cell lost, and returns the summary.
+fn routed(
+    name: &str,
+    agents: usize,
+    routers: usize,
+    chaos: Option<&str>,
+    secure: bool,
+) -> serde_json::Value {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch(name);
+    let summary = dir.join("summary.json");
+    let mut a = test_launch(agents, 60, Some(summary.clone()));
+    a.routers = Some(routers);
+    a.chaos = chaos.map(|c| c.parse().expect("a chaos spec"));
+    a.chaos_seed = Some(7);
+    if secure {
+        a.secure = Some(make_keys(&dir, u16::try_from(agents).expect("agents")));
+    }
+    let mut procs = Procs::default();
+    procs.lab(&a.to_args());
+    for s in procs.wait_all(Duration::from_secs(90)) {
+        assert!(
+            s.success(),
+            "launch --routers {routers} --chaos {chaos:?} failed: {s}"
+        );
+    }
+    let s = read_json(&summary);
+    eprintln!(
+        "{name}: routers {} | {} | cells_lost {} rounds {}..{} ready {} ms wall {} s",
+        s["routers"],
+        s["faults_applied"],
+        s["cells_lost"],
+        s["rounds_to_target"],
+        s["rounds_to_target_max"],
+        s["ready_ms_max"],
+        s["wall_s"]
+    );
+    assert_eq!(s["routers"], routers, "{s}");
+    assert_eq!(s["success"], true, "{s}");
+    assert_eq!(s["alive_at_end"], agents, "{s}");
+    assert_eq!(s["maps_identical"], true, "{s}");
+    assert_eq!(s["searched_identical"], true, "{s}");
+    assert!(s["found"].as_f64().expect("found") >= 0.8, "{s}");
+    let _ = std::fs::remove_dir_all(&dir);
+    s
+}
+
+/// Every drone of `s` that saw all its peers: the routers carried every drone's liveliness and data.
+fn all_saw_everyone(s: &serde_json::Value, agents: u64) {
+    for d in s["drones"].as_array().expect("drones") {
+        assert_eq!(d["peers_seen"].as_u64(), Some(agents - 1), "{d}");
+    }
+}
+
+#[test]
+fn eight_drones_fly_one_mission_through_two_routers() {
+    let s = routed("routers-plain", 8, 2, None, false);
+    all_saw_everyone(&s, 8);
+}
+
+#[test]
+fn a_router_killed_mid_mission_loses_nothing() {
+    let s = routed("routers-kill", 8, 2, Some("kill-router:0@10"), false);
+    let applied = s["faults_applied"].to_string();
+    assert!(applied.contains("kill -9 router 0"), "{applied}");
+    assert_eq!(s["cells_lost"], 0, "{s}");
+    assert_eq!(s["drones_lost"], 0, "{s}");
+    all_saw_everyone(&s, 8);
+}
+
+#[test]
+fn secure_drones_fail_over_between_authenticated_routers() {
+    let s = routed("routers-secure", 6, 2, Some("kill-router:1@10"), true);
+    assert_eq!(s["cells_lost"], 0, "{s}");
+    assert!(
+        s["faults_applied"].to_string().contains("kill -9 router 1"),
+        "{s}"
+    );
+}
