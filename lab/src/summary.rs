@@ -70,6 +70,10 @@ pub struct Summary {
     /// `launch --routers K`: the drones attached to K zenoh routers (absent: one flat peer mesh).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub routers: Option<usize>,
+    /// The routers' CPU, all together, as a share of one core over the launch's wall time (read from
+    /// /proc as the drones end; a killed router's does not count).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub router_cpu: Option<f64>,
     /// The slowest drone's start-up: ms from its process start until its expected peers were seen
     /// (its `wait_ms`; absent without reports).
     #[serde(default)]
@@ -287,6 +291,7 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         radio_range: None,
         link_changes: None,
         routers: None,
+        router_cpu: None,
         ready_ms_max: reports.iter().map(|r| r.wait_ms).max(),
         chaos: Default::default(),
         survivor: PosSummary {

@@ -89,3 +89,67 @@ fn secure_drones_fail_over_between_authenticated_routers() {
         "{s}"
     );
 }
+
+/// A stolen drone credential attached to a router: the router's access control (`--secure`) checks
+/// what it writes, as the drones do in a flat mesh, so its forgeries in the other drones' names under
+/// their keys never reach a drone, and those under its own key with a victim's header are refused by
+/// the drones' header check.
+#[test]
+fn a_router_stops_a_stolen_credential_speaking_for_another_drone() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("routers-stolen");
+    // Drone 3's credential exists but drone 3 does not fly: the intruder holds it.
+    let keys = make_keys(&dir, 4);
+    let ports = swarm_tests::free_ports(2);
+    let summary = dir.join("summary.json");
+    let mut a = test_launch(3, 60, Some(summary.clone()));
+    a.tick_ms = 100;
+    a.routers = Some(2);
+    a.observer_port = Some(ports[0]);
+    a.secure = Some(keys.clone());
+    let mut procs = Procs::default();
+    procs.lab(&a.to_args());
+    let report = dir.join("intruder.json");
+    let intruder: Vec<String> = [
+        "inject",
+        "--listen",
+        &format!("tls/127.0.0.1:{}", ports[1]),
+        "--connect",
+        &format!("tls/127.0.0.1:{}", ports[0]),
+        "--report",
+        &report.display().to_string(),
+        "--victim",
+        "1",
+        "--rounds",
+        "40",
+        "--forge",
+        "--secure",
+        &keys.display().to_string(),
+        "--as",
+        "drone:3",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    procs.lab(&intruder);
+    for s in procs.wait_all(Duration::from_secs(90)) {
+        assert!(s.success(), "a process failed: {s}");
+    }
+    let s = read_json(&summary);
+    let i = read_json(&report);
+    assert_eq!(s["success"], true, "{s}");
+    assert_eq!(s["maps_identical"], true, "{s}");
+    assert!(i["received"].as_u64().expect("received") > 0, "a mission credential may read: {i}");
+    let drones = s["drones"].as_array().expect("drones");
+    let moves: u64 = drones.iter().map(|d| d["moves"].as_u64().expect("moves")).sum();
+    let impersonation: u64 = drones
+        .iter()
+        .map(|d| d["dropped"]["impersonation"].as_u64().expect("impersonation"))
+        .sum();
+    for d in drones {
+        let searched = d["searched_cells"].as_u64().expect("searched_cells");
+        assert!(searched <= moves + 3, "forged cells were merged: {searched} for {moves} moves");
+    }
+    assert!(impersonation > 0, "the intruder's own-key forgeries never arrived: {s}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

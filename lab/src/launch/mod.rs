@@ -446,6 +446,7 @@ impl<'a> Launch<'a> {
         let operators = self.start_operators()?;
         let watched = self.watch(&mut children, director.as_mut(), started);
         drop(children);
+        let router_cpu_ms = self.routers.as_ref().map(routers::Routers::cpu_ms);
         let operator_runs = operators
             .into_iter()
             .map(|o| o.finish(Duration::from_secs(2)))
@@ -464,6 +465,7 @@ impl<'a> Launch<'a> {
         summary.radio_range = args.radio().filter(|_| self.radio.is_some());
         summary.link_changes = link_changes;
         summary.routers = args.routers;
+        summary.router_cpu = router_cpu_ms.map(|ms| ms as f64 / (wall_s * 1000.0).max(1.0));
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
         }

@@ -75,13 +75,21 @@ pub struct Routers {
 }
 
 impl Routers {
-    /// Router `k`'s process id.
+    /// The routers' process ids, by number.
     pub fn pids(&self) -> Vec<u32> {
         self.children
             .0
             .iter()
             .map(std::process::Child::id)
             .collect()
+    }
+
+    /// CPU time the routers used so far, ms, all together (a killed router's no longer counts).
+    pub fn cpu_ms(&self) -> u64 {
+        self.pids()
+            .iter()
+            .filter_map(|p| node::drone::clock::cpu_ms_of(&p.to_string()))
+            .sum()
     }
 }
 

@@ -11,7 +11,12 @@ pub fn wall_us() -> u64 {
 
 /// CPU time of this process (user + system), ms, from /proc; `None` elsewhere.
 pub fn cpu_ms() -> Option<u64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    cpu_ms_of("self")
+}
+
+/// CPU time of process `pid` (a number, or `self`), ms, from /proc; `None` elsewhere or once it is gone.
+pub fn cpu_ms_of(pid: &str) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
     let rest = stat.rsplit_once(')')?.1;
     let f: Vec<&str> = rest.split_whitespace().collect();
