@@ -12,6 +12,7 @@ pub mod drone;
 pub mod grid;
 pub mod guidance;
 pub mod heatmap;
+pub mod interest;
 pub mod map_layer;
 pub mod membership;
 pub mod merged_map;

@@ -75,6 +75,11 @@ pub struct MissionArgs {
     /// remaining probability and --target counts POS (docs/model.md section 13).
     #[arg(long, default_value = "1", env = "SWARM_POD")]
     pub pod: Detection,
+    /// Spatial interest: each drone publishes its state and claims under its tile of T x T cells and
+    /// hears those of its own tile and the 8 around it only; searched cells, digests and snapshots
+    /// still reach every drone (docs/scale.md, "Spatial interest"). Absent: every drone hears all.
+    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u16).range(1..), env = "SWARM_TILE_CELLS")]
+    pub tile_cells: Option<u16>,
 }
 
 fn parse_rule(s: &str) -> Result<ReturnRule, String> {
@@ -127,6 +132,8 @@ pub struct Mission {
     pub battery: Option<BatteryConfig>,
     /// The probability that one pass detects a survivor.
     pub detection: Detection,
+    /// The side of the tiles states and claims go out under, if the mission has tiles.
+    pub tile_cells: Option<u16>,
     /// Where the map came from.
     pub heatmap_name: String,
     /// Where the policy came from.
@@ -225,6 +232,10 @@ impl MissionArgs {
         if let Some(g) = &map.geo {
             params.push_str(&format!(";geo={}", g.fingerprint_text()));
         }
+        // A tiled drone and a flat one would not hear each other's states: never one mission.
+        if let Some(t) = self.tile_cells {
+            params.push_str(&format!(";tiles={t}"));
+        }
         let fingerprint = mission_fingerprint(&grid, &bytes, &params);
         Ok(Mission {
             grid: Arc::new(grid),
@@ -235,6 +246,7 @@ impl MissionArgs {
             target: self.target,
             battery,
             detection: self.pod,
+            tile_cells: self.tile_cells,
             heatmap_name,
             policy_name,
             geo: map.geo,
@@ -290,6 +302,9 @@ impl MissionArgs {
         }
         if !self.pod.is_certain() {
             a.extend(["--pod".into(), self.pod.to_string()]);
+        }
+        if let Some(t) = self.tile_cells {
+            a.extend(["--tile-cells".into(), t.to_string()]);
         }
         a
     }
@@ -349,6 +364,22 @@ mod tests {
             half.fingerprint
         );
         assert!(!mission(&[]).to_args().contains(&"--pod".to_string()));
+    }
+
+    #[test]
+    fn tiles_keep_missions_apart_and_reach_child_processes() {
+        let flat = mission(&[]).load().expect("bundled mission");
+        let tiled_args = mission(&["--tile-cells", "8"]);
+        let tiled = tiled_args.load().expect("bundled mission");
+        assert_ne!(flat.fingerprint, tiled.fingerprint);
+        assert_eq!((flat.tile_cells, tiled.tile_cells), (None, Some(8)));
+        let args = tiled_args.to_args();
+        let again: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert_eq!(
+            mission(&again).load().expect("again").fingerprint,
+            tiled.fingerprint
+        );
+        assert!(!mission(&[]).to_args().contains(&"--tile-cells".to_string()));
     }
 
     #[test]

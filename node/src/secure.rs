@@ -143,7 +143,8 @@ pub fn tls_link(c: &Credentials) -> Value {
 }
 
 /// Zenoh's `access_control` for a mission of `agents` drones: deny by default; every member may
-/// subscribe and query; drone i may write only on keys ending in its id; the observer writes nothing.
+/// subscribe and query; drone i may write only on keys ending in its id (its own, or a tile's state or
+/// claim key); the observer writes nothing.
 pub fn access_control(mission: u64, agents: DroneId) -> Value {
     let root = topics::root(mission);
     let all = format!("{root}/**");
@@ -192,7 +193,13 @@ pub fn access_control(mission: u64, agents: DroneId) -> Value {
             "messages": ["put", "reply", "declare_queryable", "liveliness_token"],
             "flows": ["ingress"],
             "permission": "allow",
-            "key_exprs": [format!("{root}/*/{i}"), format!("{root}/alive/{i}/*")],
+            // Its own keys, and under tiles (`--tile-cells`) its states and claims in any tile.
+            "key_exprs": [
+                format!("{root}/*/{i}"),
+                format!("{root}/alive/{i}/*"),
+                format!("{root}/state/*/*/{i}"),
+                format!("{root}/claim/*/*/{i}"),
+            ],
         }));
         subjects.push(json!({ "id": name, "cert_common_names": [name] }));
         policies.push(json!({ "id": name, "rules": ["read", "send", write], "subjects": [name] }));
@@ -320,7 +327,9 @@ mod tests {
             write1["key_exprs"],
             json!([
                 "swarm/v2/00000000000000ab/*/1",
-                "swarm/v2/00000000000000ab/alive/1/*"
+                "swarm/v2/00000000000000ab/alive/1/*",
+                "swarm/v2/00000000000000ab/state/*/*/1",
+                "swarm/v2/00000000000000ab/claim/*/*/1"
             ])
         );
         let observer = acl["policies"]

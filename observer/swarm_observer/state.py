@@ -198,7 +198,8 @@ class MissionState:
     def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
         """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
         was counted and skipped. As in the drones, a message must come under its own sender's key
-        (`swarm/v2/<mission>/<kind>/<sender>`, docs/protocol.md), else it is an impersonation."""
+        (`swarm/v2/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
+        `.../<kind>/<tx>/<ty>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
         try:
@@ -212,7 +213,7 @@ class MissionState:
         except DecodeError:
             self.dropped["undecodable"] += 1
             return None
-        if key is not None and key != expected_key(msg):
+        if key is not None and not is_senders_key(key, msg):
             self.dropped["impersonation"] += 1
             return None
         return msg if self.apply(msg, now) else None
@@ -389,6 +390,25 @@ class MissionState:
 
 
 TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim", "MapUpdate": "update"}
+
+
+SPATIAL_KINDS = ("state", "claim")
+"""The kinds a tiled mission (`--tile-cells`) publishes under the sender's tile (`swarm_proto::topics`)."""
+
+
+def is_senders_key(key: str, msg: Message) -> bool:
+    """Whether `key` is one the message's sender publishes it under (`swarm_proto::topics::is_key_of`):
+    its own key, or for a state or claim a tiled key of any tile."""
+    flat = expected_key(msg)
+    if key == flat:
+        return True
+    prefix, _, sender = flat.rpartition("/")
+    kind = prefix.rpartition("/")[2]
+    if kind not in SPATIAL_KINDS or not key.startswith(prefix + "/"):
+        return False
+    parts = key[len(prefix) + 1:].split("/")
+    plain = all(p.isdigit() and str(int(p)) == p and int(p) < 65536 for p in parts[:2])
+    return len(parts) == 3 and plain and parts[2] == sender
 
 
 def expected_key(msg: Message) -> str:

@@ -342,6 +342,49 @@ pub mod topics {
         format!("{}/{kind}/{id}", root(mission))
     }
 
+    /// The kinds a drone publishes under its tile when the mission has tiles (`--tile-cells`): its
+    /// position and its claims matter only to drones near it. Every other kind (searched deltas,
+    /// digests, snapshots, map updates) stays global, so every drone's map still merges everything.
+    pub const SPATIAL_KINDS: [&str; 2] = ["state", "claim"];
+
+    /// Whether messages of `kind` go out under a tile when the mission has tiles.
+    pub fn is_spatial(kind: &str) -> bool {
+        SPATIAL_KINDS.contains(&kind)
+    }
+
+    /// Where drone `id` publishes messages of a spatial `kind` while it is in tile `(tx, ty)`.
+    pub fn tiled(mission: u64, kind: &str, (tx, ty): (u16, u16), id: DroneId) -> String {
+        format!("{}/{kind}/{tx}/{ty}/{id}", root(mission))
+    }
+
+    /// Every spatial message published in tile `(tx, ty)`, whatever its kind and sender.
+    pub fn tile(mission: u64, (tx, ty): (u16, u16)) -> String {
+        format!("{}/*/{tx}/{ty}/*", root(mission))
+    }
+
+    /// Every message of `kind`, tiled or not (`<kind>/<id>` and `<kind>/<tx>/<ty>/<id>`).
+    pub fn kind_all(mission: u64, kind: &str) -> String {
+        format!("{}/{kind}/**", root(mission))
+    }
+
+    /// Whether `key` is a key drone `id` publishes `kind` under: its own [`of`], or a [`tiled`] key of
+    /// any tile (the tile only routes; it binds no more than the id does).
+    pub fn is_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
+        let prefix = format!("{}/{kind}/", root(mission));
+        let Some(rest) = key.strip_prefix(&prefix) else {
+            return false;
+        };
+        let mut parts = rest.split('/');
+        match (parts.next(), parts.next(), parts.next(), parts.next()) {
+            (Some(i), None, _, _) => i == id.to_string(),
+            (Some(tx), Some(ty), Some(i), None) if is_spatial(kind) => {
+                let number = |s: &str| s.parse::<u16>().is_ok_and(|n| n.to_string() == s);
+                number(tx) && number(ty) && i == id.to_string()
+            }
+            _ => false,
+        }
+    }
+
     /// The liveliness token of one drone incarnation.
     pub fn alive(mission: u64, id: DroneId, incarnation: u64) -> String {
         format!("{}/alive/{id}/{incarnation:016x}", root(mission))
@@ -444,6 +487,35 @@ mod tests {
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
         assert_eq!(topics::parse_alive(0xac, &k), None);
+    }
+
+    #[test]
+    fn tiled_keys_belong_to_their_sender_only() {
+        let k = topics::tiled(1, "state", (4, 7), 3);
+        assert_eq!(k, "swarm/v2/0000000000000001/state/4/7/3");
+        assert!(topics::is_key_of(1, "state", 3, &k));
+        assert!(topics::is_key_of(1, "state", 3, &topics::of(1, "state", 3)));
+        assert!(!topics::is_key_of(1, "state", 4, &k), "another sender");
+        assert!(!topics::is_key_of(2, "state", 3, &k), "another mission");
+        assert!(!topics::is_key_of(1, "claim", 3, &k), "another kind");
+        // Only spatial kinds are tiled, and a tile is two plain numbers.
+        assert!(!topics::is_key_of(
+            1,
+            "searched",
+            3,
+            "swarm/v2/0000000000000001/searched/4/7/3"
+        ));
+        for bad in [
+            "state/4/3",
+            "state/4/7/3/1",
+            "state/04/7/3",
+            "state/x/7/3",
+            "state/4/7/",
+        ] {
+            let key = format!("swarm/v2/0000000000000001/{bad}");
+            assert!(!topics::is_key_of(1, "state", 3, &key), "{key}");
+        }
+        assert_eq!(topics::tile(1, (4, 7)), "swarm/v2/0000000000000001/*/4/7/*");
     }
 
     #[test]

@@ -5,6 +5,7 @@ use coordinator_free::battery::BatteryConfig;
 use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::Guidance;
+use coordinator_free::interest::Interest;
 use coordinator_free::poi;
 use coordinator_free::round;
 use rand::{Rng, SeedableRng};
@@ -45,6 +46,9 @@ pub struct EvalConfig {
     /// Radio range in cells (Euclidean): the learned drones fly as `DroneCore`s over a network whose
     /// links follow it (see `radio`). `None`: unlimited, every drone knows what every other does.
     pub radio_range: Option<f64>,
+    /// Whose states and claims a drone hears (see `coordinator_free::interest`): with it, too, the
+    /// learned drones fly as `DroneCore`s. `None`: every drone's (full knowledge).
+    pub interest: Option<Interest>,
 }
 
 impl Default for EvalConfig {
@@ -61,6 +65,7 @@ impl Default for EvalConfig {
             rules: Rules::default(),
             detection: Detection::CERTAIN,
             radio_range: None,
+            interest: None,
         }
     }
 }
@@ -207,21 +212,22 @@ pub fn run_radio_episode(
     play_episode(grid, pois, planner, Some(policy), cfg, e, record_paths)
 }
 
-/// The episode's drones as `DroneCore`s over a radio of `range` cells, seeded `seed` as a swarm is.
+/// The episode's drones as `DroneCore`s over a radio of `cfg.radio_range` cells (unlimited if none)
+/// under `cfg.interest`, seeded `seed` as a swarm is.
 fn radio_swarm(
     grid: &Grid,
     policy: &Arc<Policy>,
     cfg: &EvalConfig,
     spawn: Cell,
     seed: u64,
-    range: f64,
 ) -> RadioSwarm {
     let m = RadioMission {
         agents: cfg.agents,
         spawn,
         seed,
         cap_rounds: cfg.cap_on(grid),
-        range,
+        range: cfg.radio_range.unwrap_or(f64::INFINITY),
+        interest: cfg.interest,
         detection: cfg.detection,
     };
     RadioSwarm::new(grid, Arc::clone(policy), &m)
@@ -257,8 +263,8 @@ fn play_episode(
         Guidance::Claims => {
             let seed = rng.random();
             radio = radio_policy
-                .zip(cfg.radio_range)
-                .map(|(policy, range)| radio_swarm(grid, policy, cfg, spawns[0], seed, range));
+                .filter(|_| cfg.models_cores())
+                .map(|policy| radio_swarm(grid, policy, cfg, spawns[0], seed));
             (0..cfg.agents)
                 .map(|id| round::drone_rng(seed, id as u16))
                 .collect()
@@ -318,13 +324,32 @@ fn play_episode(
     }
 }
 
-/// Whether `cfg.radio_range` can be modelled for the planner `name`: the cores are the learned drones,
-/// all starting on one cell, under the claims rules, with no battery model yet. The error says what
-/// to change.
+impl EvalConfig {
+    /// Whether the learned drones fly as `DroneCore`s: under a radio range or an interest rule.
+    pub fn models_cores(&self) -> bool {
+        self.radio_range.is_some() || self.interest.is_some()
+    }
+
+    /// The options that make the drones fly as cores, as the user gave them.
+    fn core_flags(&self) -> String {
+        let range = self.radio_range.map(|r| format!("--radio-range {r}"));
+        let interest = self.interest.map(|i| match i {
+            Interest::Radius(r) => format!("--interest-radius {r}"),
+            Interest::Tiles(t) => format!("--tile-cells {t}"),
+        });
+        let flags: Vec<String> = range.into_iter().chain(interest).collect();
+        flags.join(" ")
+    }
+}
+
+/// Whether `cfg.radio_range` and `cfg.interest` can be modelled for the planner `name`: the cores are
+/// the learned drones, all starting on one cell, under the claims rules, with no battery model yet. The
+/// error says what to change.
 pub fn check_radio(name: &str, cfg: &EvalConfig) -> Result<(), String> {
-    let Some(r) = cfg.radio_range else {
+    if !cfg.models_cores() {
         return Ok(());
-    };
+    }
+    let r = cfg.core_flags();
     let why = if name != "learned" {
         format!("only the learned planner, not {name}")
     } else if cfg.rules != Rules::CLAIMS {
@@ -336,7 +361,7 @@ pub fn check_radio(name: &str, cfg: &EvalConfig) -> Result<(), String> {
     } else {
         return Ok(());
     };
-    Err(format!("--radio-range {r} models {why}"))
+    Err(format!("{r} models {why}"))
 }
 
 /// Under a radio range, the policy the learned drones fly as cores.
@@ -346,10 +371,13 @@ fn radio_policy(
     cfg: &EvalConfig,
 ) -> Result<Option<Arc<Policy>>, String> {
     check_radio(name, cfg)?;
-    match (cfg.radio_range, policy) {
-        (None, _) => Ok(None),
-        (Some(_), None) => Err("--radio-range needs the learned planner's policy".to_string()),
-        (Some(_), Some(p)) => Ok(Some(Arc::new(p.clone()))),
+    match (cfg.models_cores(), policy) {
+        (false, _) => Ok(None),
+        (true, None) => Err(format!(
+            "{} needs the learned planner's policy",
+            cfg.core_flags()
+        )),
+        (true, Some(p)) => Ok(Some(Arc::new(p.clone()))),
     }
 }
 
@@ -579,8 +607,12 @@ pub struct EvalSummary {
     /// Radio range in cells, when modelled (absent: unlimited).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radio_range: Option<f64>,
-    /// Under a radio range: mean drone-rounds per episode, until the target, in which a searching
-    /// drone chased a target another searching drone also chased.
+    /// Whose states and claims a drone heard (`radius R` or `tiles T`), when limited (absent: every
+    /// drone's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interest: Option<String>,
+    /// Under a radio range or an interest rule: mean drone-rounds per episode, until the target, in
+    /// which a searching drone chased a target another searching drone also chased.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub duplicate_chases_mean: Option<f64>,
     /// `rounds_to_target` in minutes of flight (a round is one diagonal cell at `--speed-mps`);
@@ -654,7 +686,8 @@ pub fn summarize(
         time_to_find: FindStats::of(results),
         pos_curve: pos_curve(results),
         radio_range: cfg.radio_range,
-        duplicate_chases_mean: cfg.radio_range.map(|_| {
+        interest: cfg.interest.map(|i| i.to_string()),
+        duplicate_chases_mean: cfg.models_cores().then(|| {
             results
                 .iter()
                 .filter_map(|r| r.duplicate_chases)

@@ -9,6 +9,7 @@ use coordinator_free::battery::{BatteryConfig, ReturnRule};
 use coordinator_free::detection::Detection;
 use coordinator_free::grid::Grid;
 use coordinator_free::heatmap::{GridSpec, HeatmapError, Resample};
+use coordinator_free::interest::Interest;
 use coordinator_free::observation::Encoding;
 use coordinator_free::policy::{Policy, PolicyError};
 use coordinator_free::qtable::{QTableError, QTableMeta};
@@ -333,6 +334,16 @@ struct EvalArgs {
     /// are its own (learned planner, claims rules, drones spawned together, no battery).
     #[arg(long, value_name = "R", default_value_t = 0.0, value_parser = radio_range)]
     radio_range: f64,
+    /// Spatial interest: a drone hears the states and claims of peers within R cells (Euclidean) only,
+    /// while searched cells still reach every drone; 0 = every peer's (full knowledge). Above 0 the
+    /// learned drones fly as DroneCores, as under --radio-range (docs/scale.md, "Spatial interest").
+    #[arg(long, value_name = "R", default_value_t = 0.0, value_parser = radio_range, conflicts_with = "tile_cells")]
+    interest_radius: f64,
+    /// Spatial interest as the drones' key expressions do it (`swarm-node run --tile-cells`): a drone
+    /// hears the states and claims of peers in its own tile of T x T cells and the 8 tiles around it
+    /// only; searched cells still reach every drone. Absent: every peer's.
+    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u16).range(1..))]
+    tile_cells: Option<u16>,
     /// Write the summary JSON here (an array with --planner all).
     #[arg(long)]
     json: Option<PathBuf>,
@@ -406,6 +417,7 @@ impl EpisodeArgs {
             rules: self.rules.unwrap_or_default(),
             detection: self.pod,
             radio_range: None,
+            interest: None,
         }
     }
 }
@@ -681,6 +693,10 @@ fn run_eval(a: EvalArgs) -> Result<()> {
     check_spawn(&cfg.spawn, [(name.as_str(), &grid)])?;
     let names = planner_names(&a.planner, cfg.detection)?;
     cfg.radio_range = (a.radio_range > 0.0).then_some(a.radio_range);
+    cfg.interest = match a.tile_cells {
+        Some(t) => Some(Interest::Tiles(t)),
+        None => (a.interest_radius > 0.0).then_some(Interest::Radius(a.interest_radius)),
+    };
     let policy = if names.contains(&"learned") || a.policy.is_some() {
         let (table, meta) = load_policy(a.policy.as_deref())?;
         if a.episode.rules.is_none() {
@@ -731,10 +747,13 @@ fn run_eval(a: EvalArgs) -> Result<()> {
         print!("\n{}", commands::pos_table(&summaries));
     }
     for s in &summaries {
-        if let (Some(r), Some(chases)) = (s.radio_range, s.duplicate_chases_mean) {
+        let range = s.radio_range.map(|r| format!("radio range {r} cells"));
+        let limits: Vec<String> = range.into_iter().chain(s.interest.clone()).collect();
+        if let Some(chases) = s.duplicate_chases_mean.filter(|_| !limits.is_empty()) {
             println!(
-                "\nradio range {r} cells: {chases:.1} drone-rounds per episode spent chasing a target \
-                 another drone also chased"
+                "\n{}: {chases:.1} drone-rounds per episode spent chasing a target another drone \
+                 also chased",
+                limits.join(", interest ")
             );
         }
     }

@@ -9,6 +9,10 @@
 //! round's moves), through the wire format; nothing is relayed by the network, so whatever crosses several
 //! hops does so in the CRDT's digests and snapshots. Liveliness is the messages' lease: a drone out of
 //! range stops renewing it, and its claims lapse there.
+//!
+//! An [`Interest`] rule (`eval --interest-radius`, `--tile-cells`) narrows what crosses a link further,
+//! as the drones' tiled key expressions do: states and claims reach only the drones that hear their
+//! sender under it, while searched deltas, digests and snapshots reach every drone in range.
 
 use std::sync::Arc;
 
@@ -16,6 +20,7 @@ use coordinator_free::action::Action;
 use coordinator_free::detection::Detection;
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::interest::Interest;
 use coordinator_free::policy::Policy;
 use coordinator_free::radio::in_range;
 
@@ -28,6 +33,21 @@ pub const LEASE_ROUNDS: u64 = 10;
 /// Every drone publishes a digest of its searched set every this many rounds, as `swarm-node` does.
 pub const DIGEST_EVERY: u32 = 5;
 
+/// One published message: its bytes, and whether its kind goes out under a tile (see `interest`).
+struct Sent {
+    spatial: bool,
+    bytes: Vec<u8>,
+}
+
+impl Sent {
+    fn of(m: &swarm_proto::Envelope) -> Self {
+        Sent {
+            spatial: swarm_proto::topics::is_spatial(m.body.kind()),
+            bytes: m.encode(),
+        }
+    }
+}
+
 /// What a mission's drones need to fly as cores.
 #[derive(Clone, Copy, Debug)]
 pub struct RadioMission {
@@ -39,8 +59,10 @@ pub struct RadioMission {
     pub seed: u64,
     /// Round cap.
     pub cap_rounds: u32,
-    /// Link range in cells.
+    /// Link range in cells (`f64::INFINITY`: unlimited).
     pub range: f64,
+    /// Whose states and claims a drone hears (`None`: every drone in range).
+    pub interest: Option<Interest>,
     /// The detection model the drones fly under.
     pub detection: Detection,
 }
@@ -49,6 +71,7 @@ pub struct RadioMission {
 pub struct RadioSwarm {
     cores: Vec<DroneCore>,
     range: f64,
+    interest: Option<Interest>,
     /// The moves the cores made this round, by drone.
     moves: Vec<Option<Action>>,
     /// Drone-rounds in which a searching drone chased a target another searching drone also chased.
@@ -83,13 +106,14 @@ impl RadioSwarm {
                     .with_detection(m.detection)
             })
             .collect();
-        let ready: Vec<Vec<Vec<u8>>> = cores
+        let ready: Vec<Vec<Sent>> = cores
             .iter()
-            .map(|d| vec![d.waiting_state(true).encode()])
+            .map(|d| vec![Sent::of(&d.waiting_state(true))])
             .collect();
         let mut swarm = RadioSwarm {
             moves: vec![None; m.agents],
             range: m.range,
+            interest: m.interest,
             duplicate_chases: 0,
             links: Vec::new(),
             link_changes: 0,
@@ -114,17 +138,19 @@ impl RadioSwarm {
         in_range(cores[a].pos(), cores[b].pos(), self.range)
     }
 
-    /// Delivers each drone's messages to every drone in range of it now, through the wire format.
-    fn broadcast(&self, cores: &mut [DroneCore], sent: &[Vec<Vec<u8>>], now: u64) {
+    /// Delivers each drone's messages to every drone in range of it now, through the wire format; under
+    /// an interest rule its states and claims only to the drones that hear it.
+    fn broadcast(&self, cores: &mut [DroneCore], sent: &[Vec<Sent>], now: u64) {
         let pos: Vec<Cell> = cores.iter().map(DroneCore::pos).collect();
         for (from, msgs) in sent.iter().enumerate() {
             for (to, d) in cores.iter_mut().enumerate() {
                 if to == from || !in_range(pos[from], pos[to], self.range) {
                     continue;
                 }
-                for m in msgs {
+                let interested = self.interest.is_none_or(|i| i.hears(pos[to], pos[from]));
+                for m in msgs.iter().filter(|m| interested || !m.spatial) {
                     // An honest swarm's messages are all valid; a refusal is counted in the core.
-                    let _ = d.handle_bytes(m, now);
+                    let _ = d.handle_bytes(&m.bytes, now);
                 }
             }
         }
@@ -182,7 +208,7 @@ impl RoundDriver for RadioSwarm {
             let t = d.tick(now);
             self.moves[id] = t.action;
             targets.push(t.target);
-            sent.push(t.out.iter().map(|m| m.encode()).collect::<Vec<_>>());
+            sent.push(t.out.iter().map(Sent::of).collect::<Vec<_>>());
         }
         self.count_duplicates(&targets);
         let mut cores = std::mem::take(&mut self.cores);

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use coordinator_free::detection::Detection;
 use coordinator_free::grid::Grid;
 use coordinator_free::heatmap::GridSpec;
+use coordinator_free::interest::Interest;
 use coordinator_free::poi;
 use swarm_assets as bundled;
 use trainer::eval::{self, EpisodeResult, EvalConfig};
@@ -16,19 +17,29 @@ use trainer::planner;
 use trainer::world::Rules;
 
 fn episodes(grid: &Grid, cfg: &EvalConfig, n: u32) -> (Vec<EpisodeResult>, Vec<EpisodeResult>) {
-    let (policy, _) = bundled::policy().expect("the bundled policy");
-    let pois = poi::place(grid, grid.weights(), cfg.pois);
-    let table = Arc::new(policy.clone());
-    let mut learned = planner::by_name("learned", Some(&policy)).expect("learned");
     let radio = EvalConfig {
         radio_range: Some(10_000.0),
         ..cfg.clone()
     };
+    episodes_as(grid, cfg, &radio, n)
+}
+
+/// Episodes `0..n` of today's planner under `cfg`, and of the cores under `cores`.
+fn episodes_as(
+    grid: &Grid,
+    cfg: &EvalConfig,
+    radio: &EvalConfig,
+    n: u32,
+) -> (Vec<EpisodeResult>, Vec<EpisodeResult>) {
+    let (policy, _) = bundled::policy().expect("the bundled policy");
+    let pois = poi::place(grid, grid.weights(), cfg.pois);
+    let table = Arc::new(policy.clone());
+    let mut learned = planner::by_name("learned", Some(&policy)).expect("learned");
     (0..n)
         .map(|e| {
             let today = eval::run_episode(grid, &pois, learned.as_mut(), cfg, e, true);
             let cores =
-                eval::run_radio_episode(grid, &pois, learned.as_mut(), &table, &radio, e, true);
+                eval::run_radio_episode(grid, &pois, learned.as_mut(), &table, radio, e, true);
             (today, cores)
         })
         .unzip()
@@ -86,6 +97,39 @@ fn an_unlimited_radio_flies_todays_episodes_exactly() {
             );
         }
     }
+}
+
+/// Interest that takes in the whole map is full knowledge: the episodes are today's exactly, and with
+/// interest that takes in only the drones' neighbourhood they still all succeed, on what they heard.
+#[test]
+fn interest_over_the_whole_map_flies_todays_episodes_and_a_narrow_one_still_succeeds() {
+    let ring = generate(MapKind::Ring, 24, 5).expect("ring");
+    let cfg = EvalConfig {
+        agents: 6,
+        rules: Rules::CLAIMS,
+        ..EvalConfig::default()
+    };
+    for interest in [Interest::Tiles(24), Interest::Radius(100.0)] {
+        let wide = EvalConfig {
+            interest: Some(interest),
+            ..cfg.clone()
+        };
+        let (today, cores) = episodes_as(&ring, &cfg, &wide, 4);
+        for (e, (a, b)) in today.iter().zip(&cores).enumerate() {
+            assert!(same(a, b), "{interest}, episode {e}:\n{a:?}\n{b:?}");
+        }
+    }
+    let narrow = EvalConfig {
+        interest: Some(Interest::Tiles(3)),
+        ..cfg.clone()
+    };
+    let (_, cores) = episodes_as(&ring, &cfg, &narrow, 4);
+    for (e, r) in cores.iter().enumerate() {
+        assert!(r.rounds_to_target.is_some(), "tiles 3, episode {e}: {r:?}");
+        assert!(r.duplicate_chases.is_some(), "counted under interest");
+    }
+    let err = eval::check_radio("sweep", &narrow).expect_err("sweep is no core");
+    assert!(err.contains("--tile-cells 3"), "{err}");
 }
 
 #[test]

@@ -35,12 +35,14 @@ impl DroneCore {
     }
 
     /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
-    /// header's sender publishes this kind under (`swarm/v2/<mission>/<kind>/<sender>`). In secure mode the
-    /// network lets a drone publish only under its own id, so this check binds the header to the
-    /// authenticated publisher; in open mode it still stops a sender from speaking under two names.
+    /// header's sender publishes this kind under (`swarm/v2/<mission>/<kind>/<sender>`, or for a state
+    /// or claim `.../<kind>/<tx>/<ty>/<sender>` under any tile). In secure mode the network lets a drone
+    /// publish only under its own id, so this check binds the header to the authenticated publisher; in
+    /// open mode it still stops a sender from speaking under two names.
     pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
         let env = self.decode(bytes)?;
-        if key != swarm_proto::topics::of(self.cfg.mission, env.body.kind(), env.header.sender) {
+        let (kind, sender) = (env.body.kind(), env.header.sender);
+        if !swarm_proto::topics::is_key_of(self.cfg.mission, kind, sender, key) {
             self.dropped.count(&DropReason::Impersonation);
             return Err(DropReason::Impersonation);
         }

@@ -72,6 +72,8 @@ impl Drone<'_> {
     /// One tick of the core: publish its messages; after a rejoin, catch up. Returns snapshot replies.
     async fn tick(&mut self, events: &mut mpsc::Receiver<Event>) -> u32 {
         let t = self.core.tick(self.clock.ms());
+        // Under tiles: this tick's states and claims go out under the tile it moved to (no-op without).
+        self.transport.follow(self.core.pos()).await;
         for m in &t.out {
             self.shell.publish(&self.transport, m).await;
         }

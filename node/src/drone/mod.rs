@@ -11,6 +11,7 @@ pub mod journal;
 mod mission_loop;
 pub mod report;
 pub mod shell;
+pub mod tiles;
 pub mod transport;
 
 use std::time::{Duration, Instant};
@@ -91,7 +92,15 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
     };
     let agents = core.config().agents;
     let zcfg = session_config(&args, fp, creds, agents)?;
-    let (transport, mut events) = Transport::open(zcfg, fp, args.id, incarnation).await?;
+    let tiling = mission.tile_cells.map(|side| {
+        let t = tiles::Tiling {
+            side,
+            width: mission.grid.width(),
+            height: mission.grid.height(),
+        };
+        (t, mission.spawn)
+    });
+    let (transport, mut events) = Transport::open(zcfg, fp, (args.id, incarnation), tiling).await?;
     let mut drone = Drone {
         args: &args,
         core,

@@ -318,6 +318,7 @@ mod tests {
             recharge_rounds: 10,
             return_rule: ReturnRule::Safe { margin: 2 },
             pod: Default::default(),
+            tile_cells: None,
         }
         .load()
         .expect("the bundled mission");

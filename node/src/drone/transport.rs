@@ -18,7 +18,9 @@ use zenoh::qos::CongestionControl;
 use zenoh::query::{ConsolidationMode, Query, QueryTarget};
 use zenoh::sample::SampleKind;
 
+use super::tiles::{OnSample, TileSubscriptions, Tiling};
 use crate::secure::{Security, access_control, tls_link};
+use coordinator_free::grid::Cell;
 
 /// Inbound events the zenoh callbacks queue for the drone's task.
 pub const INBOX: usize = 8192;
@@ -40,8 +42,8 @@ pub enum Event {
 
 /// What the drone's task hands to the publishing thread.
 enum Outbound {
-    /// Publish on this drone's publisher of a message kind.
-    Put(&'static str, Vec<u8>),
+    /// Publish on this drone's publisher of a message kind (under this tile, for a tiled kind).
+    Put(&'static str, Option<(u16, u16)>, Vec<u8>),
     /// Answer a snapshot query under this key.
     Reply(Query, String, Vec<u8>),
     /// Say when everything queued before has been handed to zenoh.
@@ -194,12 +196,15 @@ pub struct Transport {
     oversized: Arc<AtomicU64>,
     outbox: mpsc::Sender<Outbound>,
     publishing: std::thread::JoinHandle<()>,
+    /// Under tiles: the subscriptions that follow the drone, and the tile it publishes under now.
+    tiles: Option<(TileSubscriptions, (u16, u16))>,
     _declared: Declared,
 }
 
 /// The declarations that must live as long as the session is used.
 struct Declared {
-    _data: zenoh::pubsub::Subscriber<()>,
+    /// The one subscriber to every data key, without tiles.
+    _data: Option<zenoh::pubsub::Subscriber<()>>,
     _liveliness: zenoh::pubsub::Subscriber<()>,
     _snapshots: zenoh::query::Queryable<()>,
     _token: zenoh::liveliness::LivelinessToken,
@@ -214,13 +219,13 @@ fn queue(tx: &mpsc::Sender<Event>, overflow: &AtomicU64, ev: Event) {
 
 impl Transport {
     /// Opens the session of drone `id` (incarnation `incarnation`) in mission `fp` and declares its
-    /// subscriptions, snapshot queryable, liveliness token and publishers; returns it with its inbound
-    /// events, in arrival order.
+    /// subscriptions (under `tiling`, those near the cell it starts on: see `tiles`), snapshot
+    /// queryable, liveliness token and publishers; returns it with its inbound events, in arrival order.
     pub async fn open(
         cfg: zenoh::Config,
         fp: u64,
-        id: u16,
-        incarnation: u64,
+        (id, incarnation): (u16, u64),
+        tiling: Option<(Tiling, Cell)>,
     ) -> Result<(Transport, mpsc::Receiver<Event>)> {
         let z = |what: &'static str| move |e: zenoh::Error| zenoh_error(what, e);
         let session = zenoh::open(cfg).await.map_err(z("opening zenoh"))?;
@@ -228,21 +233,32 @@ impl Transport {
         let overflow = Arc::new(AtomicU64::new(0));
         let oversized = Arc::new(AtomicU64::new(0));
         let (data_tx, data_over, data_big) = (tx.clone(), overflow.clone(), oversized.clone());
-        let data = session
-            .declare_subscriber(topics::all(fp))
-            .callback(move |s| {
-                // Measured before the copy: a payload no message can be must not cost a second buffer
-                // (zenoh's own reassembly is bounded by the config's max_message_size).
-                if s.payload().len() > MAX_MESSAGE_BYTES {
-                    data_big.fetch_add(1, Ordering::Relaxed);
-                    return;
-                }
-                let key = s.key_expr().as_str().to_string();
-                let ev = Event::Msg(key, s.payload().to_bytes().into_owned());
-                queue(&data_tx, &data_over, ev);
-            })
-            .await
-            .map_err(z("subscribing"))?;
+        let on_sample: OnSample = Arc::new(move |s: zenoh::sample::Sample| {
+            // Measured before the copy: a payload no message can be must not cost a second buffer
+            // (zenoh's own reassembly is bounded by the config's max_message_size).
+            if s.payload().len() > MAX_MESSAGE_BYTES {
+                data_big.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+            let key = s.key_expr().as_str().to_string();
+            let ev = Event::Msg(key, s.payload().to_bytes().into_owned());
+            queue(&data_tx, &data_over, ev);
+        });
+        let (data, tiles) = match tiling {
+            None => {
+                let f = on_sample;
+                let data = session
+                    .declare_subscriber(topics::all(fp))
+                    .callback(move |s| f(s))
+                    .await
+                    .map_err(z("subscribing"))?;
+                (Some(data), None)
+            }
+            Some((t, at)) => {
+                let subs = TileSubscriptions::open(&session, fp, t, at, on_sample).await?;
+                (None, Some((subs, t.tile_of(at))))
+            }
+        };
         let (live_tx, live_over) = (tx.clone(), overflow.clone());
         let liveliness = session
             .liveliness()
@@ -271,15 +287,22 @@ impl Transport {
             .map_err(z("liveliness token"))?;
         let publishers = declare_publishers(&session, fp, id).await?;
         let (outbox, rx) = mpsc::channel(OUTBOX);
+        let tiled = TiledPublishers {
+            session: session.clone(),
+            fp,
+            id,
+            now: HashMap::new(),
+        };
         let publishing = std::thread::Builder::new()
             .name(format!("drone-{id}-publish"))
-            .spawn(move || publish_all(publishers, rx))?;
+            .spawn(move || publish_all(publishers, tiled, rx))?;
         let t = Transport {
             session,
             overflow,
             oversized,
             outbox,
             publishing,
+            tiles,
             _declared: Declared {
                 _data: data,
                 _liveliness: liveliness,
@@ -300,9 +323,30 @@ impl Transport {
         self.oversized.load(Ordering::Relaxed)
     }
 
+    /// Under tiles: publishes states and claims under the tile of `pos` from now on, and subscribes to
+    /// the tiles near it (a failed declaration is logged; the old subscriptions stay).
+    pub async fn follow(&mut self, pos: Cell) {
+        if let Some((subs, tile)) = self.tiles.as_mut() {
+            *tile = subs.tiling().tile_of(pos);
+            if let Err(e) = subs.follow(pos).await {
+                warn!("following the tiles: {e:#}");
+            }
+        }
+    }
+
     /// Queues `bytes` for this drone's publisher of `kind`; waits (asynchronously) while the outbox is full.
     pub async fn put(&self, kind: &'static str, bytes: Vec<u8>) {
-        if self.outbox.send(Outbound::Put(kind, bytes)).await.is_err() {
+        let tile = self
+            .tiles
+            .as_ref()
+            .map(|&(_, t)| t)
+            .filter(|_| topics::is_spatial(kind));
+        if self
+            .outbox
+            .send(Outbound::Put(kind, tile, bytes))
+            .await
+            .is_err()
+        {
             warn!("the publishing thread is gone");
         }
     }
@@ -361,11 +405,13 @@ impl Transport {
             session,
             outbox,
             publishing,
+            tiles,
             _declared,
             ..
         } = self;
         drop(outbox);
         let _ = tokio::task::spawn_blocking(move || publishing.join()).await;
+        drop(tiles);
         drop(_declared);
         let _ = session.close().await;
     }
@@ -378,16 +424,9 @@ async fn declare_publishers(
 ) -> Result<HashMap<&'static str, zenoh::pubsub::Publisher<'static>>> {
     let mut publishers = HashMap::new();
     for kind in ["state", "searched", "claim", "digest", "snapshot"] {
-        // A state is superseded next tick, so it may be dropped under congestion; everything else waits
-        // for room (zenoh's default drops after 1 ms without a free batch, which a loaded 2-core machine hits).
-        let congestion = if kind == "state" {
-            CongestionControl::Drop
-        } else {
-            CongestionControl::Block
-        };
         let p = session
             .declare_publisher(topics::of(fp, kind, id))
-            .congestion_control(congestion)
+            .congestion_control(congestion(kind))
             .await
             .map_err(|e| zenoh_error("publisher", e))?;
         publishers.insert(kind, p);
@@ -395,15 +434,67 @@ async fn declare_publishers(
     Ok(publishers)
 }
 
+/// A state is superseded next tick, so it may be dropped under congestion; everything else waits for
+/// room (zenoh's default drops after 1 ms without a free batch, which a loaded 2-core machine hits).
+fn congestion(kind: &str) -> CongestionControl {
+    if kind == "state" {
+        CongestionControl::Drop
+    } else {
+        CongestionControl::Block
+    }
+}
+
+/// Under tiles, this drone's publisher of each spatial kind in the tile it last published from,
+/// re-declared when it enters another tile.
+struct TiledPublishers {
+    session: zenoh::Session,
+    fp: u64,
+    id: u16,
+    now: HashMap<&'static str, ((u16, u16), zenoh::pubsub::Publisher<'static>)>,
+}
+
+impl TiledPublishers {
+    /// The publisher of `kind` in `tile`, declared if it is a new tile.
+    fn get(
+        &mut self,
+        kind: &'static str,
+        tile: (u16, u16),
+    ) -> Option<&zenoh::pubsub::Publisher<'static>> {
+        if self.now.get(kind).is_none_or(|(t, _)| *t != tile) {
+            let key = topics::tiled(self.fp, kind, tile, self.id);
+            match self
+                .session
+                .declare_publisher(key)
+                .congestion_control(congestion(kind))
+                .wait()
+            {
+                Ok(p) => {
+                    self.now.insert(kind, (tile, p));
+                }
+                Err(e) => {
+                    warn!("publisher: {}", without_source_paths(&e.to_string()));
+                    return None;
+                }
+            }
+        }
+        self.now.get(kind).map(|(_, p)| p)
+    }
+}
+
 /// The publishing thread: sends everything queued, in order, until the drone's task closes the outbox.
 fn publish_all(
     publishers: HashMap<&'static str, zenoh::pubsub::Publisher<'static>>,
+    mut tiled: TiledPublishers,
     mut rx: mpsc::Receiver<Outbound>,
 ) {
     while let Some(o) = rx.blocking_recv() {
         match o {
-            Outbound::Put(kind, bytes) => {
-                if let Some(p) = publishers.get(kind)
+            Outbound::Put(kind, tile, bytes) => {
+                let p = match tile {
+                    Some(t) => tiled.get(kind, t),
+                    None => publishers.get(kind),
+                };
+                if let Some(p) = p
                     && let Err(e) = p.put(bytes).wait()
                 {
                     warn!("publish failed: {}", without_source_paths(&e.to_string()));

@@ -152,12 +152,13 @@ async fn listen(
 ) -> Result<(zenoh::pubsub::Subscriber<()>, zenoh::pubsub::Subscriber<()>)> {
     let h = heard.clone();
     let states = session
-        .declare_subscriber(format!("{}/state/*", topics::root(fp)))
+        // `state/**`: a tiled mission's states come under their tile (`state/<tx>/<ty>/<id>`).
+        .declare_subscriber(topics::kind_all(fp, "state"))
         .callback(move |s| {
             let bytes = s.payload().to_bytes();
             if let Ok(env) = Envelope::decode(&bytes, fp)
                 && let Body::State(st) = env.body
-                && s.key_expr().as_str() == topics::of(fp, "state", env.header.sender)
+                && topics::is_key_of(fp, "state", env.header.sender, s.key_expr().as_str())
             {
                 let mut heard = lock(&h);
                 heard
