@@ -1,0 +1,77 @@
+//! `--tile-cells`: states and claims go out under each drone's tile and reach only the drones near it,
+//! while searched cells still reach every drone. The same mission flown flat and tiled both succeed with
+//! identical final maps, and the tiled drones receive less (the far drones' states never reach them).
+
+use std::process::{Command, Output};
+
+use swarm_tests::{TICK_MS, swarm_lab};
+
+/// `swarm-lab launch --json` of 6 drones on the bundled 30 x 30 map, with `extra` flags.
+fn launch(extra: &[&str]) -> (Output, serde_json::Value) {
+    let tick = TICK_MS.to_string();
+    let o = Command::new(swarm_lab())
+        .args([
+            "launch",
+            "--agents",
+            "6",
+            "--tick-ms",
+            &tick,
+            "--timeout-s",
+            "90",
+        ])
+        .args(["--json"])
+        .args(extra)
+        .output()
+        .expect("run swarm-lab launch");
+    let s = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no JSON summary ({e}): {}",
+            String::from_utf8_lossy(&o.stderr)
+        )
+    });
+    (o, s)
+}
+
+/// Messages every drone received, summed.
+fn received(s: &serde_json::Value) -> u64 {
+    let drones = s["drones"].as_array().expect("drone reports");
+    drones
+        .iter()
+        .map(|d| d["messages_received"].as_u64().expect("messages_received"))
+        .sum()
+}
+
+#[test]
+fn a_tiled_swarm_succeeds_with_identical_maps_and_hears_less() {
+    let (flat_out, flat) = launch(&[]);
+    assert!(flat_out.status.success(), "flat: {flat}");
+    // 3-cell tiles: a drone hears the states and claims of the drones within 3 to 5 cells only.
+    let (tiled_out, tiled) = launch(&["--tile-cells", "3"]);
+    assert!(tiled_out.status.success(), "tiled: {tiled}");
+    for s in [&flat, &tiled] {
+        assert_eq!(s["success"], true, "{s}");
+        assert_eq!(s["maps_identical"], true, "{s}");
+        assert_eq!(s["alive_at_end"], 6, "{s}");
+    }
+    // No drone took a tiled key for an impersonation (the observer-side check has its own test).
+    let impersonations: u64 = tiled["drones"]
+        .as_array()
+        .expect("drone reports")
+        .iter()
+        .map(|d| {
+            d["dropped"]["impersonation"]
+                .as_u64()
+                .expect("impersonation count")
+        })
+        .sum();
+    assert_eq!(impersonations, 0, "{tiled}");
+    let (f, t) = (received(&flat), received(&tiled));
+    let rounds = |s: &serde_json::Value| s["rounds_to_target"].as_u64().unwrap_or(1).max(1);
+    // Per round, so a longer tiled mission cannot hide what it saved.
+    assert!(
+        (t as f64 / rounds(&tiled) as f64) < (f as f64 / rounds(&flat) as f64),
+        "tiled drones received {t} messages in {} rounds, flat ones {f} in {}",
+        rounds(&tiled),
+        rounds(&flat)
+    );
+}
