@@ -3,7 +3,7 @@
 # hears the states and claims of the drones near it only (searched cells still reach every drone), against
 # full knowledge, on the held-out maps, for each swarm size and each interest rule. Writes
 # out/interest/MAP.N.RULE.json and prints a Markdown table.
-# Usage: scripts/interest.sh [EPISODES] [MAP_GLOB] [SIZES] [RULES]
+# Usage: [REUSE=1] scripts/interest.sh [EPISODES] [MAP_GLOB] [SIZES] [RULES]
 #   defaults: 10 episodes, *-128, sizes "16 32 64", rules "tiles:8 tiles:16 radius:8"
 #   (a rule is tiles:T for --tile-cells T or radius:R for --interest-radius R; full knowledge always runs).
 set -euo pipefail
@@ -28,6 +28,8 @@ for map in benchmarks/heldout/$glob.csv; do
   for n in $sizes; do
     for rule in full $rules; do
       json="$out/$stem.$n.${rule/:/-}.json"
+      # REUSE=1 keeps the runs already written (a long sweep can be done in parts).
+      [ "${REUSE:-0}" = 1 ] && [ -s "$json" ] && continue
       # shellcheck disable=SC2046
       nice -n 10 "$bin" eval --heatmap "$map" --agents "$n" --episodes "$episodes" --seed 7 --rules claims \
         $(flag "$rule") --quiet --json "$json" >/dev/null

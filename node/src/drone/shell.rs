@@ -238,7 +238,7 @@ impl Shell {
         self.bytes_received += bytes.len() as u64;
         let env = match core.decode_from(key, bytes) {
             Ok(env) => env,
-            Err(e) => return self.limiter.warn(&e.to_string()),
+            Err(e) => return self.limiter.warn(&format!("{e} (key {key})")),
         };
         if !self.faults.admit(core, &env) {
             return;

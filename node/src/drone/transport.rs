@@ -287,11 +287,10 @@ impl Transport {
             .map_err(z("liveliness token"))?;
         let publishers = declare_publishers(&session, fp, id).await?;
         let (outbox, rx) = mpsc::channel(OUTBOX);
-        let tiled = TiledPublishers {
+        let tiled = TiledPuts {
             session: session.clone(),
             fp,
             id,
-            now: HashMap::new(),
         };
         let publishing = std::thread::Builder::new()
             .name(format!("drone-{id}-publish"))
@@ -444,59 +443,42 @@ fn congestion(kind: &str) -> CongestionControl {
     }
 }
 
-/// Under tiles, this drone's publisher of each spatial kind in the tile it last published from,
-/// re-declared when it enters another tile.
-struct TiledPublishers {
+/// Under tiles, where this drone's states and claims go: a put on the session under the tile's key.
+/// No publisher is declared per tile: with a publisher re-declared at each tile change, the drones of
+/// one 64-drone mission (machine at load 200) counted 107 impersonations, messages whose key did not
+/// name their kind and sender (the cause was not pinned down; a put names its full key every time).
+struct TiledPuts {
     session: zenoh::Session,
     fp: u64,
     id: u16,
-    now: HashMap<&'static str, ((u16, u16), zenoh::pubsub::Publisher<'static>)>,
 }
 
-impl TiledPublishers {
-    /// The publisher of `kind` in `tile`, declared if it is a new tile.
-    fn get(
-        &mut self,
-        kind: &'static str,
-        tile: (u16, u16),
-    ) -> Option<&zenoh::pubsub::Publisher<'static>> {
-        if self.now.get(kind).is_none_or(|(t, _)| *t != tile) {
-            let key = topics::tiled(self.fp, kind, tile, self.id);
-            match self
-                .session
-                .declare_publisher(key)
-                .congestion_control(congestion(kind))
-                .wait()
-            {
-                Ok(p) => {
-                    self.now.insert(kind, (tile, p));
-                }
-                Err(e) => {
-                    warn!("publisher: {}", without_source_paths(&e.to_string()));
-                    return None;
-                }
-            }
-        }
-        self.now.get(kind).map(|(_, p)| p)
+impl TiledPuts {
+    /// Puts `bytes` of `kind` under this drone's key in `tile`.
+    fn put(&self, kind: &'static str, tile: (u16, u16), bytes: Vec<u8>) -> zenoh::Result<()> {
+        let key = topics::tiled(self.fp, kind, tile, self.id);
+        self.session
+            .put(key, bytes)
+            .congestion_control(congestion(kind))
+            .wait()
     }
 }
 
 /// The publishing thread: sends everything queued, in order, until the drone's task closes the outbox.
 fn publish_all(
     publishers: HashMap<&'static str, zenoh::pubsub::Publisher<'static>>,
-    mut tiled: TiledPublishers,
+    tiled: TiledPuts,
     mut rx: mpsc::Receiver<Outbound>,
 ) {
     while let Some(o) = rx.blocking_recv() {
         match o {
             Outbound::Put(kind, tile, bytes) => {
-                let p = match tile {
-                    Some(t) => tiled.get(kind, t),
-                    None => publishers.get(kind),
+                let sent = match (tile, publishers.get(kind)) {
+                    (Some(t), _) => tiled.put(kind, t, bytes),
+                    (None, Some(p)) => p.put(bytes).wait(),
+                    (None, None) => Ok(()),
                 };
-                if let Some(p) = p
-                    && let Err(e) = p.put(bytes).wait()
-                {
+                if let Err(e) = sent {
                     warn!("publish failed: {}", without_source_paths(&e.to_string()));
                 }
             }
