@@ -14,7 +14,8 @@
 #   SWARM_MISSION [default]  SWARM_TICK_MS [100]  SWARM_TARGET [0.8]  SWARM_MAX_SECONDS [120]
 #   SWARM_HEATMAP, SWARM_POLICY: host files, mounted read-only into every drone (default: the bundled ones)
 #   SWARM_KEYS: a `swarm-node keys` directory on the host: secure mode (mutual TLS + access control); each
-#     drone gets only ca.pem, roster.json and its own drone-<id>/, read-only, its key readable by uid 10001.
+#     drone gets only ca.pem, roster.json, its own drone-<id>/ and operator/cert.pem (the public key it checks
+#     the operator's map updates with), read-only, its key readable by uid 10001.
 #     Without it the drones run open, with --insecure: the bridge is private and does not masquerade, but
 #     any container put on it could steer the mission.
 #   SWARM_JOURNAL=1: each drone also lists every cell it publishes as searched in /reports/journal-<id>.txt
@@ -42,6 +43,7 @@ mounts() {
     echo "      - $k/ca.pem:/keys/ca.pem:ro"
     echo "      - $k/roster.json:/keys/roster.json:ro"
     echo "      - $k/drone-$1:/keys/drone-$1:ro"
+    echo "      - $k/operator/cert.pem:/keys/operator/cert.pem:ro"
   fi
   for f in ${SWARM_HEATMAP:+heatmap} ${SWARM_POLICY:+policy}; do
     local src

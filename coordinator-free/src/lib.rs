@@ -16,6 +16,7 @@ pub mod map_layer;
 pub mod membership;
 pub mod merged_map;
 pub mod observation;
+pub mod operator_key;
 pub mod plan;
 pub mod poi;
 pub mod policy;

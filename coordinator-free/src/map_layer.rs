@@ -167,7 +167,11 @@ mod tests {
     }
 
     fn update(version: u64, layer: Layer) -> MapUpdate {
-        MapUpdate { version, layer }
+        MapUpdate {
+            version,
+            layer,
+            signature: vec![],
+        }
     }
 
     #[test]

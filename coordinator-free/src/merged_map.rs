@@ -320,6 +320,7 @@ mod tests {
         let u = swarm_proto::MapUpdate {
             version,
             layer: swarm_proto::Layer::Clues(vec![clue]),
+            signature: vec![],
         };
         MapLayer::new(&g, u).expect("layer")
     }

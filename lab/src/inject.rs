@@ -80,6 +80,10 @@ pub enum Attack {
     /// Forged operator map updates (all the weight on cell 0, the newest possible version): under the
     /// credential's own key with its own header and with the operator's, and under the operator's key.
     Operator,
+    /// A stolen credential of a drone that does not fly (`--secure DIR --as drone:ID`): holds that
+    /// drone's token and, as that drone, publishes every batch and answers every snapshot query (a late
+    /// joiner's) with a snapshot relaying a forged operator update (see [`relayed_update`]).
+    RelayedUpdate,
 }
 
 /// The incarnation a forger makes up: the newest possible, which would supersede any real one.
@@ -455,14 +459,7 @@ fn security(args: &InjectArgs) -> Result<(Security, Option<u16>)> {
 /// operator's header (refused: impersonation), and under the operator's key (in secure mode access
 /// control stops it, since only the `operator` credential may write there).
 pub fn forged_updates(fp: u64, cells: u32, sender: u16) -> Vec<(String, Vec<u8>)> {
-    let mut w = vec![0.0; cells as usize];
-    if let Some(first) = w.first_mut() {
-        *first = 1.0;
-    }
-    let body = Body::MapUpdate(MapUpdate {
-        version: MADE_UP,
-        layer: Layer::Heatmap(w),
-    });
+    let body = Body::MapUpdate(forged_update(cells));
     let own_key = topics::of(fp, "update", sender);
     let as_operator = Header {
         sender: OPERATOR_ID,
@@ -477,6 +474,38 @@ pub fn forged_updates(fp: u64, cells: u32, sender: u16) -> Vec<(String, Vec<u8>)
         (own_key, envelope(as_operator).encode()),
         (topics::update(fp), envelope(as_operator).encode()),
     ]
+}
+
+/// A forged operator update: the whole map's weight on cell 0 at the newest possible version, with a
+/// made-up signature (a thief has no operator key).
+fn forged_update(cells: u32) -> MapUpdate {
+    let mut w = vec![0.0; cells as usize];
+    if let Some(first) = w.first_mut() {
+        *first = 1.0;
+    }
+    MapUpdate {
+        version: MADE_UP,
+        layer: Layer::Heatmap(w),
+        signature: vec![0x30; 70],
+    }
+}
+
+/// A snapshot in `sender`'s name (its made-up incarnation, whose token the thief holds) that adds
+/// nothing to the map but relays [`forged_update`]: how a stolen credential would re-task a late joiner
+/// if relayed updates were trusted as far as the relaying drone.
+pub fn relayed_update(fp: u64, cells: u32, sender: u16, round: u32) -> Vec<u8> {
+    let body = Body::Snapshot(Snapshot {
+        round,
+        bits: vec![0; (cells as usize).div_ceil(8)],
+        counts: vec![],
+        claims: vec![],
+        update: Some(forged_update(cells)),
+    });
+    Envelope {
+        header: made_up(fp, sender),
+        body,
+    }
+    .encode()
 }
 
 /// Batch `round` of what `args` asks for, in `sender`'s name where the attack needs one.
@@ -499,6 +528,12 @@ fn batch(
         Some(Attack::FakeIds) => fake_id_batch(fp, cells, sender, own, round),
         Some(Attack::Token) => vec![],
         Some(Attack::Operator) => forged_updates(fp, cells, sender),
+        Some(Attack::RelayedUpdate) => {
+            vec![(
+                topics::snapshot(fp, sender),
+                relayed_update(fp, cells, sender, round),
+            )]
+        }
         None if args.forge => {
             let mut v = intruder.victims();
             if v.is_empty() {
@@ -525,16 +560,22 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
     let sender = own.unwrap_or(args.victim);
     let intruder = Intruder::open(&args, fp, &security).await?;
     // Declared at once, before the gossip wait: the forged token should be there before the victim.
-    let _token = match args.attack {
-        Some(Attack::Token) => Some(
+    let token_of = match args.attack {
+        Some(Attack::Token) => Some(args.victim),
+        // The thief *is* the drone that does not fly: the joiner takes a whole map from a token holder.
+        Some(Attack::RelayedUpdate) => Some(sender),
+        _ => None,
+    };
+    let _token = match token_of {
+        Some(id) => Some(
             intruder
                 .session
                 .liveliness()
-                .declare_token(topics::alive(fp, args.victim, MADE_UP))
+                .declare_token(topics::alive(fp, id, MADE_UP))
                 .await
                 .map_err(|e| zenoh_error("liveliness token", e))?,
         ),
-        _ => None,
+        None => None,
     };
     let replies = match args.attack {
         Some(Attack::Snapshot) => {
@@ -544,6 +585,10 @@ pub async fn inject(args: InjectArgs) -> Result<()> {
                 .wait_for(sender, Duration::from_millis(args.patience_ms))
                 .await;
             let snap = forged_snapshot(fp, cells, sender, 0);
+            Some(intruder.answer_queries(fp, sender, snap).await?)
+        }
+        Some(Attack::RelayedUpdate) => {
+            let snap = relayed_update(fp, cells, sender, 0);
             Some(intruder.answer_queries(fp, sender, snap).await?)
         }
         _ => None,

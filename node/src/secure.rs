@@ -154,7 +154,7 @@ pub fn access_control(mission: u64, agents: DroneId) -> Value {
             "flows": ["ingress"],
             "permission": "allow",
             // Wider than the mission: an observer may listen before it knows the mission's
-            // fingerprint (`swarm/v2/**`); only this mission's keys ever flow out (rule "send").
+            // fingerprint (`swarm/v3/**`); only this mission's keys ever flow out (rule "send").
             "key_exprs": ["swarm/**"],
         }),
         json!({
@@ -319,8 +319,8 @@ mod tests {
         assert_eq!(
             write1["key_exprs"],
             json!([
-                "swarm/v2/00000000000000ab/*/1",
-                "swarm/v2/00000000000000ab/alive/1/*"
+                "swarm/v3/00000000000000ab/*/1",
+                "swarm/v3/00000000000000ab/alive/1/*"
             ])
         );
         let observer = acl["policies"]
@@ -336,7 +336,7 @@ mod tests {
             .expect("write-operator");
         assert_eq!(
             operator["key_exprs"],
-            json!(["swarm/v2/00000000000000ab/update/65535"])
+            json!(["swarm/v3/00000000000000ab/update/65535"])
         );
         assert_eq!(acl["default_permission"], "deny");
     }

@@ -14,6 +14,7 @@ from typing import Any, NoReturn
 
 from . import heatmap as heatmaps
 from .decode import DecodeError, decode
+from .geo import GeoRef, GeoRefError
 from .outputs import OutputError, prepare, write_atomic
 from .record import Recorder, RecordingError, read
 from .state import MissionState
@@ -111,6 +112,10 @@ def watch_parser() -> argparse.ArgumentParser:
                    default=1.0, help="the mission's probability of detection (its --pod, which `swarm-lab launch` "
                    "prints below 1; not on the wire): below 1 the map shows remaining probability and the plot POS "
                    "(default 1)")
+    p.add_argument("--georef", type=Path, metavar="GEOREF.json",
+                   help="a geo-referenced mission: its grid's place on the Earth (the georef.json that `swarm-lab "
+                   "launch --export` and `swarm-train eval --export` write), so the map's axes read longitude and "
+                   "latitude; it must be the --heatmap's size, and recordings keep it for replays")
     p.add_argument("--text", action="store_true", help="no window: print one status line a second")
     p.add_argument("--record", type=Path, metavar="FILE.jsonl", help="record every decoded message with a timestamp")
     p.add_argument("--snapshot", type=Path, metavar="OUT.png", help="write the final picture when the mission ends")
@@ -122,6 +127,17 @@ def watch_parser() -> argparse.ArgumentParser:
                    metavar="N", help="the mission's drone count: other ids are dropped as unknown_drone "
                    "(default: the roster's with --secure, else 512)")
     return p
+
+
+def load_georef(path: Path | None, hm: heatmaps.Heatmap) -> GeoRef | None:
+    """`--georef`, checked against the map: a geo-reference of another size belongs to another map."""
+    if path is None:
+        return None
+    geo = GeoRef.load(path)
+    if (geo.width, geo.height) != (hm.width, hm.height):
+        raise UsageError(f"--georef {path}: a {geo.width}x{geo.height} grid, but the heatmap {hm.name} is "
+                         f"{hm.width}x{hm.height}: give the georef.json of this mission's map")
+    return geo
 
 
 def mission_size(a: argparse.Namespace) -> int | None:
@@ -205,17 +221,18 @@ def watch(argv: list[str]) -> int:
     a = watch_parser().parse_args(argv)
     mission = parse_mission(a.mission)
     hm = heatmaps.load(a.heatmap)
+    georef = load_georef(a.georef, hm)
     # Outputs before joining: a bad path is one line now, not a lost mission later.
     record = prepare(a.record, "--record") if a.record else None
     snapshot = picture_output(a.snapshot, "--snapshot") if a.snapshot else None
     plt = None if a.text else gui_pyplot()
     from .net import Link
 
-    st = MissionState(hm, mission, a.target, mission_size(a), a.pod)
+    st = MissionState(hm, mission, a.target, mission_size(a), a.pod, georef)
     link = Link(a.connect, mission, a.connect_timeout, a.secure)
     rec = None
     try:
-        rec = Recorder(record, hm, a.target, a.pod) if record else None
+        rec = Recorder(record, hm, a.target, a.pod, georef) if record else None
         fig, how = _follow(a, link, st, rec, plt)
     finally:
         link.close()
@@ -304,7 +321,7 @@ def replay_state(path: Path) -> tuple[MissionState, list[dict[str, Any]]]:
     """Rebuilds the mission from a recording; also returns its events (for animation)."""
     r = read(path)
     evs = list(r.events)
-    st = MissionState(r.heatmap, target=r.target, pod=r.pod)
+    st = MissionState(r.heatmap, target=r.target, pod=r.pod, georef=r.georef)
     for e in evs:
         _apply_recorded(st, e)
     return st, evs
@@ -360,7 +377,7 @@ def write_gif(path: Path, evs: list[dict[str, Any]], out: Path, frames: int, las
     if not times:
         raise RecordingError(f"{path}: no events to animate")
     t0, t1 = min(times), max(times)
-    st = MissionState(r.heatmap, target=r.target, pod=r.pod)
+    st = MissionState(r.heatmap, target=r.target, pod=r.pod, georef=r.georef)
     fig = new_figure()
     images = []
     i = 0
@@ -392,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] == "replay":
             return replay(argv[1:])
         return watch(argv)
-    except (UsageError, OutputError, heatmaps.HeatmapError, RecordingError) as e:
+    except (UsageError, OutputError, heatmaps.HeatmapError, RecordingError, GeoRefError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except Exception as e:  # noqa: BLE001 - one line naming the cause beats a traceback for a user

@@ -1,10 +1,10 @@
-"""A small postcard decoder (and encoder) for the swarm wire protocol, version 2.
+"""A small postcard decoder (and encoder) for the swarm wire protocol, version 3.
 
 The schema is `swarm-proto/src/lib.rs` (described in `docs/protocol.md`). A decoded message has exactly the
 shape serde_json gives the Rust `Envelope`, so the golden `.json` files written by the Rust tests compare
 equal to what this module decodes from the matching `.bin` files:
 
-    {"header": {"version": 2, "mission": ..., "sender": 3, "incarnation": ...},
+    {"header": {"version": 3, "mission": ..., "sender": 3, "incarnation": ...},
      "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905, "update": 0}}}
 
 Postcard: unsigned integers wider than a byte are LEB128 varints, `u8` is one raw byte, an `Option` is a
@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from typing import Any, Callable
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 MAX_MESSAGE_BYTES = 4 << 20
 
 MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
@@ -30,7 +30,7 @@ Message = dict[str, Any]
 
 
 class DecodeError(ValueError):
-    """Bytes that are not one complete, well-formed message of protocol version 2."""
+    """Bytes that are not one complete, well-formed message of protocol version 3."""
 
 
 class OversizedError(DecodeError):
@@ -126,14 +126,16 @@ def _visit(r: _Reader) -> dict[str, int]:
 
 
 def _update(r: _Reader) -> dict[str, Any]:
-    """An operator's map update: its version and its layer (a whole heatmap, or clue disks)."""
+    """An operator's map update: its version, its layer (a whole heatmap, or clue disks) and the operator's
+    signature (ASN.1 DER ECDSA P-256 bytes; empty in open mode). The observer decodes the signature but does not
+    check it: the drones do (docs/security.md)."""
     version = r.u64()
     kind = r.variant(LAYERS, "layer")
     if kind == "Heatmap":
         layer: Any = r.vec(r.f32)
     else:
         layer = r.vec(lambda: {"x": r.u16(), "y": r.u16(), "radius": r.u16(), "weight": r.f32()})
-    return {"version": version, "layer": {kind: layer}}
+    return {"version": version, "layer": {kind: layer}, "signature": r.vec(r.u8)}
 
 
 def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
@@ -219,10 +221,13 @@ def _enc_update(u: dict[str, Any]) -> bytes:
     ((kind, layer),) = u["layer"].items()
     out = _varint(u["version"], 64) + _varint(LAYERS.index(kind), 32)
     if kind == "Heatmap":
-        return out + _vec(layer, _f32)
-    return out + _vec(
-        layer, lambda c: _varint(c["x"], 16) + _varint(c["y"], 16) + _varint(c["radius"], 16) + _f32(c["weight"])
-    )
+        out += _vec(layer, _f32)
+    else:
+        out += _vec(
+            layer,
+            lambda c: _varint(c["x"], 16) + _varint(c["y"], 16) + _varint(c["radius"], 16) + _f32(c["weight"]),
+        )
+    return out + _vec(u.get("signature", []), lambda b: bytes([b]))
 
 
 def encode(msg: Message) -> bytes:

@@ -1,7 +1,8 @@
 """Where a mission's cells are on the Earth: the `georef.json` that `swarm-lab launch --export` and
 `swarm-train eval --export` write (a CRS, WGS84 or a UTM zone, and the raster's affine), turned into lon/lat.
 
-`python -m swarm_observer.geo DIR/georef.json X,Y [X,Y ...]` prints each cell centre's longitude and latitude.
+`python -m swarm_observer.geo DIR/georef.json X,Y [X,Y ...]` prints each cell centre's longitude and latitude;
+the observer's `--georef` draws its map axes in lon/lat with it (`geo_axes.py`).
 The UTM inverse is the USGS series (Snyder, "Map Projections: A Working Manual", 1987, p. 63), the one the
 Rust side's `utm` crate uses; tests/test_exports.py holds both to PROJ.
 """
@@ -50,11 +51,44 @@ class GeoRef:
 
     @staticmethod
     def load(path: Path) -> GeoRef:
-        d = json.loads(Path(path).read_text())
-        return GeoRef(d["crs"], tuple(d["transform"]), int(d["width"]), int(d["height"]))
+        """Reads a `georef.json`; a file that is not one raises `GeoRefError` naming the file and field."""
+        p = Path(path)
+        try:
+            d = json.loads(p.read_text())
+        except OSError as e:
+            raise GeoRefError(f"{p}: {e.strerror}") from None
+        except ValueError as e:
+            raise GeoRefError(f"{p}: not JSON ({e})") from None
+        return GeoRef.from_dict(d, str(p))
 
-    def cell_lonlat(self, x: int, y: int) -> tuple[float, float]:
-        """The centre of cell (x east, y north from the southern row), as (lon, lat) in degrees."""
+    @staticmethod
+    def from_dict(d: object, source: str) -> GeoRef:
+        """A geo-reference from its JSON form (`georef.json`, a recording's header); errors name `source`."""
+        if not isinstance(d, dict):
+            raise GeoRefError(f"{source}: a geo-reference is an object with crs, transform, width, height")
+        for field in ("crs", "transform", "width", "height"):
+            if field not in d:
+                raise GeoRefError(f"{source}: field {field!r} is missing")
+        crs = d["crs"]
+        if crs != "Wgs84" and not (isinstance(crs, dict) and isinstance(crs.get("Utm"), dict)
+                                   and {"zone", "north"} <= set(crs["Utm"])):
+            raise GeoRefError(f"{source}: field 'crs' is {crs!r}, not \"Wgs84\" or {{\"Utm\": {{zone, north}}}}")
+        try:
+            transform = tuple(float(v) for v in d["transform"])
+            width, height = int(d["width"]), int(d["height"])
+        except (TypeError, ValueError) as e:
+            raise GeoRefError(f"{source}: field 'transform', 'width' or 'height' is not numeric ({e})") from None
+        if len(transform) != 6:
+            raise GeoRefError(f"{source}: field 'transform' has {len(transform)} coefficients, GDAL's affine 6")
+        return GeoRef(crs, transform, width, height)
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON form `from_dict` reads (as `georef.json`)."""
+        return {"crs": self.crs, "transform": list(self.transform), "width": self.width, "height": self.height}
+
+    def lonlat(self, x: float, y: float) -> tuple[float, float]:
+        """(lon, lat) in degrees of a point in the map's drawing coordinates: cell (x, y)'s centre is at (x, y)
+        (x east, y north from the southern row), its south-west corner at (x - 0.5, y - 0.5)."""
         c = self.transform
         col, row = x + 0.5, self.height - (y + 0.5)
         px, py = c[0] + col * c[1] + row * c[2], c[3] + col * c[4] + row * c[5]
@@ -63,12 +97,31 @@ class GeoRef:
         utm = self.crs["Utm"]  # type: ignore[index]
         return utm_to_lonlat(px, py, int(utm["zone"]), bool(utm["north"]))
 
+    def cell_lonlat(self, x: int, y: int) -> tuple[float, float]:
+        """The centre of cell (x east, y north from the southern row), as (lon, lat) in degrees."""
+        return self.lonlat(x, y)
+
+    def crs_name(self) -> str:
+        """"WGS84 lon/lat" or "UTM 32N": what the map's cells are squares of."""
+        if self.crs == "Wgs84":
+            return "WGS84 lon/lat"
+        utm = self.crs["Utm"]  # type: ignore[index]
+        return f"UTM {int(utm['zone'])}{'N' if utm['north'] else 'S'}"
+
+
+class GeoRefError(ValueError):
+    """A geo-reference that cannot be used; the message names the file (or recording) and the field."""
+
 
 def main(argv: list[str]) -> int:
     if len(argv) < 2:
         print("usage: python -m swarm_observer.geo GEOREF.json X,Y [X,Y ...]", file=sys.stderr)
         return 2
-    geo = GeoRef.load(Path(argv[0]))
+    try:
+        geo = GeoRef.load(Path(argv[0]))
+    except GeoRefError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     for cell in argv[1:]:
         try:
             x, y = (int(v) for v in cell.split(","))

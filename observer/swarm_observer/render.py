@@ -3,7 +3,8 @@
 POIs in the claims sense (docs/protocol.md): every unsearched cell of positive weight is a free target (the
 coloured heatmap cells); claimed ones are outlined in the holder's colour. Drones claim the cell they step
 on next every round, so a star marks only a trip: a target claimed in an earlier round than it was reached.
-Layers, bottom to top: heatmap, searched cells (hatched grey), trails, claims, stars, drones.
+Layers, bottom to top: heatmap, searched cells (hatched grey), trails, claims, stars, drones. A geo-referenced
+mission's axes read longitude and latitude, with their graticule (`geo_axes.py`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
+from .geo_axes import label_axes
 from .outputs import write_atomic
 from .pos_view import draw_pos, finish_progress_axes, map_values, shows_detection, title_suffix
 from .state import MissionState
@@ -106,8 +108,11 @@ def _draw_map(fig: Any, ax: Any, st: MissionState) -> None:
     _draw_update(ax, st)
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(-0.5, h - 0.5)
-    ax.set_xlabel("x (cells, east)")
-    ax.set_ylabel("y (cells, north)")
+    if st.georef is not None:
+        label_axes(ax, st.georef)
+    else:
+        ax.set_xlabel("x (cells, east)")
+        ax.set_ylabel("y (cells, north)")
 
 
 def _draw_update(ax: Any, st: MissionState) -> None:

@@ -17,6 +17,7 @@ from typing import Any
 
 from . import updates
 from .decode import OPERATOR_ID, DecodeError, Message, OversizedError, VersionError, decode
+from .geo import GeoRef
 from .heatmap import Heatmap
 from .pos import Passes
 
@@ -24,7 +25,7 @@ TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
 # keeps per-drone state only for ids below the mission's size, so made-up ids cost nothing.
 MAX_DRONES = 512
-_ALIVE = re.compile(r"^swarm/v2/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
+_ALIVE = re.compile(r"^swarm/v3/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
 
 
 @dataclass
@@ -59,8 +60,11 @@ class MissionState:
         target: float = 0.8,
         agents: int | None = None,
         pod: float = 1.0,
+        georef: GeoRef | None = None,
     ) -> None:
         self.heatmap = heatmap
+        # Where the grid lies on the Earth (`--georef`, a recording's header): the map's axes read lon/lat.
+        self.georef = georef
         # The mission's probability of detection (its `--pod`): passes, remaining probability and POS.
         self.passes = Passes(heatmap, pod)
         self.pos_rounds: list[tuple[int, float]] = []
@@ -198,7 +202,7 @@ class MissionState:
     def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
         """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
         was counted and skipped. As in the drones, a message must come under its own sender's key
-        (`swarm/v2/<mission>/<kind>/<sender>`, docs/protocol.md), else it is an impersonation."""
+        (`swarm/v3/<mission>/<kind>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
         try:
@@ -395,7 +399,7 @@ def expected_key(msg: Message) -> str:
     """The key a message's sender publishes it under (`swarm_proto::topics::of`)."""
     h = msg["header"]
     (kind,) = msg["body"]
-    return f"swarm/v2/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
+    return f"swarm/v3/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
 
 
 def now() -> float:

@@ -45,7 +45,7 @@ def test_only_the_operator_updates_and_the_view_follows_the_new_prior() -> None:
     assert st.on_payload(encode(update_msg(OPERATOR_ID, 3, {"Heatmap": [1.0, 2.0]})), 1.0) is None
     assert st.dropped["bad_update"] == 1
     msg = update_msg(OPERATOR_ID, 5, CLUE)
-    assert expected_key(msg) == f"swarm/v2/{MISSION:016x}/update/{OPERATOR_ID}"
+    assert expected_key(msg) == f"swarm/v3/{MISSION:016x}/update/{OPERATOR_ID}"
     assert st.on_payload(encode(msg), 2.0, expected_key(msg)) is not None
     assert st.update is not None and st.update["version"] == 5
     assert st.update_log == [(2.0, 0, "v5: clues 25,4 r2 x30")]
@@ -72,4 +72,8 @@ def test_the_picture_shows_the_update(tmp_path: Path) -> None:
 
 def test_a_snapshot_brings_the_update_to_a_late_observer() -> None:
     snap = decode((Path(__file__).resolve().parents[2] / "swarm-proto/tests/golden/snapshot.bin").read_bytes())
-    assert snap["body"]["Snapshot"]["update"] == {"version": 2, "layer": {"Heatmap": [0.0, 1.5]}}
+    assert snap["body"]["Snapshot"]["update"] == {
+        "version": 2,
+        "layer": {"Heatmap": [0.0, 1.5]},
+        "signature": [0x30, 0x06, 0x02, 0x01, 0x01, 0x02, 0x01, 0x02],
+    }

@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Version of the wire format below; drones of another version drop each other's messages.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
 pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -186,9 +186,29 @@ pub struct MapUpdate {
     pub version: u64,
     /// What the update does to the prior.
     pub layer: Layer,
+    /// The operator credential's ECDSA signature (ASN.1 DER; P-384 with SHA-384 for the keys
+    /// `swarm-node keys` makes) over
+    /// [`MapUpdate::signed_message`]; empty in open mode. It travels with the update, so a drone that
+    /// relays it in a snapshot cannot change it unnoticed.
+    pub signature: Vec<u8>,
 }
 
+/// The label every signed update message starts with, so the signature means nothing elsewhere.
+pub const UPDATE_SIGNING_LABEL: &[u8] = b"swarm map update v3";
+
 impl MapUpdate {
+    /// The bytes the operator signs: the label, the mission fingerprint (an update signed for one
+    /// mission is void in another that trusts the same operator), the version and the layer.
+    pub fn signed_message(&self, mission: u64) -> Vec<u8> {
+        let layer = postcard::to_stdvec(&self.layer).unwrap_or_default();
+        let mut m = Vec::with_capacity(UPDATE_SIGNING_LABEL.len() + 16 + layer.len());
+        m.extend_from_slice(UPDATE_SIGNING_LABEL);
+        m.extend_from_slice(&mission.to_le_bytes());
+        m.extend_from_slice(&self.version.to_le_bytes());
+        m.extend_from_slice(&layer);
+        m
+    }
+
     /// A stable hash of the layer (not the version): the tie-break between two updates of one version.
     pub fn content_hash(&self) -> u64 {
         let bytes = postcard::to_stdvec(&self.layer).unwrap_or_default();
@@ -323,7 +343,7 @@ impl Fingerprint {
     }
 }
 
-/// Key expressions. Everything of one mission lives under `swarm/v2/<mission as 16 hex digits>/`.
+/// Key expressions. Everything of one mission lives under `swarm/v3/<mission as 16 hex digits>/`.
 pub mod topics {
     use super::DroneId;
 
@@ -439,7 +459,7 @@ mod tests {
     fn topics_parse() {
         assert_eq!(
             topics::of(1, "state", 3),
-            "swarm/v2/0000000000000001/state/3"
+            "swarm/v3/0000000000000001/state/3"
         );
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));

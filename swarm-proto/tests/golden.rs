@@ -84,6 +84,7 @@ fn vectors() -> Vec<(&'static str, Body)> {
                 update: Some(MapUpdate {
                     version: 2,
                     layer: Layer::Heatmap(vec![0.0, 1.5]),
+                    signature: vec![0x30, 0x06, 0x02, 0x01, 0x01, 0x02, 0x01, 0x02],
                 }),
             }),
         ),
@@ -97,6 +98,7 @@ fn vectors() -> Vec<(&'static str, Body)> {
                     radius: 3,
                     weight: 5.0,
                 }]),
+                signature: vec![0x30, 0x06, 0x02, 0x01, 0x03, 0x02, 0x01, 0x04],
             }),
         ),
     ]
@@ -154,10 +156,10 @@ fn golden_vectors_are_stable() {
     }
     let listing = index.join("\n") + "\n";
     golden(&dir.join("index.txt"), listing.as_bytes());
-    // The header: version 2, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
+    // The header: version 3, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
     let claim = index
         .iter()
         .find(|l| l.starts_with("claim "))
         .expect("claim");
-    assert_eq!(claim, "claim 02ef9bafcdf8acd191010380e4ca91af33020c8907");
+    assert_eq!(claim, "claim 03ef9bafcdf8acd191010380e4ca91af33020c8907");
 }

@@ -516,3 +516,45 @@ fn forged_operator_updates_are_counted_and_dropped() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_stolen_credential_cannot_hand_a_late_joiner_a_forged_operator_update() {
+    let dir = scratch("sec-relayed-keys");
+    // Keys for 4, drones 0-2 fly, drone 2 joins late; the thief *is* drone 3 (it holds drone 3's token,
+    // so the joiner takes whole maps from it) and answers the joiner's snapshot query, and publishes
+    // every batch, a snapshot relaying an operator update it made up (all the weight on cell 0, the
+    // newest version). Trusted as far as its relaying drone, it would re-task every drone.
+    let keys = make_keys(&dir, 4);
+    let thief = Intruder::holding(&keys, "drone:3").attack("relayed-update", &["--rounds", "70"]);
+    let o = run(&Plan {
+        name: "sec-relayed",
+        keys: Some(&keys),
+        drones: 3,
+        late: &[2],
+        wait_ms: Some(500),
+        intruders: &[thief],
+    });
+    assert_uncorrupted(&o.drones);
+    assert!(n(&o.intruders[0], "published") > 0, "{}", o.intruders[0]);
+    let joiner = &o.drones[2];
+    assert_eq!(joiner["late_join"], true, "{joiner}");
+    // The forged snapshot reached the joiner's core and was dropped there for its signature.
+    assert!(n(&joiner["dropped"], "bad_signature") > 0, "{joiner}");
+    for r in &o.drones {
+        assert_eq!(
+            n(&r["operator"], "updates"),
+            0,
+            "a forged update was applied: {r}"
+        );
+        assert_eq!(n(&r["operator"], "version"), 0, "{r}");
+    }
+    eprintln!(
+        "bad_signature drops per drone: {:?}; thief replies {}",
+        o.drones
+            .iter()
+            .map(|r| n(&r["dropped"], "bad_signature"))
+            .collect::<Vec<_>>(),
+        n(&o.intruders[0], "replies")
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -426,6 +426,7 @@ fn lockstep_holds_across_an_operator_update() {
                 let update = MapUpdate {
                     version: 7,
                     layer: layer.clone(),
+                    signature: vec![],
                 };
                 let mut case = Case {
                     name: format!("{map}, {drones} drones, seed {seed}, POD {pod}, {kind} at 6"),

@@ -36,6 +36,9 @@ pub enum DropReason {
     Unauthorised,
     /// A map update that is no valid layer of the mission's grid (see [`crate::map_layer::LayerError`]).
     BadUpdate,
+    /// In a secure mission, a map update (direct or relayed in a snapshot) without the operator's valid
+    /// signature over it (see [`crate::operator_key`]).
+    BadSignature,
 }
 
 impl DropReason {
@@ -57,6 +60,7 @@ impl DropReason {
             DropReason::Unvouched => "unvouched",
             DropReason::Unauthorised => "unauthorised",
             DropReason::BadUpdate => "bad_update",
+            DropReason::BadSignature => "bad_signature",
         }
     }
 }
@@ -113,6 +117,9 @@ pub struct Dropped {
     /// Map updates that are no valid layer of the grid.
     #[serde(default)]
     pub bad_update: u64,
+    /// Map updates (direct or in snapshots) without the operator's valid signature.
+    #[serde(default)]
+    pub bad_signature: u64,
 }
 
 impl Dropped {
@@ -133,6 +140,7 @@ impl Dropped {
             + self.unvouched
             + self.unauthorised
             + self.bad_update
+            + self.bad_signature
     }
 
     /// Adds another drone's counters.
@@ -152,6 +160,7 @@ impl Dropped {
         self.unvouched += o.unvouched;
         self.unauthorised += o.unauthorised;
         self.bad_update += o.bad_update;
+        self.bad_signature += o.bad_signature;
     }
 
     pub(super) fn count(&mut self, r: &DropReason) {
@@ -171,6 +180,7 @@ impl Dropped {
             DropReason::Unvouched => &mut self.unvouched,
             DropReason::Unauthorised => &mut self.unauthorised,
             DropReason::BadUpdate => &mut self.bad_update,
+            DropReason::BadSignature => &mut self.bad_signature,
         };
         *c += 1;
     }

@@ -35,7 +35,7 @@ impl DroneCore {
     }
 
     /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
-    /// header's sender publishes this kind under (`swarm/v2/<mission>/<kind>/<sender>`). In secure mode the
+    /// header's sender publishes this kind under (`swarm/v3/<mission>/<kind>/<sender>`). In secure mode the
     /// network lets a drone publish only under its own id, so this check binds the header to the
     /// authenticated publisher; in open mode it still stops a sender from speaking under two names.
     pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
@@ -101,6 +101,14 @@ impl DroneCore {
             // for: otherwise a second process with a stolen credential that speaks first would hand it
             // any map. What it refuses, the token holder's digests and snapshots bring later.
             return Err(DropReason::Unvouched);
+        }
+        // A relayed update is the operator's only with the operator's signature, whoever relays it:
+        // checked before anything of the snapshot merges (a forged one is dropped with its snapshot).
+        if let Body::Snapshot(Snapshot {
+            update: Some(u), ..
+        }) = &env.body
+        {
+            self.check_signed(u)?;
         }
         let grid = &self.grid;
         let note = GrowthNote::of(&env.body, h.sender, |i| grid.cell(i as usize));
@@ -356,6 +364,7 @@ impl DroneCore {
         if sender != OPERATOR_ID {
             return Err(DropReason::Unauthorised);
         }
+        self.check_signed(&u)?;
         if self.map.layer().is_some_and(|l| l.version() > u.version) {
             return Err(DropReason::Stale);
         }
@@ -363,6 +372,21 @@ impl DroneCore {
         self.adopt(&layer);
         self.check_done();
         Ok(())
+    }
+
+    /// In a secure mission (an operator key), an update must carry the operator's signature over it and
+    /// this mission. The update this drone holds was checked when it came, so the same bytes again (the
+    /// operator repeats it, every peer relays it) cost no second check.
+    fn check_signed(&self, u: &MapUpdate) -> Result<(), DropReason> {
+        let Some(key) = &self.operator_key else {
+            return Ok(());
+        };
+        let held = self.map.layer().is_some_and(|l| l.update() == u);
+        if held || key.signed(self.cfg.mission, u) {
+            Ok(())
+        } else {
+            Err(DropReason::BadSignature)
+        }
     }
 
     /// Merges a layer in and counts it when it won.

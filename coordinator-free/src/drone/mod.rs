@@ -24,6 +24,7 @@ use crate::grid::{Cell, Grid};
 use crate::guidance::{CLAIM_EXPONENT, TargetScorer, claim_exponent};
 use crate::membership::Membership;
 use crate::merged_map::MergedMap;
+use crate::operator_key::OperatorKey;
 use crate::policy::Policy;
 use crate::round;
 
@@ -99,6 +100,8 @@ pub struct DroneCore {
     update_round: Option<u32>,
     /// The first claim decided after adopting it: its round and target (what it re-planned to).
     replanned: Option<(u32, Option<Cell>)>,
+    /// In a secure mission, the operator's public key: every update must carry its signature.
+    operator_key: Option<OperatorKey>,
 }
 
 impl DroneCore {
@@ -150,7 +153,15 @@ impl DroneCore {
             updates: 0,
             update_round: None,
             replanned: None,
+            operator_key: None,
         }
+    }
+
+    /// The same drone in a secure mission: it adopts a map update, direct or relayed in a snapshot,
+    /// only with `key`'s signature over it (docs/security.md, "The operator credential").
+    pub fn with_operator_key(mut self, key: OperatorKey) -> Self {
+        self.operator_key = Some(key);
+        self
     }
 
     /// The same drone under the detection model `detection` (before its first tick): its values,

@@ -70,12 +70,16 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         Some(dir) => Some(Credentials::load(dir, Role::Drone(args.id))?),
         None => None,
     };
-    let core = DroneCore::new(
+    let mut core = DroneCore::new(
         config(&args, &mission, incarnation, creds.as_ref()),
         mission.grid.clone(),
         mission.policy.clone(),
     )
     .with_detection(mission.detection);
+    if let Some(dir) = &args.secure {
+        // Every map update, direct or relayed in a snapshot, must carry the operator's signature.
+        core = core.with_operator_key(crate::operator::key::verifying_key(dir)?);
+    }
     info!(
         id = args.id,
         mission = %format!("{fp:016x}"),

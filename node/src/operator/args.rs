@@ -180,7 +180,11 @@ impl OperatorArgs {
 
     /// The update of `layer` at `version`, checked as a drone checks it, and its encoded size.
     pub fn update(grid: &Grid, layer: Layer, version: u64) -> Result<MapUpdate> {
-        let u = MapUpdate { version, layer };
+        let u = MapUpdate {
+            version,
+            layer,
+            signature: vec![],
+        };
         MapLayer::new(grid, u.clone())
             .context("the update is no valid layer of the mission's map")?;
         Ok(u)

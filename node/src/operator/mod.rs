@@ -4,9 +4,11 @@
 //! The operator joins as a zenoh peer without a listener, learns the live drones from their liveliness
 //! tokens and the update each plans on from its state messages (`State::update`), publishes the update
 //! under the operator's key every `--repeat-ms`, and stops once every live drone reports a version at
-//! least its own (exit 0), or at `--timeout-s` (exit 1, naming the drones that did not).
+//! least its own (exit 0), or at `--timeout-s` (exit 1, naming the drones that did not). In secure
+//! mode every update carries the operator credential's signature ([`key`]).
 
 pub mod args;
+pub mod key;
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -119,7 +121,11 @@ pub fn operate(args: OperatorArgs) -> Result<bool> {
         let version = args
             .version
             .unwrap_or_else(|| now_ms().max(highest.saturating_add(1)));
-        let update = OperatorArgs::update(&mission.grid, layer, version)?;
+        let mut update = OperatorArgs::update(&mission.grid, layer, version)?;
+        if let Security::Mutual { creds, .. } = &security {
+            // Signed, so a drone that relays it in a snapshot cannot change it (nor make one up).
+            key::sign(&mut update, fp, &creds.key)?;
+        }
         let r = publish_until_acked(&session, fp, &update, &heard, &args, deadline).await;
         let _ = session.close().await;
         r
