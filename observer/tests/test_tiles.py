@@ -1,5 +1,5 @@
 """Tiled missions (`--tile-cells`): states and claims come under the sender's tile
-(`swarm/v2/<mission>/<kind>/<tx>/<ty>/<sender>`); the observer, which subscribes to `swarm/v2/<mission>/**`,
+(`swarm/v3/<mission>/<kind>/<tx>/<ty>/<sender>`); the observer, which subscribes to `swarm/v3/<mission>/**`,
 takes them as the drones do, and still counts a key naming another sender as an impersonation."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from swarm_observer.decode import encode
 from swarm_observer.state import MissionState, is_senders_key
 
 MISSION = 7
-ROOT = f"swarm/v2/{MISSION:016x}"
+ROOT = f"swarm/v3/{MISSION:016x}"
 
 
 def state(sender: int, x: int, y: int) -> dict[str, Any]:
