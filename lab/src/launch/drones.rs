@@ -120,6 +120,18 @@ pub fn loopback_endpoints(ports: &[u16], secure: bool) -> Vec<String> {
         .collect()
 }
 
+/// The peers drone `id` dials itself: every drone with a lower id (each pair has one dialer).
+///
+/// Zenoh retries a configured endpoint until it connects and dials it again whenever its link closes;
+/// a peer it learns of by gossip it dials once per gossip message about it, and gossip goes out only
+/// when some link comes or goes. With two seeds and gossip for the rest, a gossiped dial that failed
+/// under 20-30% loss (zenoh's handshake deadline against TCP's 1 s and 3 s SYN retransmissions), or a
+/// gossiped link that lapsed, stayed down for the rest of the mission: the drone that nobody heard
+/// (docs/reliability.md, "Heavy loss"). Gossip still runs (observers find the drones through it).
+pub fn seeds(endpoints: &[String], id: usize) -> Vec<String> {
+    endpoints.iter().take(id).cloned().collect()
+}
+
 /// What every drone of a launch is told, whatever its id.
 #[derive(Clone, Debug)]
 pub struct DroneFlags<'a> {
@@ -140,15 +152,7 @@ pub struct DroneFlags<'a> {
 impl DroneFlags<'_> {
     /// The `swarm-node run` options of drone `id`, reporting to `report` (without the `run` itself).
     pub fn for_drone(&self, id: usize, report: &Path) -> Vec<String> {
-        // Two seed peers; gossip builds the rest of the mesh.
-        let seeds: Vec<String> = self
-            .endpoints
-            .iter()
-            .take(2)
-            .enumerate()
-            .filter(|&(i, _)| i != id)
-            .map(|(_, e)| e.clone())
-            .collect();
+        let seeds = seeds(self.endpoints, id);
         let mut a = vec![
             "--id".to_string(),
             id.to_string(),
@@ -197,7 +201,7 @@ mod tests {
     }
 
     #[test]
-    fn seeds_are_the_first_two_drones_but_never_oneself() {
+    fn each_drone_dials_every_drone_with_a_lower_id() {
         let m = super::super::LaunchArgs::default_mission().mission;
         let p = Path::new("r.json");
         let e = loopback_endpoints(&[7000, 7001, 7002], false);
@@ -209,9 +213,12 @@ mod tests {
             secure: None,
             insecure: false,
         };
+        // Drone 0 dials nobody: every other drone dials it.
         let a = f.for_drone(0, p);
+        assert!(!a.contains(&"--connect".to_string()), "{a:?}");
+        let a = f.for_drone(1, p);
         let c = a.iter().position(|x| x == "--connect").expect("--connect");
-        assert_eq!(a[c + 1], "tcp/127.0.0.1:7001");
+        assert_eq!(a[c + 1], "tcp/127.0.0.1:7000");
         let a = f.for_drone(2, p);
         let c = a.iter().position(|x| x == "--connect").expect("--connect");
         assert_eq!(a[c + 1], "tcp/127.0.0.1:7000,tcp/127.0.0.1:7001");
