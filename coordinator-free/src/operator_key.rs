@@ -102,7 +102,8 @@ pub(crate) mod tests {
     /// A fresh operator key pair, as `swarm-node keys` makes one (P-384), for tests.
     pub(crate) fn key_pair() -> EcdsaKeyPair {
         let rng = SystemRandom::new();
-        let pkcs8 = EcdsaKeyPair::generate_pkcs8(&ECDSA_P384_SHA384_ASN1_SIGNING, &rng).expect("pkcs8");
+        let pkcs8 =
+            EcdsaKeyPair::generate_pkcs8(&ECDSA_P384_SHA384_ASN1_SIGNING, &rng).expect("pkcs8");
         EcdsaKeyPair::from_pkcs8(&ECDSA_P384_SHA384_ASN1_SIGNING, pkcs8.as_ref(), &rng)
             .expect("key pair")
     }

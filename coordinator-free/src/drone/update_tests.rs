@@ -270,8 +270,15 @@ fn a_late_joiner_refuses_a_forged_or_tampered_update_relayed_in_a_snapshot() {
         let before = late.map().clone();
         let e = late.handle_bytes(&relaying(u), 30).expect_err(what);
         assert_eq!(e.name(), "bad_signature", "{what}: {e}");
-        assert_eq!(late.map(), &before, "{what}: nothing of the snapshot merged");
-        assert_eq!((late.update_version(), late.dropped().bad_signature), (0, 1));
+        assert_eq!(
+            late.map(),
+            &before,
+            "{what}: nothing of the snapshot merged"
+        );
+        assert_eq!(
+            (late.update_version(), late.dropped().bad_signature),
+            (0, 1)
+        );
     }
     // The operator's own update, relayed by a peer, is taken.
     let mut late = secure_drone(1, &key);

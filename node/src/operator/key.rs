@@ -121,7 +121,10 @@ mod tests {
         let (_u, other) = keys(2);
         // Another mission's operator certificate (another CA), or a drone's certificate in its place.
         for (from, says) in [
-            (other.join("operator/cert.pem"), "not signed by the mission CA"),
+            (
+                other.join("operator/cert.pem"),
+                "not signed by the mission CA",
+            ),
             (dir.join("drone-0/cert.pem"), "common name [\"drone-0\"]"),
         ] {
             let bytes = std::fs::read(&from).expect("read");
