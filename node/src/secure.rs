@@ -120,15 +120,16 @@ impl Credentials {
     }
 }
 
-/// Zenoh's `transport/link` settings for mutual TLS with these credentials.
+/// Zenoh's `transport/link` settings for mutual TLS with these credentials, over `protocols` (`tls`,
+/// `quic`: zenoh reads the same `tls` settings for both; no other link is accepted or dialled).
 ///
 /// Names are not verified on connect: drones find each other at whatever address they listen on
 /// (gossip), so a certificate cannot name it in advance. What a link is trusted for comes from the
 /// certificate's common name and the mission CA's signature, both checked; see docs/security.md.
-pub fn tls_link(c: &Credentials) -> Value {
+pub fn tls_link(c: &Credentials, protocols: &[&str]) -> Value {
     let p = |p: &PathBuf| p.to_string_lossy().into_owned();
     json!({
-        "protocols": ["tls"],
+        "protocols": protocols,
         "tls": {
             "root_ca_certificate": p(&c.ca),
             "listen_certificate": p(&c.cert),
@@ -212,7 +213,7 @@ pub fn endpoint_ip(e: &str) -> Result<IpAddr> {
         .split_once('/')
         .map(|(_, a)| a)
         .ok_or_else(|| anyhow!("endpoint {e:?} must look like tcp/127.0.0.1:7500"))?;
-    let addr = addr.split('#').next().unwrap_or(addr);
+    let addr = addr.split(['?', '#']).next().unwrap_or(addr);
     let sock: std::net::SocketAddr = addr.parse().with_context(|| {
         format!("endpoint {e:?} needs an IP literal and a port (no host names)")
     })?;
@@ -243,8 +244,8 @@ impl Security {
         for e in endpoints {
             let ip = endpoint_ip(e)?;
             match self {
-                Security::Mutual { .. } if !e.starts_with("tls/") => bail!(
-                    "endpoint {e:?}: secure mode (--secure) talks TLS only; write it as tls/{}",
+                Security::Mutual { .. } if !e.starts_with("tls/") && !e.starts_with("quic/") => bail!(
+                    "endpoint {e:?}: secure mode (--secure) talks TLS only (tls/ or quic/); write it as tls/{}",
                     e.split_once('/').map_or(e.as_str(), |(_, a)| a)
                 ),
                 Security::Open { insecure: false } if !ip.is_loopback() => bail!(
@@ -253,7 +254,7 @@ impl Security {
                      target. Use --secure DIR (credentials from `swarm-node keys`), or --insecure to \
                      accept the risk"
                 ),
-                Security::Open { .. } if e.starts_with("tls/") => {
+                Security::Open { .. } if e.starts_with("tls/") || e.starts_with("quic/") => {
                     bail!("endpoint {e:?} is TLS: give --secure DIR with the mission's credentials")
                 }
                 _ => {}

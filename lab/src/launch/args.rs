@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use node::drone::args::bounded;
+use node::drone::link_protocol::LinkProtocol;
 use node::mission::MissionArgs;
 
 use crate::chaos::Chaos;
@@ -104,6 +105,10 @@ pub struct LaunchArgs {
     /// link with nftables rules in their namespaces. Not with --secure yet.
     #[arg(long, value_name = "R", default_value_t = 0.0, value_parser = radio_range, requires = "netns", conflicts_with = "secure")]
     pub radio_range: f64,
+    /// The drones' zenoh link: tcp (tls in secure mode), quic (needs --secure: QUIC is always TLS) or
+    /// udp (zenoh's reliable UDP, open mode only). docs/reliability.md compares them under loss.
+    #[arg(long, value_enum, default_value_t = LinkProtocol::Tcp)]
+    pub transport: LinkProtocol,
     /// Drone 0 listens on this loopback port (the observer's endpoint), so an observer can be started
     /// first, with `--connect tcp/127.0.0.1:PORT`, and watch from the first round; default: a free port.
     #[arg(long, value_name = "PORT", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..))]
@@ -176,6 +181,9 @@ impl LaunchArgs {
         if self.radio_range > 0.0 {
             a.extend(["--radio-range".into(), self.radio_range.to_string()]);
         }
+        if self.transport != LinkProtocol::Tcp {
+            a.extend(["--transport".into(), self.transport.name().into()]);
+        }
         for (on, flag) in [
             (self.json, "--json"),
             (self.compare, "--compare"),
@@ -207,6 +215,7 @@ mod tests {
         a.chaos = Some("kill:1@5,loss:10%".parse().expect("spec"));
         a.chaos_seed = Some(7);
         a.netns = true;
+        a.transport = LinkProtocol::Udp;
         a.dir = Some("/tmp/x".into());
         let args = a.to_args();
         let back = Cli::try_parse_from(
@@ -216,6 +225,7 @@ mod tests {
         .launch;
         assert_eq!(back.to_args(), args);
         assert_eq!(back.chaos, a.chaos);
+        assert_eq!(back.transport, LinkProtocol::Udp);
     }
 
     #[test]

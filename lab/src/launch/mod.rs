@@ -15,9 +15,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use coordinator_free::detection::Detection;
 use node::drone::DroneReport;
+use node::drone::link_protocol::LinkProtocol;
 
 pub use args::{LaunchArgs, MAX_AGENTS};
 pub use drones::{
@@ -47,6 +48,19 @@ struct Launch<'a> {
     radio: Option<(Child, PathBuf)>,
 }
 
+/// Zenoh's link lease under kernel loss, ms. Measured 2026-12-15 (`ss -tnio` in the drones' namespaces
+/// at 30% loss, 50~20 ms delay): TCP's retransmission timeout was 300-400 ms and backed off to 2.4-13 s;
+/// with the 1 s lease zenoh closed a link whenever one segment was lost twice running (17 leases out
+/// in one 6-drone mission, every drone stopped by the grace with maps that differed). 4 s outlasts
+/// three retransmissions of one segment; the membership lease (claims) stays --lease-ms.
+pub const LOSSY_LINK_LEASE_MS: u64 = 4000;
+
+/// Zenoh's handshake deadline under kernel loss, ms (`swarm-node run --handshake-ms`): at 30% loss most
+/// dials missed the 2 s default ("deadline has elapsed" in zenoh's log), and after 10 s at the start
+/// barrier drones had heard 1 to 5 of their 5 peers. 10 s lets TCP retransmit a lost SYN twice and a
+/// lost handshake message once at its 3 s fallback timeout. Safe here: the namespaces hold no one else.
+pub const LOSSY_HANDSHAKE_MS: u64 = 10_000;
+
 /// Starts the drones (found next to this executable), waits for them and summarizes.
 pub fn launch(args: &LaunchArgs) -> Result<Summary> {
     launch_with(args, &Binaries::beside_current_exe()?)
@@ -70,6 +84,12 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     }
     if let Some(c) = &args.chaos {
         c.check(args.agents, mission.cap_rounds)?;
+    }
+    // Fails now, naming the option, if the link cannot be had in this mode (QUIC without credentials).
+    args.transport
+        .endpoint("tcp/127.0.0.1:1", args.secure.is_some())?;
+    if args.radio().is_some() && args.transport != LinkProtocol::Tcp {
+        bail!("--radio-range follows the drones over tcp only (its helper dials them over tcp); drop --transport");
     }
     if let Some(dir) = &args.secure {
         let last = u16::try_from(args.agents - 1).context("--agents is too large")?;
@@ -142,16 +162,15 @@ impl<'a> Launch<'a> {
         };
         let secure = args.secure.is_some();
         let endpoints: Vec<String> = match &net {
-            // Secure drones speak TLS on the same addresses (listen, seeds and the observer's alike).
-            Some(n) => (0..args.agents)
-                .map(|i| n.plan.endpoint(i))
-                .map(|e| match secure {
-                    true => e.replacen("tcp/", "tls/", 1),
-                    false => e,
-                })
-                .collect(),
+            Some(n) => (0..args.agents).map(|i| n.plan.endpoint(i)).collect(),
             None => loopback_endpoints(&loopback_ports(args)?, secure),
         };
+        // Secure drones speak TLS on the same addresses (listen, seeds and the observer's alike); every
+        // endpoint is written for the link protocol (`--transport`).
+        let endpoints = endpoints
+            .iter()
+            .map(|e| args.transport.endpoint(e, secure))
+            .collect::<Result<Vec<_>>>()?;
         let started_files = (0..args.agents)
             .map(|id| dir.join(format!("started-{id}")))
             .collect();
@@ -282,6 +301,13 @@ impl<'a> Launch<'a> {
         std::fs::read_to_string(count).ok()?.trim().parse().ok()
     }
 
+    /// Zenoh's link lease for the drones, when not their membership lease: [`LOSSY_LINK_LEASE_MS`] while
+    /// the kernel drops packets (`--netns` with `loss:`); the handshake deadline follows it.
+    fn link_lease_ms(&self) -> Option<u64> {
+        let lossy = self.args.chaos.as_ref().and_then(Chaos::loss).is_some();
+        (self.net.is_some() && lossy).then_some(LOSSY_LINK_LEASE_MS)
+    }
+
     /// The program and arguments of drone `id`'s `k`-th process, and its journal.
     fn drone_command(&self, id: usize, k: usize) -> (PathBuf, Vec<String>, PathBuf) {
         let flags = DroneFlags {
@@ -294,14 +320,21 @@ impl<'a> Launch<'a> {
         };
         let report = self.dir.join(format!("drone-{id}.json"));
         let journal = self.dir.join(format!("drone-{id}-{k}.journal"));
+        let mut link = vec!["--transport".to_string(), self.args.transport.name().into()];
+        if let Some(ms) = self.link_lease_ms() {
+            link.extend(["--link-lease-ms".into(), ms.to_string()]);
+            link.extend(["--handshake-ms".into(), LOSSY_HANDSHAKE_MS.to_string()]);
+        }
         let Some(c) = &self.args.chaos else {
             let a = std::iter::once("run".to_string())
                 .chain(flags.for_drone(id, &report))
+                .chain(link)
                 .collect();
             return (self.bins.node.clone(), a, journal);
         };
         let mut a = vec!["drone".to_string()];
         a.extend(flags.for_drone(id, &report));
+        a.extend(link);
         a.extend([
             "--journal".into(),
             journal.display().to_string(),

@@ -7,6 +7,8 @@ use clap::Args;
 
 use crate::mission::MissionArgs;
 
+use super::link_protocol::LinkProtocol;
+
 /// The longest duration any millisecond option may name: one day. Longer ones are surely a mistake,
 /// and `Instant + Duration` overflows for values near `u64::MAX`.
 pub const MAX_MS: u64 = 86_400_000;
@@ -66,6 +68,23 @@ pub struct RunArgs {
     /// at least one tick.
     #[arg(long, default_value_t = 1000, value_parser = ms, env = "SWARM_LEASE_MS")]
     pub lease_ms: u64,
+    /// Zenoh's link lease, ms: a link that brings nothing for this long is closed (its peer's token goes)
+    /// and dialled again. Default: --lease-ms. Over a lossy radio give it several TCP retransmission
+    /// timeouts (`swarm-lab launch --netns` gives 4000 under loss): a 1 s lease closes a link at every
+    /// second lost retransmission, and dialling again costs a new handshake through the same loss.
+    /// Peers still lapse, and their claims with them, after --lease-ms without a message.
+    #[arg(long, value_parser = ms, env = "SWARM_LINK_LEASE_MS")]
+    pub link_lease_ms: Option<u64>,
+    /// How long a new link's handshake may take, dialling or accepting, ms (default 2000: a connection
+    /// that says nothing gives its accept slot back that soon, docs/security.md). Over a lossy radio give
+    /// it several TCP retransmissions (`swarm-lab launch --netns` gives 10000 under loss).
+    #[arg(long, value_parser = ms, env = "SWARM_HANDSHAKE_MS")]
+    pub handshake_ms: Option<u64>,
+    /// The zenoh link: tcp (tls/ in secure mode), quic (secure mode only: QUIC is always TLS) or udp
+    /// (zenoh's reliable UDP, `udp/ADDRESS:PORT?rel=1`; open mode only). --listen and --connect may be
+    /// written with any scheme: they are rewritten to this one.
+    #[arg(long, value_enum, default_value_t = LinkProtocol::Tcp, env = "SWARM_TRANSPORT")]
+    pub transport: LinkProtocol,
     /// Publish a digest of the searched set every this many rounds.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     pub digest_every: u32,
@@ -103,6 +122,9 @@ impl RunArgs {
                 self.lease_ms,
                 self.tick_ms
             );
+        }
+        if self.link_lease_ms.is_some_and(|l| l < self.tick_ms) {
+            bail!("--link-lease-ms is shorter than one tick (--tick-ms {})", self.tick_ms);
         }
         if self.agents_expected == 0 {
             bail!("--agents-expected must be at least 1 (this drone)");

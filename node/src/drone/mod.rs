@@ -8,6 +8,7 @@ pub mod args;
 mod barrier;
 pub mod clock;
 pub mod journal;
+pub mod link_protocol;
 mod mission_loop;
 pub mod report;
 pub mod shell;
@@ -28,7 +29,7 @@ use crate::mission::Mission;
 use crate::secure::{Credentials, Role, Security};
 use clock::{Stopwatch, cpu_ms, wall_us};
 use shell::Shell;
-use transport::{Event, Transport, limit_sessions, zenoh_config};
+use transport::{Event, Transport, limit_sessions, set_handshake_timeout, zenoh_config};
 
 /// How long past `--max-seconds` a stuck drone process is ended by its watchdog (exit code 3); the
 /// normal deadline check stops a ticking drone sooner, with its report.
@@ -168,12 +169,15 @@ fn session_config(
     creds: Option<Credentials>,
     agents: usize,
 ) -> Result<zenoh::Config> {
-    let connect: Vec<String> = args
-        .connect
-        .iter()
-        .filter(|c| **c != args.listen)
-        .cloned()
-        .collect();
+    let secure = creds.is_some();
+    let listen = args.transport.endpoint(&args.listen, secure)?;
+    let mut connect = Vec::with_capacity(args.connect.len());
+    for c in &args.connect {
+        let c = args.transport.endpoint(c, secure)?;
+        if c != listen {
+            connect.push(c);
+        }
+    }
     let security = match creds {
         Some(creds) => Security::Mutual {
             creds,
@@ -184,12 +188,15 @@ fn session_config(
         },
     };
     let mut cfg = zenoh_config(
-        std::slice::from_ref(&args.listen),
+        std::slice::from_ref(&listen),
         &connect,
-        args.lease_ms,
+        args.link_lease_ms.unwrap_or(args.lease_ms),
         &security,
     )?;
     limit_sessions(&mut cfg, agents)?;
+    if let Some(ms) = args.handshake_ms {
+        set_handshake_timeout(&mut cfg, ms)?;
+    }
     Ok(cfg)
 }
 

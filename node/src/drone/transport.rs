@@ -85,6 +85,20 @@ pub const OPEN_TIMEOUT_MS: u64 = 2000;
 /// restarted drones until their lease runs out.
 pub const SPARE_SESSIONS: usize = 16;
 
+/// Sets how long a link's handshake may take, both ways (`--handshake-ms`; default [`OPEN_TIMEOUT_MS`]
+/// and [`ACCEPT_TIMEOUT_MS`]). Under 20-30% loss a TCP connection whose SYN was lost once waits 1 s
+/// for the SYN again and then falls back to a 3 s retransmission timeout for its first data (Linux's
+/// rule after a lost SYN), so a lost handshake message alone outlasts 2 s: most dials then failed
+/// their deadline (docs/reliability.md). A longer deadline lets a silent connection hold one of the
+/// [`ACCEPT_PENDING`] slots longer: it is for links known to be lossy, where the lab sets it.
+pub fn set_handshake_timeout(cfg: &mut zenoh::Config, ms: u64) -> Result<()> {
+    for key in ["open_timeout", "accept_timeout"] {
+        cfg.insert_json5(&format!("transport/unicast/{key}"), &ms.to_string())
+            .map_err(|e| zenoh_error("zenoh config", e))?;
+    }
+    Ok(())
+}
+
 /// Zenoh's resource limits that hold for every process of a mission: the message size it reassembles,
 /// and how long and how many unfinished handshakes it tolerates (see [`limit_sessions`] for a drone's).
 fn limits() -> serde_json::Value {
@@ -139,7 +153,10 @@ pub fn zenoh_config(
         },
     });
     if let Security::Mutual { creds, acl } = security {
-        if let (Some(l), serde_json::Value::Object(tls)) = (link.as_object_mut(), tls_link(creds)) {
+        let protocols = secure_protocols(listen.iter().chain(connect));
+        if let (Some(l), serde_json::Value::Object(tls)) =
+            (link.as_object_mut(), tls_link(creds, &protocols))
+        {
             l.extend(tls);
         }
         if let Some(mission) = acl {
@@ -152,6 +169,21 @@ pub fn zenoh_config(
     }
     cfg["transport"] = transport;
     zenoh::Config::from_json5(&cfg.to_string()).map_err(|e| zenoh_error("zenoh config", e))
+}
+
+/// The TLS link protocols a secure session uses: those its endpoints name (`tls`, `quic`), or `tls`.
+fn secure_protocols<'a>(endpoints: impl Iterator<Item = &'a String>) -> Vec<&'static str> {
+    let mut p = Vec::new();
+    for e in endpoints {
+        let scheme = if e.starts_with("quic/") { "quic" } else { "tls" };
+        if !p.contains(&scheme) {
+            p.push(scheme);
+        }
+    }
+    if p.is_empty() {
+        p.push("tls");
+    }
+    p
 }
 
 /// A zenoh error as the user reads it: `what`, then zenoh's text without the source locations of the
@@ -441,6 +473,14 @@ mod tests {
     }
 
     #[test]
+    fn secure_sessions_allow_the_tls_links_their_endpoints_name() {
+        let e = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(secure_protocols(e(&["quic/10.0.0.1:7447"]).iter()), ["quic"]);
+        assert_eq!(secure_protocols(e(&["tls/10.0.0.1:7447"]).iter()), ["tls"]);
+        assert_eq!(secure_protocols(e(&[]).iter()), ["tls"]);
+    }
+
+    #[test]
     fn listen_endpoints_must_be_explicit_ip_addresses() {
         assert!(check_endpoint("tcp/127.0.0.1:7500").is_ok());
         assert!(check_endpoint("tcp/[::1]:7500").is_ok());
@@ -469,6 +509,10 @@ mod tests {
         let mut cfg =
             zenoh_config(&["tcp/127.0.0.1:7500".into()], &[], 1500, &open).expect("config");
         limit_sessions(&mut cfg, 4).expect("sessions");
+        let mut lossy = cfg.clone();
+        set_handshake_timeout(&mut lossy, 10_000).expect("handshake");
+        assert_eq!(lossy.get_json("transport/unicast/open_timeout").ok().as_deref(), Some("10000"));
+        assert_eq!(lossy.get_json("transport/unicast/accept_timeout").ok().as_deref(), Some("10000"));
         let get = |k: &str| cfg.get_json(k).expect(k);
         // Room for the protocol's largest message (4 MiB) and zenoh's framing (64 KiB), and no more.
         assert_eq!(get("transport/link/rx/max_message_size"), "4259840");
