@@ -244,10 +244,12 @@ impl Security {
         for e in endpoints {
             let ip = endpoint_ip(e)?;
             match self {
-                Security::Mutual { .. } if !e.starts_with("tls/") && !e.starts_with("quic/") => bail!(
-                    "endpoint {e:?}: secure mode (--secure) talks TLS only (tls/ or quic/); write it as tls/{}",
-                    e.split_once('/').map_or(e.as_str(), |(_, a)| a)
-                ),
+                Security::Mutual { .. } if !e.starts_with("tls/") && !e.starts_with("quic/") => {
+                    bail!(
+                        "endpoint {e:?}: secure mode (--secure) talks TLS only (tls/ or quic/); write it as tls/{}",
+                        e.split_once('/').map_or(e.as_str(), |(_, a)| a)
+                    )
+                }
                 Security::Open { insecure: false } if !ip.is_loopback() => bail!(
                     "refusing to run an open (unauthenticated) mission on {e}: anyone who can reach \
                      this address could inject positions, mark cells as searched or claim every \

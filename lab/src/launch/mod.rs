@@ -89,7 +89,9 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     args.transport
         .endpoint("tcp/127.0.0.1:1", args.secure.is_some())?;
     if args.radio().is_some() && args.transport != LinkProtocol::Tcp {
-        bail!("--radio-range follows the drones over tcp only (its helper dials them over tcp); drop --transport");
+        bail!(
+            "--radio-range follows the drones over tcp only (its helper dials them over tcp); drop --transport"
+        );
     }
     if let Some(dir) = &args.secure {
         let last = u16::try_from(args.agents - 1).context("--agents is too large")?;

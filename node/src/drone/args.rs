@@ -124,7 +124,10 @@ impl RunArgs {
             );
         }
         if self.link_lease_ms.is_some_and(|l| l < self.tick_ms) {
-            bail!("--link-lease-ms is shorter than one tick (--tick-ms {})", self.tick_ms);
+            bail!(
+                "--link-lease-ms is shorter than one tick (--tick-ms {})",
+                self.tick_ms
+            );
         }
         if self.agents_expected == 0 {
             bail!("--agents-expected must be at least 1 (this drone)");

@@ -80,7 +80,10 @@ mod tests {
         assert_eq!(w(LinkProtocol::Udp, true), None);
         // Rewriting is idempotent: an endpoint already written for the protocol stays as it is.
         let u = "udp/127.0.0.1:7500?rel=1";
-        assert_eq!(LinkProtocol::Udp.endpoint(u, false).ok().as_deref(), Some(u));
+        assert_eq!(
+            LinkProtocol::Udp.endpoint(u, false).ok().as_deref(),
+            Some(u)
+        );
         assert_eq!(
             LinkProtocol::Tcp.endpoint(u, false).ok().as_deref(),
             Some("tcp/127.0.0.1:7500")

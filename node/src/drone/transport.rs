@@ -175,7 +175,11 @@ pub fn zenoh_config(
 fn secure_protocols<'a>(endpoints: impl Iterator<Item = &'a String>) -> Vec<&'static str> {
     let mut p = Vec::new();
     for e in endpoints {
-        let scheme = if e.starts_with("quic/") { "quic" } else { "tls" };
+        let scheme = if e.starts_with("quic/") {
+            "quic"
+        } else {
+            "tls"
+        };
         if !p.contains(&scheme) {
             p.push(scheme);
         }
@@ -475,7 +479,10 @@ mod tests {
     #[test]
     fn secure_sessions_allow_the_tls_links_their_endpoints_name() {
         let e = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-        assert_eq!(secure_protocols(e(&["quic/10.0.0.1:7447"]).iter()), ["quic"]);
+        assert_eq!(
+            secure_protocols(e(&["quic/10.0.0.1:7447"]).iter()),
+            ["quic"]
+        );
         assert_eq!(secure_protocols(e(&["tls/10.0.0.1:7447"]).iter()), ["tls"]);
         assert_eq!(secure_protocols(e(&[]).iter()), ["tls"]);
     }
@@ -511,8 +518,20 @@ mod tests {
         limit_sessions(&mut cfg, 4).expect("sessions");
         let mut lossy = cfg.clone();
         set_handshake_timeout(&mut lossy, 10_000).expect("handshake");
-        assert_eq!(lossy.get_json("transport/unicast/open_timeout").ok().as_deref(), Some("10000"));
-        assert_eq!(lossy.get_json("transport/unicast/accept_timeout").ok().as_deref(), Some("10000"));
+        assert_eq!(
+            lossy
+                .get_json("transport/unicast/open_timeout")
+                .ok()
+                .as_deref(),
+            Some("10000")
+        );
+        assert_eq!(
+            lossy
+                .get_json("transport/unicast/accept_timeout")
+                .ok()
+                .as_deref(),
+            Some("10000")
+        );
         let get = |k: &str| cfg.get_json(k).expect(k);
         // Room for the protocol's largest message (4 MiB) and zenoh's framing (64 KiB), and no more.
         assert_eq!(get("transport/link/rx/max_message_size"), "4259840");
