@@ -70,8 +70,8 @@ pub struct RunArgs {
     pub lease_ms: u64,
     /// Zenoh's link lease, ms: a link that brings nothing for this long is closed (its peer's token goes)
     /// and dialled again. Default: --lease-ms. Over a lossy radio give it several TCP retransmission
-    /// timeouts (`swarm-lab launch --netns` gives 4000 under loss): a 1 s lease closes a link at every
-    /// second lost retransmission, and dialling again costs a new handshake through the same loss.
+    /// timeouts (`swarm-lab launch --netns` gives 4000 under loss): a 1 s lease closed a link whenever
+    /// one segment was lost twice running, and dialling again costs a new handshake through the loss.
     /// Peers still lapse, and their claims with them, after --lease-ms without a message.
     #[arg(long, value_parser = ms, env = "SWARM_LINK_LEASE_MS")]
     pub link_lease_ms: Option<u64>,
