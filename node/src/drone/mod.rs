@@ -8,6 +8,7 @@ pub mod args;
 mod barrier;
 pub mod clock;
 pub mod journal;
+pub mod link_protocol;
 mod mission_loop;
 pub mod report;
 pub mod shell;
@@ -16,7 +17,7 @@ pub mod transport;
 
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use tokio::sync::mpsc;
 use tracing::{info, warn};
@@ -28,8 +29,11 @@ use crate::faults::Faults;
 use crate::mission::Mission;
 use crate::secure::{Credentials, Role, Security};
 use clock::{Stopwatch, cpu_ms, wall_us};
+use link_protocol::LinkProtocol;
 use shell::Shell;
-use transport::{Event, Transport, attach_as_client, limit_sessions, zenoh_config};
+use transport::{
+    Event, Transport, attach_as_client, limit_sessions, set_handshake_timeout, zenoh_config,
+};
 
 /// How long past `--max-seconds` a stuck drone process is ended by its watchdog (exit code 3); the
 /// normal deadline check stops a ticking drone sooner, with its report.
@@ -181,12 +185,21 @@ fn session_config(
     creds: Option<Credentials>,
     agents: usize,
 ) -> Result<zenoh::Config> {
-    let connect: Vec<String> = args
-        .connect
-        .iter()
-        .filter(|c| Some(*c) != args.listen.as_ref())
-        .cloned()
-        .collect();
+    let secure = creds.is_some();
+    if args.client && args.transport != LinkProtocol::Tcp {
+        bail!("--client attaches to `swarm-node router`s, which listen on tcp (tls with --secure) only: drop --transport");
+    }
+    let listen = match &args.listen {
+        Some(l) => Some(args.transport.endpoint(l, secure)?),
+        None => None,
+    };
+    let mut connect = Vec::with_capacity(args.connect.len());
+    for c in &args.connect {
+        let c = args.transport.endpoint(c, secure)?;
+        if Some(&c) != listen.as_ref() {
+            connect.push(c);
+        }
+    }
     let security = match creds {
         Some(creds) => Security::Mutual {
             creds,
@@ -196,11 +209,15 @@ fn session_config(
             insecure: args.insecure,
         },
     };
-    let listen: Vec<String> = args.listen.iter().cloned().collect();
-    let mut cfg = zenoh_config(&listen, &connect, args.lease_ms, &security)?;
+    let listen: Vec<String> = listen.into_iter().collect();
+    let link_lease_ms = args.link_lease_ms.unwrap_or(args.lease_ms);
+    let mut cfg = zenoh_config(&listen, &connect, link_lease_ms, &security)?;
     match args.client {
         true => attach_as_client(&mut cfg, args.wait_ms)?,
         false => limit_sessions(&mut cfg, agents)?,
+    }
+    if let Some(ms) = args.handshake_ms {
+        set_handshake_timeout(&mut cfg, ms)?;
     }
     Ok(cfg)
 }
