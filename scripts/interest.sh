@@ -44,7 +44,7 @@ for map in benchmarks/heldout/$glob.csv; do
     base=$(jq '.rounds_to_target.median // 0' "$out/$stem.$n.full.json")
     for rule in full $rules; do
       jq -r --arg rule "$rule" --argjson base "$base" '
-        [.heatmap, (.agents|tostring), (.episodes|tostring), (if $rule == "full" then "full knowledge" else ($rule | sub(":"; " ")) end),
+        [(.heatmap | sub(".*/"; "") | sub("[.]csv$"; "")), (.agents|tostring), (.episodes|tostring), (if $rule == "full" then "full knowledge" else ($rule | sub(":"; " ")) end),
          ((.success_rate * 100 | round | tostring) + "%"),
          (.rounds_to_target.median // "-" | tostring),
          (if .rounds_to_target and $base > 0 then (.rounds_to_target.median / $base * 100 | round / 100 | tostring) else "-" end),
