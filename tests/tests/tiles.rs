@@ -45,8 +45,9 @@ fn received(s: &serde_json::Value) -> u64 {
 fn a_tiled_swarm_succeeds_with_identical_maps_and_hears_less() {
     let (flat_out, flat) = launch(&[]);
     assert!(flat_out.status.success(), "flat: {flat}");
-    // 3-cell tiles: a drone hears the states and claims of the drones within 3 to 5 cells only.
-    let (tiled_out, tiled) = launch(&["--tile-cells", "3"]);
+    // 2-cell tiles (the smallest that keeps the observation whole): a drone hears the states and claims
+    // of the drones within 2 to 3 cells only.
+    let (tiled_out, tiled) = launch(&["--tile-cells", "2"]);
     assert!(tiled_out.status.success(), "tiled: {tiled}");
     for s in [&flat, &tiled] {
         assert_eq!(s["success"], true, "{s}");
