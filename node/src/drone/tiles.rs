@@ -107,11 +107,6 @@ impl TileSubscriptions {
     pub fn tiling(&self) -> Tiling {
         self.tiling
     }
-
-    /// The tiles subscribed to now.
-    pub fn tiles(&self) -> impl Iterator<Item = (u16, u16)> + '_ {
-        self.near.keys().copied()
-    }
 }
 
 #[cfg(test)]
