@@ -444,9 +444,9 @@ fn congestion(kind: &str) -> CongestionControl {
 }
 
 /// Under tiles, where this drone's states and claims go: a put on the session under the tile's key.
-/// No publisher is declared per tile: with a publisher re-declared at each tile change, the drones of
-/// one 64-drone mission (machine at load 200) counted 107 impersonations, messages whose key did not
-/// name their kind and sender (the cause was not pinned down; a put names its full key every time).
+/// No publisher is declared per tile, which would add a declaration to every tile change on top of the
+/// subscribers'. Neither way stopped the misnamed keys seen in 64-drone tiled missions at load 100+
+/// (107 with publishers, 16 and 22 with puts; docs/scale.md, "Not done"): the key check drops them.
 struct TiledPuts {
     session: zenoh::Session,
     fp: u64,
