@@ -139,17 +139,33 @@ fn a_router_stops_a_stolen_credential_speaking_for_another_drone() {
     let i = read_json(&report);
     assert_eq!(s["success"], true, "{s}");
     assert_eq!(s["maps_identical"], true, "{s}");
-    assert!(i["received"].as_u64().expect("received") > 0, "a mission credential may read: {i}");
+    assert!(
+        i["received"].as_u64().expect("received") > 0,
+        "a mission credential may read: {i}"
+    );
     let drones = s["drones"].as_array().expect("drones");
-    let moves: u64 = drones.iter().map(|d| d["moves"].as_u64().expect("moves")).sum();
+    let moves: u64 = drones
+        .iter()
+        .map(|d| d["moves"].as_u64().expect("moves"))
+        .sum();
     let impersonation: u64 = drones
         .iter()
-        .map(|d| d["dropped"]["impersonation"].as_u64().expect("impersonation"))
+        .map(|d| {
+            d["dropped"]["impersonation"]
+                .as_u64()
+                .expect("impersonation")
+        })
         .sum();
     for d in drones {
         let searched = d["searched_cells"].as_u64().expect("searched_cells");
-        assert!(searched <= moves + 3, "forged cells were merged: {searched} for {moves} moves");
+        assert!(
+            searched <= moves + 3,
+            "forged cells were merged: {searched} for {moves} moves"
+        );
     }
-    assert!(impersonation > 0, "the intruder's own-key forgeries never arrived: {s}");
+    assert!(
+        impersonation > 0,
+        "the intruder's own-key forgeries never arrived: {s}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

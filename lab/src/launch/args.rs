@@ -182,6 +182,9 @@ impl LaunchArgs {
         if let Some(k) = self.routers {
             a.extend(["--routers".into(), k.to_string()]);
         }
+        if let Some(p) = self.observer_port {
+            a.extend(["--observer-port".into(), p.to_string()]);
+        }
         if self.radio_range > 0.0 {
             a.extend(["--radio-range".into(), self.radio_range.to_string()]);
         }
@@ -220,12 +223,13 @@ mod tests {
         let mut r = a.clone();
         r.netns = false;
         r.routers = Some(3);
+        r.observer_port = Some(7600);
         let back = Cli::try_parse_from(
             std::iter::once("swarm-lab").chain(r.to_args()[1..].iter().map(String::as_str)),
         )
         .expect("parses")
         .launch;
-        assert_eq!(back.routers, Some(3));
+        assert_eq!((back.routers, back.observer_port), (Some(3), Some(7600)));
         let args = a.to_args();
         let back = Cli::try_parse_from(
             std::iter::once("swarm-lab").chain(args[1..].iter().map(String::as_str)),
