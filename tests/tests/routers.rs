@@ -163,6 +163,16 @@ fn a_router_stops_a_stolen_credential_speaking_for_another_drone() {
             "forged cells were merged: {searched} for {moves} moves"
         );
     }
+    // What the forgeries under the victims' own keys would have been counted as, had the router let
+    // them through (the open-mode control in security.rs sees them there).
+    let implausible: u64 = drones
+        .iter()
+        .map(|d| d["dropped"]["implausible"].as_u64().expect("implausible"))
+        .sum();
+    assert_eq!(
+        implausible, 0,
+        "forgeries under the victims' keys arrived: {s}"
+    );
     assert!(
         impersonation > 0,
         "the intruder's own-key forgeries never arrived: {s}"
