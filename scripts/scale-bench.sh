@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
 # Flat peer mesh against zenoh routers (docs/benchmarks.md "Routers", docs/scale.md): one mission per
 # swarm size and topology on benchmarks/heldout/ring-128.csv, ticks slowed to TICK_MS. Writes
-# out/scale/N.flat.json and out/scale/N.routers-K.json and prints a Markdown table. Runs one mission at
+# OUT/N.flat.json and OUT/N.routers-K.json (OUT default out/scale) and prints a Markdown table. Runs one mission at
 # a time. Usage: [TICK_MS=500] [ROUTERS=2] scripts/scale-bench.sh [SIZES]   (default "16 32 64");
-# FLAT=0 skips the flat-mesh runs.
+# FLAT=0 skips the flat-mesh runs; TIMEOUT_S (default 900) bounds each launch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=${1:-16 32 64}
 tick=${TICK_MS:-500}
 routers=${ROUTERS:-2}
 lab=${SWARM_LAB:-target/release/swarm-lab}
-out=out/scale
+out=${OUT:-out/scale}
 mkdir -p "$out"
 for n in $sizes; do
   topologies="routers-$routers"
@@ -20,7 +20,7 @@ for n in $sizes; do
     [ "$t" = flat ] || extra=(--routers "$routers")
     echo "$(date -u +%H:%M:%S) N=$n $t, load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
     "$lab" launch --agents "$n" --heatmap benchmarks/heldout/ring-128.csv --tick-ms "$tick" \
-      --timeout-s 900 --json "${extra[@]}" >"$out/$n.$t.json" 2>/dev/null || true
+      --timeout-s "${TIMEOUT_S:-900}" --json "${extra[@]}" >"$out/$n.$t.json" 2>/dev/null || true
   done
 done
 echo "| drones | topology | success | rounds to target | bytes/drone/tick | CPU/drone (% core) | routers' CPU per drone | propagation p50 / p99 ms | slowest drone ready s | wall s |"

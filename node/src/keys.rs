@@ -60,9 +60,9 @@ pub struct KeysArgs {
     pub routers: u16,
 }
 
-/// Creates the mission CA and every credential in `args.out`, atomically: everything is written to a
-/// temporary sibling directory first and renamed into place, so a failure leaves nothing half-made.
-pub fn keys(args: &KeysArgs) -> Result<Roster> {
+/// Refuses bad counts and a destination that holds anything (keys are never overwritten); removes an
+/// empty destination directory, so the finished one can be renamed into its place.
+fn check_destination(args: &KeysArgs) -> Result<()> {
     if args.agents == 0 {
         bail!("--agents must be at least 1");
     }
@@ -84,6 +84,13 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
         }
         fs::remove_dir(&args.out).with_context(|| format!("removing {}", args.out.display()))?;
     }
+    Ok(())
+}
+
+/// Creates the mission CA and every credential in `args.out`, atomically: everything is written to a
+/// temporary sibling directory first and renamed into place, so a failure leaves nothing half-made.
+pub fn keys(args: &KeysArgs) -> Result<Roster> {
+    check_destination(args)?;
     let parent = match args.out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -132,13 +139,11 @@ pub fn keys(args: &KeysArgs) -> Result<Roster> {
         write_file(&dir.join("key.pem"), key.serialize_pem().as_bytes(), 0o600)?;
         Ok(())
     };
-    for i in 0..args.agents {
-        issue(&drone_name(i), true)?;
-    }
-    // Routers accept the drones' links (server) and dial each other (client).
-    for k in 0..args.routers {
-        issue(&router_name(k), true)?;
-    }
+    // Drones and routers accept links (server) and dial them (client).
+    let servers = (0..args.agents).map(drone_name);
+    servers
+        .chain((0..args.routers).map(router_name))
+        .try_for_each(|name| issue(&name, true))?;
     // The observer and the operator only connect: without server-auth usage drones take them as clients.
     [OBSERVER, OPERATOR]
         .iter()
