@@ -192,6 +192,45 @@ pub fn observe(
     }
 }
 
+/// The share of a drone's best neighbour's value below which a searched neighbour reads as searched.
+///
+/// Below P = 1 a searched cell keeps its remaining probability and so reads positive, like an unsearched
+/// one; the policy, trained at P = 1 where positive means "never searched", then steps onto a cell with a
+/// sliver left as readily as onto a fresh one, and at a target one step away it often sidesteps onto
+/// such a cell (measured on seed-early-30x30: docs/benchmarks.md, "Imperfect detection: what the policy
+/// sees"). Measured best of 0.5 and 0.7; at P = 1 no searched cell is positive, so the rule never applies.
+pub const REVISIT_SHARE: f32 = 0.7;
+
+/// Lowers to level 0 ("searched") every neighbour of `pos` that `searched` says was searched and whose
+/// value is positive but below [`REVISIT_SHARE`] of the best neighbour's value (see there why).
+pub fn mute_spent_cells(
+    obs: &mut Observation,
+    grid: &Grid,
+    values: &[f32],
+    pos: Cell,
+    searched: impl Fn(usize) -> bool,
+) {
+    let cells: [Option<usize>; NUM_ACTIONS] = std::array::from_fn(|d| {
+        let (dx, dy) = DELTAS[d];
+        let c = Cell::new(pos.x + dx, pos.y + dy);
+        grid.contains(c).then(|| grid.index(c))
+    });
+    let best = cells
+        .iter()
+        .flatten()
+        .map(|&i| values[i])
+        .fold(0.0f32, f32::max);
+    for (level, cell) in obs.rewards.iter_mut().zip(cells) {
+        if let Some(i) = cell
+            && *level == 2
+            && values[i] < REVISIT_SHARE * best
+            && searched(i)
+        {
+            *level = 0;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -255,6 +294,31 @@ mod tests {
         // At an edge, an agent along the edge is still seen.
         let edge = observe(&g, &v, Cell::new(0, 0), None, [Cell::new(0, 2)]);
         assert_eq!(edge.agents, 1 << 1);
+    }
+
+    #[test]
+    fn searched_neighbours_with_little_left_read_as_searched() {
+        let g = grid3();
+        // Around (1,1), south row first: a fresh 4 (east, unsearched), a searched 3.5 (north), a searched
+        // 2 (west), a searched 0.5 (south-west), an unsearched 1 (south) and zero cells.
+        let mut values = [0.0f32; 9];
+        values[5] = 4.0;
+        values[7] = 3.5;
+        values[3] = 2.0;
+        values[0] = 0.5;
+        values[1] = 1.0;
+        let searched = |i: usize| [7, 3, 0].contains(&i);
+        let mut obs = observe(&g, &values, Cell::new(1, 1), None, []);
+        assert_eq!(obs.rewards, [2, 2, 2, 2, 1, 1, 2, 1]);
+        mute_spent_cells(&mut obs, &g, &values, Cell::new(1, 1), searched);
+        // 3.5 >= 0.7 * 4 stays positive; 2 and 0.5 read as searched; the unsearched 1 stays positive.
+        assert_eq!(obs.rewards, [2, 2, 0, 2, 1, 1, 0, 1]);
+        // At P = 1 a searched cell is never positive: nothing changes.
+        let certain = [-2.0, 1.0, 0.0, -2.0, 0.0, 4.0, 0.0, -4.0, 0.0];
+        let mut obs = observe(&g, &certain, Cell::new(1, 1), None, []);
+        let before = obs;
+        mute_spent_cells(&mut obs, &g, &certain, Cell::new(1, 1), searched);
+        assert_eq!(obs, before);
     }
 
     proptest! {

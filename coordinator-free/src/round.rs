@@ -14,7 +14,7 @@ use crate::detection::Detection;
 use crate::grid::{Cell, Grid};
 use crate::guidance::TargetScorer;
 use crate::merged_map::MergedMap;
-use crate::observation::observe;
+use crate::observation::{self, observe};
 use crate::plan;
 use crate::policy::{Lookup, Policy};
 
@@ -147,17 +147,22 @@ pub fn claim_targets_with(
 }
 
 /// The policy's move for a drone at `pos`: observe `values`, the guide and the other drones, then take
-/// the best valid move (ties broken by the drone's own generator).
+/// the best valid move (ties broken by the drone's own generator). `searched` says which cells were
+/// searched: below P = 1 a searched neighbour with little left reads as searched
+/// ([`observation::mute_spent_cells`]).
+#[allow(clippy::too_many_arguments)]
 pub fn propose(
     policy: &Policy,
     grid: &Grid,
     values: &[f32],
+    searched: impl Fn(usize) -> bool,
     pos: Cell,
     guide: Option<Cell>,
     others: impl IntoIterator<Item = Cell>,
     rng: &mut impl Rng,
 ) -> (Option<Action>, Lookup) {
-    let obs = observe(grid, values, pos, guide, others);
+    let mut obs = observe(grid, values, pos, guide, others);
+    observation::mute_spent_cells(&mut obs, grid, values, pos, searched);
     policy.decide(&obs, valid_mask(grid, pos), rng)
 }
 

@@ -200,10 +200,12 @@ impl DroneCore {
             .filter_map(|(_, p)| p.state)
             .map(|s| Cell::new(s.x as i32, s.y as i32))
             .collect();
+        let map = &self.map;
         let (proposed, _lookup) = round::propose(
             &self.policy,
             &self.grid,
             values,
+            |i| map.is_searched(i),
             self.pos,
             self.target,
             others,

@@ -38,6 +38,7 @@ impl Planner for Learned<'_> {
             self.policy,
             world.grid,
             &world.values,
+            |i| world.visits[i] > 0,
             d.pos,
             world.guide(id),
             others,
