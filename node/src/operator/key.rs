@@ -92,6 +92,7 @@ mod tests {
             out: dir.clone(),
             agents,
             days: 1,
+            routers: 0,
         })
         .expect("keys");
         (t, dir)
