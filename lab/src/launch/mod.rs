@@ -181,7 +181,9 @@ impl<'a> Launch<'a> {
             None => loopback_endpoints(&loopback_ports(args, args.agents)?, secure),
         };
         if args.routers.is_some() && args.transport != LinkProtocol::Tcp {
-            bail!("--routers: `swarm-node router` listens on tcp (tls with --secure) only; drop --transport");
+            bail!(
+                "--routers: `swarm-node router` listens on tcp (tls with --secure) only; drop --transport"
+            );
         }
         let router_plan = match args.routers {
             Some(k) => Some(routers::RouterPlan {

@@ -187,7 +187,9 @@ fn session_config(
 ) -> Result<zenoh::Config> {
     let secure = creds.is_some();
     if args.client && args.transport != LinkProtocol::Tcp {
-        bail!("--client attaches to `swarm-node router`s, which listen on tcp (tls with --secure) only: drop --transport");
+        bail!(
+            "--client attaches to `swarm-node router`s, which listen on tcp (tls with --secure) only: drop --transport"
+        );
     }
     let listen = match &args.listen {
         Some(l) => Some(args.transport.endpoint(l, secure)?),
