@@ -80,7 +80,13 @@ fn a_router_killed_mid_mission_loses_nothing() {
     all_saw_everyone(&s, 8);
 }
 
+/// Ignored in the suite: zenoh-link-tls 1.10.2 reads and writes one rustls connection from two tasks
+/// at once (eclipse-zenoh/zenoh#2557, open), and when a router dies under TLS that race once aborted a
+/// surviving process ("memory allocation of 140485763187728 bytes failed" inside rustls, 1 run of 4 on a
+/// loaded machine). Until zenoh fixes it this test would fail CI by chance, not by our code; run it with
+/// `--run-ignored ignored-only` (docs/reliability.md, "Known issues").
 #[test]
+#[ignore = "zenoh-link-tls data race (eclipse-zenoh/zenoh#2557) can abort a process when a TLS router dies"]
 fn secure_drones_fail_over_between_authenticated_routers() {
     let s = routed("routers-secure", 6, 2, Some("kill-router:1@10"), true);
     assert_eq!(s["cells_lost"], 0, "{s}");
