@@ -32,13 +32,13 @@ fn launch(extra: &[&str]) -> (Output, serde_json::Value) {
     (o, s)
 }
 
-/// Messages every drone received, summed.
-fn received(s: &serde_json::Value) -> u64 {
+/// Messages every drone received per message a drone sent, over the swarm: about the number of peers
+/// each message reaches. Unlike a count per round it does not depend on how long the mission or its
+/// linger at the end took, which a loaded machine stretches.
+fn reach(s: &serde_json::Value) -> f64 {
     let drones = s["drones"].as_array().expect("drone reports");
-    drones
-        .iter()
-        .map(|d| d["messages_received"].as_u64().expect("messages_received"))
-        .sum()
+    let sum = |k: &str| -> u64 { drones.iter().map(|d| d[k].as_u64().expect(k)).sum() };
+    sum("messages_received") as f64 / sum("messages_sent").max(1) as f64
 }
 
 #[test]
@@ -66,13 +66,12 @@ fn a_tiled_swarm_succeeds_with_identical_maps_and_hears_less() {
         })
         .sum();
     assert_eq!(impersonations, 0, "{tiled}");
-    let (f, t) = (received(&flat), received(&tiled));
-    let rounds = |s: &serde_json::Value| s["rounds_to_target"].as_u64().unwrap_or(1).max(1);
-    // Per round, so a longer tiled mission cannot hide what it saved.
+    let (f, t) = (reach(&flat), reach(&tiled));
+    eprintln!("each message reached {f:.2} drones flat, {t:.2} tiled");
+    // Flat, every message reaches the 5 other drones; tiled, a state or claim (most of the traffic)
+    // reaches only the drones in the tiles around its sender's.
     assert!(
-        (t as f64 / rounds(&tiled) as f64) < (f as f64 / rounds(&flat) as f64),
-        "tiled drones received {t} messages in {} rounds, flat ones {f} in {}",
-        rounds(&tiled),
-        rounds(&flat)
+        t < 0.9 * f,
+        "tiled: each message reached {t:.2} drones, flat {f:.2}"
     );
 }
