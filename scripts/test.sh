@@ -17,14 +17,16 @@ fi
 # step of their own, and must pass. Without root this says so and runs none.
 if [[ $(id -u) == 0 ]]; then
   echo "root-only tests (ignored by default):"
+  # --workspace with a filter, not -p swarm-tests: a one-package build resolves other features and would
+  # compile zenoh once more.
   if cargo nextest --version >/dev/null 2>&1; then
     out=$(mktemp) status=0
-    cargo nextest run --release -p swarm-tests --test netns --run-ignored ignored-only --no-fail-fast 2>&1 | tee "$out" || status=$?
+    cargo nextest run --release --workspace -E 'binary(netns)' --run-ignored ignored-only --no-fail-fast 2>&1 | tee "$out" || status=$?
     ran=$(grep -cE '^ +(PASS|FAIL|SIGSEGV|SIGABRT|TIMEOUT) ' "$out" || true)
     rm -f "$out"
   else
     out=$(mktemp) status=0
-    cargo test --release -p swarm-tests --test netns -- --ignored 2>&1 | tee "$out" || status=$?
+    cargo test --release --workspace --test netns -- --ignored 2>&1 | tee "$out" || status=$?
     ran=$(grep -cE '^test .* \.\.\. (ok|FAILED)$' "$out" || true)
     rm -f "$out"
   fi

@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from swarm_observer import heatmap
-from swarm_observer.decode import encode
+from swarm_observer.decode import PROTOCOL_VERSION, encode
 from swarm_observer.state import MissionState, is_senders_key
 
 MISSION = 7
@@ -16,7 +16,7 @@ ROOT = f"swarm/v3/{MISSION:016x}"
 
 def state(sender: int, x: int, y: int) -> dict[str, Any]:
     body = {"round": 1, "x": x, "y": y, "battery": None, "mode": "Searching", "target": None, "update": 0}
-    return {"header": {"version": 2, "mission": MISSION, "sender": sender, "incarnation": 1}, "body": {"State": body}}
+    return {"header": {"version": PROTOCOL_VERSION, "mission": MISSION, "sender": sender, "incarnation": 1}, "body": {"State": body}}
 
 
 def test_a_tiled_state_is_the_senders_and_a_forged_one_is_not() -> None:
