@@ -15,7 +15,7 @@ use clap::builder::TypedValueParser;
 use tracing::info;
 
 use crate::drone::args::bounded;
-use crate::drone::transport::{zenoh_config, zenoh_error};
+use crate::drone::transport::{set_handshake_timeout, zenoh_config, zenoh_error};
 use crate::secure::{
     Credentials, Role, Security, access_control_under, allow_routers, any_mission_root,
 };
@@ -89,14 +89,9 @@ pub fn router_config(args: &RouterArgs) -> Result<zenoh::Config> {
             None,
         ),
     };
-    let connect: Vec<String> = args
-        .connect
-        .iter()
-        .filter(|c| **c != args.listen)
-        .cloned()
-        .collect();
     let listen = std::slice::from_ref(&args.listen);
-    let mut cfg = zenoh_config(listen, &connect, args.lease_ms, &security)?;
+    let mut cfg = zenoh_config(listen, &args.connect, args.lease_ms, &security)?;
+    set_handshake_timeout(&mut cfg, HANDSHAKE_MS)?;
     let mut set = |k: &str, v: String| {
         cfg.insert_json5(k, &v)
             .map_err(|e| zenoh_error(&format!("zenoh config {k}"), e))
@@ -111,8 +106,6 @@ pub fn router_config(args: &RouterArgs) -> Result<zenoh::Config> {
         "transport/unicast/accept_pending",
         ACCEPT_PENDING.to_string(),
     )?;
-    set("transport/unicast/open_timeout", HANDSHAKE_MS.to_string())?;
-    set("transport/unicast/accept_timeout", HANDSHAKE_MS.to_string())?;
     if let Some(r) = roster {
         // Any mission of this roster: the router need not know the fingerprint to check who writes.
         let root = any_mission_root();

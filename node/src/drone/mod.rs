@@ -195,13 +195,11 @@ fn session_config(
         Some(l) => Some(args.transport.endpoint(l, secure)?),
         None => None,
     };
-    let mut connect = Vec::with_capacity(args.connect.len());
-    for c in &args.connect {
-        let c = args.transport.endpoint(c, secure)?;
-        if Some(&c) != listen.as_ref() {
-            connect.push(c);
-        }
-    }
+    let connect = args
+        .connect
+        .iter()
+        .map(|c| args.transport.endpoint(c, secure))
+        .collect::<Result<Vec<_>>>()?;
     let security = match creds {
         Some(creds) => Security::Mutual {
             creds,

@@ -122,7 +122,8 @@ pub fn limit_sessions(cfg: &mut zenoh::Config, agents: usize) -> Result<()> {
         .map_err(|e| zenoh_error("zenoh config", e))
 }
 
-/// The zenoh configuration of the working peer-to-peer setup: explicit listen address, seed peers,
+/// The zenoh configuration of the working peer-to-peer setup: explicit listen address, seed peers (never
+/// one of its own listen addresses),
 /// gossip, multicast scouting off, zenoh's resource limits ([`limits`]); in secure mode, mutual TLS and
 /// the mission's access control.
 pub fn zenoh_config(
@@ -136,6 +137,8 @@ pub fn zenoh_config(
     }
     security.check_endpoints(listen)?;
     security.check_endpoints(connect)?;
+    // A process never dials itself: a seed list shared by every drone (or router) names its own address too.
+    let connect: Vec<&String> = connect.iter().filter(|c| !listen.contains(c)).collect();
     let mut link = serde_json::json!({ "tx": { "lease": lease_ms, "keep_alive": 4 } });
     let mut cfg = serde_json::json!({
         "mode": "peer",
@@ -155,7 +158,7 @@ pub fn zenoh_config(
         },
     });
     if let Security::Mutual { creds, acl } = security {
-        let protocols = secure_protocols(listen.iter().chain(connect));
+        let protocols = secure_protocols(listen.iter().chain(connect.iter().copied()));
         if let (Some(l), serde_json::Value::Object(tls)) =
             (link.as_object_mut(), tls_link(creds, &protocols))
         {
