@@ -2,6 +2,8 @@
 //!
 //! Topology: one hub namespace `swarm<pid>-hub` holds a bridge `br0`; drone `i` lives in `swarm<pid>-<i>`
 //! with one interface `eth0` (address `10.201.x.y/16`), the other end of its veth pair `v<i>` on the bridge.
+//! With `--routers K`, router `k` (a ground station) lives in `swarm<pid>-r<k>` the same way (veth `r<k>`,
+//! address `10.201.254.(k+10)`).
 //! Nothing is created in the root namespace, so no route, interface or firewall rule of the host changes,
 //! and no namespace has a default route: packets can only reach the other drones.
 //!
@@ -83,25 +85,59 @@ impl Plan {
             cmd(&["ip", "-n", &hub, "link", "set", "br0", "up"]),
         ];
         for i in 0..self.n {
-            let ns = self.ns(i);
-            let v = format!("v{i}");
-            let a = format!("{}/16", self.addr(i));
-            c.extend([
-                cmd(&["ip", "netns", "add", &ns]),
-                cmd(&["ip", "-n", &ns, "link", "set", "lo", "up"]),
-                // Created inside the hub with the peer end straight into the drone's namespace: the
-                // root namespace never sees either end, so parallel launches cannot clash on names.
-                cmd(&[
-                    "ip", "-n", &hub, "link", "add", &v, "type", "veth", "peer", "name", "eth0",
-                    "netns", &ns,
-                ]),
-                cmd(&["ip", "-n", &hub, "link", "set", &v, "master", "br0"]),
-                cmd(&["ip", "-n", &hub, "link", "set", &v, "up"]),
-                cmd(&["ip", "-n", &ns, "addr", "add", &a, "dev", "eth0"]),
-                cmd(&["ip", "-n", &ns, "link", "set", "eth0", "up"]),
-            ]);
+            c.extend(self.attach(&self.ns(i), &format!("v{i}"), self.addr(i)));
         }
         c
+    }
+
+    /// Creates namespace `ns` and links it to the hub's bridge: veth `veth` in the hub, `eth0` with
+    /// address `addr` in `ns`.
+    fn attach(&self, ns: &str, veth: &str, addr: Ipv4Addr) -> Vec<Cmd> {
+        let hub = self.hub();
+        let a = format!("{addr}/16");
+        vec![
+            cmd(&["ip", "netns", "add", ns]),
+            cmd(&["ip", "-n", ns, "link", "set", "lo", "up"]),
+            // Created inside the hub with the peer end straight into the namespace: the root
+            // namespace never sees either end, so parallel launches cannot clash on names.
+            cmd(&[
+                "ip", "-n", &hub, "link", "add", veth, "type", "veth", "peer", "name", "eth0",
+                "netns", ns,
+            ]),
+            cmd(&["ip", "-n", &hub, "link", "set", veth, "master", "br0"]),
+            cmd(&["ip", "-n", &hub, "link", "set", veth, "up"]),
+            cmd(&["ip", "-n", ns, "addr", "add", &a, "dev", "eth0"]),
+            cmd(&["ip", "-n", ns, "link", "set", "eth0", "up"]),
+        ]
+    }
+
+    /// Router `k`'s namespace (`launch --netns --routers K`: one per ground station).
+    pub fn router_ns(&self, k: usize) -> String {
+        format!("{}-r{k}", self.prefix)
+    }
+
+    /// Router `k`'s address, 10.201.254.(k+10): above every drone's (at most 512 drones end at
+    /// 10.201.2.9) and apart from the hub's 10.201.0.2. `k` is below 64 (`--routers` allows 1 to 64).
+    pub fn router_addr(&self, k: usize) -> Ipv4Addr {
+        Ipv4Addr::new(10, 201, 254, u8::try_from(k + 10).unwrap_or(u8::MAX))
+    }
+
+    /// Router `k`'s zenoh endpoint.
+    pub fn router_endpoint(&self, k: usize) -> String {
+        format!("tcp/{}:{PORT}", self.router_addr(k))
+    }
+
+    /// Creates router `k`'s namespace on the bridge (veth `r<k>` in the hub). The drones' faults
+    /// (loss, delay, radio) are rules in the drones' own namespaces, so they reach a drone's link to
+    /// its router from the drone's side only, and never the links between routers.
+    pub fn router_setup(&self, k: usize) -> Vec<Cmd> {
+        self.attach(&self.router_ns(k), &format!("r{k}"), self.router_addr(k))
+    }
+
+    /// The command prefix that runs a program in router `k`'s namespace (in place: the pid is the
+    /// router's, so `kill-router` reaches it).
+    pub fn exec_router(&self, k: usize) -> Cmd {
+        cmd(&["ip", "netns", "exec", &self.router_ns(k)])
     }
 
     /// Drops `percent`% of the packets drone `i` sends to the others (nftables, in its namespace).
@@ -465,6 +501,16 @@ impl Netns {
         run(&self.plan.queue_rule(i)).context("delay: the NFQUEUE rule in a drone's namespace")
     }
 
+    /// Creates the namespaces of `k` routers on the bridge (`launch --netns --routers K`).
+    pub fn add_routers(&self, k: usize) -> Result<()> {
+        for r in 0..k {
+            for c in self.plan.router_setup(r) {
+                run(&c).context("setting up the routers' network namespaces")?;
+            }
+        }
+        Ok(())
+    }
+
     /// Cuts or heals the links between two groups.
     pub fn partition(&self, a: &[u16], b: &[u16], cut: bool) -> Result<()> {
         for c in self.plan.partition(a, b, cut) {
@@ -572,6 +618,29 @@ mod tests {
             .iter()
             .position(|c| c.contains("peer name eth0 netns swarm42-1"));
         assert!(add < veth);
+    }
+
+    #[test]
+    fn routers_get_namespaces_of_their_own_on_the_bridge_apart_from_every_drone() {
+        let p = plan();
+        assert_eq!(p.router_ns(1), "swarm42-r1");
+        assert_eq!(p.router_endpoint(0), "tcp/10.201.254.10:7447");
+        let big = Plan {
+            prefix: "s".into(),
+            n: 512,
+        };
+        let drones: std::collections::BTreeSet<_> = (0..512).map(|i| big.addr(i)).collect();
+        let routers: std::collections::BTreeSet<_> = (0..64).map(|k| big.router_addr(k)).collect();
+        assert_eq!(routers.len(), 64);
+        assert!(routers.is_disjoint(&drones) && !routers.contains(&big.hub_addr()));
+        let s: Vec<String> = p.router_setup(2).iter().map(|c| c.join(" ")).collect();
+        assert_eq!(s[0], "ip netns add swarm42-r2");
+        assert!(s.contains(
+            &"ip -n swarm42-hub link add r2 type veth peer name eth0 netns swarm42-r2".to_string()
+        ));
+        assert!(s.contains(&"ip -n swarm42-hub link set r2 master br0".to_string()));
+        assert!(s.contains(&"ip -n swarm42-r2 addr add 10.201.254.12/16 dev eth0".to_string()));
+        assert_eq!(p.exec_router(0).join(" "), "ip netns exec swarm42-r0");
     }
 
     #[test]

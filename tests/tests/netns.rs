@@ -92,3 +92,46 @@ fn a_limited_radio_range_cuts_and_raises_links_and_every_drone_finishes() {
     let _ = std::fs::remove_dir_all(&dir);
     assert_no_namespace_left();
 }
+
+/// `--netns --routers 2`: two ground stations, each a zenoh router in a namespace of its own on the
+/// drones' bridge; the drones attach to them as clients. Router 0 is killed at round 10 with 5% kernel
+/// loss on the drones' links: its drones fail over to router 1 and nothing is lost.
+#[test]
+#[ignore = "needs root: network namespaces, nftables (scripts/test.sh runs it as root)"]
+fn a_ground_station_router_killed_in_its_namespace_loses_nothing() {
+    require_netns();
+    let dir = swarm_tests::scratch("netns-routers");
+    let summary = dir.join("summary.json");
+    let mut a = swarm_tests::test_launch(6, 60, Some(summary.clone()));
+    a.netns = true;
+    a.routers = Some(2);
+    a.chaos = Some("kill-router:0@10,loss:5%".parse().expect("a chaos spec"));
+    a.chaos_seed = Some(7);
+    let mut procs = swarm_tests::Procs::default();
+    procs.lab(&a.to_args());
+    for st in procs.wait_all(std::time::Duration::from_secs(90)) {
+        assert!(st.success(), "launch --netns --routers 2 failed: {st}");
+    }
+    let s = swarm_tests::read_json(&summary);
+    eprintln!(
+        "netns routers: {} | cells_lost {} rounds {}..{} wall {} s",
+        s["faults_applied"],
+        s["cells_lost"],
+        s["rounds_to_target"],
+        s["rounds_to_target_max"],
+        s["wall_s"]
+    );
+    let applied = s["faults_applied"].to_string();
+    assert!(applied.contains("kill -9 router 0"), "{applied}");
+    assert!(applied.contains("in the kernel: loss 5%"), "{applied}");
+    assert_eq!(s["routers"], 2, "{s}");
+    assert_eq!(s["success"], true, "{s}");
+    assert_eq!(s["alive_at_end"], 6, "{s}");
+    assert_eq!(s["cells_lost"], 0, "{s}");
+    assert_eq!(s["maps_identical"], true, "{s}");
+    for d in s["drones"].as_array().expect("drones") {
+        assert_eq!(d["peers_seen"].as_u64(), Some(5), "{d}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_no_namespace_left();
+}

@@ -6,6 +6,7 @@ use clap::Args;
 use clap::builder::TypedValueParser;
 use node::drone::args::bounded;
 use node::drone::link_protocol::LinkProtocol;
+use node::drone::zenoh_mode::ZenohMode;
 use node::mission::MissionArgs;
 
 use crate::chaos::Chaos;
@@ -102,8 +103,10 @@ pub struct LaunchArgs {
     pub netns: bool,
     /// Start K zenoh routers (`swarm-node router`, 1 to 64), linked in a full mesh, and attach the
     /// drones to them as clients in regions: drone i to router i mod K, failing over to router
-    /// i+1 mod K. Without it the drones form one flat peer mesh (docs/scale.md). Not with --netns yet.
-    #[arg(long, value_name = "K", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..=64).map(usize::from))]
+    /// i+1 mod K. Without it the drones form one flat peer mesh (docs/scale.md). With --netns each
+    /// router is a ground station in a namespace of its own on the drones' bridge
+    /// (tcp/10.201.254.(k+10):7447); not with --radio-range or a partition there.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u16).range(1..=64).map(usize::from))]
     pub routers: Option<usize>,
     /// Radio range in cells (Euclidean), 0 to 10000; 0 = unlimited. With --netns a link between two
     /// drones is up only while they are within this range: the launcher learns their positions from
@@ -115,6 +118,12 @@ pub struct LaunchArgs {
     /// udp (zenoh's reliable UDP, open mode only). docs/reliability.md compares them under loss.
     #[arg(long, value_enum, default_value_t = LinkProtocol::Tcp)]
     pub transport: LinkProtocol,
+    /// The drones' zenoh role in their mesh (`swarm-node run --zenoh-mode`): peer (the map crosses hops
+    /// through the drones' digests and snapshots; states, claims and liveliness reach only the drones
+    /// in range) or router (every drone a zenoh router: zenoh relays everything over several hops).
+    /// docs/reliability.md compares them under --radio-range. Not with --routers or --secure.
+    #[arg(long, value_enum, default_value_t = ZenohMode::Peer, conflicts_with_all = ["routers", "secure"])]
+    pub zenoh_mode: ZenohMode,
     /// Drone 0 listens on this loopback port (the observer's endpoint), so an observer can be started
     /// first, with `--connect tcp/127.0.0.1:PORT`, and watch from the first round; default: a free port.
     #[arg(long, value_name = "PORT", conflicts_with = "netns", value_parser = clap::value_parser!(u16).range(1..))]
@@ -196,6 +205,9 @@ impl LaunchArgs {
         if self.transport != LinkProtocol::Tcp {
             a.extend(["--transport".into(), self.transport.name().into()]);
         }
+        if self.zenoh_mode != ZenohMode::Peer {
+            a.extend(["--zenoh-mode".into(), self.zenoh_mode.name().into()]);
+        }
         for (on, flag) in [
             (self.json, "--json"),
             (self.compare, "--compare"),
@@ -228,9 +240,11 @@ mod tests {
         a.chaos_seed = Some(7);
         a.netns = true;
         a.transport = LinkProtocol::Udp;
+        a.zenoh_mode = ZenohMode::Router;
         a.dir = Some("/tmp/x".into());
         let mut r = a.clone();
         r.netns = false;
+        r.zenoh_mode = ZenohMode::Peer;
         r.routers = Some(3);
         r.observer_port = Some(7600);
         let back = Cli::try_parse_from(
@@ -248,6 +262,7 @@ mod tests {
         assert_eq!(back.to_args(), args);
         assert_eq!(back.chaos, a.chaos);
         assert_eq!(back.transport, LinkProtocol::Udp);
+        assert_eq!(back.zenoh_mode, ZenohMode::Router);
     }
 
     #[test]
@@ -265,7 +280,9 @@ mod tests {
             &["--netns", "--radio-range", "3", "--secure", "/tmp"],
             &["--routers", "0"],
             &["--routers", "65"],
-            &["--routers", "2", "--netns"],
+            &["--zenoh-mode", "router", "--routers", "2"],
+            &["--zenoh-mode", "router", "--secure", "/tmp"],
+            &["--zenoh-mode", "relay"],
         ] {
             let e = Cli::try_parse_from(std::iter::once(&"swarm-lab").chain(bad))
                 .err()

@@ -91,6 +91,9 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
         c.check(args.agents, mission.cap_rounds)?;
         c.check_routers(args.routers.unwrap_or(0))?;
     }
+    if args.netns && args.routers.is_some() {
+        refuse_drone_to_drone_faults_behind_routers(args)?;
+    }
     // Fails now, naming the option, if the link cannot be had in this mode (QUIC without credentials).
     args.transport
         .endpoint("tcp/127.0.0.1:1", args.secure.is_some())?;
@@ -145,6 +148,25 @@ pub fn launch_with(args: &LaunchArgs, bins: &Binaries) -> Result<Summary> {
     Ok(summary)
 }
 
+/// `--netns --routers`: the drones talk through their ground stations, so faults that cut or lose
+/// packets between two drones' namespaces would not touch a drone's traffic there; refused rather
+/// than silently doing nothing.
+fn refuse_drone_to_drone_faults_behind_routers(args: &LaunchArgs) -> Result<()> {
+    if args.radio().is_some() {
+        bail!(
+            "--radio-range cuts links between drones; with --routers the drones talk to their routers only: drop one"
+        );
+    }
+    if let Some(c) = &args.chaos
+        && c.partition_arg().is_some()
+    {
+        bail!(
+            "chaos partition under --netns cuts routes between drones; with --routers their traffic goes through the routers: use it without --netns, or kill-router"
+        );
+    }
+    Ok(())
+}
+
 /// `n` loopback ports: the first on `--observer-port` when given (checked free now, so a taken port
 /// fails before any drone starts), the others on free ports. The observer's is drone 0's, or router
 /// 0's with `--routers`.
@@ -170,7 +192,9 @@ impl<'a> Launch<'a> {
         let net = match args.netns {
             true => {
                 crate::netns::cleanup_on_signal()?;
-                Some(Netns::create(args.agents)?)
+                let n = Netns::create(args.agents)?;
+                n.add_routers(args.routers.unwrap_or(0))?;
+                Some(n)
             }
             false => None,
         };
@@ -185,11 +209,16 @@ impl<'a> Launch<'a> {
                 "--routers: `swarm-node router` listens on tcp (tls with --secure) only; drop --transport"
             );
         }
-        let router_plan = match args.routers {
-            Some(k) => Some(routers::RouterPlan {
+        let router_plan = match (args.routers, &net) {
+            (Some(k), Some(n)) => Some(routers::RouterPlan {
+                endpoints: (0..k)
+                    .map(|r| args.transport.endpoint(&n.plan.router_endpoint(r), secure))
+                    .collect::<Result<_>>()?,
+            }),
+            (Some(k), None) => Some(routers::RouterPlan {
                 endpoints: loopback_endpoints(&loopback_ports(args, k)?, secure),
             }),
-            None => None,
+            (None, _) => None,
         };
         // Secure drones speak TLS on the same addresses (listen, seeds and the observer's alike); every
         // endpoint is written for the link protocol (`--transport`).
@@ -229,9 +258,12 @@ impl<'a> Launch<'a> {
             return Ok(());
         };
         let secure = self.args.secure.as_deref();
-        // The drones' default lease (`swarm-node run --lease-ms`), so both ends of a link agree.
-        let lease = 1000;
-        self.routers = Some(routers::start(self.bins, plan, lease, secure, &self.dir)?);
+        // The drones' link lease (`swarm-node run --link-lease-ms`), so both ends of a link agree.
+        let lease = self.link_lease_ms().unwrap_or(1000);
+        let net = self.net.as_ref().map(|n| &n.plan);
+        self.routers = Some(routers::start(
+            self.bins, plan, lease, secure, &self.dir, net,
+        )?);
         Ok(())
     }
 
@@ -248,9 +280,10 @@ impl<'a> Launch<'a> {
             Some(d) => format!(", credentials --secure {}", d.display()),
             None => String::new(),
         };
-        let place = match &self.net {
-            Some(n) => format!(" in network namespace {}", n.plan.ns(0)),
-            None => String::new(),
+        let place = match (&self.net, &self.router_plan) {
+            (Some(n), Some(_)) => format!(" in network namespace {}", n.plan.router_ns(0)),
+            (Some(n), None) => format!(" in network namespace {}", n.plan.ns(0)),
+            (None, _) => String::new(),
         };
         let line = format!(
             "observer endpoint: {shown}{place} (mission {fingerprint:016x}{pod}{credentials})"
@@ -370,6 +403,9 @@ impl<'a> Launch<'a> {
         let report = self.dir.join(format!("drone-{id}.json"));
         let journal = self.dir.join(format!("drone-{id}-{k}.journal"));
         let mut link = vec!["--transport".to_string(), self.args.transport.name().into()];
+        if self.router_plan.is_none() {
+            link.extend(["--zenoh-mode".into(), self.args.zenoh_mode.name().into()]);
+        }
         if let Some(ms) = self.link_lease_ms() {
             link.extend(["--link-lease-ms".into(), ms.to_string()]);
             link.extend(["--handshake-ms".into(), LOSSY_HANDSHAKE_MS.to_string()]);

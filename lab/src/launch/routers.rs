@@ -1,5 +1,6 @@
 //! `launch --routers K`: K zenoh routers (`swarm-node router`), linked in a full mesh, and the drones
 //! attached to them in regions: drone i to router i mod K, with router i+1 mod K as its failover.
+//! With `--netns` each router is a ground station in a namespace of its own on the drones' bridge.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -94,23 +95,37 @@ impl Routers {
 }
 
 /// Starts every router of `plan` from `bins` and waits until each listens (its ready file), before
-/// any drone starts: a client that finds no router gives up.
+/// any drone starts: a client that finds no router gives up. With `net` (`--netns`), router k runs
+/// in its own namespace ([`crate::netns::Plan::router_ns`]), in open mode off loopback.
 pub fn start(
     bins: &Binaries,
     plan: RouterPlan,
     lease_ms: u64,
     secure: Option<&Path>,
     dir: &Path,
+    net: Option<&crate::netns::Plan>,
 ) -> Result<Routers> {
     let mut children = Children::default();
     let mut ready = Vec::new();
     for k in 0..plan.endpoints.len() {
         let file = dir.join(format!("router-{k}.ready"));
         let _ = std::fs::remove_file(&file);
-        let mut cmd = Command::new(&bins.node);
+        let mut cmd = match net {
+            Some(n) => {
+                let pre = n.exec_router(k);
+                let mut c = Command::new(&pre[0]);
+                c.args(&pre[1..]).arg(&bins.node);
+                c
+            }
+            None => Command::new(&bins.node),
+        };
         cmd.args(plan.router_args(k, lease_ms, secure, &file))
             .stdin(Stdio::null())
             .stdout(Stdio::null());
+        if net.is_some() && secure.is_none() {
+            // The namespaces' addresses are not loopback, and nothing outside them can reach them.
+            cmd.arg("--insecure");
+        }
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn,zenoh=off");
         }

@@ -8,6 +8,7 @@ use clap::Args;
 use crate::mission::MissionArgs;
 
 use super::link_protocol::LinkProtocol;
+use super::zenoh_mode::ZenohMode;
 
 /// The longest duration any millisecond option may name: one day. Longer ones are surely a mistake,
 /// and `Instant + Duration` overflows for values near `u64::MAX`.
@@ -61,6 +62,11 @@ pub struct RunArgs {
     /// flat peer mesh: one session to the first router that answers, the next one when it goes.
     #[arg(long, env = "SWARM_CLIENT", requires = "connect")]
     pub client: bool,
+    /// The zenoh role of a meshing drone: peer (it hears only the drones it has a link to; the map
+    /// crosses hops through the drones) or router (zenoh routes every message, liveliness and claims
+    /// included, over several hops of drones). Not with --client or --secure.
+    #[arg(long, value_enum, default_value_t = ZenohMode::Peer, env = "SWARM_ZENOH_MODE", conflicts_with = "client")]
+    pub zenoh_mode: ZenohMode,
     /// The mission.
     #[command(flatten)]
     pub mission: MissionArgs,

@@ -14,6 +14,7 @@ pub mod report;
 pub mod shell;
 pub mod tiles;
 pub mod transport;
+pub mod zenoh_mode;
 
 use std::time::{Duration, Instant};
 
@@ -216,6 +217,7 @@ fn session_config(
         true => attach_as_client(&mut cfg, args.wait_ms)?,
         false => limit_sessions(&mut cfg, agents)?,
     }
+    args.zenoh_mode.apply(&mut cfg, secure)?;
     if let Some(ms) = args.handshake_ms {
         set_handshake_timeout(&mut cfg, ms)?;
     }
