@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Flat peer mesh against zenoh routers (docs/benchmarks.md "Routers", docs/scale.md): one mission per
-# swarm size and topology on benchmarks/heldout/ring-128.csv, ticks slowed to TICK_MS. Writes
-# OUT/N.flat.json and OUT/N.routers-K.json (OUT default out/scale) and prints a Markdown table. Runs one mission at
-# a time. Usage: [TICK_MS=500] [ROUTERS=2] scripts/scale-bench.sh [SIZES]   (default "16 32 64");
-# FLAT=0 skips the flat-mesh runs; TIMEOUT_S (default 900) bounds each launch.
+# swarm size and topology on benchmarks/heldout/ring-128.csv (MAP overrides), ticks slowed to TICK_MS.
+# Writes OUT/N.flat.json and OUT/N.routers-K.json (OUT default out/scale) and prints a Markdown table.
+# Runs one mission at a time; LOCK=FILE runs each under `flock FILE` (a machine shared with other
+# measurements); the load average once the lock is held is printed and kept in OUT/N.TOPOLOGY.log.
+# Usage: [TICK_MS=500] [ROUTERS=2] [TILE_CELLS=T] scripts/scale-bench.sh [SIZES] (default "16 32 64");
+# FLAT=0 skips the flat-mesh runs; TIMEOUT_S (default 900) bounds each launch; CHAOS='kill:13@20' adds
+# a fault spec to the routed runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=${1:-16 32 64}
@@ -11,6 +14,8 @@ tick=${TICK_MS:-500}
 routers=${ROUTERS:-2}
 lab=${SWARM_LAB:-target/release/swarm-lab}
 out=${OUT:-out/scale}
+map=${MAP:-benchmarks/heldout/ring-128.csv}
+lock=${LOCK:-}
 mkdir -p "$out"
 for n in $sizes; do
   topologies="routers-$routers"
@@ -18,21 +23,34 @@ for n in $sizes; do
   for t in $topologies; do
     extra=()
     [ "$t" = flat ] || extra=(--routers "$routers")
-    echo "$(date -u +%H:%M:%S) N=$n $t, load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
-    "$lab" launch --agents "$n" --heatmap benchmarks/heldout/ring-128.csv --tick-ms "$tick" \
-      --timeout-s "${TIMEOUT_S:-900}" --json "${extra[@]}" >"$out/$n.$t.json" 2>/dev/null || true
+    [ -n "${TILE_CELLS:-}" ] && extra+=(--tile-cells "$TILE_CELLS")
+    [ "$t" != flat ] && [ -n "${CHAOS:-}" ] && extra+=(--chaos "$CHAOS")
+    # The load is read once the lock is held, just before the drones start.
+    run=(sh -c 'echo "$(date -u +%H:%M:%S) load $(cut -d" " -f1-3 /proc/loadavg)" >&2; exec "$@"' _
+      "$lab" launch --agents "$n" --heatmap "$map" --tick-ms "$tick" --timeout-s "${TIMEOUT_S:-900}" \
+      --json "${extra[@]}")
+    [ -n "$lock" ] && run=(flock "$lock" "${run[@]}")
+    echo "$(date -u +%H:%M:%S) N=$n $t ${extra[*]}: waiting for the lock" >&2
+    "${run[@]}" >"$out/$n.$t.json" 2>"$out/$n.$t.log" || true
+    head -1 "$out/$n.$t.log" >&2
   done
 done
-echo "| drones | topology | success | rounds to target | bytes/drone/tick | CPU/drone (% core) | routers' CPU per drone | propagation p50 / p99 ms | slowest drone ready s | wall s |"
-echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+echo "| drones | topology | load at start | success | rounds to target | bytes sent / drone / tick | bytes received / drone / tick | CPU/drone (% core) | routers' CPU per drone | propagation p50 / p99 ms | slowest drone ready s | wall s |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 for n in $sizes; do
-  for f in "$out/$n.flat.json" "$out/$n.routers-$routers.json"; do
+  for t in flat "routers-$routers"; do
+    f="$out/$n.$t.json"
     [ -s "$f" ] || continue
-    jq -r '
+    load=$(sed -n 's/^[0-9:]* load \([0-9.]*\).*/\1/p' "$out/$n.$t.log" 2>/dev/null | head -1)
+    jq -r --arg load "${load:--}" '
       def r(k): if . == null then "-" else (. * k | round / k | tostring) end;
-      [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end),
-       (.success|tostring), (.rounds_to_target // "-" | tostring),
-       (.bytes_per_drone_per_tick | r(1)), ((.cpu_per_drone // null) | if . then . * 100 else . end | r(100)),
+      ([.drones[].rounds | if . < 1 then 1 else . end] | add) as $rounds
+      | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end), $load,
+       (if .success and .maps_identical then "yes, maps identical" elif .success then "yes, maps differ"
+        else "no (found \(.found * 1000 | round / 10)%)" end),
+       (.rounds_to_target // "-" | tostring),
+       (.bytes_per_drone_per_tick | r(1)), (([.drones[].bytes_received] | add) / $rounds | r(1)),
+       ((.cpu_per_drone // null) | if . then . * 100 else . end | r(100)),
        (if .router_cpu then (.router_cpu / .agents * 100 | r(100) | tostring) + "%" else "-" end),
        "\(.latency_p50_ms | r(10)) / \(.latency_p99_ms | r(10))",
        ((.ready_ms_max // null) | if . then . / 1000 else . end | r(10)), (.wall_s | r(1))]

@@ -229,8 +229,8 @@ impl<'a> Launch<'a> {
             return Ok(());
         };
         let secure = self.args.secure.as_deref();
-        // The drones' default lease (`swarm-node run --lease-ms`), so both ends of a link agree.
-        let lease = 1000;
+        // The drones' lease for this tick (`swarm-node run`'s default), so both ends of a link agree.
+        let lease = node::drone::leases::lease_ms(self.args.tick_ms);
         self.routers = Some(routers::start(self.bins, plan, lease, secure, &self.dir)?);
         Ok(())
     }
@@ -349,11 +349,13 @@ impl<'a> Launch<'a> {
         std::fs::read_to_string(count).ok()?.trim().parse().ok()
     }
 
-    /// Zenoh's link lease for the drones, when not their membership lease: [`LOSSY_LINK_LEASE_MS`] while
-    /// the kernel drops packets (`--netns` with `loss:`); the handshake deadline follows it.
+    /// Zenoh's link lease for the drones, when not their membership lease: [`LOSSY_LINK_LEASE_MS`] (or
+    /// the tick's lease, if longer) while the kernel drops packets (`--netns` with `loss:`); the
+    /// handshake deadline follows it.
     fn link_lease_ms(&self) -> Option<u64> {
         let lossy = self.args.chaos.as_ref().and_then(Chaos::loss).is_some();
-        (self.net.is_some() && lossy).then_some(LOSSY_LINK_LEASE_MS)
+        let lease = node::drone::leases::lease_ms(self.args.tick_ms).max(LOSSY_LINK_LEASE_MS);
+        (self.net.is_some() && lossy).then_some(lease)
     }
 
     /// The program and arguments of drone `id`'s `k`-th process, and its journal.

@@ -71,13 +71,14 @@ pub struct RunArgs {
     /// In open mode, messages naming a drone id outside 0..N are dropped (secure mode: the roster's N).
     #[arg(long, default_value_t = 1, env = "SWARM_AGENTS_EXPECTED")]
     pub agents_expected: usize,
-    /// Longest wait for the expected peers before moving anyway, ms.
-    #[arg(long, default_value_t = 10_000, value_parser = ms_or_zero, env = "SWARM_WAIT_MS")]
-    pub wait_ms: u64,
+    /// Longest wait for the expected peers before moving anyway, ms. Default: 10 ticks, at least
+    /// 10000 (`node::drone::leases`).
+    #[arg(long, value_parser = ms_or_zero, env = "SWARM_WAIT_MS")]
+    pub wait_ms: Option<u64>,
     /// A peer not heard for this long is no longer live and its claim lapses, ms (also zenoh's lease);
-    /// at least one tick.
-    #[arg(long, default_value_t = 1000, value_parser = ms, env = "SWARM_LEASE_MS")]
-    pub lease_ms: u64,
+    /// at least one tick. Default: 3 ticks, at least 1000 (`node::drone::leases`).
+    #[arg(long, value_parser = ms, env = "SWARM_LEASE_MS")]
+    pub lease_ms: Option<u64>,
     /// Zenoh's link lease, ms: a link that brings nothing for this long is closed (its peer's token goes)
     /// and dialled again. Default: --lease-ms. Over a lossy radio give it several TCP retransmission
     /// timeouts (`swarm-lab launch --netns` gives 4000 under loss): a 1 s lease closed a link whenever
@@ -124,12 +125,25 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
+    /// The claim lease, ms: `--lease-ms`, or the one for `--tick-ms` ([`super::leases::lease_ms`]).
+    pub fn lease_ms(&self) -> u64 {
+        self.lease_ms
+            .unwrap_or_else(|| super::leases::lease_ms(self.tick_ms))
+    }
+
+    /// The start barrier's longest wait, ms: `--wait-ms`, or the one for `--tick-ms`
+    /// ([`super::leases::wait_ms`]).
+    pub fn wait_ms(&self) -> u64 {
+        self.wait_ms
+            .unwrap_or_else(|| super::leases::wait_ms(self.tick_ms))
+    }
+
     /// Checks what the parsers alone cannot: options that must agree with each other.
     pub fn validate(&self) -> Result<()> {
-        if self.lease_ms < self.tick_ms {
+        if self.lease_ms() < self.tick_ms {
             bail!(
                 "--lease-ms {} is shorter than one tick (--tick-ms {}): every peer would lapse between two of its states",
-                self.lease_ms,
+                self.lease_ms(),
                 self.tick_ms
             );
         }
@@ -219,5 +233,9 @@ mod tests {
         assert!(e.to_string().contains("--lease-ms 100"), "{e}");
         let a = parse(&["--tick-ms", "100", "--lease-ms", "100"]).expect("parses");
         assert!(a.validate().is_ok());
+        // Without --lease-ms, a slow tick gets a lease that outlasts it.
+        let a = parse(&["--tick-ms", "3000"]).expect("parses");
+        assert!(a.validate().is_ok());
+        assert_eq!((a.lease_ms(), a.wait_ms()), (9000, 30_000));
     }
 }

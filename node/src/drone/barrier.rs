@@ -48,7 +48,7 @@ pub(super) async fn until(due: Option<Instant>) {
 impl Drone<'_> {
     /// Waits at the barrier (at most `--wait-ms`); returns whether the mission was already under way.
     pub(super) async fn barrier(&mut self, events: &mut mpsc::Receiver<Event>) -> bool {
-        let wait_until = Instant::now() + Duration::from_millis(self.args.wait_ms);
+        let wait_until = Instant::now() + Duration::from_millis(self.args.wait_ms());
         let mut beat = tokio::time::interval(Duration::from_millis(self.args.tick_ms));
         let expected = self.args.agents_expected.saturating_sub(1);
         // A mission already under way (a late joiner, a restart) does not wait for drones that may be dead.

@@ -118,7 +118,7 @@ impl Drone<'_> {
         done.held = if check.is_some() { done.held + 1 } else { 0 };
         let linger = self.args.linger_ticks;
         let cap_ms = (u64::from(linger) * 10 * self.args.tick_ms)
-            .max(2 * self.args.lease_ms * coordinator_free::drone::STOP_GRACE_LEASES);
+            .max(2 * self.args.lease_ms() * coordinator_free::drone::STOP_GRACE_LEASES);
         if let Some(r) = check.filter(|_| done.held > linger) {
             return Some(r.name());
         }

@@ -8,6 +8,7 @@ pub mod args;
 mod barrier;
 pub mod clock;
 pub mod journal;
+pub mod leases;
 pub mod link_protocol;
 mod mission_loop;
 pub mod report;
@@ -170,7 +171,7 @@ fn config(
         spawn: mission.spawn,
         target_found: mission.target,
         cap_rounds: mission.cap_rounds,
-        lease_ms: args.lease_ms,
+        lease_ms: args.lease_ms(),
         digest_every: args.digest_every,
         battery: mission.battery,
         agents,
@@ -210,10 +211,10 @@ fn session_config(
         },
     };
     let listen: Vec<String> = listen.into_iter().collect();
-    let link_lease_ms = args.link_lease_ms.unwrap_or(args.lease_ms);
+    let link_lease_ms = args.link_lease_ms.unwrap_or(args.lease_ms());
     let mut cfg = zenoh_config(&listen, &connect, link_lease_ms, &security)?;
     match args.client {
-        true => attach_as_client(&mut cfg, args.wait_ms)?,
+        true => attach_as_client(&mut cfg, args.wait_ms())?,
         false => limit_sessions(&mut cfg, agents)?,
     }
     if let Some(ms) = args.handshake_ms {
