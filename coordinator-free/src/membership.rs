@@ -215,6 +215,11 @@ impl Membership {
             .map(|(&id, p)| (id, p))
     }
 
+    /// What is known of `id`, if it was ever heard of.
+    pub fn peer(&self, id: DroneId) -> Option<&Peer> {
+        self.peers.get(&id)
+    }
+
     /// Every peer ever heard of.
     pub fn all(&self) -> impl Iterator<Item = (DroneId, &Peer)> + '_ {
         self.peers.iter().map(|(&id, p)| (id, p))

@@ -650,7 +650,17 @@ enum Faults {
     /// No stall: `drones` drones and this share of the messages lost, as `swarm-tests::chaos
     /// ten_percent_loss` injects in the nodes.
     Loss { drones: usize, loss: f64 },
+    /// The start barrier ran out (as under 30% loss with `--netns`) with one drone connected to nobody,
+    /// or to one peer only (its relay): its other links come up only 6 to 10 leases into the mission,
+    /// past the grace. With `at_barrier` it and they heard each other's token and waiting state at
+    /// the barrier and the links then closed; without, they never heard each other at all. The rest
+    /// is a full mesh.
+    Unheard { at_barrier: bool },
 }
+
+/// How long the start barrier of [`Faults::Unheard`] lasted before the first tick, ms (the node's
+/// `--wait-ms` default).
+const BARRIER_MS: u64 = 10_000;
 
 /// The failure of the `--netns` runs, scripted: real loss made one drone's TCP links stall past zenoh's
 /// lease. For the lease the messages it sends and receives queue up; then zenoh closes the links (what was
@@ -674,13 +684,22 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     let policy = Arc::new(swarm_assets::policy().expect("policy").0);
     let spawn = Cell::new(rng.random_range(0..w as i32), rng.random_range(0..h as i32));
     let stalled = rng.random_range(0..drones);
-    let from = rng.random_range(3..20u64);
+    let mut from = rng.random_range(3..20u64);
     let lease_ticks = LEASE_MS / TICK_MS;
     // Back after 1.2 to 4 leases: longer than the lease, shorter than the grace.
     let mut back = from + rng.random_range(lease_ticks + 2..=lease_ticks * 4);
     let mut loss = [0.0, 0.05, 0.1][rng.random_range(0..3)];
     if let Faults::Loss { loss: l, .. } = faults {
         (back, loss) = (from, l);
+    }
+    // Under `Unheard`: the drone `stalled` hears nobody, or `relay` only, from the barrier on until
+    // `back`, and the mission starts after the barrier.
+    let (mut relay, mut start) = (None, 0);
+    if let Faults::Unheard { .. } = faults {
+        let r = (stalled + rng.random_range(1..drones)) % drones;
+        relay = rng.random_bool(0.5).then_some(r);
+        (start, from) = (BARRIER_MS, 0);
+        back = rng.random_range(6 * lease_ticks..=10 * lease_ticks);
     }
     let mut cores: Vec<DroneCore> = (0..drones)
         .map(|id| {
@@ -700,16 +719,15 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 Arc::clone(&g),
                 Arc::clone(&policy),
             )
+            .expecting(drones)
         })
         .collect();
     let inc = |d: usize| 1000 + d as u64;
-    for (j, c) in cores.iter_mut().enumerate() {
-        for i in (0..drones).filter(|&i| i != j) {
-            c.peer_alive(i as u16, inc(i), 0).expect("token");
-        }
-    }
-    let cut =
-        |a: usize, b: usize, t: u64| (a == stalled) != (b == stalled) && t >= from && t < back;
+    let cut = |a: usize, b: usize, t: u64| {
+        let split = (a == stalled) != (b == stalled) && relay.is_none_or(|r| a != r && b != r);
+        split && t >= from && t < back
+    };
+    barrier(&mut cores, faults, |a, b| cut(a, b, 0));
     let mut left: Vec<Option<coordinator_free::merged_map::MergedMap>> = vec![None; drones];
     let mut published = BTreeSet::new();
     let mut linger = vec![0u32; drones];
@@ -722,7 +740,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     let cap_ms = (u64::from(LINGER) * 10 * TICK_MS)
         .max(2 * LEASE_MS * coordinator_free::drone::STOP_GRACE_LEASES);
     for t in 0..2000u64 {
-        let now = t * TICK_MS;
+        let now = start + t * TICK_MS;
         // The stalled links: at the lease zenoh closes them (the queue is lost, the tokens go); at `back`
         // they reconnect and the tokens come back.
         if t == from + lease_ticks {
@@ -837,6 +855,31 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     stats
 }
 
+/// The start of a [`stall_mission`]: every drone's token reaches every other at time 0. Under
+/// [`Faults::Unheard`] the barrier also carries the waiting states, except between the `split` pairs,
+/// which heard each other only `at_barrier`, and whose links then closed before the first tick.
+fn barrier(cores: &mut [DroneCore], faults: Faults, split: impl Fn(usize, usize) -> bool) {
+    let inc = |d: usize| 1000 + d as u64;
+    let heard = |a, b| match faults {
+        Faults::Unheard { at_barrier } => at_barrier || !split(a, b),
+        _ => true,
+    };
+    let waiting: Vec<Envelope> = cores.iter().map(|c| c.waiting_state(true)).collect();
+    let n = cores.len();
+    for (j, c) in cores.iter_mut().enumerate() {
+        for i in (0..n).filter(|&i| i != j && heard(i, j)) {
+            c.peer_alive(i as u16, inc(i), 0).expect("token");
+            if let Faults::Unheard { .. } = faults {
+                c.handle(waiting[i].clone(), 0).expect("a waiting state");
+            }
+        }
+        for i in (0..n).filter(|&i| i != j && split(i, j)) {
+            // The pair's link closed during the barrier: the token went.
+            c.peer_gone(i as u16, inc(i));
+        }
+    }
+}
+
 /// Issue 6's invariant across a link stall past the lease while the others finish: with the old rule
 /// (stop once every *live* peer is done) survivors leave without cells the stalled drone searched; with
 /// `DroneCore::may_stop` none is ever lost, and no drone needs the hard cap.
@@ -939,6 +982,39 @@ fn under_loss_drones_confirm_each_other_before_leaving() {
         held * 10 <= once,
         "{held} of {n} missions still waited the grace (old rule {once})"
     );
+}
+
+/// Issue 15, `--netns` at 30% loss (seed 8): the start barrier ran out with links not up, and a drone
+/// left by the grace 5.2 s into the mission without the last 12 landings of a peer it had not heard
+/// since the barrier, which was still flying. Silence before a drone's first tick,
+/// or from a drone the mission expects and that was never heard, is no departure: such a peer holds a
+/// done drone until it is synced, or until the node's cap (when the link never comes up, its map still
+/// arrives through the others' snapshots). With the rule before the fix, 98 of these 200 schedules of
+/// each kind ended with differing maps (heard at the barrier: every drone that left early left by the
+/// grace; never heard: by "synced", the unheard drone not being a peer at all).
+#[test]
+fn a_peer_not_heard_since_the_barrier_holds_a_done_drone_back() {
+    let n: u64 = std::env::var("SIM_UNHEARD")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
+    for at_barrier in [true, false] {
+        let (mut failed, mut capped, mut graced) = (Vec::new(), 0, 0);
+        for seed in 0..n {
+            let s = stall_mission(seed, StopRule::Core, Faults::Unheard { at_barrier });
+            capped += usize::from(s.capped > 0);
+            graced += usize::from(s.graced > 0);
+            if (s.lost, s.maps_differ) != (0, 0) {
+                failed.push((seed, s));
+            }
+        }
+        eprintln!(
+            "{n} missions with a drone unconnected after the barrier (heard there: {at_barrier}): {} \
+             left with differing maps, {capped} with a drone on the cap, {graced} with one by the grace",
+            failed.len()
+        );
+        assert!(failed.is_empty(), "at_barrier {at_barrier}: {failed:?}");
+    }
 }
 
 /// What the stopping rule costs on a fault-free 4-drone mission: messages, bytes and the tick the last

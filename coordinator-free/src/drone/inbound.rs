@@ -135,7 +135,7 @@ impl DroneCore {
                         self.note_digest(h, d.round, d.searched, d.bits, None);
                     }
                     // Its final map (a done drone's last answer may arrive after its token went).
-                    Body::Snapshot(s) => self.merge_snapshot_map(h, &s),
+                    Body::Snapshot(s) => self.merge_snapshot_map(h, &s, now),
                     _ => return Err(DropReason::Stale),
                 }
                 self.note_growth(&h, &note, now);
@@ -147,7 +147,7 @@ impl DroneCore {
         // After the identity checks (a forger is a conflict whatever it claims): no more growth than
         // the sender, and every drone it relays, could have flown.
         self.check_growth(&h, &env.body, now)?;
-        self.apply(h, env.body)?;
+        self.apply(h, env.body, now)?;
         self.note_growth(&h, &note, now);
         self.check_done();
         Ok(())
@@ -230,7 +230,7 @@ impl DroneCore {
     }
 
     /// Applies a validated message of a live incarnation.
-    fn apply(&mut self, h: Header, body: Body) -> Result<(), DropReason> {
+    fn apply(&mut self, h: Header, body: Body, now: u64) -> Result<(), DropReason> {
         match body {
             Body::State(s) => {
                 self.members.set_state(h.sender, s).map_err(Self::refusal)?;
@@ -268,7 +268,7 @@ impl DroneCore {
                 self.note_digest(h, d.round, d.searched, d.bits, None);
             }
             Body::Snapshot(s) => {
-                self.merge_snapshot_map(h, &s);
+                self.merge_snapshot_map(h, &s, now);
                 for (holder, incarnation, round, cell) in s.claims {
                     let w = self.map.prior(&self.grid).weights()[cell as usize];
                     if holder != self.cfg.id && w > 0.0 {
@@ -291,7 +291,7 @@ impl DroneCore {
 
     /// Merges a snapshot's searched set, counters and layer (not its claims), and keeps it as the
     /// sender's digest.
-    fn merge_snapshot_map(&mut self, h: Header, s: &Snapshot) {
+    fn merge_snapshot_map(&mut self, h: Header, s: &Snapshot, now: u64) {
         let mut peer = self.snapshot_map(&s.bits, &s.counts);
         // A relayed update is how a late joiner learns it; one that fails as a layer (checked
         // structurally already) is counted, and the rest of the snapshot still merges.
@@ -307,8 +307,14 @@ impl DroneCore {
         self.map.merge_bits(&s.bits);
         let searched = s.bits.iter().map(|b| b.count_ones()).sum();
         for d in &s.counts {
+            let before = self.map.landings_of(d.drone);
             for &v in &d.visits {
                 self.map.merge_visit(d.drone, v);
+            }
+            if d.drone != h.sender && self.map.landings_of(d.drone) > before {
+                // Another drone carried landings of this one that never reached here directly: its
+                // map is still spreading to this drone, so its silence here is no departure.
+                self.relayed.insert(d.drone, now);
             }
         }
         // Noted once merged whole, so it is compared with this drone's map counters included.

@@ -86,6 +86,16 @@ pub struct DroneCore {
     /// Local time (ms) of its latest tick after a gap longer than the lease (0 before any): it was
     /// not listening before that, so a peer's silence is counted from then (see `may_stop`).
     awake_since: u64,
+    /// Local time (ms) of its first tick (`None` before it): until then it waited at the start barrier,
+    /// where links were still coming up, so a peer heard only before it may simply not be connected yet
+    /// (see `may_stop`).
+    flying_since: Option<u64>,
+    /// Drones `0..expected` fly this mission (the node's `--agents-expected`; 0: none expected beyond
+    /// those heard). One not heard since this drone's first tick holds it back once done (`may_stop`).
+    expected: usize,
+    /// Per drone, local time (ms) at which another drone's snapshot last brought this one a landing of
+    /// it that it lacked: its map was still spreading here, whoever carried it (see `may_stop`).
+    relayed: BTreeMap<DroneId, u64>,
     /// Rounds the mission can have played, by this drone's ticks (see `growth`).
     clock: MissionClock,
     /// Each peer's newest reported position (see `path`).
@@ -146,6 +156,9 @@ impl DroneCore {
             sent_hash: 0,
             done_at: None,
             awake_since: 0,
+            flying_since: None,
+            expected: 0,
+            relayed: BTreeMap::new(),
             clock: MissionClock::new(),
             paths: Paths::new(spawn),
             rates: RateLimits::new(agents),
@@ -170,6 +183,14 @@ impl DroneCore {
         self.detection = detection;
         self.claims = Claims::under(detection);
         self.scorer = TargetScorer::with_exponent(&self.grid, claim_exponent(detection));
+        self
+    }
+
+    /// The same drone in a mission of `drones` drones that all fly (ids `0..drones`; the node's
+    /// `--agents-expected`): once done, it waits for every one of them it has not heard since its own
+    /// first tick (until the caller's cap), rather than only for those it heard (see `may_stop`).
+    pub fn expecting(mut self, drones: usize) -> Self {
+        self.expected = drones.min(self.cfg.agents);
         self
     }
 

@@ -1,6 +1,6 @@
 //! When a done drone may stop: every peer holds its map, or fell silent for the grace.
 
-use swarm_proto::{DroneCounts, Mode};
+use swarm_proto::{DroneCounts, DroneId, Mode};
 
 use super::DroneCore;
 use crate::merged_map::MergedMap;
@@ -46,17 +46,26 @@ impl StopReason {
 impl DroneCore {
     /// Whether this drone, done, may stop now without taking a searched cell away from the swarm.
     ///
-    /// The rule, for every peer ever heard (its current incarnation):
+    /// The rule, for every peer ever heard (its current incarnation) and every drone the mission
+    /// expects ([`DroneCore::expecting`]):
     /// - it is *synced*: its latest state is `done`, and its latest message about its map is a
     ///   snapshot, of that state's round or later (so sent after its last move), holding exactly this
     ///   drone's whole map, searched set and every visit counter: maps only grow, so the peer holds at
     ///   least all this drone has; or
-    /// - its liveliness token is gone (or was never seen) and it has not been heard for
-    ///   [`STOP_GRACE_LEASES`] leases while this drone was listening (killed, left, or cut off that
-    ///   long). A peer whose token is still held is reachable: however long it is silent, it holds this
-    ///   drone back (the caller's cap bounds that wait). Silence is counted from this drone's last tick
-    ///   after a gap longer than the lease, if later: a drone that was hung, starved or blocked heard
-    ///   nothing meanwhile, and what its peers sent may still wait in its inbox (issue 15).
+    /// - it was heard since this drone's first tick, its liveliness token is gone (or was never seen),
+    ///   and it has been silent for [`STOP_GRACE_LEASES`] leases while this drone was listening
+    ///   (killed, left, or cut off that long). A peer whose token is still held is reachable: however
+    ///   long it is silent, it holds this drone back (the caller's cap bounds that wait). Silence is
+    ///   counted from this drone's last tick after a gap longer than the lease, if later: a drone that
+    ///   was hung, starved or blocked heard nothing meanwhile, and what its peers sent may still wait in
+    ///   its inbox (issue 15). It is also counted from the last time another drone's snapshot brought
+    ///   a landing of the peer this drone lacked: the peer's map is still reaching it through others.
+    ///
+    /// A peer heard only before this drone's first tick, or an expected one never heard, holds it back
+    /// until the caller's cap: at the start barrier links are still coming up, and under heavy loss a
+    /// link may take longer than the barrier, so that silence says nothing of a departure (issue 15,
+    /// `--netns` at 30% loss: a drone left by the grace 5.2 s into the mission without the last 12
+    /// landings of a peer it had not heard since the barrier, which was still flying).
     ///
     /// A digest never makes a peer synced: it carries the searched set alone, and two drones can agree
     /// on that while a counter differs (issue 15: a drone left with a peer's counter at 56 of 58).
@@ -73,10 +82,11 @@ impl DroneCore {
     /// [`DroneCore::may_stop`], saying why: `Some(Synced)` when every peer holds exactly this map,
     /// `Some(Grace)` when some peer counted only by having been silent for the grace.
     pub fn stop_check(&self, now: u64) -> Option<StopReason> {
-        if !self.done {
+        if !self.done || self.expected_unheard() {
             return None;
         }
         let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
+        let flying_since = self.flying_since.unwrap_or(now);
         let mut reason = StopReason::Synced;
         for (id, p) in self.members.all() {
             let synced = p.state.is_some_and(|s| {
@@ -91,15 +101,26 @@ impl DroneCore {
                 // A token still held says the transport still reaches the peer: its silence is a
                 // stuck process or a lossy link, not a departure, so it holds this drone back.
                 let reachable = p.confirmed && !p.gone;
-                // Silence counts only while this drone was listening (see `awake_since`).
-                let silent = now.saturating_sub(p.last_heard.max(self.awake_since));
-                if reachable || silent <= grace {
+                // Heard only at the barrier: its link may never have come up (see above).
+                let unheard = p.last_heard < flying_since;
+                // Silence counts only while this drone was listening (see `awake_since`), and not
+                // while the peer's landings still arrive through others.
+                let relayed = self.relayed.get(&id).copied().unwrap_or(0);
+                let silent = now.saturating_sub(p.last_heard.max(self.awake_since).max(relayed));
+                if reachable || unheard || silent <= grace {
                     return None;
                 }
                 reason = StopReason::Grace;
             }
         }
         Some(reason)
+    }
+
+    /// Some drone the mission expects was never heard of at all (see [`DroneCore::expecting`]).
+    fn expected_unheard(&self) -> bool {
+        (0..self.expected)
+            .filter_map(|i| DroneId::try_from(i).ok())
+            .any(|id| id != self.cfg.id && self.members.peer(id).is_none())
     }
 
     /// The whole map a peer's snapshot carries (the caller validated its cells against the grid).

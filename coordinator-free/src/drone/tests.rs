@@ -708,3 +708,100 @@ fn only_the_token_holders_incarnation_is_vouched_for() {
     d.peer_gone(2, 9);
     assert!(!d.vouched(2, 9), "a withdrawn token");
 }
+
+/// A drone whose mission ends at its first round (the round cap), so it is done after two ticks.
+fn done_at_once(id: DroneId, expected: usize) -> DroneCore {
+    let c = DroneConfig {
+        cap_rounds: 1,
+        ..cfg(id)
+    };
+    DroneCore::new(c, grid(), Arc::new(Policy::default())).expecting(expected)
+}
+
+/// Issue 15, `--netns` at 30% loss: a peer heard at the start barrier (its token and waiting state)
+/// whose link then closed was still flying when this drone was done; its silence since the barrier
+/// must not count as a departure, however long. Once heard while flying, the grace runs as before.
+#[test]
+fn a_peer_heard_only_at_the_barrier_holds_a_done_drone_back() {
+    let peer = done_at_once(1, 2);
+    let mut d = done_at_once(0, 2);
+    d.peer_alive(1, 101, 0).expect("token");
+    d.handle(peer.waiting_state(true), 0)
+        .expect("waiting state");
+    d.peer_gone(1, 101);
+    // The barrier ran out; the mission starts at 10 s.
+    let grace = 1000 * STOP_GRACE_LEASES;
+    d.tick(10_000);
+    d.tick(10_100);
+    assert!(d.is_done());
+    assert_eq!(
+        d.stop_check(10_100 + grace + 1),
+        None,
+        "heard only at the barrier"
+    );
+    // Heard while flying (its link came up), then silent again for the grace: it may go.
+    d.peer_alive(1, 101, 10_200).expect("token back");
+    d.handle(peer.state(), 10_200).expect("state");
+    d.peer_gone(1, 101);
+    assert_eq!(d.stop_check(10_200 + grace), None);
+    assert_eq!(d.stop_check(10_200 + grace + 1), Some(StopReason::Grace));
+}
+
+/// Issue 15: a drone the mission expects and that was never heard at all (its links never came up)
+/// holds a done drone back; a drone told to expect nobody else does not wait for it.
+#[test]
+fn an_expected_drone_never_heard_holds_a_done_drone_back() {
+    let mut d = done_at_once(0, 2);
+    let mut alone = done_at_once(0, 1);
+    for t in [0, 100] {
+        d.tick(t);
+        alone.tick(t);
+    }
+    assert!(d.is_done() && alone.is_done());
+    assert_eq!(alone.stop_check(100), Some(StopReason::Synced));
+    assert_eq!(d.stop_check(100 + 60_000), None, "drone 1 was never heard");
+    // Heard once, then gone and silent for the grace: the grace rule applies.
+    d.handle(done_at_once(1, 2).state(), 200).expect("state");
+    let grace = 1000 * STOP_GRACE_LEASES;
+    assert_eq!(d.stop_check(200 + grace + 1), Some(StopReason::Grace));
+}
+
+/// A peer silent here whose landings still reach this drone through another drone's snapshot is still
+/// spreading its map: its silence is counted from the last such landing, not from its last message.
+#[test]
+fn landings_relayed_by_another_drone_restart_a_silent_peers_grace() {
+    let mut d = done_at_once(0, 3);
+    let mut relay = done_at_once(2, 3);
+    let peer = done_at_once(1, 3);
+    relay.peer_alive(0, 100, 0).expect("token");
+    d.peer_alive(2, 102, 0).expect("token");
+    for t in [0, 100] {
+        d.tick(t);
+        relay.tick(t);
+    }
+    // Drone 1 is heard once while flying, then its link to drone 0 closes.
+    d.handle(peer.state(), 100).expect("state");
+    d.peer_gone(1, 101);
+    // Drone 2 is done and synced with drone 0 both ways, and carries a landing of drone 1's.
+    let cell = d.grid.index(Cell::new(5, 6)) as u32;
+    let landed = Envelope {
+        header: peer.header(),
+        body: Body::Searched(Searched {
+            seq: 1,
+            round: 0,
+            visits: vec![Visit { cell, count: 1 }],
+        }),
+    };
+    relay.handle(landed, 2000).expect("a delta");
+    relay.handle(d.snapshot(2000), 2000).expect("snapshot");
+    d.handle(relay.state(), 2000).expect("state");
+    d.handle(relay.snapshot(2000), 2000).expect("snapshot");
+    assert_eq!(d.map(), relay.map());
+    let grace = 1000 * STOP_GRACE_LEASES;
+    assert_eq!(
+        d.stop_check(100 + grace + 1),
+        None,
+        "drone 1's map still arrives"
+    );
+    assert_eq!(d.stop_check(2000 + grace + 1), Some(StopReason::Grace));
+}

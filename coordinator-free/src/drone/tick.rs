@@ -29,6 +29,7 @@ impl DroneCore {
     /// Plays one round: returns the move taken (if any) and the messages to publish.
     pub fn tick(&mut self, now: u64) -> Tick {
         let gap = self.last_tick.map(|t| now.saturating_sub(t));
+        self.flying_since.get_or_insert(now);
         self.last_tick = Some(now);
         let deaf = gap.is_some_and(|g| g > self.cfg.lease_ms);
         if deaf {

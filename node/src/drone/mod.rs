@@ -80,7 +80,9 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
         mission.grid.clone(),
         mission.policy.clone(),
     )
-    .with_detection(mission.detection);
+    .with_detection(mission.detection)
+    // The drones it was told to expect: one it never hears while flying holds it back once done.
+    .expecting(args.agents_expected);
     if let Some(dir) = &args.secure {
         // Every map update, direct or relayed in a snapshot, must carry the operator's signature.
         core = core.with_operator_key(crate::operator::key::verifying_key(dir)?);
