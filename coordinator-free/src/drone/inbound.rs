@@ -342,6 +342,7 @@ impl DroneCore {
         if differs {
             self.answer = true;
         }
+        let map_hash = map.as_ref().map(MergedMap::hash);
         let newer = self.digests.get(&h.sender).is_none_or(|d| {
             d.incarnation != h.incarnation || (round, searched) >= (d.round, d.searched)
         });
@@ -353,7 +354,7 @@ impl DroneCore {
                     round,
                     searched,
                     bits,
-                    map,
+                    map_hash,
                 },
             );
         }

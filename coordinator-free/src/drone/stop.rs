@@ -13,15 +13,19 @@ use crate::merged_map::MergedMap;
 pub const STOP_GRACE_LEASES: u64 = 5;
 
 /// The latest digest (or snapshot) a peer incarnation sent: its round and its whole searched set, and
-/// with a snapshot its whole map.
+/// with a snapshot the hash of its whole map.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(super) struct PeerDigest {
     pub(super) incarnation: u64,
     pub(super) round: u32,
     pub(super) searched: u32,
     pub(super) bits: Vec<u8>,
-    /// The map a snapshot carried, counters included; `None` for a digest, which carries only the bits.
-    pub(super) map: Option<MergedMap>,
+    /// [`MergedMap::hash`] of the map a snapshot carried, counters included (the hash the launcher
+    /// compares for "identical maps"); `None` for a digest, which carries only the bits. Only the hash
+    /// is kept: a map holds a counter per cell per drone, so keeping every peer's (64 KiB per drone on
+    /// a 128 x 128 grid) cost N^2 x 64 KiB per drone: 290 MB at 64 drones, and at 128 drones the
+    /// kernel's OOM killer ended drones at ~1 GB each (measured 2026-12-15, docs/scale.md).
+    pub(super) map_hash: Option<u64>,
 }
 
 /// Why a done drone may stop (see [`DroneCore::stop_check`]).
@@ -78,13 +82,14 @@ impl DroneCore {
         }
         let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
         let mut reason = StopReason::Synced;
+        let mine = self.map.hash();
         for (id, p) in self.members.all() {
             let synced = p.state.is_some_and(|s| {
                 s.mode == Mode::Done
                     && self.digests.get(&id).is_some_and(|d| {
                         d.incarnation == p.incarnation
                             && d.round >= s.round
-                            && d.map.as_ref() == Some(&self.map)
+                            && d.map_hash == Some(mine)
                     })
             });
             if !synced {
