@@ -52,9 +52,10 @@ impl std::fmt::Display for Guidance {
 /// Exponent of the distance falloff in the claim-greedy reference planner's score.
 pub const FALLOFF_EXPONENT: f32 = 1.5;
 
-/// Exponent of the distance falloff in claim guidance: nearer targets count more than in claim-greedy,
-/// which measured 1-2 rounds faster on the thesis map (docs/benchmarks.md, "Guidance choices").
-pub const CLAIM_EXPONENT: f32 = 2.0;
+/// Exponent of the distance falloff in claim guidance. 2 measured best with the id-ordered claims
+/// (docs/benchmarks.md, "Choices, measured"); with best-first claims of two-cell bundles, 1.5 measured
+/// best of 1.25-2 on the held-out maps (docs/benchmarks.md, "The decentralised planner").
+pub const CLAIM_EXPONENT: f32 = 1.5;
 
 /// The claim-guidance exponent under `detection`: [`CLAIM_EXPONENT`] at P = 1; below it claim-greedy's
 /// 1.5, which measured faster to the POS target on the held-out maps (docs/benchmarks.md, "Imperfect

@@ -8,6 +8,7 @@ use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::guidance::{CLAIM_EXPONENT, TargetScorer};
 use coordinator_free::observation::observe;
+use coordinator_free::plan::{self, ClaimOrder};
 use coordinator_free::poi;
 use coordinator_free::policy::best_action;
 use coordinator_free::qtable::{Hyperparameters, QTable, QTableMeta, TrainingInfo};
@@ -253,7 +254,8 @@ fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
 }
 
 /// Mean ns for one drone of a 16-drone swarm on a generated 128x128 map, half searched, to plan: its
-/// claim candidates, then the claim order of the drones up to it (the mean over the 16 ids).
+/// claim candidates, then the claim order it replays (the mean over the 16 ids): every drone under the
+/// best-first order, the drones up to it under the id order (`DroneCore::claim_order`).
 fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
     const DRONES: usize = 16;
     let Ok(grid) = crate::generate::generate(crate::generate::MapKind::Mixed, 128, 1) else {
@@ -273,7 +275,11 @@ fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
     for swarm in &swarms {
         for id in 0..DRONES {
             let candidates = round::claim_candidates(&grid, |i| searched[i]);
-            let order = swarm[..=id].iter().map(|&p| round::Claimant::At(p));
+            let heard = match plan::DEFAULT_RULE.order {
+                ClaimOrder::BestFirst => swarm.len(),
+                ClaimOrder::Ids => id + 1,
+            };
+            let order = swarm[..heard].iter().map(|&p| round::Claimant::At(p));
             round::claim_targets(&scorer, &grid, &candidates, order, &mut targets);
             black_box(&targets);
         }

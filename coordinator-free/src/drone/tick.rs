@@ -8,6 +8,7 @@ use crate::action::{Action, step};
 use crate::battery::Decision;
 use crate::claims::{ClaimEntry, ClaimKind};
 use crate::grid::Cell;
+use crate::plan::{self, ClaimOrder};
 use crate::round::{self, Claimant};
 
 /// What one tick decided.
@@ -138,7 +139,7 @@ impl DroneCore {
         };
         let candidates = round::claim_candidates_with(det, grid, |i| map.is_searched(i));
         let mut targets = Vec::new();
-        let order = self.claim_order(now);
+        let (order, mine) = self.claim_order(now);
         let scorer = &self.scorer;
         round::claim_targets_with(
             det,
@@ -149,7 +150,7 @@ impl DroneCore {
             order,
             &mut targets,
         );
-        let target = targets.last().copied().flatten();
+        let target = targets.get(mine).copied().flatten();
         if self.update_round.is_some() && self.replanned.is_none() {
             self.replanned = Some((self.round, target));
         }
@@ -167,29 +168,41 @@ impl DroneCore {
         }
     }
 
-    /// The live lower-id drones, then this one: the order in which the round's targets are claimed.
+    /// The live drones this one knows, in id order, itself included, and its own place in that order:
+    /// the order in which the round's targets are claimed.
     ///
     /// The simulator's round lets drones claim in id order, each seeing the claims made before it in the
     /// same round. A claim message arrives one tick late, so instead each drone replays that order itself:
-    /// for every live lower-id drone whose position it knows, it computes the pick that drone makes from
-    /// the same merged map (the same deterministic rule, so the same answer wherever maps agree). A lower-id
-    /// drone whose position is unknown yet is represented by the claim it announced.
-    fn claim_order(&self, now: u64) -> Vec<Claimant> {
+    /// for every live drone whose position it knows, it computes the pick that drone makes from the same
+    /// merged map (the same deterministic rule, so the same answer wherever maps agree). A drone whose
+    /// position is unknown yet is represented by the claim it announced. Under the id order only the
+    /// lower ids can change this drone's pick, so the higher ones are left out.
+    fn claim_order(&self, now: u64) -> (Vec<Claimant>, usize) {
         let me = self.cfg.id;
-        let mut order: Vec<Claimant> = self
-            .members
-            .live(now)
-            .take_while(|&(id, _)| id < me)
-            .map(|(id, peer)| match peer.state {
+        let all = plan::DEFAULT_RULE.order == ClaimOrder::BestFirst;
+        let mut order: Vec<Claimant> = Vec::new();
+        let mut mine = None;
+        for (id, peer) in self.members.live(now).filter(|&(id, _)| id != me) {
+            if id > me && mine.is_none() {
+                mine = Some(order.len());
+                order.push(Claimant::At(self.pos));
+            }
+            if id > me && !all {
+                break;
+            }
+            order.push(match peer.state {
                 Some(s) if s.mode == Mode::Done => Claimant::Out,
                 Some(s) => Claimant::At(Cell::new(s.x as i32, s.y as i32)),
                 None => Claimant::Announced(
                     self.claims.claim_of(id).map(|c| self.grid.cell(c as usize)),
                 ),
-            })
-            .collect();
-        order.push(Claimant::At(self.pos));
-        order
+            });
+        }
+        let mine = mine.unwrap_or_else(|| {
+            order.push(Claimant::At(self.pos));
+            order.len() - 1
+        });
+        (order, mine)
     }
 
     /// The policy's move from the merged map and the live peers' positions, then the battery's say.

@@ -30,6 +30,18 @@ pub struct BundleRule {
     pub length: usize,
     /// Chebyshev distance from one bundle cell to the next.
     pub reach: i32,
+    /// Which drone picks next.
+    pub order: ClaimOrder,
+}
+
+/// Which drone of the claim order picks next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClaimOrder {
+    /// In id order, each drone its best cell left (claim-greedy's order).
+    Ids,
+    /// The drone with the best score of all picks next ([`crate::plan::best_first`]); needs every
+    /// drone of the swarm in the order, not only the lower ids.
+    BestFirst,
 }
 
 impl BundleRule {
@@ -37,12 +49,13 @@ impl BundleRule {
     pub const SINGLE: BundleRule = BundleRule {
         length: 1,
         reach: 0,
+        order: ClaimOrder::Ids,
     };
 }
 
 /// What the claim order has made of a cell so far.
 #[derive(Clone, Copy, PartialEq, Eq)]
-enum Slot {
+pub(super) enum Slot {
     /// Not a candidate, or some drone's target.
     Closed,
     /// Free to claim.
@@ -52,12 +65,12 @@ enum Slot {
 }
 
 /// The cells each drone may claim, and what `mass` each is worth, shared by the whole claim order.
-struct Board<'a> {
-    grid: &'a Grid,
+pub(super) struct Board<'a> {
+    pub(super) grid: &'a Grid,
     scorer: &'a TargetScorer,
     mass: std::borrow::Cow<'a, [f32]>,
     candidates: &'a [u32],
-    slots: Vec<Slot>,
+    pub(super) slots: Vec<Slot>,
     /// Below P = 1 a drone never claims the cell it stands on (a pass needs a landing).
     skip_own_cell: bool,
     /// The heaviest candidate's mass in each [`BLOCK`] x [`BLOCK`] block, row-major: an upper bound on
@@ -74,7 +87,7 @@ const BLOCK: usize = 8;
 
 impl<'a> Board<'a> {
     /// Every candidate open, and each block's heaviest candidate.
-    fn new(
+    pub(super) fn new(
         grid: &'a Grid,
         scorer: &'a TargetScorer,
         mass: &'a [f32],
@@ -128,7 +141,15 @@ impl<'a> Board<'a> {
     /// ties. The same answer as scoring every candidate: blocks are visited in rings around `pos`, a
     /// block is scanned only if its heaviest cell at its nearest distance could beat the best found, and
     /// the search stops at the first ring where not even the heaviest block could.
-    fn target(&self, pos: Cell) -> Option<usize> {
+    pub(super) fn target(&self, pos: Cell) -> Option<usize> {
+        self.best_open(pos)
+            .map(|(_, i)| i)
+            .or_else(|| self.best_path_cell(pos))
+    }
+
+    /// The best open candidate for a drone at `pos` with its score (see [`Board::target`]), if any
+    /// is open.
+    pub(super) fn best_open(&self, pos: Cell) -> Option<(f32, usize)> {
         let (bw, bh) = (
             self.blocks_wide as i32,
             (self.block_max.len() / self.blocks_wide) as i32,
@@ -155,7 +176,7 @@ impl<'a> Board<'a> {
                 }
             }
         }
-        best.map(|(_, i)| i).or_else(|| self.best_path_cell(pos))
+        best
     }
 
     /// Scans block `(bx, by)` unless even its heaviest cell, at its nearest distance, cannot beat `best`.
@@ -199,7 +220,7 @@ impl<'a> Board<'a> {
     }
 
     /// The best cell left on earlier drones' paths, for a drone that finds nothing open.
-    fn best_path_cell(&self, pos: Cell) -> Option<usize> {
+    pub(super) fn best_path_cell(&self, pos: Cell) -> Option<usize> {
         first_best(
             self.candidates
                 .iter()
@@ -229,7 +250,7 @@ impl<'a> Board<'a> {
     }
 
     /// Closes `target` and reserves the rest of its bundle for the drone at `own`.
-    fn reserve(&mut self, rule: BundleRule, target: usize, own: Cell) {
+    pub(super) fn reserve(&mut self, rule: BundleRule, target: usize, own: Cell) {
         self.slots[target] = Slot::Closed;
         let mut end = self.grid.cell(target);
         for _ in 1..rule.length {
@@ -259,6 +280,9 @@ pub fn claim_bundles(
     targets: &mut Vec<Option<Cell>>,
 ) {
     let mut board = Board::new(grid, scorer, mass, candidates, skip_own_cell);
+    if rule.order == ClaimOrder::BestFirst {
+        return super::best_first::claim(&mut board, rule, claimants, targets);
+    }
     targets.clear();
     for c in claimants {
         let pick = match c {
@@ -344,7 +368,7 @@ mod tests {
         #[test]
         fn pruning_never_changes_a_target((g, cands, order) in scene(), len in 1usize..8, reach in 1i32..3) {
             let scorer = TargetScorer::new(&g);
-            for rule in [BundleRule::SINGLE, BundleRule { length: len, reach }] {
+            for rule in [BundleRule::SINGLE, BundleRule { length: len, reach, order: ClaimOrder::Ids }] {
                 let mut t = Vec::new();
                 let claimants = order.iter().map(|&p| Claimant::At(p));
                 claim_bundles(rule, &scorer, &g, g.weights(), &cands, false, claimants, &mut t);
@@ -395,6 +419,7 @@ mod tests {
         let rule = BundleRule {
             length: 6,
             reach: 1,
+            order: ClaimOrder::Ids,
         };
         claim_bundles(
             rule,

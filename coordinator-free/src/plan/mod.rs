@@ -4,13 +4,16 @@
 //! wherever two drones' views agree they compute the same targets without any coordinator
 //! (`trainer/tests/lockstep.rs` proves the simulator and the drones agree).
 
+mod best_first;
 pub mod bundle;
 
-pub use bundle::{BundleRule, Claimant, claim_bundles};
+pub use bundle::{BundleRule, ClaimOrder, Claimant, claim_bundles};
 
-/// The default policy's bundles: a target and two more cells, each a step from the last. Measured best
-/// of the lengths 1-40 and steps 1-3 tried on the held-out maps (docs/benchmarks.md, "Planner").
+/// The default policy's planner: a target and one more cell a step from it, claimed best score first
+/// over every drone heard. Measured best of the lengths 1-20, steps 1-2 and both orders tried on the
+/// held-out maps (docs/benchmarks.md, "The decentralised planner").
 pub const DEFAULT_RULE: BundleRule = BundleRule {
-    length: 3,
+    length: 2,
     reach: 1,
+    order: ClaimOrder::BestFirst,
 };
