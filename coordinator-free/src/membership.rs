@@ -43,6 +43,9 @@ pub struct Peer {
     pub confirmed: bool,
     /// A message of this incarnation was accepted: it is a speaking process, not a token alone.
     pub spoke: bool,
+    /// Its token went half a lease or more after it was last heard: its link timed out (a cut, a
+    /// stall, a hung process), where a process that dies or leaves closes its links at once.
+    pub cut_off: bool,
     /// The incarnation this one took the id from while that one was live: it never takes it back.
     ousted: Option<u64>,
     /// The last other incarnation whose token was refused while this one held the id: if it is the one
@@ -60,6 +63,7 @@ impl Peer {
             state: None,
             confirmed,
             spoke,
+            cut_off: false,
             ousted: None,
             refused_token: None,
         }
@@ -141,6 +145,7 @@ impl Membership {
                 // The token of an incarnation that went is back: a partition healed or a hung process
                 // resumed (a killed process never declares one again). It is live again.
                 p.gone = false;
+                p.cut_off = false;
                 p.last_heard = p.last_heard.max(now);
             }
             p.confirmed = true;
@@ -178,6 +183,18 @@ impl Membership {
         if let Some(p) = self.peers.get_mut(&id)
             && p.incarnation == incarnation
         {
+            p.gone = true;
+        }
+    }
+
+    /// The liveliness token of `(id, incarnation)` was withdrawn at `now`: if that is half a lease or
+    /// more after it was last heard, its link timed out rather than closed ([`Peer::cut_off`]).
+    pub fn gone_at(&mut self, id: DroneId, incarnation: u64, now: u64) {
+        let half = self.lease_ms / 2;
+        if let Some(p) = self.peers.get_mut(&id)
+            && p.incarnation == incarnation
+        {
+            p.cut_off |= !p.gone && now.saturating_sub(p.last_heard) >= half;
             p.gone = true;
         }
     }

@@ -747,7 +747,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
             queued.clear();
             for j in 0..drones {
                 for i in (0..drones).filter(|&i| cut(i, j, t) && left[i].is_none()) {
-                    cores[j].peer_gone(i as u16, inc(i));
+                    cores[j].peer_gone_at(i as u16, inc(i), now);
                 }
             }
         }

@@ -9,8 +9,10 @@
 //! [`crate::netns::Plan::radio_link`] (nftables set elements in both drones' namespaces), so a link
 //! follows a move within the tick. It counts the changes in `--count-file` for the launcher's summary.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::mpsc;
+use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -117,7 +119,7 @@ pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
     let session = zenoh::open(zenoh_config(&listen, &connect, 1000, &security)?)
         .await
         .map_err(|e| zenoh_error("opening zenoh", e))?;
-    let (tx, rx) = mpsc::channel::<(usize, Cell)>();
+    let (tx, rx) = mpsc::channel::<(usize, Cell, Instant)>();
     let fp = args.mission;
     let _sub = session
         .declare_subscriber(topics::all(fp))
@@ -128,7 +130,8 @@ pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
                 body: Body::State(s),
             }) = Envelope::decode(&bytes, fp)
             {
-                let _ = tx.send((header.sender as usize, Cell::new(s.x as i32, s.y as i32)));
+                let at = Cell::new(s.x as i32, s.y as i32);
+                let _ = tx.send((header.sender as usize, at, Instant::now()));
             }
         })
         .await
@@ -138,11 +141,20 @@ pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
         .context("the radio's link thread")?
 }
 
-/// Applies every move's link changes as they come.
-fn follow(plan: &Plan, args: &RadioLinksArgs, rx: &mpsc::Receiver<(usize, Cell)>) -> Result<()> {
+/// Applies every move's link changes as they come. For each state that changed links it appends to
+/// [`latency_file`] how long (us) from the state's arrival here to the last of its rules applied: what
+/// "within one tick of the move" is measured by.
+fn follow(
+    plan: &Plan,
+    args: &RadioLinksArgs,
+    rx: &mpsc::Receiver<(usize, Cell, Instant)>,
+) -> Result<()> {
     let mut links = Links::new(plan.n, args.range);
     write_count(&args.count_file, 0)?;
-    while let Ok((id, at)) = rx.recv() {
+    let path = latency_file(&args.count_file);
+    let mut latency =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    while let Ok((id, at, heard)) = rx.recv() {
         let changes = links.moved(id, at);
         for &(a, b, up) in &changes {
             for c in plan.radio_link(a, b, up) {
@@ -151,9 +163,18 @@ fn follow(plan: &Plan, args: &RadioLinksArgs, rx: &mpsc::Receiver<(usize, Cell)>
         }
         if !changes.is_empty() {
             write_count(&args.count_file, links.changes)?;
+            let us = heard.elapsed().as_micros();
+            writeln!(latency, "{us} {}", changes.len())
+                .with_context(|| format!("writing {}", path.display()))?;
         }
     }
     Ok(())
+}
+
+/// Where the helper writes, one line per state that changed links, the microseconds from the state's
+/// arrival to its rules applied and how many links it changed: beside the count file.
+pub fn latency_file(count_file: &std::path::Path) -> PathBuf {
+    count_file.with_extension("latency")
 }
 
 /// Writes the count whole (a temporary file renamed over it), so the launcher never reads half of it.

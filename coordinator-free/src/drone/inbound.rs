@@ -467,4 +467,11 @@ impl DroneCore {
     pub fn peer_gone(&mut self, id: DroneId, incarnation: u64) {
         self.members.gone(id, incarnation);
     }
+
+    /// [`DroneCore::peer_gone`], seen at `now`: a token that goes half a lease or more after the
+    /// peer's last message marks a link that timed out, not a process that ended, and such a peer
+    /// holds a done drone back until it is heard again (see `may_stop`).
+    pub fn peer_gone_at(&mut self, id: DroneId, incarnation: u64, now: u64) {
+        self.members.gone_at(id, incarnation, now);
+    }
 }

@@ -52,20 +52,25 @@ impl DroneCore {
     ///   snapshot, of that state's round or later (so sent after its last move), holding exactly this
     ///   drone's whole map, searched set and every visit counter: maps only grow, so the peer holds at
     ///   least all this drone has; or
-    /// - it was heard since this drone's first tick, its liveliness token is gone (or was never seen),
-    ///   and it has been silent for [`STOP_GRACE_LEASES`] leases while this drone was listening
-    ///   (killed, left, or cut off that long). A peer whose token is still held is reachable: however
-    ///   long it is silent, it holds this drone back (the caller's cap bounds that wait). Silence is
-    ///   counted from this drone's last tick after a gap longer than the lease, if later: a drone that
-    ///   was hung, starved or blocked heard nothing meanwhile, and what its peers sent may still wait in
-    ///   its inbox (issue 15). It is also counted from the last time another drone's snapshot brought
-    ///   a landing of the peer this drone lacked: the peer's map is still reaching it through others.
+    /// - it was heard since this drone's first tick, its liveliness token is gone (or was never seen)
+    ///   and went with its process rather than by its link timing out ([`DroneCore::peer_gone_at`]:
+    ///   a killed or leaving process closes its links at once, a cut-off one's link lapses a lease or
+    ///   more after its last message), and it has been silent for [`STOP_GRACE_LEASES`] leases while
+    ///   this drone was listening: it was killed or left. A peer whose token is still held is
+    ///   reachable: however long it is silent, it holds this drone back (the caller's cap bounds that
+    ///   wait). Silence is counted from this drone's last tick after a gap longer than the lease, if
+    ///   later: a drone that was hung, starved or blocked heard nothing meanwhile, and what its peers
+    ///   sent may still wait in its inbox (issue 15). It is also counted from the last time another
+    ///   drone's snapshot brought a landing of the peer this drone lacked: the peer's map is still
+    ///   reaching it through others.
     ///
-    /// A peer heard only before this drone's first tick, or an expected one never heard, holds it back
-    /// until the caller's cap: at the start barrier links are still coming up, and under heavy loss a
-    /// link may take longer than the barrier, so that silence says nothing of a departure (issue 15,
-    /// `--netns` at 30% loss: a drone left by the grace 5.2 s into the mission without the last 12
-    /// landings of a peer it had not heard since the barrier, which was still flying).
+    /// A peer heard only before this drone's first tick, an expected one never heard, or one whose link
+    /// timed out holds it back until it is heard again or the caller's cap (issue 15, `--netns` at 30%
+    /// loss). At the start barrier links are still coming up, and under heavy loss one may take longer
+    /// than the barrier: a drone left by the grace 5.2 s into the mission without the last 12 landings
+    /// of a peer it had not heard since the barrier, which was still flying (seed 8). A peer whose link
+    /// timed out may fly on: drone 0 flew 215 rounds cut off while four peers left by the grace with 70
+    /// of its landings (seed 6). Neither silence says the peer is gone.
     ///
     /// A digest never makes a peer synced: it carries the searched set alone, and two drones can agree
     /// on that while a counter differs (issue 15: a drone left with a peer's counter at 56 of 58).
@@ -101,8 +106,9 @@ impl DroneCore {
                 // A token still held says the transport still reaches the peer: its silence is a
                 // stuck process or a lossy link, not a departure, so it holds this drone back.
                 let reachable = p.confirmed && !p.gone;
-                // Heard only at the barrier: its link may never have come up (see above).
-                let unheard = p.last_heard < flying_since;
+                // Heard only at the barrier: its link may never have come up (see above). Or its
+                // token went with its link timing out, not with its process: it may still fly.
+                let unheard = p.last_heard < flying_since || p.cut_off;
                 // Silence counts only while this drone was listening (see `awake_since`), and not
                 // while the peer's landings still arrive through others.
                 let relayed = self.relayed.get(&id).copied().unwrap_or(0);

@@ -805,3 +805,30 @@ fn landings_relayed_by_another_drone_restart_a_silent_peers_grace() {
     );
     assert_eq!(d.stop_check(2000 + grace + 1), Some(StopReason::Grace));
 }
+
+/// Issue 15, `--netns` at 30% loss (seed 6): a peer whose token went a whole lease after its last
+/// message had its link time out, and may still be flying; one whose token went with its last message
+/// closed its links (killed, or it left), and the grace applies to it.
+#[test]
+fn a_peer_whose_link_timed_out_holds_a_done_drone_back() {
+    let mut d = done_at_once(0, 3);
+    let (cut, killed) = (done_at_once(1, 3), done_at_once(2, 3));
+    for t in [0, 100] {
+        d.tick(t);
+    }
+    for p in [&cut, &killed] {
+        d.peer_alive(p.config().id, p.config().incarnation, 100)
+            .expect("token");
+        d.handle(p.state(), 100).expect("state");
+    }
+    d.peer_gone_at(1, 101, 1100);
+    d.peer_gone_at(2, 102, 120);
+    let grace = 1000 * STOP_GRACE_LEASES;
+    assert_eq!(d.stop_check(100 + 60_000), None, "drone 1 may still fly");
+    // Drone 1 is heard again (its link came back) and then leaves, closing its link.
+    d.peer_alive(1, 101, 2000).expect("token back");
+    d.handle(cut.state(), 2000).expect("state");
+    d.peer_gone_at(1, 101, 2010);
+    assert_eq!(d.stop_check(2000 + grace), None);
+    assert_eq!(d.stop_check(2000 + grace + 1), Some(StopReason::Grace));
+}

@@ -207,7 +207,7 @@ impl Shell {
             Event::Gone(key) => {
                 if let Some((id, inc)) = topics::parse_alive(fp, &key) {
                     info!(peer = id, "peer left");
-                    core.peer_gone(id, inc);
+                    core.peer_gone_at(id, inc, now);
                 }
             }
             Event::Query(q) => {
