@@ -1,7 +1,7 @@
 //! Guidance: the one point a drone's POI-direction observation points to.
 //!
 //! Seed mode points to the nearest active POI placed once from the heatmap. Claim guidance points to the
-//! drone's claimed target: the unsearched cell with the best weight / (distance + 1)^e that no lower-id
+//! drone's claimed target: the unsearched cell with the best weight / (distance + 1)^e that no other
 //! drone has reserved in its bundle (`crate::plan`). A drone computes it from its own merged map and the claims it has heard, so the
 //! swarm's shared state steers it without any central planner, and the observation stays local: eight
 //! neighbours plus one direction.

@@ -1,6 +1,6 @@
 //! The decentralised planner of the default policy: which target each drone claims this round.
 //!
-//! Every drone runs this from its own merged map and the positions and claims it hears, in id order, so
+//! Every drone runs this from its own merged map and the positions and claims it hears, so
 //! wherever two drones' views agree they compute the same targets without any coordinator
 //! (`trainer/tests/lockstep.rs` proves the simulator and the drones agree).
 
