@@ -243,6 +243,24 @@ impl Plan {
             .collect()
     }
 
+    /// The radio links of `changes` ((a, b, up) in order) as one `nft` command per namespace they touch,
+    /// its set changes in order and applied at once: spawning `ip netns exec ... nft` twice per link
+    /// kept a state's rules 482 ms behind it at the 99th percentile (a 50 ms tick, docs/reliability.md).
+    pub fn radio_links(&self, changes: &[(usize, usize, bool)]) -> Vec<Cmd> {
+        let mut scripts: std::collections::BTreeMap<usize, Vec<String>> = Default::default();
+        for &(a, b, up) in changes {
+            let verb = if up { "delete" } else { "add" };
+            for (i, j) in [(a, b), (b, a)] {
+                let line = format!("{verb} element inet swarm_radio cut {{ {} }}", self.addr(j));
+                scripts.entry(i).or_default().push(line);
+            }
+        }
+        scripts
+            .into_iter()
+            .map(|(i, lines)| cmd(&["ip", "netns", "exec", &self.ns(i), "nft", &lines.join("; ")]))
+            .collect()
+    }
+
     /// The command prefix that runs a program in drone `i`'s namespace (`ip netns exec` execs in place,
     /// so the child's pid is the drone's: kill and stop reach it directly).
     pub fn exec(&self, i: usize) -> Cmd {
@@ -634,6 +652,22 @@ mod tests {
             p.radio_link(0, 2, true)[0]
                 .join(" ")
                 .contains("delete element")
+        );
+        let batch: Vec<String> = p
+            .radio_links(&[(0, 2, false), (1, 2, false), (0, 2, true)])
+            .iter()
+            .map(|c| c.join(" "))
+            .collect();
+        assert_eq!(
+            batch,
+            [
+                "ip netns exec swarm42-0 nft add element inet swarm_radio cut { 10.201.0.12 }; \
+                 delete element inet swarm_radio cut { 10.201.0.12 }",
+                "ip netns exec swarm42-1 nft add element inet swarm_radio cut { 10.201.0.12 }",
+                "ip netns exec swarm42-2 nft add element inet swarm_radio cut { 10.201.0.10 }; \
+                 add element inet swarm_radio cut { 10.201.0.11 }; \
+                 delete element inet swarm_radio cut { 10.201.0.10 }",
+            ]
         );
         assert_eq!(
             p.hub_address().join(" "),

@@ -141,9 +141,9 @@ pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
         .context("the radio's link thread")?
 }
 
-/// Applies every move's link changes as they come. For each state that changed links it appends to
-/// [`latency_file`] how long (us) from the state's arrival here to the last of its rules applied: what
-/// "within one tick of the move" is measured by.
+/// Applies every move's link changes as they come. For each batch of states that changed links it
+/// appends to [`latency_file`] how long (us) from the first such state's arrival here to the last of
+/// their rules applied (what "within one tick of the move" is measured by), and how many links changed.
 fn follow(
     plan: &Plan,
     args: &RadioLinksArgs,
@@ -154,14 +154,21 @@ fn follow(
     let path = latency_file(&args.count_file);
     let mut latency =
         std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-    while let Ok((id, at, heard)) = rx.recv() {
-        let changes = links.moved(id, at);
-        for &(a, b, up) in &changes {
-            for c in plan.radio_link(a, b, up) {
-                run(&c).with_context(|| format!("radio link {a}-{b}"))?;
+    while let Ok(first) = rx.recv() {
+        // Every state queued meanwhile too, their changes applied together: one `nft` per namespace.
+        let mut changes = Vec::new();
+        let mut heard = None;
+        for (id, at, t) in std::iter::once(first).chain(rx.try_iter()) {
+            let moved = links.moved(id, at);
+            if !moved.is_empty() {
+                heard.get_or_insert(t);
             }
+            changes.extend(moved);
         }
-        if !changes.is_empty() {
+        for c in plan.radio_links(&changes) {
+            run(&c).context("radio links")?;
+        }
+        if let Some(heard) = heard {
             write_count(&args.count_file, links.changes)?;
             let us = heard.elapsed().as_micros();
             writeln!(latency, "{us} {}", changes.len())
@@ -171,8 +178,8 @@ fn follow(
     Ok(())
 }
 
-/// Where the helper writes, one line per state that changed links, the microseconds from the state's
-/// arrival to its rules applied and how many links it changed: beside the count file.
+/// Where the helper writes, one line per batch of states that changed links, the microseconds from the
+/// first one's arrival to their rules applied and how many links they changed: beside the count file.
 pub fn latency_file(count_file: &std::path::Path) -> PathBuf {
     count_file.with_extension("latency")
 }
