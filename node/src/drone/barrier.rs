@@ -68,15 +68,22 @@ impl Drone<'_> {
             let st = self.core.waiting_state(true);
             self.shell.publish(&self.transport, &st).await;
         }
-        if ready(&self.core) < expected {
+        let under_way = flying(&self.core);
+        let (heard, ready) = (heard(&self.core), ready(&self.core));
+        // A peer already flying ends the wait on purpose: the drones whose last "ready" is still in
+        // flight start with it, so only a barrier that ran out is worth a warning.
+        if ready < expected && under_way {
+            info!(
+                heard,
+                ready, expected, "a peer is already flying; starting with it"
+            );
+        } else if ready < expected {
             warn!(
-                heard = heard(&self.core),
-                ready = ready(&self.core),
-                expected,
-                "peers missing after the wait; starting anyway"
+                heard,
+                ready, expected, "peers missing after the wait; starting anyway"
             );
         }
         info!(peers = self.shell.seen.len(), "starting mission");
-        flying(&self.core)
+        under_way
     }
 }
