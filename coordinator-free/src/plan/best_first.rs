@@ -10,7 +10,7 @@
 //! a best cell still open is still best, and the answer equals recomputing every drone's proposal at
 //! every step (a property test checks it) for about one search per drone.
 
-use super::bundle::{Board, BundleRule, Claimant, Slot};
+use super::bundle::{Board, BundleRule, Claimant, Slot, first_best};
 use crate::grid::Cell;
 
 /// The targets of `claimants` (returned in their order) under the best-first rule: drones that
@@ -77,14 +77,12 @@ struct Pending {
 
 /// The pending drone whose proposal scores highest (the first one on ties), if any proposes a cell.
 fn best_proposal(pending: &[Pending]) -> Option<usize> {
-    let mut best: Option<(f32, usize)> = None;
-    for (j, p) in pending.iter().enumerate() {
-        let Some((s, _)) = p.proposal else { continue };
-        if best.is_none_or(|(bs, _)| s > bs) {
-            best = Some((s, j));
-        }
-    }
-    best.map(|(_, j)| j)
+    first_best(
+        pending
+            .iter()
+            .enumerate()
+            .filter_map(|(j, p)| p.proposal.map(|(s, _)| (s, j))),
+    )
 }
 
 #[cfg(test)]

@@ -298,7 +298,7 @@ pub fn claim_bundles(
 }
 
 /// The index of the highest score, the first one seen winning ties (callers scan in index order).
-fn first_best(scored: impl Iterator<Item = (f32, usize)>) -> Option<usize> {
+pub(super) fn first_best(scored: impl Iterator<Item = (f32, usize)>) -> Option<usize> {
     let mut best: Option<(f32, usize)> = None;
     for (s, i) in scored {
         if best.is_none_or(|(bs, _)| s > bs) {
