@@ -17,6 +17,7 @@ from .decode import DecodeError, decode
 from .geo import GeoRef, GeoRefError
 from .outputs import OutputError, prepare, write_atomic
 from .record import Recorder, RecordingError, read
+from .signature import OperatorKey, SignatureError
 from .state import MissionState
 
 NON_GUI_BACKENDS = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
@@ -103,7 +104,8 @@ def watch_parser() -> argparse.ArgumentParser:
     p.commands = ("replay",)
     seconds = _number(float, lambda v: v >= 0 and v == v and v != float("inf"), "a number of seconds >= 0")
     p.add_argument("--connect", required=True, metavar="ENDPOINT", help="a drone's zenoh endpoint, e.g. tcp/127.0.0.1:7500")
-    p.add_argument("--secure", type=Path, metavar="DIR", help="a secure mission: connect over mutual TLS with DIR/observer/ (from `swarm-node keys`)")
+    p.add_argument("--secure", type=Path, metavar="DIR", help="a secure mission: connect over mutual TLS with DIR/observer/ (from `swarm-node keys`) "
+                   "and show only map updates signed by DIR/operator/cert.pem")
     p.add_argument("--mission", metavar="FINGERPRINT", help="only this mission (16 hex digits); default: the first one heard")
     p.add_argument("--heatmap", type=Path, help="the mission's heatmap file (.csv/.npy); default: the bundled map")
     p.add_argument("--target", type=_number(float, lambda v: 0 < v <= 1, "a share in (0, 1]"), default=0.8,
@@ -228,7 +230,8 @@ def watch(argv: list[str]) -> int:
     plt = None if a.text else gui_pyplot()
     from .net import Link
 
-    st = MissionState(hm, mission, a.target, mission_size(a), a.pod, georef)
+    key = OperatorKey.from_credentials(a.secure) if a.secure is not None else None
+    st = MissionState(hm, mission, a.target, mission_size(a), a.pod, georef, key)
     link = Link(a.connect, mission, a.connect_timeout, a.secure)
     rec = None
     try:
@@ -409,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] == "replay":
             return replay(argv[1:])
         return watch(argv)
-    except (UsageError, OutputError, heatmaps.HeatmapError, RecordingError, GeoRefError) as e:
+    except (UsageError, OutputError, heatmaps.HeatmapError, RecordingError, GeoRefError, SignatureError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except Exception as e:  # noqa: BLE001 - one line naming the cause beats a traceback for a user

@@ -127,8 +127,7 @@ def _visit(r: _Reader) -> dict[str, int]:
 
 def _update(r: _Reader) -> dict[str, Any]:
     """An operator's map update: its version, its layer (a whole heatmap, or clue disks) and the operator's
-    signature (ASN.1 DER ECDSA P-256 bytes; empty in open mode). The observer decodes the signature but does not
-    check it: the drones do (docs/security.md)."""
+    signature (ASN.1 DER ECDSA bytes; empty in open mode), which `signature.py` checks in a secure mission."""
     version = r.u64()
     kind = r.variant(LAYERS, "layer")
     if kind == "Heatmap":
@@ -217,16 +216,21 @@ def _f32(v: float) -> bytes:
     return struct.pack("<f", v)
 
 
-def _enc_update(u: dict[str, Any]) -> bytes:
-    ((kind, layer),) = u["layer"].items()
-    out = _varint(u["version"], 64) + _varint(LAYERS.index(kind), 32)
+def encode_layer(layer: dict[str, Any]) -> bytes:
+    """An update's layer as postcard bytes: what the operator's signature covers, after the mission and
+    version (`MapUpdate::signed_message` in swarm-proto)."""
+    ((kind, items),) = layer.items()
+    out = _varint(LAYERS.index(kind), 32)
     if kind == "Heatmap":
-        out += _vec(layer, _f32)
-    else:
-        out += _vec(
-            layer,
-            lambda c: _varint(c["x"], 16) + _varint(c["y"], 16) + _varint(c["radius"], 16) + _f32(c["weight"]),
-        )
+        return out + _vec(items, _f32)
+    return out + _vec(
+        items,
+        lambda c: _varint(c["x"], 16) + _varint(c["y"], 16) + _varint(c["radius"], 16) + _f32(c["weight"]),
+    )
+
+
+def _enc_update(u: dict[str, Any]) -> bytes:
+    out = _varint(u["version"], 64) + encode_layer(u["layer"])
     return out + _vec(u.get("signature", []), lambda b: bytes([b]))
 
 

@@ -20,6 +20,7 @@ from .decode import OPERATOR_ID, DecodeError, Message, OversizedError, VersionEr
 from .geo import GeoRef
 from .heatmap import Heatmap
 from .pos import Passes
+from .signature import OperatorKey
 
 TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
@@ -61,8 +62,12 @@ class MissionState:
         agents: int | None = None,
         pod: float = 1.0,
         georef: GeoRef | None = None,
+        operator_key: OperatorKey | None = None,
     ) -> None:
         self.heatmap = heatmap
+        # A secure mission's operator key: updates without its signature are dropped, as the drones drop
+        # them (None: an open mission, where updates carry no signature).
+        self.operator_key = operator_key
         # Where the grid lies on the Earth (`--georef`, a recording's header): the map's axes read lon/lat.
         self.georef = georef
         # The mission's probability of detection (its `--pod`): passes, remaining probability and POS.
@@ -327,6 +332,9 @@ class MissionState:
             return "unknown_drone"
         if not all(self._cell_ok(vis["cell"]) for c in v["counts"] for vis in c["visits"]):
             return "off_grid"
+        # The drones drop a snapshot that relays a forged update, and so does the view.
+        if v.get("update") is not None and not self._authentic(v["update"]):
+            return "bad_signature"
         if not self._bits(v["bits"]):
             return "off_grid"
         self.snapshots += 1
@@ -349,9 +357,18 @@ class MissionState:
         if not updates.fits(v, self.heatmap.width, self.heatmap.height):
             self.dropped["bad_update"] += 1
             return False
+        if not self._authentic(v):
+            self.dropped["bad_signature"] += 1
+            return False
         self.by_kind["MapUpdate"] += 1
         self.take_update(v, now)
         return True
+
+    def _authentic(self, v: dict[str, Any]) -> bool:
+        """Whether update `v` may be shown: always in an open mission; signed by the operator in a secure one."""
+        return self.operator_key is None or (
+            self.mission is not None and self.operator_key.signed(self.mission, v)
+        )
 
     def take_update(self, v: dict[str, Any], now: float) -> bool:
         """Adopts `v` if its version is greater than the one shown; returns whether it did."""

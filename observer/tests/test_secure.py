@@ -1,6 +1,7 @@
 """The observer in a secure mission (`swarm-lab launch --secure`): it joins with its read-only credential
-and sees every drone, while the same credential, used to publish forged "every cell searched" digests in
-the drones' names, changes nothing. Real processes, as in test_live.py."""
+and sees every drone, and the operator's update the real `swarm-node operator` signed, while the same
+credential, used to publish forged "every cell searched" digests in the drones' names, changes nothing.
+Real processes, as in test_live.py."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm_observer.decode import PROTOCOL_VERSION, encode
+from swarm_observer.decode import OPERATOR_ID, PROTOCOL_VERSION, encode
 from swarm_observer.net import ObserverError, config
 
 from test_live import DRONES, ENV, SWARM_NODE, Procs, lab, observer
@@ -67,8 +68,10 @@ def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_
     attacker: threading.Thread | None = None
     try:
         launch = procs.start(
+            # The real `swarm-node operator` signs a clue at round 5: the observer must verify and show it.
             lab("launch", "--agents", str(DRONES), "--secure", str(keys), "--dir", str(reports), "--tick-ms",
-                "100", "--timeout-s", "60"),
+                "100", "--timeout-s", "60", "--target", "0.95",
+                "--operator-at", "5:--clue-cell 20,20 --radius-cells 3 --weight 8"),
             stdout=subprocess.PIPE,
         )
         assert launch.stdout is not None
@@ -92,9 +95,11 @@ def test_the_observer_credential_reads_a_secure_mission_but_cannot_steer_it(tmp_
     assert "mission succeeded" in rest, rest
     assert obs.returncode == 0, err
     assert any(f"alive {DRONES} {list(range(DRONES))}" in line for line in out.splitlines()), out
+    assert re.search(r"^operator update v\d+: clues 20,20 r3 x8 ", out, re.M), f"the signed update was not shown: {out}"
+    assert "bad_signature" not in out, out
     senders = {json.loads(line)["msg"]["header"]["sender"] for line in rec.read_text().splitlines()[1:]
                if json.loads(line)["type"] == "msg"}
-    assert senders == set(range(DRONES)), senders
+    assert senders == set(range(DRONES)) | {OPERATOR_ID}, senders
     assert set(sent) == set(range(DRONES)), "the attacker never learnt the drones' incarnations"
     for i in range(DRONES):
         r = json.loads((reports / f"drone-{i}.json").read_text())
