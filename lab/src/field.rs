@@ -105,6 +105,7 @@ pub fn export(dir: &Path, mission: &Mission, reports: &[DroneReport]) -> Result<
     let flight = Flight {
         name: &name,
         geo,
+        grid: &mission.grid,
         tracks: &tracks,
         searched: &searched,
         vehicle: mission.vehicle,

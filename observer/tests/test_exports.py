@@ -20,7 +20,7 @@ import rasterio
 from lxml import etree
 from rasterio.transform import from_origin
 from rasterio.warp import transform_bounds
-from shapely.geometry import box, shape
+from shapely.geometry import Point, box, shape
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("CARGO_TARGET_DIR") or REPO / "target") / "release"
@@ -220,3 +220,31 @@ def test_the_observer_places_cells_where_the_exports_do(eval_export: Path) -> No
     cell, plon, plat = p.stdout.split()
     assert cell == f"{best[0]},{best[1]}"
     assert (float(plon), float(plat)) == pytest.approx((lon, lat), abs=2e-7)
+
+
+def test_the_flown_grid_is_the_masked_raster_and_the_observer_reads_it(eval_export: Path,
+                                                                      launch_export: tuple[Path, dict]) -> None:
+    """`heatmap.csv` is the grid the drones flew: the raster's cells, zero where a cell's centre lies
+    outside the area (shapely decides, from the same polygon file), so the observer given it
+    (`--heatmap heatmap.csv --georef georef.json`) counts the found share over the drones' own map."""
+    from swarm_observer import heatmap
+    from swarm_observer.geo import GeoRef
+
+    area = shape(json.loads(AREA.read_text())["features"][0]["geometry"])
+    with rasterio.open(TIF) as src:
+        raster = src.read(1)
+    for d in each_export(eval_export, launch_export):
+        hm, geo = heatmap.load(d / "heatmap.csv"), GeoRef.load(d / "georef.json")
+        assert (hm.width, hm.height) == (geo.width, geo.height) == (raster.shape[1], raster.shape[0])
+        inside = outside = 0
+        for y in range(hm.height):
+            for x in range(hm.width):
+                w = hm.weights[y * hm.width + x]
+                if area.contains(Point(*geo.cell_lonlat(x, y))):
+                    inside += 1
+                    # Row 0 of the raster is its northern edge; the grid's y grows north.
+                    assert (w > 0) == (raster[hm.height - 1 - y, x] > 0), (x, y)
+                else:
+                    outside += 1
+                    assert w == 0, f"cell {x},{y} lies outside the area but weighs {w}"
+        assert inside > 0 and outside > 0, (inside, outside)

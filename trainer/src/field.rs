@@ -80,6 +80,7 @@ pub fn export_episode(dir: &Path, e: &ExportEpisode) -> Result<Vec<PathBuf>> {
     let flight = Flight {
         name: &name,
         geo: e.geo,
+        grid: e.grid,
         tracks: &tracks,
         searched: &searched,
         vehicle: e.vehicle,

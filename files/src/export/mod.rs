@@ -1,6 +1,8 @@
 //! A flown mission on the map: each drone's track and the searched area, in WGS84, as GeoJSON
 //! (RFC 7946), GPX 1.1, KML 2.2 and one QGroundControl `.plan` per drone, so they open unchanged in
-//! QGIS, Google Earth and QGroundControl. Every file is written atomically.
+//! QGIS, Google Earth and QGroundControl, beside the grid the drones flew as CSV (`heatmap.csv`: the
+//! weights after `--area` and `--cell-m`, so an observer's found share is the drones'). Every file is
+//! written atomically.
 
 mod geojson_out;
 mod gpx_out;
@@ -10,6 +12,7 @@ mod plan_out;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use coordinator_free::grid::Grid;
 use swarm_geo::{CrsError, GeoRef, LonLat, Vehicle};
 
 use crate::{FileError, whole_file};
@@ -30,6 +33,8 @@ pub struct Flight<'a> {
     pub name: &'a str,
     /// Where the grid lies.
     pub geo: &'a GeoRef,
+    /// The grid the drones flew (its weights after the search area's mask and any resampling).
+    pub grid: &'a Grid,
     /// The drones' tracks.
     pub tracks: &'a [Track],
     /// Searched cells (x, y).
@@ -110,8 +115,8 @@ fn deg(v: f64) -> String {
     format!("{v:.7}")
 }
 
-/// Writes `mission.geojson`, `mission.gpx`, `mission.kml`, `drone-<id>.plan` and `georef.json` into
-/// `dir` (created if missing); returns the paths written.
+/// Writes `mission.geojson`, `mission.gpx`, `mission.kml`, `drone-<id>.plan`, `georef.json` and
+/// `heatmap.csv` into `dir` (created if missing); returns the paths written.
 pub fn write_all(dir: &Path, f: &Flight) -> Result<Vec<PathBuf>, FileError> {
     std::fs::create_dir_all(dir).map_err(|cause| FileError::Write {
         path: dir.display().to_string(),
@@ -141,6 +146,10 @@ pub fn write_all(dir: &Path, f: &Flight) -> Result<Vec<PathBuf>, FileError> {
     }
     let georef = serde_json::to_vec_pretty(f.geo).unwrap_or_default();
     files.push((dir.join("georef.json"), georef));
+    files.push((
+        dir.join("heatmap.csv"),
+        coordinator_free::heatmap::to_csv(f.grid).into_bytes(),
+    ));
     for (p, bytes) in &files {
         whole_file::write(p, bytes)?;
     }

@@ -48,9 +48,16 @@ fn every_file_is_written_and_plans_follow_the_turns() {
         },
     ];
     let searched: BTreeSet<(i32, i32)> = tracks.iter().flat_map(|t| t.cells.clone()).collect();
+    // An 8 x 6 grid (north row first, weights already in [0, 10] as a mission's are) whose cells in the
+    // two western columns lie outside the search area, masked to zero.
+    let weights: Vec<f32> = (0..48u8)
+        .map(|i| f32::from((i % 8).saturating_sub(2) * 2))
+        .collect();
+    let grid = Grid::from_rows_north_first(8, 6, &weights).expect("grid");
     let f = Flight {
         name: "test",
         geo: &geo(),
+        grid: &grid,
         tracks: &tracks,
         searched: &searched,
         vehicle: Vehicle {
@@ -71,7 +78,8 @@ fn every_file_is_written_and_plans_follow_the_turns() {
             "mission.kml",
             "drone-0.plan",
             "drone-3.plan",
-            "georef.json"
+            "georef.json",
+            "heatmap.csv"
         ]
     );
     let plan: serde_json::Value =
@@ -99,9 +107,18 @@ fn every_file_is_written_and_plans_follow_the_turns() {
         serde_json::from_slice(&std::fs::read(dir.path().join("georef.json")).expect("read"))
             .expect("georef");
     assert_eq!(back, geo());
+    // The grid the drones flew reads back cell for cell, masked cells included.
+    let flown = crate::heatmap::load_grid(
+        &dir.path().join("heatmap.csv"),
+        &coordinator_free::heatmap::GridSpec::default(),
+    )
+    .expect("heatmap.csv");
+    assert_eq!((flown.width(), flown.height()), (8, 6));
+    let expected = Grid::from_rows_north_first(8, 6, &weights).expect("grid");
+    assert_eq!(flown.weights(), expected.weights());
     assert_eq!(
         std::fs::read_dir(dir.path()).expect("dir").count(),
-        6,
+        7,
         "no temp files"
     );
 }
