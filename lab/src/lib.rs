@@ -5,7 +5,7 @@
 //! - [`chaos`]: the `--chaos` spec, the director that applies it, the in-drone fault filters.
 //! - [`drone`]: `swarm-lab drone`, the drone library with the lab's filters in its fault seam.
 //! - [`netns`] and [`delay_queue`]: real kernel faults on the drones' links; [`radio_links`]: links
-//!   that follow radio range.
+//!   that follow radio range, set in the kernel over netlink by [`nft_netlink`].
 //! - [`inject`]: an intruder publishing bad or forged input.
 //! - [`flood`]: an attacker exhausting resources (idle connections, oversized payloads).
 //! - [`bench`]: the runtime's measurements; [`summary`]: the swarm summary.
@@ -19,5 +19,6 @@ pub mod flood;
 pub mod inject;
 pub mod launch;
 pub mod netns;
+pub mod nft_netlink;
 pub mod radio_links;
 pub mod summary;

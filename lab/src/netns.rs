@@ -28,6 +28,12 @@ use anyhow::{Context, Result, bail};
 /// The zenoh port every drone listens on inside its own namespace (each has its own address).
 pub const PORT: u16 = 7447;
 
+/// The nftables table (family `inet`) of the radio's rules in every drone namespace ([`Plan::radio_table`]).
+pub const RADIO_TABLE: &str = "swarm_radio";
+
+/// The set, in [`RADIO_TABLE`], of the peers a drone cannot hear.
+pub const RADIO_SET: &str = "cut";
+
 /// One shell-free command: the program and its arguments.
 pub type Cmd = Vec<String>;
 
@@ -247,7 +253,7 @@ impl Plan {
     }
 
     /// The hub's own address on the bridge, 10.201.0.2: where the launcher's read-only radio watcher
-    /// (`swarm-lab radio-links`) listens, so it hears every drone without being one.
+    /// (`swarm-lab radio-links`) dials the drones from, as one zenoh client of each.
     pub fn hub_addr(&self) -> Ipv4Addr {
         Ipv4Addr::new(10, 201, 0, 2)
     }
@@ -262,39 +268,32 @@ impl Plan {
     /// (empty: every link up) and a rule dropping every packet to or from them. Its own table, so it
     /// never meets the loss rule or a partition's routes.
     pub fn radio_table(&self, i: usize) -> Cmd {
-        let script = "add table inet swarm_radio;              add set inet swarm_radio cut { type ipv4_addr; };              add chain inet swarm_radio out { type filter hook output priority -1; policy accept; };              add chain inet swarm_radio in { type filter hook input priority -1; policy accept; };              add rule inet swarm_radio out ip daddr @cut drop;              add rule inet swarm_radio in ip saddr @cut drop";
-        cmd(&["ip", "netns", "exec", &self.ns(i), "nft", script])
+        let (t, set) = (RADIO_TABLE, RADIO_SET);
+        let script = format!(
+            "add table inet {t}; add set inet {t} {set} {{ type ipv4_addr; }}; \
+             add chain inet {t} out {{ type filter hook output priority -1; policy accept; }}; \
+             add chain inet {t} in {{ type filter hook input priority -1; policy accept; }}; \
+             add rule inet {t} out ip daddr @{set} drop; add rule inet {t} in ip saddr @{set} drop"
+        );
+        cmd(&["ip", "netns", "exec", &self.ns(i), "nft", &script])
     }
 
-    /// Raises (`up`) or cuts the radio link between drones `a` and `b`: each leaves or joins the other's
-    /// `cut` set, in both namespaces.
-    pub fn radio_link(&self, a: usize, b: usize, up: bool) -> Vec<Cmd> {
-        let verb = if up { "delete" } else { "add" };
-        [(a, b), (b, a)]
-            .iter()
-            .map(|&(i, j)| {
-                let script = format!("{verb} element inet swarm_radio cut {{ {} }}", self.addr(j));
-                cmd(&["ip", "netns", "exec", &self.ns(i), "nft", &script])
-            })
-            .collect()
-    }
-
-    /// The radio links of `changes` ((a, b, up) in order) as one `nft` command per namespace they touch,
-    /// its set changes in order and applied at once: spawning `ip netns exec ... nft` twice per link
-    /// kept a state's rules 482 ms behind it at the 99th percentile (a 50 ms tick, docs/reliability.md).
-    pub fn radio_links(&self, changes: &[(usize, usize, bool)]) -> Vec<Cmd> {
-        let mut scripts: std::collections::BTreeMap<usize, Vec<String>> = Default::default();
+    /// The radio links of `changes` ((a, b, up) in order) as set element changes per drone namespace
+    /// they touch (its index), in order: `(true, addr)` adds the peer at `addr` to that namespace's
+    /// [`RADIO_SET`] (cuts the link), `(false, addr)` deletes it. `radio-links` sends each namespace's
+    /// list as one nftables batch over netlink ([`crate::nft_netlink`]).
+    pub fn radio_changes(
+        &self,
+        changes: &[(usize, usize, bool)],
+    ) -> std::collections::BTreeMap<usize, Vec<(bool, Ipv4Addr)>> {
+        let mut by_ns: std::collections::BTreeMap<usize, Vec<(bool, Ipv4Addr)>> =
+            Default::default();
         for &(a, b, up) in changes {
-            let verb = if up { "delete" } else { "add" };
             for (i, j) in [(a, b), (b, a)] {
-                let line = format!("{verb} element inet swarm_radio cut {{ {} }}", self.addr(j));
-                scripts.entry(i).or_default().push(line);
+                by_ns.entry(i).or_default().push((!up, self.addr(j)));
             }
         }
-        scripts
-            .into_iter()
-            .map(|(i, lines)| cmd(&["ip", "netns", "exec", &self.ns(i), "nft", &lines.join("; ")]))
-            .collect()
+        by_ns
     }
 
     /// The command prefix that runs a program in drone `i`'s namespace (`ip netns exec` execs in place,
@@ -705,39 +704,17 @@ mod tests {
         let t = p.radio_table(1);
         assert_eq!(&t[..5], &["ip", "netns", "exec", "swarm42-1", "nft"]);
         assert!(t[5].contains("ip daddr @cut drop") && t[5].contains("ip saddr @cut drop"));
-        let cut: Vec<String> = p
-            .radio_link(0, 2, false)
-            .iter()
-            .map(|c| c.join(" "))
-            .collect();
+        let a = |i: usize| p.addr(i);
+        let batch = p.radio_changes(&[(0, 2, false), (1, 2, false), (0, 2, true)]);
         assert_eq!(
-            cut,
+            batch.into_iter().collect::<Vec<_>>(),
             [
-                "ip netns exec swarm42-0 nft add element inet swarm_radio cut { 10.201.0.12 }",
-                "ip netns exec swarm42-2 nft add element inet swarm_radio cut { 10.201.0.10 }",
+                (0, vec![(true, a(2)), (false, a(2))]),
+                (1, vec![(true, a(2))]),
+                (2, vec![(true, a(0)), (true, a(1)), (false, a(0))]),
             ]
         );
-        assert!(
-            p.radio_link(0, 2, true)[0]
-                .join(" ")
-                .contains("delete element")
-        );
-        let batch: Vec<String> = p
-            .radio_links(&[(0, 2, false), (1, 2, false), (0, 2, true)])
-            .iter()
-            .map(|c| c.join(" "))
-            .collect();
-        assert_eq!(
-            batch,
-            [
-                "ip netns exec swarm42-0 nft add element inet swarm_radio cut { 10.201.0.12 }; \
-                 delete element inet swarm_radio cut { 10.201.0.12 }",
-                "ip netns exec swarm42-1 nft add element inet swarm_radio cut { 10.201.0.12 }",
-                "ip netns exec swarm42-2 nft add element inet swarm_radio cut { 10.201.0.10 }; \
-                 add element inet swarm_radio cut { 10.201.0.11 }; \
-                 delete element inet swarm_radio cut { 10.201.0.10 }",
-            ]
-        );
+        assert_eq!(a(2).to_string(), "10.201.0.12");
         assert_eq!(
             p.hub_address().join(" "),
             "ip -n swarm42-hub addr add 10.201.0.2/16 dev br0"

@@ -2,12 +2,15 @@
 //! up only while they are within `R` cells of each other (`coordinator_free::radio::in_range`, the rule
 //! the simulator and the deterministic simulation use).
 //!
-//! It runs in the launch's hub namespace, on the bridge's own address, as a read-only zenoh peer (as
-//! the observer is): it never publishes, and peers do not relay, so it carries no drone's message to
-//! another. From every drone's state messages it learns where the drones are, and as soon as a move
-//! takes a pair in or out of range it raises or cuts their link with the kernel rules of
-//! [`crate::netns::Plan::radio_link`] (nftables set elements in both drones' namespaces), so a link
-//! follows a move within the tick. It counts the changes in `--count-file` for the launcher's summary.
+//! It runs in the launch's hub namespace, on the bridge's own address, and listens to the drones as
+//! zenoh *clients*, one session per drone, each subscribed to that drone's own states only. A client is
+//! a leaf: it has one link and routes nothing, so the watcher can carry no drone's message to another
+//! in either `--zenoh-mode` (as a peer linked to every drone it did: zenoh routers routed copies through
+//! it, 7.0 messages received per message sent against 1.17, docs/reliability.md "Multi-hop"). From the
+//! states it learns where the drones are, and as soon as a move takes a pair in or out of range it
+//! raises or cuts their link with the kernel rules of [`crate::netns::Plan::radio_changes`] (nftables set
+//! elements in both drones' namespaces, sent over netlink by [`crate::nft_netlink`]), so a link follows
+//! a move within the tick. It counts the changes in `--count-file` for the launcher's summary.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -18,11 +21,16 @@ use anyhow::{Context, Result};
 use clap::Args;
 use coordinator_free::grid::Cell;
 use coordinator_free::radio::in_range;
-use node::drone::transport::{zenoh_config, zenoh_error};
+use node::drone::transport::{attach_as_client, zenoh_config, zenoh_error};
 use node::secure::Security;
 use swarm_proto::{Body, Envelope, topics};
 
-use crate::netns::{PORT, Plan, run};
+use crate::netns::{Plan, RADIO_SET, RADIO_TABLE};
+use crate::nft_netlink::NsSet;
+
+/// How long one watcher session waits for its drone before it says so and dials again (the radio
+/// starts before the drones, and a killed drone's replacement takes a while).
+const DIAL_WAIT_MS: u64 = 10_000;
 
 /// `swarm-lab radio-links` (started by the launcher inside the hub namespace).
 #[derive(Args, Clone, Debug)]
@@ -112,33 +120,64 @@ pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
         prefix: args.prefix.clone(),
         n: args.agents as usize,
     };
-    let listen = vec![format!("tcp/{}:{PORT}", plan.hub_addr())];
-    let connect: Vec<String> = (0..plan.n).map(|i| plan.endpoint(i)).collect();
-    // The namespaces' addresses are not loopback; no route leaves them.
-    let security = Security::Open { insecure: true };
-    let session = zenoh::open(zenoh_config(&listen, &connect, 1000, &security)?)
-        .await
-        .map_err(|e| zenoh_error("opening zenoh", e))?;
+    let sets = (0..plan.n)
+        .map(|i| NsSet::open(&plan.ns(i), RADIO_TABLE, RADIO_SET))
+        .collect::<Result<Vec<_>>>()
+        .context("the radio's nftables sockets")?;
     let (tx, rx) = mpsc::channel::<(usize, Cell, Instant)>();
-    let fp = args.mission;
-    let _sub = session
-        .declare_subscriber(topics::all(fp))
-        .callback(move |sample| {
-            let bytes = sample.payload().to_bytes();
-            if let Ok(Envelope {
-                header,
-                body: Body::State(s),
-            }) = Envelope::decode(&bytes, fp)
-            {
-                let at = Cell::new(s.x as i32, s.y as i32);
-                let _ = tx.send((header.sender as usize, at, Instant::now()));
-            }
-        })
-        .await
-        .map_err(|e| zenoh_error("subscribing", e))?;
-    tokio::task::spawn_blocking(move || follow(&plan, &args, &rx))
+    for i in 0..plan.n {
+        tokio::spawn(watch(plan.endpoint(i), args.mission, i, tx.clone()));
+    }
+    drop(tx);
+    let follow_plan = plan.clone();
+    tokio::task::spawn_blocking(move || follow(&follow_plan, &args, sets, &rx))
         .await
         .context("the radio's link thread")?
+}
+
+/// Follows drone `id`'s own states (`state/**/<id>`) through a zenoh client session to the drone at
+/// `endpoint`, sending each position to the link thread; dials again while the drone is not up. Holds
+/// the session for as long as the radio runs.
+async fn watch(endpoint: String, fp: u64, id: usize, tx: mpsc::Sender<(usize, Cell, Instant)>) {
+    // The namespaces' addresses are not loopback; no route leaves them.
+    let security = Security::Open { insecure: true };
+    // Only this drone's own states (tiled or not): its drone passes on nothing else to this client.
+    let key = format!("{}/state/**/{id}", topics::root(fp));
+    loop {
+        let tx = tx.clone();
+        let opened = async {
+            let mut cfg = zenoh_config(&[], std::slice::from_ref(&endpoint), 1000, &security)?;
+            attach_as_client(&mut cfg, DIAL_WAIT_MS)?;
+            let session = zenoh::open(cfg)
+                .await
+                .map_err(|e| zenoh_error("opening a watcher session", e))?;
+            let sub = session
+                .declare_subscriber(key.as_str())
+                .callback(move |sample| {
+                    let bytes = sample.payload().to_bytes();
+                    if let Ok(Envelope {
+                        header,
+                        body: Body::State(s),
+                    }) = Envelope::decode(&bytes, fp)
+                        && header.sender as usize == id
+                    {
+                        let at = Cell::new(s.x as i32, s.y as i32);
+                        let _ = tx.send((id, at, Instant::now()));
+                    }
+                })
+                .await
+                .map_err(|e| zenoh_error("subscribing", e))?;
+            anyhow::Ok((session, sub))
+        };
+        match opened.await {
+            // A client session redials its drone by itself once it is open.
+            Ok(held) => {
+                std::future::pending::<()>().await;
+                drop(held);
+            }
+            Err(e) => tracing::warn!("radio: drone {id} at {endpoint} not reached yet: {e:#}"),
+        }
+    }
 }
 
 /// Applies every move's link changes as they come. For each batch of states that changed links it
@@ -147,6 +186,7 @@ pub async fn radio_links(args: RadioLinksArgs) -> Result<()> {
 fn follow(
     plan: &Plan,
     args: &RadioLinksArgs,
+    mut sets: Vec<NsSet>,
     rx: &mpsc::Receiver<(usize, Cell, Instant)>,
 ) -> Result<()> {
     let mut links = Links::new(plan.n, args.range);
@@ -155,7 +195,7 @@ fn follow(
     let mut latency =
         std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
     while let Ok(first) = rx.recv() {
-        // Every state queued meanwhile too, their changes applied together: one `nft` per namespace.
+        // Every state queued meanwhile too, their changes applied together: one batch per namespace.
         let mut changes = Vec::new();
         let mut heard = None;
         for (id, at, t) in std::iter::once(first).chain(rx.try_iter()) {
@@ -165,15 +205,30 @@ fn follow(
             }
             changes.extend(moved);
         }
-        for c in plan.radio_links(&changes) {
-            run(&c).context("radio links")?;
-        }
+        apply(&mut sets, &plan.radio_changes(&changes)).context("radio links")?;
         if let Some(heard) = heard {
             write_count(&args.count_file, links.changes)?;
             let us = heard.elapsed().as_micros();
             writeln!(latency, "{us} {}", changes.len())
                 .with_context(|| format!("writing {}", path.display()))?;
         }
+    }
+    Ok(())
+}
+
+/// Sends every namespace's changes first, then waits for their acks, so the namespaces' kernels apply
+/// them side by side.
+fn apply(
+    sets: &mut [NsSet],
+    by_ns: &std::collections::BTreeMap<usize, Vec<crate::nft_netlink::Change>>,
+) -> Result<()> {
+    let mut sent = Vec::new();
+    for (&i, changes) in by_ns {
+        let set = sets.get_mut(i).context("a drone outside the launch")?;
+        sent.push((i, set.send(changes)?));
+    }
+    for (i, s) in sent {
+        sets[i].acks(&s)?;
     }
     Ok(())
 }

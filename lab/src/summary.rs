@@ -70,6 +70,10 @@ pub struct Summary {
     /// `launch --routers K`: the drones attached to K zenoh routers (absent: one flat peer mesh).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub routers: Option<usize>,
+    /// The drones' zenoh mode, from [`zenoh_mode`]: `peer`, `router` (`--zenoh-mode`) or `client` (of
+    /// `--routers`); absent when the summary is built from reports alone (`swarm-lab summary`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zenoh_mode: Option<String>,
     /// The routers' CPU, all together, as a share of one core over the launch's wall time (read from
     /// /proc as the drones end; a killed router's does not count).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -291,6 +295,7 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         radio_range: None,
         link_changes: None,
         routers: None,
+        zenoh_mode: None,
         router_cpu: None,
         ready_ms_max: reports.iter().map(|r| r.wait_ms).max(),
         chaos: Default::default(),
@@ -300,6 +305,19 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         },
         field: Default::default(),
         drones: reports,
+    }
+}
+
+/// The zenoh mode a launch's drones ran in: `client` with `--routers` (each drone a client of the
+/// ground-station routers, whatever `--zenoh-mode` says), else `--zenoh-mode`'s `peer` or `router`.
+pub fn zenoh_mode(
+    routers: Option<usize>,
+    mode: node::drone::zenoh_mode::ZenohMode,
+) -> &'static str {
+    if routers.is_some() {
+        "client"
+    } else {
+        mode.name()
     }
 }
 
@@ -530,6 +548,24 @@ mod tests {
         r[0].peak_rss_kib = Some(22_000);
         r[1].peak_rss_kib = Some(87_000);
         assert_eq!(summarize(3, r, 0.8, 1.0).peak_rss_kib_max, Some(87_000));
+    }
+
+    #[test]
+    fn the_summary_records_the_zenoh_mode() {
+        use node::drone::zenoh_mode::ZenohMode;
+        assert_eq!(zenoh_mode(None, ZenohMode::Peer), "peer");
+        assert_eq!(zenoh_mode(None, ZenohMode::Router), "router");
+        assert_eq!(zenoh_mode(Some(2), ZenohMode::Peer), "client");
+        let mut s = summarize(1, Vec::new(), 0.8, 1.0);
+        let json = |s: &Summary| serde_json::to_value(s).expect("JSON");
+        assert!(
+            json(&s).get("zenoh_mode").is_none(),
+            "unknown from reports alone"
+        );
+        s.zenoh_mode = Some(zenoh_mode(None, ZenohMode::Router).into());
+        assert_eq!(json(&s)["zenoh_mode"], "router");
+        let back: Summary = serde_json::from_value(json(&s)).expect("read back");
+        assert_eq!(back.zenoh_mode.as_deref(), Some("router"));
     }
 
     #[test]

@@ -85,6 +85,7 @@ fn a_limited_radio_range_cuts_and_raises_links_and_every_drone_finishes() {
         s["wall_s"]
     );
     assert_eq!(s["radio_range"], 3.0, "{s}");
+    assert_eq!(s["zenoh_mode"], "peer", "{s}");
     assert!(s["link_changes"].as_u64().expect("link_changes") > 0, "{s}");
     assert_eq!(s["success"], true, "{s}");
     assert_eq!(s["alive_at_end"], 6);
@@ -133,5 +134,76 @@ fn a_ground_station_router_killed_in_its_namespace_loses_nothing() {
         assert_eq!(d["peers_seen"].as_u64(), Some(5), "{d}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+    assert_no_namespace_left();
+}
+
+/// The radio's netlink path (`swarm_lab::nft_netlink`) against a real kernel: a batch adds and deletes
+/// set elements in the namespace it was opened in, and a change the kernel refuses (deleting an
+/// element that is not there) is an error naming the namespace and the rule, not a silent loss.
+#[test]
+#[ignore = "needs root: network namespaces, nftables (scripts/test.sh runs it as root)"]
+fn the_radio_sets_links_over_netlink_and_a_refused_change_is_named() {
+    use swarm_lab::netns::{Plan, RADIO_SET, RADIO_TABLE, cleanup_prefix, prefix_of, run};
+    use swarm_lab::nft_netlink::NsSet;
+    require_netns();
+    let plan = Plan {
+        prefix: prefix_of(std::process::id()),
+        n: 3,
+    };
+    let ns = plan.ns(0);
+    run(&["ip", "netns", "add", ns.as_str()]
+        .map(String::from)
+        .to_vec())
+    .expect("ip netns add");
+    run(&plan.radio_table(0)).expect("the radio's table");
+    let set = || {
+        let o = std::process::Command::new("ip")
+            .args([
+                "netns",
+                "exec",
+                &ns,
+                "nft",
+                "list",
+                "set",
+                "inet",
+                RADIO_TABLE,
+                RADIO_SET,
+            ])
+            .output()
+            .expect("nft list set");
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut s =
+            NsSet::open(&ns, RADIO_TABLE, RADIO_SET).expect("a netlink socket in the namespace");
+        let (a1, a2) = (plan.addr(1), plan.addr(2));
+        let sent = s
+            .send(&[(true, a1), (true, a2), (false, a1)])
+            .expect("send");
+        s.acks(&sent).expect("acks");
+        let listed = set();
+        assert!(
+            listed.contains(&a2.to_string()) && !listed.contains(&a1.to_string()),
+            "{listed}"
+        );
+        let sent = s.send(&[(false, a1)]).expect("send");
+        let e = format!(
+            "{:#}",
+            s.acks(&sent).expect_err("deleting an absent element")
+        );
+        assert!(
+            e.contains(&ns)
+                && e.contains(&format!("delete element inet swarm_radio cut {{ {a1} }}")),
+            "{e}"
+        );
+        // The socket still works after a refused batch.
+        let sent = s.send(&[(false, a2)]).expect("send");
+        s.acks(&sent).expect("acks after a refusal");
+        assert!(!set().contains(&a2.to_string()), "{}", set());
+    }));
+    cleanup_prefix(&plan.prefix);
+    if let Err(p) = result {
+        std::panic::resume_unwind(p);
+    }
     assert_no_namespace_left();
 }

@@ -48,6 +48,7 @@ fn routed(
         s["wall_s"]
     );
     assert_eq!(s["routers"], routers, "{s}");
+    assert_eq!(s["zenoh_mode"], "client", "{s}");
     assert_eq!(s["success"], true, "{s}");
     assert_eq!(s["alive_at_end"], agents, "{s}");
     assert_eq!(s["maps_identical"], true, "{s}");

@@ -546,6 +546,7 @@ impl<'a> Launch<'a> {
         summary.radio_range = args.radio().filter(|_| self.radio.is_some());
         summary.link_changes = link_changes;
         summary.routers = args.routers;
+        summary.zenoh_mode = Some(crate::summary::zenoh_mode(args.routers, args.zenoh_mode).into());
         summary.router_cpu = router_cpu_ms.map(|ms| ms as f64 / (wall_s * 1000.0).max(1.0));
         if let (Some(d), Some(c)) = (&director, &args.chaos) {
             d.summarize(&mut summary, &c.spec);
