@@ -122,6 +122,27 @@ def main():
             f"{min(loads):.1f}-{max(loads):.1f}" if loads else "-",
         ]
         print("| " + " | ".join(cells) + " |")
+    paired(rows)
+
+
+def paired(rows):
+    """Router mode against peer mode, paired by range, map and seed: how often router mode reached the
+    target sooner or later, and the median ratios of rounds and of re-flown cells."""
+    by = {}
+    for (r, mp, mode), ms in rows.items():
+        for m in ms:
+            by.setdefault((r, mp, m["seed"]), {})[mode] = m
+    for r in sorted({k[0] for k in by}):
+        pairs = [v for k, v in by.items() if k[0] == r and "peer" in v and "router" in v
+                 and v["peer"]["rounds"] and v["router"]["rounds"]]
+        if not pairs:
+            continue
+        sooner = sum(v["router"]["rounds"] < v["peer"]["rounds"] for v in pairs)
+        later = sum(v["router"]["rounds"] > v["peer"]["rounds"] for v in pairs)
+        rounds = median([v["router"]["rounds"] / v["peer"]["rounds"] for v in pairs])
+        reflown = median([v["router"]["reflown"] / max(1, v["peer"]["reflown"]) for v in pairs])
+        print(f"\nR = {fmt(r)}: {len(pairs)} pairs; router mode sooner in {sooner}, later in {later}; "
+              f"median router/peer rounds {rounds:.2f}x, re-flown cells {reflown:.2f}x")
 
 
 if __name__ == "__main__":

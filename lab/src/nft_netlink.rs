@@ -271,10 +271,10 @@ fn errors(buf: &[u8]) -> Vec<(u32, i32)> {
         if len < 16 || at + len > buf.len() {
             break;
         }
-        if u16::from_ne_bytes([kind[0], kind[1]]) == NLMSG_ERROR {
-            if let Some(err) = u32_at(at + 16) {
-                out.push((seq, err as i32));
-            }
+        if u16::from_ne_bytes([kind[0], kind[1]]) == NLMSG_ERROR
+            && let Some(err) = u32_at(at + 16)
+        {
+            out.push((seq, err as i32));
         }
         at += len.next_multiple_of(4);
     }
