@@ -6,7 +6,7 @@
 # measurements); the load average once the lock is held is printed and kept in OUT/N.TOPOLOGY.log.
 # Usage: [TICK_MS=500] [ROUTERS=2] [TILE_CELLS=T] scripts/scale-bench.sh [SIZES] (default "16 32 64");
 # FLAT=0 skips the flat-mesh runs; TIMEOUT_S (default 900) bounds each launch; CHAOS='kill:13@20' adds
-# a fault spec to the routed runs.
+# a fault spec to the routed runs. A second table splits the bytes by message kind (`traffic_per_drone_per_tick`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=${1:-16 32 64}
@@ -54,6 +54,24 @@ for n in $sizes; do
        (if .router_cpu then (.router_cpu / .agents * 100 | r(100) | tostring) + "%" else "-" end),
        "\(.latency_p50_ms | r(10)) / \(.latency_p99_ms | r(10))",
        ((.ready_ms_max // null) | if . then . / 1000 else . end | r(10)), (.wall_s | r(1))]
+      | "| " + join(" | ") + " |"' "$f"
+  done
+done
+# Where the bytes go: per message kind, payload bytes per drone per tick, sent / received.
+echo
+echo "| drones | topology | state | searched | claim | release | reached | digest | snapshot | snapshot_reply | undecoded |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+for n in $sizes; do
+  for t in flat "routers-$routers"; do
+    f="$out/$n.$t.json"
+    [ -s "$f" ] || continue
+    jq -r '
+      def r: . * 10 | round / 10 | tostring;
+      .traffic_per_drone_per_tick as $k
+      | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end)]
+        + (["state", "searched", "claim", "release", "reached", "digest", "snapshot", "snapshot_reply",
+            "undecoded"] | map(. as $n | $k[$n] | if . then "\(.sent_bytes | r) / \(.received_bytes | r)"
+            else "-" end))
       | "| " + join(" | ") + " |"' "$f"
   done
 done

@@ -20,8 +20,17 @@ use crate::map_layer::MapLayer;
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MergedMap {
     searched: Vec<bool>,
+    /// The same set as a bitset (see [`swarm_proto::Digest::bits`]), kept as cells are marked: every
+    /// digest received is compared with it and every tick hashes it, so it is not rebuilt each time.
+    bitset: Vec<u8>,
     searched_count: u32,
-    counts: BTreeMap<DroneId, Vec<u32>>,
+    /// Per drone, its non-zero counters by cell. Sparse: a drone lands on a few dozen cells of a map
+    /// of thousands, and a dense array per drone cost N x cells per map (a peer's map built from its
+    /// snapshot allocated 8 MiB at 128 drones on 128 x 128) and N x cells per tick to sum.
+    counts: BTreeMap<DroneId, BTreeMap<u32, u32>>,
+    /// Per cell, the sum of every drone's counter (the merged landings), kept as counters grow so a
+    /// tick reads it in O(cells) whatever the number of drones.
+    sums: Vec<u32>,
     /// Per drone, the sum of its counters (its landings), kept so a receiver can bound growth cheaply.
     landings: BTreeMap<DroneId, u64>,
     /// The winning operator update, if any.
@@ -33,8 +42,10 @@ impl MergedMap {
     pub fn new(cells: usize) -> Self {
         MergedMap {
             searched: vec![false; cells],
+            bitset: vec![0; cells.div_ceil(8)],
             searched_count: 0,
             counts: BTreeMap::new(),
+            sums: vec![0; cells],
             landings: BTreeMap::new(),
             layer: None,
         }
@@ -65,6 +76,7 @@ impl MergedMap {
         match self.searched.get_mut(i) {
             Some(s) if !*s => {
                 *s = true;
+                self.bitset[i / 8] |= 1 << (i % 8);
                 self.searched_count += 1;
                 true
             }
@@ -78,11 +90,17 @@ impl MergedMap {
         if i >= self.searched.len() || v.count == 0 {
             return false;
         }
-        let n = self.searched.len();
-        let c = &mut self.counts.entry(drone).or_insert_with(|| vec![0; n])[i];
+        let c = self
+            .counts
+            .entry(drone)
+            .or_default()
+            .entry(v.cell)
+            .or_insert(0);
         let grew = v.count > *c;
         if grew {
-            *self.landings.entry(drone).or_insert(0) += u64::from(v.count - *c);
+            let delta = v.count - *c;
+            *self.landings.entry(drone).or_insert(0) += u64::from(delta);
+            self.sums[i] = self.sums[i].saturating_add(delta);
             *c = v.count;
         }
         self.mark(i) | grew
@@ -105,7 +123,7 @@ impl MergedMap {
     pub fn count(&self, drone: DroneId, i: usize) -> u32 {
         self.counts
             .get(&drone)
-            .and_then(|c| c.get(i).copied())
+            .and_then(|c| c.get(&u32::try_from(i).ok()?).copied())
             .unwrap_or(0)
     }
 
@@ -116,11 +134,7 @@ impl MergedMap {
 
     /// Merged visits of cell `i`: the sum of counters, at least 1 once searched.
     pub fn visits(&self, i: usize) -> u32 {
-        let sum: u32 = self
-            .counts
-            .values()
-            .map(|c| c.get(i).copied().unwrap_or(0))
-            .sum();
+        let sum = self.sums.get(i).copied().unwrap_or(0);
         if self.is_searched(i) { sum.max(1) } else { 0 }
     }
 
@@ -128,9 +142,15 @@ impl MergedMap {
     /// The caller checks the length first.
     pub fn merge_bits(&mut self, bits: &[u8]) -> u32 {
         let mut new = 0;
-        for i in 0..self.searched.len() {
-            if bits.get(i / 8).is_some_and(|b| b & (1 << (i % 8)) != 0) && self.mark(i) {
-                new += 1;
+        for (byte, &theirs) in bits.iter().enumerate().take(self.bitset.len()) {
+            // Whole bytes first: most of a digest is what this map already holds.
+            let mut fresh = theirs & !self.bitset[byte];
+            while fresh != 0 {
+                let i = byte * 8 + fresh.trailing_zeros() as usize;
+                fresh &= fresh - 1;
+                if self.mark(i) {
+                    new += 1;
+                }
             }
         }
         new
@@ -170,29 +190,20 @@ impl MergedMap {
             }
         }
         for (&d, c) in &other.counts {
-            for (i, &count) in c.iter().enumerate() {
-                if count > 0 {
-                    self.merge_visit(
-                        d,
-                        Visit {
-                            cell: i as u32,
-                            count,
-                        },
-                    );
-                }
+            for (&cell, &count) in c {
+                self.merge_visit(d, Visit { cell, count });
             }
         }
     }
 
     /// The searched set as a bitset.
     pub fn bits(&self) -> Vec<u8> {
-        let mut bits = vec![0u8; self.searched.len().div_ceil(8)];
-        for (i, &s) in self.searched.iter().enumerate() {
-            if s {
-                bits[i / 8] |= 1 << (i % 8);
-            }
-        }
-        bits
+        self.bitset.clone()
+    }
+
+    /// The searched set as a bitset, borrowed.
+    pub fn bits_ref(&self) -> &[u8] {
+        &self.bitset
     }
 
     /// Every drone's non-zero counters, for a snapshot.
@@ -203,26 +214,15 @@ impl MergedMap {
                 drone,
                 visits: c
                     .iter()
-                    .enumerate()
-                    .filter(|&(_, &n)| n > 0)
-                    .map(|(i, &count)| Visit {
-                        cell: i as u32,
-                        count,
-                    })
+                    .map(|(&cell, &count)| Visit { cell, count })
                     .collect(),
             })
             .collect()
     }
 
     /// Landings on every cell, summed over the drones' counters (see [`crate::round::map_values`]).
-    pub fn landings(&self) -> Vec<u32> {
-        let mut sums = vec![0u32; self.searched.len()];
-        for c in self.counts.values() {
-            for (s, &n) in sums.iter_mut().zip(c) {
-                *s += n;
-            }
-        }
-        sums
+    pub fn landings(&self) -> &[u32] {
+        &self.sums
     }
 
     /// Share of the total weight searched (docs/model.md eq. 1), of the updated prior when the
@@ -264,23 +264,21 @@ impl MergedMap {
     /// A stable hash of the searched set alone.
     pub fn searched_hash(&self) -> u64 {
         swarm_proto::Fingerprint::default()
-            .field("searched", &self.bits())
+            .field("searched", &self.bitset)
             .finish()
     }
 
     /// A stable hash of the whole map: searched set, every counter, and the layer's rank.
     pub fn hash(&self) -> u64 {
-        let mut f = swarm_proto::Fingerprint::default().field("searched", &self.bits());
+        let mut f = swarm_proto::Fingerprint::default().field("searched", &self.bitset);
         if let Some(l) = &self.layer {
             let (v, h) = l.rank();
             f = f.field("layer", &[v.to_le_bytes(), h.to_le_bytes()].concat());
         }
         for (d, c) in &self.counts {
             f = f.field("drone", &d.to_le_bytes());
-            for (i, &n) in c.iter().enumerate() {
-                if n > 0 {
-                    f = f.bytes(&(i as u32).to_le_bytes()).bytes(&n.to_le_bytes());
-                }
+            for (&i, &n) in c {
+                f = f.bytes(&i.to_le_bytes()).bytes(&n.to_le_bytes());
             }
         }
         f.finish()
@@ -430,6 +428,40 @@ mod tests {
         fn merge_is_associative(a in prop::collection::vec(op(), 0..20), b in prop::collection::vec(op(), 0..20), c in prop::collection::vec(op(), 0..20)) {
             let (a, b, c) = (build(&a), build(&b), build(&c));
             prop_assert_eq!(merged(&merged(&a, &b), &c), merged(&a, &merged(&b, &c)));
+        }
+
+        #[test]
+        fn kept_sums_are_the_counters_summed(a in prop::collection::vec(op(), 0..30), b in prop::collection::vec(op(), 0..30)) {
+            let m = merged(&build(&a), &build(&b));
+            let mut sums = vec![0u32; m.len()];
+            for d in m.drone_counts() {
+                prop_assert_eq!(m.landings_of(d.drone), d.visits.iter().map(|v| u64::from(v.count)).sum::<u64>());
+                for v in d.visits {
+                    prop_assert!(v.count > 0, "only non-zero counters are kept");
+                    prop_assert_eq!(m.count(d.drone, v.cell as usize), v.count);
+                    sums[v.cell as usize] += v.count;
+                }
+            }
+            prop_assert_eq!(m.landings(), &sums[..]);
+            for (i, &n) in sums.iter().enumerate() {
+                prop_assert_eq!(m.visits(i), if m.is_searched(i) { n.max(1) } else { 0 });
+            }
+        }
+
+        #[test]
+        fn merging_bits_marks_exactly_the_new_cells(ops in prop::collection::vec(op(), 0..30), bits in prop::collection::vec(any::<u8>(), 3)) {
+            let before = build(&ops);
+            let mut m = before.clone();
+            let new = m.merge_bits(&bits);
+            let bit = |i: usize| bits[i / 8] & (1 << (i % 8)) != 0;
+            let fresh = (0..20).filter(|&i| bit(i) && !before.is_searched(i)).count();
+            prop_assert_eq!(new as usize, fresh);
+            for i in 0..20 {
+                prop_assert_eq!(m.is_searched(i), before.is_searched(i) || bit(i));
+            }
+            // Bits past the last cell (20 of 24) are padding: never marked, never kept.
+            prop_assert_eq!(m.bits()[2] >> 4, 0);
+            prop_assert_eq!(m.searched_count() as usize, (0..20).filter(|&i| m.is_searched(i)).count());
         }
 
         #[test]

@@ -2,6 +2,7 @@
 //! `swarm-lab summary DIR`, the same for reports that `swarm-node run --report` wrote for drones started
 //! by something other than `launch` (containers, companion computers): `docker/run.sh` prints it.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
@@ -9,6 +10,7 @@ use clap::Args;
 use coordinator_free::detection::Detection;
 use coordinator_free::grid::{Cell, Grid};
 use coordinator_free::survivor::Survivor;
+use node::drone::traffic::{self, Traffic};
 use node::drone::{DroneReport, DropCounts};
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +41,15 @@ pub struct Summary {
     pub bytes: u64,
     /// Payload bytes per drone per round.
     pub bytes_per_drone_per_tick: f64,
+    /// Payload bytes received per drone per round (the same rounds as `bytes_per_drone_per_tick`).
+    #[serde(default)]
+    pub bytes_received_per_drone_per_tick: f64,
+    /// Per message kind, all drones' traffic, sent and received.
+    #[serde(default)]
+    pub traffic: Traffic,
+    /// Per message kind, the same per drone per round: where the bytes of the two figures above go.
+    #[serde(default)]
+    pub traffic_per_drone_per_tick: BTreeMap<String, KindRate>,
     /// Moves per drone, by id.
     pub moves: Vec<u32>,
     /// Dropped inputs, all drones.
@@ -89,6 +100,35 @@ pub struct Summary {
     pub field: crate::field::FieldSummary,
     /// The per-drone reports.
     pub drones: Vec<DroneReport>,
+}
+
+/// One message kind's traffic per drone per round.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KindRate {
+    /// Messages published.
+    pub sent: f64,
+    /// Payload bytes published.
+    pub sent_bytes: f64,
+    /// Messages received.
+    pub received: f64,
+    /// Payload bytes received.
+    pub received_bytes: f64,
+}
+
+/// Each kind's traffic divided by `drone_rounds` (the rounds of every drone, summed).
+fn per_drone_round(t: &Traffic, drone_rounds: u64) -> BTreeMap<String, KindRate> {
+    let d = drone_rounds.max(1) as f64;
+    t.iter()
+        .map(|(k, v)| {
+            let rate = KindRate {
+                sent: v.sent as f64 / d,
+                sent_bytes: v.sent_bytes as f64 / d,
+                received: v.received as f64 / d,
+                received_bytes: v.received_bytes as f64 / d,
+            };
+            (k.clone(), rate)
+        })
+        .collect()
 }
 
 /// What the chaos run adds to the launch summary (all zero or absent without `--chaos`).
@@ -249,6 +289,8 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
     let messages = reports.iter().map(|r| r.messages_sent).sum();
     let bytes: u64 = reports.iter().map(|r| r.bytes_sent).sum();
     let drone_rounds: u64 = reports.iter().map(|r| r.rounds.max(1) as u64).sum();
+    let received: u64 = reports.iter().map(|r| r.bytes_received).sum();
+    let traffic = traffic::total(reports.iter().map(|r| &r.traffic));
     let mut dropped = DropCounts::default();
     for r in &reports {
         dropped.add(&r.dropped);
@@ -279,6 +321,9 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         messages,
         bytes,
         bytes_per_drone_per_tick: bytes as f64 / drone_rounds.max(1) as f64,
+        bytes_received_per_drone_per_tick: received as f64 / drone_rounds.max(1) as f64,
+        traffic_per_drone_per_tick: per_drone_round(&traffic, drone_rounds),
+        traffic,
         moves: reports.iter().map(|r| r.moves).collect(),
         dropped,
         latency_p50_ms: percentile(&lat, 50.0),
@@ -310,6 +355,21 @@ pub fn operator_updates(reports: &[DroneReport]) -> u32 {
         .map(|r| r.operator.updates)
         .min()
         .unwrap_or(0)
+}
+
+/// Prints the payload bytes per drone per tick, sent and received, in all and per message kind.
+fn print_traffic(s: &Summary) {
+    let kinds: Vec<String> = s
+        .traffic_per_drone_per_tick
+        .iter()
+        .map(|(k, r)| format!("{k} {:.0}/{:.0}", r.sent_bytes, r.received_bytes))
+        .collect();
+    println!(
+        "bytes per drone per tick, sent/received: all {:.0}/{:.0}; {}",
+        s.bytes_per_drone_per_tick,
+        s.bytes_received_per_drone_per_tick,
+        kinds.join(", ")
+    );
 }
 
 /// Prints a human-readable summary.
@@ -352,6 +412,7 @@ pub fn print_summary(s: &Summary) {
         s.bytes_per_drone_per_tick,
         s.dropped.total()
     );
+    print_traffic(s);
     println!(
         "propagation latency p50 {} ms, p99 {} ms; CPU per drone {}% of a core; wall {:.1} s",
         opt(s.latency_p50_ms),
@@ -530,6 +591,26 @@ mod tests {
         r[0].peak_rss_kib = Some(22_000);
         r[1].peak_rss_kib = Some(87_000);
         assert_eq!(summarize(3, r, 0.8, 1.0).peak_rss_kib_max, Some(87_000));
+    }
+
+    #[test]
+    fn traffic_is_summed_by_kind_and_divided_by_the_drones_rounds() {
+        let mut r = vec![
+            report(0, Some(5), None, false),
+            report(1, Some(5), None, false),
+        ];
+        for (i, d) in r.iter_mut().enumerate() {
+            d.bytes_received = 1000 * (i as u64 + 1);
+            traffic::count_sent(&mut d.traffic, "state", 30);
+            traffic::count_received(&mut d.traffic, "digest", 2000);
+        }
+        let s = summarize(2, r, 0.8, 1.0);
+        // Two drones of 50 rounds each: 100 drone-rounds.
+        assert_eq!(s.bytes_received_per_drone_per_tick, 30.0);
+        assert_eq!(s.traffic["state"].sent_bytes, 60);
+        let digest = s.traffic_per_drone_per_tick["digest"];
+        assert_eq!((digest.received, digest.received_bytes), (0.02, 40.0));
+        assert_eq!(digest.sent, 0.0);
     }
 
     #[test]

@@ -343,7 +343,7 @@ impl DroneCore {
         }
         let differs = match &map {
             Some(m) => *m != self.map,
-            None => bits != self.map.bits(),
+            None => bits.as_slice() != self.map.bits_ref(),
         };
         if differs {
             self.answer = true;

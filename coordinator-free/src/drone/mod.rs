@@ -41,6 +41,7 @@ mod tick;
 pub use config::{DroneConfig, mission_fingerprint};
 pub use drops::{DropReason, Dropped};
 pub use growth::{SLACK_ROUNDS, SLACK_SHARE};
+pub use outbound::DIGEST_SWARM;
 pub use rate::{RATE_BURST, RATE_PER_MS};
 pub use stop::{STOP_GRACE_LEASES, StopReason};
 pub use tick::Tick;

@@ -62,7 +62,7 @@ impl DroneCore {
         self.round += 1;
         self.check_done();
         out.push(self.state());
-        if self.cfg.digest_every > 0 && self.round.is_multiple_of(self.cfg.digest_every) {
+        if self.periodic_due(self.round, now) {
             out.push(self.digest());
         }
         Tick {
@@ -108,8 +108,7 @@ impl DroneCore {
             // a few such ticks, so its peers get the final map more than once (one copy can be lost,
             // and what is queued when the session closes often is), and can confirm it in turn.
             self.idle_ticks += 1;
-            let periodic =
-                self.cfg.digest_every > 0 && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
+            let periodic = self.periodic_due(self.idle_ticks, now);
             let leaving = self.stop_check(now).is_some();
             if periodic || leaving || self.answer || self.map.hash() != self.sent_hash {
                 out.push(self.snapshot(now));

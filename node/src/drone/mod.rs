@@ -14,6 +14,7 @@ mod mission_loop;
 pub mod report;
 pub mod shell;
 pub mod tiles;
+pub mod traffic;
 pub mod transport;
 pub mod zenoh_mode;
 
@@ -311,6 +312,7 @@ impl Drone<'_> {
             bytes_sent: shell.bytes_sent,
             messages_received: shell.messages_received,
             bytes_received: shell.bytes_received,
+            traffic: shell.traffic.clone(),
             dropped: DropCounts::new(
                 core.dropped(),
                 self.transport.overflow() + shell.held_overflow,

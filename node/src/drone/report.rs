@@ -83,6 +83,10 @@ pub struct DroneReport {
     pub messages_received: u64,
     /// Payload bytes received.
     pub bytes_received: u64,
+    /// Messages and payload bytes per kind, sent and received (`snapshot_reply`: answers to late
+    /// joiners' queries, not in `bytes_sent`; `undecoded`: what failed to decode or its key check).
+    #[serde(default)]
+    pub traffic: super::traffic::Traffic,
     /// Dropped inputs.
     pub dropped: DropCounts,
     /// It joined a mission already under way (and queried the others' snapshots).

@@ -10,6 +10,7 @@ use tracing::{info, warn};
 
 use super::clock::wall_us;
 use super::journal::Journal;
+use super::traffic::{self, Traffic};
 use super::transport::{Event, Transport};
 use crate::faults::{Fate, Faults};
 
@@ -91,6 +92,8 @@ pub struct Shell {
     pub messages_received: u64,
     /// Payload bytes received.
     pub bytes_received: u64,
+    /// The same, per message kind (see [`super::traffic`]).
+    pub traffic: Traffic,
     /// Its searched deltas: (seq, wall-clock microseconds when published).
     pub sent_at: BoundedLog<(u32, u64)>,
     /// Deltas merged from others: (sender, seq, wall-clock microseconds when merged).
@@ -126,6 +129,7 @@ impl Shell {
             bytes_sent: 0,
             messages_received: 0,
             bytes_received: 0,
+            traffic: Traffic::new(),
             sent_at: BoundedLog::new(TRACE),
             merged_at: BoundedLog::new(TRACE),
             held: BTreeMap::new(),
@@ -176,6 +180,7 @@ impl Shell {
         let bytes = m.encode();
         self.messages_sent += 1;
         self.bytes_sent += bytes.len() as u64;
+        traffic::count_sent(&mut self.traffic, traffic::kind_name(&m.body), bytes.len());
         if let Body::Searched(s) = &m.body {
             self.sent_at.push((s.seq, wall_us()));
         }
@@ -212,6 +217,7 @@ impl Shell {
             }
             Event::Query(q) => {
                 let snap = core.snapshot(now).encode();
+                traffic::count_sent(&mut self.traffic, traffic::SNAPSHOT_REPLY, snap.len());
                 // Under our own key, the one the access control lets this drone answer on.
                 t.reply(q, topics::snapshot(fp, core.config().id).to_string(), snap)
                     .await;
@@ -238,8 +244,16 @@ impl Shell {
         self.bytes_received += bytes.len() as u64;
         let env = match core.decode_from(key, bytes) {
             Ok(env) => env,
-            Err(e) => return self.limiter.warn(&format!("{e} (key {key})")),
+            Err(e) => {
+                traffic::count_received(&mut self.traffic, traffic::UNDECODED, bytes.len());
+                return self.limiter.warn(&format!("{e} (key {key})"));
+            }
         };
+        traffic::count_received(
+            &mut self.traffic,
+            traffic::kind_name(&env.body),
+            bytes.len(),
+        );
         if !self.faults.admit(core, &env) {
             return;
         }
