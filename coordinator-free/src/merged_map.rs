@@ -114,6 +114,14 @@ impl MergedMap {
         self.landings.get(&drone).copied().unwrap_or(0)
     }
 
+    /// Every drone with a landing, in id order, and its landings.
+    pub fn landings_by_drone(&self) -> impl Iterator<Item = (DroneId, u64)> + '_ {
+        self.landings
+            .iter()
+            .filter(|&(_, &n)| n > 0)
+            .map(|(&d, &n)| (d, n))
+    }
+
     /// Merged visits of cell `i`: the sum of counters, at least 1 once searched.
     pub fn visits(&self, i: usize) -> u32 {
         let sum: u32 = self

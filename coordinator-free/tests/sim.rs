@@ -620,8 +620,13 @@ enum StopRule {
     /// only confirmation, and it was lost when the session closed.
     CoreOnce,
     /// [`DroneCore::may_stop`] held at more than `MIN_LINGER` ticks in a row, as `swarm-node run` does
-    /// now: the core sends its snapshot at each, so its peers get the final map before it leaves.
+    /// now: the core sends its snapshot at each, so its peers get the final map before it leaves. Its
+    /// cap waits while some peer it still hears has not confirmed its map
+    /// ([`DroneCore::hears_unconfirmed`]).
     Core,
+    /// [`StopRule::Core`] with the cap `swarm-node run` had until session 8: done for the cap, a drone
+    /// left whoever it still heard.
+    CoreBlindCap,
 }
 
 /// What [`stall_mission`] saw.
@@ -640,6 +645,8 @@ struct StallStats {
     /// Messages put on the network (one per receiver) and their bytes.
     sent: u64,
     bytes: u64,
+    /// Snapshots published (once per sender, whatever the receivers).
+    snapshots: u64,
 }
 
 /// The network of [`stall_mission`].
@@ -656,6 +663,10 @@ enum Faults {
     /// the barrier and the links then closed; without, they never heard each other at all. The rest
     /// is a full mesh.
     Unheard { at_barrier: bool },
+    /// No loss; what one drone sends at tick t reaches its peers at tick (1 + `slowdown`) t + 1: a
+    /// backlog that grows as the mission goes on, as the messages of 256 drones on 2 cores fell 23-59 s
+    /// behind at 2000 ms ticks (issue 16). The drone is heard all along, later and later.
+    Backlog { slowdown: u64 },
 }
 
 /// How long the start barrier of [`Faults::Unheard`] lasted before the first tick, ms (the node's
@@ -701,6 +712,15 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
         (start, from) = (BARRIER_MS, 0);
         back = rng.random_range(6 * lease_ticks..=10 * lease_ticks);
     }
+    // Under `Backlog`: the late drone's messages, each with the tick it is delivered at.
+    let mut late: Vec<(u64, usize, usize, Vec<u8>)> = Vec::new();
+    let backlog = match faults {
+        Faults::Backlog { slowdown } => {
+            (back, loss) = (from, 0.0);
+            Some(slowdown)
+        }
+        _ => None,
+    };
     let mut cores: Vec<DroneCore> = (0..drones)
         .map(|id| {
             DroneCore::new(
@@ -758,7 +778,11 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 }
             }
         }
-        for (to, from_d, bytes) in std::mem::take(&mut inflight) {
+        let due: Vec<_> = late
+            .extract_if(.., |m| m.0 <= t)
+            .map(|m| (m.1, m.2, m.3))
+            .collect();
+        for (to, from_d, bytes) in due.into_iter().chain(std::mem::take(&mut inflight)) {
             if left[to].is_some() {
                 continue;
             }
@@ -785,11 +809,15 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 if let Body::Searched(s) = &env.body {
                     published.extend(s.visits.iter().map(|v| v.cell));
                 }
+                stats.snapshots += u64::from(matches!(env.body, Body::Snapshot(_)));
                 let bytes = env.encode();
                 for to in (0..drones).filter(|&to| to != d && left[to].is_none()) {
                     stats.sent += 1;
                     stats.bytes += bytes.len() as u64;
-                    if !rng.random_bool(loss) {
+                    if let Some(slowdown) = backlog.filter(|_| d == stalled) {
+                        // Queued in the routers: delivered late, even after the sender left.
+                        late.push(((1 + slowdown) * t + 1, to, d, bytes.clone()));
+                    } else if !rng.random_bool(loss) {
                         inflight.push((to, d, bytes.clone()));
                     }
                 }
@@ -809,12 +837,13 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                     settled[d] > LINGER
                 }
                 StopRule::CoreOnce => c.may_stop(now) && linger[d] > MIN_LINGER,
-                StopRule::Core => {
+                StopRule::Core | StopRule::CoreBlindCap => {
                     held[d] = if c.may_stop(now) { held[d] + 1 } else { 0 };
                     held[d] > MIN_LINGER
                 }
             };
-            let capped = c.done_for(now).is_some_and(|x| x >= cap_ms);
+            let waits = rule == StopRule::Core && c.hears_unconfirmed(now);
+            let capped = c.done_for(now).is_some_and(|x| x >= cap_ms) && !waits;
             if stop || capped {
                 stats.capped += usize::from(!stop);
                 stats.graced += usize::from(stop && c.stop_check(now) == Some(StopReason::Grace));
@@ -1017,11 +1046,44 @@ fn a_peer_not_heard_since_the_barrier_holds_a_done_drone_back() {
     }
 }
 
+/// Issue 16, 256 drones at 2000 ms ticks: messages ran 23-59 s behind on 2 shared cores, and every
+/// drone left by the node's cap (done for 60 s) while its map still differed from peers it heard. A
+/// peer whose messages keep arriving, however late, is no silent one: the cap must wait for it. With
+/// the cap blind to that, drones leave without the late drone's last cells; with the cap waiting while
+/// [`DroneCore::hears_unconfirmed`], none is lost and every drone leaves with the same map.
+#[test]
+fn a_peer_heard_late_past_the_cap_holds_a_done_drone_back() {
+    let n: u64 = std::env::var("SIM_BACKLOG")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100);
+    // By the time the drones are done (20-40 ticks in), the late one's messages run 80-160 ticks
+    // behind: past the grace (50 ticks) and the cap (100 ticks) of `stall_mission`.
+    let late = Faults::Backlog { slowdown: 4 };
+    let (mut blind, mut failed, mut capped) = (0, Vec::new(), 0);
+    for seed in 0..n {
+        let b = stall_mission(seed, StopRule::CoreBlindCap, late);
+        blind += usize::from(b.lost > 0 || b.maps_differ > 0);
+        let s = stall_mission(seed, StopRule::Core, late);
+        capped += s.capped;
+        if (s.lost, s.maps_differ) != (0, 0) {
+            failed.push((seed, s));
+        }
+    }
+    eprintln!(
+        "{n} missions with one drone heard later and later: the blind cap left with cells lost or \
+         maps differing in {blind}, the waiting cap in {} ({capped} drones left by the cap)",
+        failed.len()
+    );
+    assert!(blind > 0, "the blind cap loses cells here");
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
 /// What the stopping rule costs on a fault-free 4-drone mission: messages, bytes and the tick the last
 /// drone left, summed over 100 seeds (printed; `--nocapture`).
 #[test]
 fn a_fault_free_mission_ends_synced_and_its_cost_is_printed() {
-    let (mut sent, mut bytes, mut ended) = (0, 0, 0);
+    let (mut sent, mut bytes, mut ended, mut snapshots) = (0, 0, 0, 0);
     for seed in 0..100 {
         let s = stall_mission(
             seed,
@@ -1037,8 +1099,10 @@ fn a_fault_free_mission_ends_synced_and_its_cost_is_printed() {
             "seed {seed}: {s:?}"
         );
         (sent, bytes, ended) = (sent + s.sent, bytes + s.bytes, ended + s.ended);
+        snapshots += s.snapshots;
     }
     eprintln!(
-        "100 fault-free 4-drone missions: {sent} messages, {bytes} bytes, last drone left at tick {ended} in sum"
+        "100 fault-free 4-drone missions: {sent} messages, {bytes} bytes, {snapshots} snapshots sent, \
+         last drone left at tick {ended} in sum"
     );
 }

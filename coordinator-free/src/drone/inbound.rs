@@ -12,7 +12,6 @@ use crate::claims::{ClaimEntry, ClaimKind};
 use crate::grid::Cell;
 use crate::map_layer::{self, LayerError, MapLayer};
 use crate::membership::Refusal;
-use crate::merged_map::MergedMap;
 
 impl DroneCore {
     /// Decodes and handles bytes from the network; a drop is counted and returned.
@@ -292,13 +291,13 @@ impl DroneCore {
     /// Merges a snapshot's searched set, counters and layer (not its claims), and keeps it as the
     /// sender's digest.
     fn merge_snapshot_map(&mut self, h: Header, s: &Snapshot, now: u64) {
-        let mut peer = self.snapshot_map(&s.bits, &s.counts);
         // A relayed update is how a late joiner learns it; one that fails as a layer (checked
         // structurally already) is counted, and the rest of the snapshot still merges.
+        let mut layer = None;
         if let Some(u) = &s.update {
             match MapLayer::new(&self.grid, u.clone()) {
                 Ok(l) => {
-                    peer.merge_layer(&l);
+                    layer = Some(l.rank());
                     self.adopt(&l);
                 }
                 Err(_) => self.dropped.count(&DropReason::BadUpdate),
@@ -317,22 +316,24 @@ impl DroneCore {
                 self.relayed.insert(d.drone, now);
             }
         }
-        // Noted once merged whole, so it is compared with this drone's map counters included.
-        self.note_digest(h, s.round, searched, s.bits.clone(), Some(peer));
+        // Compared once merged whole, so with this drone's map counters included.
+        let same = self.snapshot_is_my_map(s, layer);
+        self.note_digest(h, s.round, searched, s.bits.clone(), Some(same));
     }
 
     /// Keeps a peer's digest (or snapshot) if it is its current incarnation's newest: a later round, or
     /// the same round with more cells (a map only grows). A done peer's round no longer changes, so a
-    /// digest of the round of its `done` state was sent after its last move. When this drone's map
-    /// differs from it (a snapshot's `map`: counters included), a done drone answers with its own
-    /// snapshot on its next tick.
+    /// digest of the round of its `done` state was sent after its last move. `same` says, for a
+    /// snapshot, whether it carried exactly this drone's map (counters included; `None`: a digest, whose
+    /// bits are compared). When the two differ, a done drone answers with its own snapshot on its next
+    /// tick.
     fn note_digest(
         &mut self,
         h: Header,
         round: u32,
         searched: u32,
         bits: Vec<u8>,
-        map: Option<MergedMap>,
+        same: Option<bool>,
     ) {
         if self
             .members
@@ -341,14 +342,16 @@ impl DroneCore {
         {
             return;
         }
-        let differs = match &map {
-            Some(m) => *m != self.map,
+        let differs = match same {
+            Some(same) => !same,
             None => bits != self.map.bits(),
         };
         if differs {
             self.answer = true;
         }
-        let map_hash = map.as_ref().map(MergedMap::hash);
+        // A snapshot that differs from this map never matches it later (the map holds all of it
+        // already and only grows), so it is kept like a digest: confirming nothing.
+        let map_mark = (same == Some(true)).then(|| self.map_mark());
         let newer = self.digests.get(&h.sender).is_none_or(|d| {
             d.incarnation != h.incarnation || (round, searched) >= (d.round, d.searched)
         });
@@ -360,7 +363,7 @@ impl DroneCore {
                     round,
                     searched,
                     bits,
-                    map_hash,
+                    map_mark,
                 },
             );
         }

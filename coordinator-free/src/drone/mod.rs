@@ -29,6 +29,7 @@ use crate::policy::Policy;
 use crate::round;
 
 mod config;
+mod confirm;
 mod drops;
 mod growth;
 mod inbound;
@@ -79,8 +80,8 @@ pub struct DroneCore {
     digests: BTreeMap<DroneId, PeerDigest>,
     /// A done drone owes its peers a snapshot: its map grew, or a peer's digest differed from it.
     answer: bool,
-    /// [`MergedMap::hash`] of the map as of this drone's last snapshot (or its last done tick).
-    sent_hash: u64,
+    /// The [`confirm::MapMark`] of the map as of this drone's last snapshot (or its last done tick).
+    sent_mark: Option<confirm::MapMark>,
     /// Local time (ms) at which this drone first ticked as done.
     done_at: Option<u64>,
     /// Local time (ms) of its latest tick after a gap longer than the lease (0 before any): it was
@@ -153,7 +154,7 @@ impl DroneCore {
             rejoins: 0,
             digests: BTreeMap::new(),
             answer: false,
-            sent_hash: 0,
+            sent_mark: None,
             done_at: None,
             awake_since: 0,
             flying_since: None,

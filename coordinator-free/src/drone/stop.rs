@@ -1,9 +1,10 @@
 //! When a done drone may stop: every peer holds its map, or fell silent for the grace.
 
-use swarm_proto::{DroneCounts, DroneId, Mode};
+use swarm_proto::{DroneId, Mode};
 
 use super::DroneCore;
-use crate::merged_map::MergedMap;
+use super::confirm::MapMark;
+use crate::membership::Peer;
 
 /// How long a done drone waits for a peer it no longer hears before it may stop without that peer's
 /// confirmation, in leases (see [`DroneCore::may_stop`]). A killed drone never comes back; one cut off
@@ -20,12 +21,13 @@ pub(super) struct PeerDigest {
     pub(super) round: u32,
     pub(super) searched: u32,
     pub(super) bits: Vec<u8>,
-    /// [`MergedMap::hash`] of the map a snapshot carried, counters included (the hash the launcher
-    /// compares for "identical maps"); `None` for a digest, which carries only the bits. Only the hash
-    /// is kept: a map holds a counter per cell per drone, so keeping every peer's (64 KiB per drone on
-    /// a 128 x 128 grid) cost N^2 x 64 KiB per drone: 290 MB at 64 drones, and at 128 drones the
-    /// kernel's OOM killer ended drones at ~1 GB each (measured 2026-12-15, docs/scale.md).
-    pub(super) map_hash: Option<u64>,
+    /// With a snapshot that carried exactly this drone's map (counters included: what the launcher
+    /// compares for "identical maps"), the [`MapMark`] of that map; `None` for a digest, which carries
+    /// only the bits, and for a snapshot that differed. No peer's map is kept: a map holds a counter per
+    /// cell per drone, so keeping every peer's (64 KiB per drone on a 128 x 128 grid) cost N^2 x 64 KiB
+    /// per drone: 290 MB at 64 drones, and at 128 drones the kernel's OOM killer ended drones at ~1 GB
+    /// each (measured 2026-12-15, docs/scale.md).
+    pub(super) map_mark: Option<MapMark>,
 }
 
 /// Why a done drone may stop (see [`DroneCore::stop_check`]).
@@ -97,17 +99,9 @@ impl DroneCore {
         let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
         let flying_since = self.flying_since.unwrap_or(now);
         let mut reason = StopReason::Synced;
-        let mine = self.map.hash();
+        let mine = self.map_mark();
         for (id, p) in self.members.all() {
-            let synced = p.state.is_some_and(|s| {
-                s.mode == Mode::Done
-                    && self.digests.get(&id).is_some_and(|d| {
-                        d.incarnation == p.incarnation
-                            && d.round >= s.round
-                            && d.map_hash == Some(mine)
-                    })
-            });
-            if !synced {
+            if !self.synced(id, p, mine) {
                 // A token still held says the transport still reaches the peer: its silence is a
                 // stuck process or a lossy link, not a departure, so it holds this drone back.
                 let reachable = p.confirmed && !p.gone;
@@ -127,23 +121,35 @@ impl DroneCore {
         Some(reason)
     }
 
+    /// Whether peer `id` is done and its latest snapshot, sent after its last move, carried exactly
+    /// this drone's map, whose mark is `mine` (see [`DroneCore::may_stop`]).
+    fn synced(&self, id: DroneId, p: &Peer, mine: MapMark) -> bool {
+        p.state.is_some_and(|s| {
+            s.mode == Mode::Done
+                && self.digests.get(&id).is_some_and(|d| {
+                    d.incarnation == p.incarnation && d.round >= s.round && d.map_mark == Some(mine)
+                })
+        })
+    }
+
+    /// Whether some peer this drone still hears (its token held, a message from it within the last
+    /// lease) has not confirmed exactly this drone's map. The caller's cap must not end the wait for
+    /// such a peer: it talks, so the two maps are still converging, however slowly (issue 16: at 256
+    /// drones on 2 cores, messages ran 23 s late and drones left by the cap with maps that differed).
+    /// The cap is for peers that hold this drone back in silence (a token held by a stuck process).
+    pub fn hears_unconfirmed(&self, now: u64) -> bool {
+        let mine = self.map_mark();
+        self.members.all().any(|(id, p)| {
+            let heard = now.saturating_sub(p.last_heard) <= self.cfg.lease_ms;
+            !p.gone && heard && !self.synced(id, p, mine)
+        })
+    }
+
     /// Some drone the mission expects was never heard of at all (see [`DroneCore::expecting`]).
     fn expected_unheard(&self) -> bool {
         (0..self.expected)
             .filter_map(|i| DroneId::try_from(i).ok())
             .any(|id| id != self.cfg.id && self.members.peer(id).is_none())
-    }
-
-    /// The whole map a peer's snapshot carries (the caller validated its cells against the grid).
-    pub(super) fn snapshot_map(&self, bits: &[u8], counts: &[DroneCounts]) -> MergedMap {
-        let mut map = MergedMap::new(self.grid.len());
-        map.merge_bits(bits);
-        for d in counts {
-            for &v in &d.visits {
-                map.merge_visit(d.drone, v);
-            }
-        }
-        map
     }
 
     /// How long (ms) this drone has been done, counted from its first tick as done.

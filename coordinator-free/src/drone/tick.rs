@@ -111,12 +111,12 @@ impl DroneCore {
             let periodic =
                 self.cfg.digest_every > 0 && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
             let leaving = self.stop_check(now).is_some();
-            if periodic || leaving || self.answer || self.map.hash() != self.sent_hash {
+            if periodic || leaving || self.answer || Some(self.map_mark()) != self.sent_mark {
                 out.push(self.snapshot(now));
             }
         }
         self.answer = false;
-        self.sent_hash = self.map.hash();
+        self.sent_mark = Some(self.map_mark());
         out.push(self.state());
         Tick {
             action: None,

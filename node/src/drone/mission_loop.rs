@@ -99,8 +99,9 @@ impl Drone<'_> {
     /// so the peers get this drone's final map more than once before its session closes (what is still
     /// queued then is often lost), and can confirm it in turn instead of waiting out the grace. In any
     /// case stop once done for ten times --linger-ticks ticks or twice the grace, whichever is longer,
-    /// so a peer that never answers cannot hold this drone forever (--max-seconds stays the last
-    /// resort).
+    /// and no peer it still hears is unconfirmed, so a peer that never answers cannot hold this drone
+    /// forever, while one whose messages arrive late (a swarm too large for its machine) is waited for
+    /// (--max-seconds stays the last resort).
     fn stop(&mut self, done: &mut Done) -> Option<&'static str> {
         if !self.core.is_done() {
             return None;
@@ -122,7 +123,10 @@ impl Drone<'_> {
         if let Some(r) = check.filter(|_| done.held > linger) {
             return Some(r.name());
         }
-        if self.core.done_for(now).is_some_and(|d| d >= cap_ms) {
+        // A peer still heard is converging, however late its messages run: the cap is for silent
+        // ones (`DroneCore::hears_unconfirmed`); --max-seconds stays the last resort.
+        let waits = self.core.hears_unconfirmed(now);
+        if self.core.done_for(now).is_some_and(|d| d >= cap_ms) && !waits {
             warn!(
                 live = self.core.live_peers(now),
                 "peers still unconfirmed after {cap_ms} ms done; stopping anyway"
