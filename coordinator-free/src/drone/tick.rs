@@ -110,12 +110,12 @@ impl DroneCore {
             self.idle_ticks += 1;
             let periodic = self.periodic_due(self.idle_ticks, now);
             let leaving = self.stop_check(now).is_some();
-            if periodic || leaving || self.answer || self.map.hash() != self.sent_hash {
+            if periodic || leaving || self.answer || Some(self.map_mark()) != self.sent_mark {
                 out.push(self.snapshot(now));
             }
         }
         self.answer = false;
-        self.sent_hash = self.map.hash();
+        self.sent_mark = Some(self.map_mark());
         out.push(self.state());
         Tick {
             action: None,
