@@ -146,8 +146,8 @@ pub fn claim_targets_with(
     );
 }
 
-/// The policy's move for a drone at `pos`: observe `values`, the guide and the other drones, then take
-/// the best valid move (ties broken by the drone's own generator). `searched` says which cells were
+/// The policy's move for a drone at `pos`: observe `values`, the guide (steered by the look-ahead,
+/// [`plan::lookahead::steer`]) and the other drones, then take the best valid move (ties broken by the drone's own generator). `searched` says which cells were
 /// searched: below P = 1 a searched neighbour with little left reads as searched
 /// ([`observation::mute_spent_cells`]).
 #[allow(clippy::too_many_arguments)]
@@ -161,6 +161,8 @@ pub fn propose(
     others: impl IntoIterator<Item = Cell>,
     rng: &mut impl Rng,
 ) -> (Option<Action>, Lookup) {
+    // The guidance points along the shortest way to the target that collects the most mass.
+    let guide = plan::lookahead::steer(grid, values, pos, guide, plan::LOOKAHEAD);
     let mut obs = observe(grid, values, pos, guide, others);
     observation::mute_spent_cells(&mut obs, grid, values, pos, searched);
     policy.decide(&obs, valid_mask(grid, pos), rng)

@@ -37,6 +37,9 @@ pub struct BenchReport {
     /// Mean ns for one of 16 drones on a 128x128 map, half searched, to plan its target: the claim
     /// candidates and the claim order of every drone up to it (what `DroneCore` runs each round).
     pub plan_16_on_128_ns: f64,
+    /// Mean ns for the look-ahead to steer one drone toward a target at least `plan::LOOKAHEAD` cells
+    /// away on the half-searched map (`plan::lookahead::steer`, what `round::propose` adds).
+    pub steer_ns: f64,
     /// Time to parse the trained table from its file bytes, in milliseconds.
     pub table_load_ms: f64,
     /// Observations in the trained table.
@@ -73,6 +76,12 @@ impl std::fmt::Display for BenchReport {
             "planning:  {:>12.1} ns (one of 16 drones plans its target on 128x128, claim order included)",
             self.plan_16_on_128_ns
         )?;
+        writeln!(
+            f,
+            "steering:  {:>12.1} ns (look-ahead toward a target {} or more cells away)",
+            self.steer_ns,
+            plan::LOOKAHEAD
+        )?;
         write!(
             f,
             "table:     {:>12} entries, {} bytes, loads in {:.2} ms",
@@ -103,6 +112,7 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64, detection: Detection) -> 
         decide_default_ns: default_decision_ns(&scene, decisions, &mut rng),
         claim_target_ns: claim_target_ns(&scene, (decisions / 10).max(1)),
         plan_16_on_128_ns: plan_ns((decisions / 2000).max(1), &mut rng),
+        steer_ns: steer_ns(&scene, decisions),
         table_load_ms,
         table_entries: loaded.len(),
         table_bytes: bytes,
@@ -234,6 +244,37 @@ fn default_decision_ns(scene: &Scene<'_>, decisions: u64, rng: &mut SimRng) -> f
             p[1..].iter().copied(),
         );
         black_box(policy.decide(&obs, valid_mask(grid, p[0]), rng));
+    }
+    started.elapsed().as_secs_f64() * 1e9 / decisions as f64
+}
+
+/// Mean ns to steer a drone toward a target `plan::LOOKAHEAD` + 3 cells away (clamped to the grid).
+fn steer_ns(scene: &Scene<'_>, decisions: u64) -> f64 {
+    let grid = scene.grid;
+    let far = plan::LOOKAHEAD as i32 + 3;
+    let (w, h) = (grid.width() as i32, grid.height() as i32);
+    let started = Instant::now();
+    for i in 0..decisions {
+        let p = scene.at(i)[0];
+        // Away from the nearer edge on each axis, so the target is on the grid and far.
+        let tx = if p.x < w / 2 {
+            (p.x + far).min(w - 1)
+        } else {
+            (p.x - far).max(0)
+        };
+        let ty = if p.y < h / 2 {
+            (p.y + far / 2).min(h - 1)
+        } else {
+            (p.y - far / 2).max(0)
+        };
+        let t = Cell::new(tx, ty);
+        black_box(plan::lookahead::steer(
+            grid,
+            &scene.values,
+            p,
+            Some(t),
+            plan::LOOKAHEAD,
+        ));
     }
     started.elapsed().as_secs_f64() * 1e9 / decisions as f64
 }

@@ -6,6 +6,7 @@
 
 mod best_first;
 pub mod bundle;
+pub mod lookahead;
 
 pub use bundle::{BundleRule, ClaimOrder, Claimant, claim_bundles};
 
@@ -17,3 +18,7 @@ pub const DEFAULT_RULE: BundleRule = BundleRule {
     reach: 1,
     order: ClaimOrder::BestFirst,
 };
+
+/// Moves of look-ahead the default policy's guidance steers by ([`lookahead::steer`]): 4 measured best
+/// of 2, 4, 8 and 12 on the held-out maps (docs/benchmarks.md, "The decentralised planner (session 8)").
+pub const LOOKAHEAD: usize = 4;
