@@ -1,7 +1,8 @@
 //! The rules of one round, written once for the trainer's simulator and for the drone (`DroneCore`).
 //!
-//! A round is: every drone claims its target in id order, observes, lets the policy propose a move,
-//! lets its battery override it, and lands. Both sides call these functions with what they know at the
+//! A round is: every drone claims its target in the order `plan::DEFAULT_RULE` gives (best-first: the
+//! best-scoring proposal of all claims first), observes, lets the policy propose a move (steered along
+//! the look-ahead's shortest way to the target), lets its battery override it, and lands. Both sides call these functions with what they know at the
 //! start of the round (a drone knows only its merged map, the positions it heard and its own move), so a
 //! swarm over a perfect network flies exactly the simulator's episode (`trainer/tests/lockstep.rs`).
 
