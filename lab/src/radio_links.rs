@@ -206,9 +206,11 @@ fn follow(
             changes.extend(moved);
         }
         apply(&mut sets, &plan.radio_changes(&changes)).context("radio links")?;
-        if let Some(heard) = heard {
+        // Taken before the count file's rewrite, which is bookkeeping, not the link (until commit
+        // f3f9475 the latency included it).
+        let applied = heard.map(|h| h.elapsed().as_micros());
+        if let Some(us) = applied {
             write_count(&args.count_file, links.changes)?;
-            let us = heard.elapsed().as_micros();
             writeln!(latency, "{us} {}", changes.len())
                 .with_context(|| format!("writing {}", path.display()))?;
         }
