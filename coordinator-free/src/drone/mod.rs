@@ -44,7 +44,7 @@ pub use drops::{DropReason, Dropped};
 pub use growth::{SLACK_ROUNDS, SLACK_SHARE};
 pub use rate::{RATE_BURST, RATE_PER_MS};
 pub use stop::{STOP_GRACE_LEASES, StopReason};
-pub use tick::Tick;
+pub use tick::{ANSWER_SPACING_DRONES, Tick};
 
 use growth::MissionClock;
 use path::Paths;
@@ -82,6 +82,8 @@ pub struct DroneCore {
     answer: bool,
     /// The [`confirm::MapMark`] of the map as of this drone's last snapshot (or its last done tick).
     sent_mark: Option<confirm::MapMark>,
+    /// `idle_ticks` at this drone's latest snapshot (see `tick::ANSWER_SPACING_DRONES`).
+    snapshot_tick: u32,
     /// Local time (ms) at which this drone first ticked as done.
     done_at: Option<u64>,
     /// Local time (ms) of its latest tick after a gap longer than the lease (0 before any): it was
@@ -155,6 +157,7 @@ impl DroneCore {
             digests: BTreeMap::new(),
             answer: false,
             sent_mark: None,
+            snapshot_tick: 0,
             done_at: None,
             awake_since: 0,
             flying_since: None,

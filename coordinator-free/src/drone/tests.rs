@@ -832,3 +832,41 @@ fn a_peer_whose_link_timed_out_holds_a_done_drone_back() {
     assert_eq!(d.stop_check(2000 + grace), None);
     assert_eq!(d.stop_check(2000 + grace + 1), Some(StopReason::Grace));
 }
+
+/// Issue 16 at 128 drones: a done drone answered every differing snapshot or digest at once, so in a
+/// large swarm each sent its whole snapshot at nearly every tick. Below 32 drones it still answers at
+/// once; at 128 at most once every 5 ticks (besides its periodic snapshot).
+#[test]
+fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
+    for (agents, fewest, most) in [(8usize, 20, 20), (128, 1, 9)] {
+        let mut c = cfg(0);
+        c.agents = agents;
+        c.target_found = 0.0;
+        let mut d = DroneCore::new(c, grid(), Arc::new(Policy::default()));
+        d.peer_alive(1, 101, 0).expect("token");
+        let mut snapshots = 0;
+        for t in 1..=20u64 {
+            // A peer that never holds this map: every tick owes it an answer.
+            let digest = Digest {
+                round: 0,
+                searched: 0,
+                bits: vec![0; 13],
+            };
+            let env = Envelope {
+                header: h(1, 101),
+                body: Body::Digest(digest),
+            };
+            let _ = d.handle(env, t * 100);
+            let out = d.tick(t * 100).out;
+            snapshots += out
+                .iter()
+                .filter(|e| matches!(e.body, Body::Snapshot(_)))
+                .count();
+        }
+        assert!(d.is_done());
+        assert!(
+            (fewest..=most).contains(&snapshots),
+            "{agents} drones: {snapshots} snapshots in 20 done ticks"
+        );
+    }
+}

@@ -11,6 +11,13 @@ use crate::grid::Cell;
 use crate::plan::{self, ClaimOrder};
 use crate::round::{self, Claimant};
 
+/// A done drone answers a change of its map or a differing peer at most once every 1 + N / this many
+/// ticks in an N-drone swarm (every tick below 32 drones). Each answer is a whole snapshot (every
+/// drone's counters) that every peer receives; at 128 drones, with messages up to 2 s late, some
+/// peer's snapshot nearly always differed, so every done drone sent one at nearly every tick and the
+/// routers' backlog kept the confirmation from completing (docs/benchmarks.md, session 8).
+pub const ANSWER_SPACING_DRONES: usize = 32;
+
 /// What one tick decided.
 #[derive(Clone, Debug, Default)]
 pub struct Tick {
@@ -107,14 +114,25 @@ impl DroneCore {
             // And it sends its map on every tick at which it may leave: the caller leaves only after
             // a few such ticks, so its peers get the final map more than once (one copy can be lost,
             // and what is queued when the session closes often is), and can confirm it in turn.
+            // In a large swarm those answers are spaced (see `ANSWER_SPACING_DRONES`): what is owed
+            // stays owed, and one snapshot then answers every change and peer since the last.
             self.idle_ticks += 1;
             let periodic =
                 self.cfg.digest_every > 0 && self.idle_ticks.is_multiple_of(self.cfg.digest_every);
             let leaving = self.stop_check(now).is_some();
-            if periodic || leaving || self.answer || Some(self.map_mark()) != self.sent_mark {
-                out.push(self.snapshot(now));
+            let owed = self.answer || Some(self.map_mark()) != self.sent_mark;
+            let spacing = 1 + (self.cfg.agents / ANSWER_SPACING_DRONES) as u32;
+            let spaced = self.idle_ticks.saturating_sub(self.snapshot_tick) >= spacing;
+            if !(periodic || leaving || (owed && spaced)) {
+                out.push(self.state());
+                return Tick {
+                    out,
+                    ..Tick::default()
+                };
             }
+            out.push(self.snapshot(now));
         }
+        self.snapshot_tick = self.idle_ticks;
         self.answer = false;
         self.sent_mark = Some(self.map_mark());
         out.push(self.state());
