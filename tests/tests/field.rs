@@ -85,6 +85,7 @@ fn a_launch_on_a_geotiff_reports_minutes_and_exports() {
             "drone-1.plan",
             "drone-2.plan",
             "georef.json",
+            "heatmap.csv",
             "mission.geojson",
             "mission.gpx",
             "mission.kml"
