@@ -154,7 +154,8 @@ struct FieldArgs {
     #[arg(long, default_value_t = 60.0, value_parser = altitude)]
     alt_m: f64,
     /// Write episode 0 of the first planner here, in WGS84: mission.geojson, mission.gpx, mission.kml,
-    /// drone-<id>.plan (QGroundControl) and georef.json. Needs a GeoTIFF --heatmap.
+    /// drone-<id>.plan (QGroundControl), georef.json and heatmap.csv (the grid flown, for the observer's
+    /// --heatmap). Needs a GeoTIFF --heatmap.
     #[arg(long, value_name = "DIR")]
     export: Option<PathBuf>,
 }

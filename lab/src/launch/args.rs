@@ -57,8 +57,8 @@ pub struct LaunchArgs {
     pub report: Option<PathBuf>,
     /// Write each drone's track and the searched area here, in WGS84: mission.geojson (RFC 7946),
     /// mission.gpx (GPX 1.1), mission.kml (KML 2.2), drone-<id>.plan (QGroundControl, waypoints at
-    /// --alt-m) and georef.json. Needs a geo-referenced --heatmap (a GeoTIFF); checked before any drone
-    /// flies.
+    /// --alt-m), georef.json and heatmap.csv (the grid flown, for the observer's --heatmap). Needs a
+    /// geo-referenced --heatmap (a GeoTIFF); checked before any drone flies.
     #[arg(long, value_name = "DIR")]
     pub export: Option<PathBuf>,
     /// Keep the per-drone reports in this directory (default: a temporary one, removed afterwards).
