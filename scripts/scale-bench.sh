@@ -35,43 +35,44 @@ for n in $sizes; do
     head -1 "$out/$n.$t.log" >&2
   done
 done
+# The results written above, one JSON file per line, in table order.
+results() {
+  for n in $sizes; do
+    for t in flat "routers-$routers"; do
+      [ -s "$out/$n.$t.json" ] && echo "$out/$n.$t.json"
+    done
+  done
+  return 0
+}
 echo "| drones | topology | load at start | success | rounds to target | bytes sent / drone / tick | bytes received / drone / tick | CPU/drone (% core) | routers' CPU per drone | propagation p50 / p99 ms | slowest drone ready s | wall s |"
 echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-for n in $sizes; do
-  for t in flat "routers-$routers"; do
-    f="$out/$n.$t.json"
-    [ -s "$f" ] || continue
-    load=$(sed -n 's/^[0-9:]* load \([0-9.]*\).*/\1/p' "$out/$n.$t.log" 2>/dev/null | head -1)
-    jq -r --arg load "${load:--}" '
-      def r(k): if . == null then "-" else (. * k | round / k | tostring) end;
-      ([.drones[].rounds | if . < 1 then 1 else . end] | add) as $rounds
-      | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end), $load,
-       (if .success and .maps_identical then "yes, maps identical" elif .success then "yes, maps differ"
-        else "no (found \(.found * 1000 | round / 10)%)" end),
-       (.rounds_to_target // "-" | tostring),
-       (.bytes_per_drone_per_tick | r(1)), (([.drones[].bytes_received] | add) / $rounds | r(1)),
-       ((.cpu_per_drone // null) | if . then . * 100 else . end | r(100)),
-       (if .router_cpu then (.router_cpu / .agents * 100 | r(100) | tostring) + "%" else "-" end),
-       "\(.latency_p50_ms | r(10)) / \(.latency_p99_ms | r(10))",
-       ((.ready_ms_max // null) | if . then . / 1000 else . end | r(10)), (.wall_s | r(1))]
-      | "| " + join(" | ") + " |"' "$f"
-  done
+for f in $(results); do
+  load=$(sed -n 's/^[0-9:]* load \([0-9.]*\).*/\1/p' "${f%.json}.log" 2>/dev/null | head -1)
+  jq -r --arg load "${load:--}" '
+    def r(k): if . == null then "-" else (. * k | round / k | tostring) end;
+    ([.drones[].rounds | if . < 1 then 1 else . end] | add) as $rounds
+    | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end), $load,
+     (if .success and .maps_identical then "yes, maps identical" elif .success then "yes, maps differ"
+      else "no (found \(.found * 1000 | round / 10)%)" end),
+     (.rounds_to_target // "-" | tostring),
+     (.bytes_per_drone_per_tick | r(1)), (([.drones[].bytes_received] | add) / $rounds | r(1)),
+     ((.cpu_per_drone // null) | if . then . * 100 else . end | r(100)),
+     (if .router_cpu then (.router_cpu / .agents * 100 | r(100) | tostring) + "%" else "-" end),
+     "\(.latency_p50_ms | r(10)) / \(.latency_p99_ms | r(10))",
+     ((.ready_ms_max // null) | if . then . / 1000 else . end | r(10)), (.wall_s | r(1))]
+    | "| " + join(" | ") + " |"' "$f"
 done
 # Where the bytes go: per message kind, payload bytes per drone per tick, sent / received.
 echo
 echo "| drones | topology | state | searched | claim | release | reached | digest | snapshot | snapshot_reply | undecoded |"
 echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-for n in $sizes; do
-  for t in flat "routers-$routers"; do
-    f="$out/$n.$t.json"
-    [ -s "$f" ] || continue
-    jq -r '
-      def r: . * 10 | round / 10 | tostring;
-      .traffic_per_drone_per_tick as $k
-      | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end)]
-        + (["state", "searched", "claim", "release", "reached", "digest", "snapshot", "snapshot_reply",
-            "undecoded"] | map(. as $n | $k[$n] | if . then "\(.sent_bytes | r) / \(.received_bytes | r)"
-            else "-" end))
-      | "| " + join(" | ") + " |"' "$f"
-  done
+for f in $(results); do
+  jq -r '
+    def r: . * 10 | round / 10 | tostring;
+    .traffic_per_drone_per_tick as $k
+    | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end)]
+      + (["state", "searched", "claim", "release", "reached", "digest", "snapshot", "snapshot_reply",
+          "undecoded"] | map(. as $n | $k[$n] | if . then "\(.sent_bytes | r) / \(.received_bytes | r)"
+          else "-" end))
+    | "| " + join(" | ") + " |"' "$f"
 done

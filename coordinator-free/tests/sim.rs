@@ -545,16 +545,18 @@ fn check(seed: u64) -> Result<Stats, String> {
     }
 }
 
+/// The count in environment variable `name` (a longer run's `SIM_SCHEDULES=20000`, say), else `default`.
+fn env_count(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
 #[test]
 fn thousands_of_faulty_schedules_keep_every_invariant() {
-    let n: u64 = std::env::var("SIM_SCHEDULES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2000);
-    let base: u64 = std::env::var("SIM_BASE")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
+    let n: u64 = env_count("SIM_SCHEDULES", 2000);
+    let base: u64 = env_count("SIM_BASE", 0);
     let started = std::time::Instant::now();
     let mut failures = Vec::new();
     let mut totals = Stats::default();
@@ -917,10 +919,7 @@ fn a_link_stalled_past_the_lease_while_peers_finish_loses_no_cell() {
     // Seed 4 is the schedule named in docs/reliability.md: the old rule loses 13 cells in it.
     let old = stall_mission(4, StopRule::LivePeersDone, Faults::Stall);
     assert!(old.lost > 0, "seed 4 reproduces the loss: {old:?}");
-    let n: u64 = std::env::var("SIM_STALLS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(100);
+    let n: u64 = env_count("SIM_STALLS", 100);
     let (mut old_lost, mut longest) = (0, 0);
     for seed in 0..n {
         let s = stall_mission(seed, StopRule::Core, Faults::Stall);
@@ -942,10 +941,7 @@ fn a_link_stalled_past_the_lease_while_peers_finish_loses_no_cell() {
 /// searched set, so a drone left with a peer's counter short of the truth.
 #[test]
 fn under_loss_drones_leave_with_identical_maps_counters_included() {
-    let n: u64 = std::env::var("SIM_LOSSY")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(200);
+    let n: u64 = env_count("SIM_LOSSY", 200);
     let (mut failed, mut sent, mut bytes, mut ended) = (Vec::new(), 0, 0, 0);
     for seed in 0..n {
         let s = stall_mission(
@@ -977,10 +973,7 @@ fn under_loss_drones_leave_with_identical_maps_counters_included() {
 /// every mission synced.
 #[test]
 fn under_loss_drones_confirm_each_other_before_leaving() {
-    let n: u64 = std::env::var("SIM_LOSSY")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(200);
+    let n: u64 = env_count("SIM_LOSSY", 200);
     let loss = Faults::Loss {
         drones: 4,
         loss: 0.1,
@@ -1023,10 +1016,7 @@ fn under_loss_drones_confirm_each_other_before_leaving() {
 /// grace; never heard: by "synced", the unheard drone not being a peer at all).
 #[test]
 fn a_peer_not_heard_since_the_barrier_holds_a_done_drone_back() {
-    let n: u64 = std::env::var("SIM_UNHEARD")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(200);
+    let n: u64 = env_count("SIM_UNHEARD", 200);
     for at_barrier in [true, false] {
         let (mut failed, mut capped, mut graced) = (Vec::new(), 0, 0);
         for seed in 0..n {
@@ -1053,10 +1043,7 @@ fn a_peer_not_heard_since_the_barrier_holds_a_done_drone_back() {
 /// [`DroneCore::hears_unconfirmed`], none is lost and every drone leaves with the same map.
 #[test]
 fn a_peer_heard_late_past_the_cap_holds_a_done_drone_back() {
-    let n: u64 = std::env::var("SIM_BACKLOG")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(100);
+    let n: u64 = env_count("SIM_BACKLOG", 100);
     // By the time the drones are done (20-40 ticks in), the late one's messages run 80-160 ticks
     // behind: past the grace (50 ticks) and the cap (100 ticks) of `stall_mission`.
     let late = Faults::Backlog { slowdown: 4 };
