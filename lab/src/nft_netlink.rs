@@ -8,33 +8,35 @@
 //! sends) on a socket opened once inside that namespace, and every message asks for an ack, so a change
 //! the kernel refuses is an error naming the namespace and the rule, never a silent loss. The batch is a
 //! kernel transaction: all of a namespace's changes apply, or none.
+//!
+//! The messages are built and the answers parsed by the rust-netlink crates
+//! (`netlink-packet-netfilter` for nf_tables' set element and batch messages, `netlink-packet-core`
+//! for the netlink header and `NLMSG_ERROR`, `netlink-sys` for the socket); what is ours is entering
+//! the namespace, the receive timeout, and matching acks to changes by sequence number.
 
 use std::net::Ipv4Addr;
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::os::fd::AsRawFd;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
+use netlink_packet_core::{
+    NLM_F_ACK, NLM_F_CREATE, NLM_F_REQUEST, NetlinkBuffer, NetlinkHeader, NetlinkMessage,
+    NetlinkPayload,
+};
+use netlink_packet_netfilter::nftables::{
+    DataAttribute, ListAttribute, NfTablesMessage, SetElementAttribute, SetElementList,
+    SetElementMessage,
+};
+use netlink_packet_netfilter::none::ControlMessage;
+use netlink_packet_netfilter::{
+    NetfilterHeader, NetfilterMessage, NetfilterMessageInner, NetfilterProtoFamily,
+    NetfilterSubsystem,
+};
+use netlink_sys::{Socket, protocols::NETLINK_NETFILTER};
 
 /// One set element change: `true` adds `addr` to the set (cuts the link), `false` deletes it.
 pub type Change = (bool, Ipv4Addr);
 
-const NFNL_SUBSYS_NFTABLES: u16 = 10;
-const NFT_MSG_NEWSETELEM: u16 = 12;
-const NFT_MSG_DELSETELEM: u16 = 14;
-const NFNL_MSG_BATCH_BEGIN: u16 = 16;
-const NFNL_MSG_BATCH_END: u16 = 17;
-const NLMSG_ERROR: u16 = 2;
-const NLM_F_REQUEST: u16 = 0x1;
-const NLM_F_ACK: u16 = 0x4;
-const NLM_F_CREATE: u16 = 0x400;
-const NLA_F_NESTED: u16 = 0x8000;
-const NFPROTO_INET: u8 = 1;
-const NFTA_SET_ELEM_LIST_TABLE: u16 = 1;
-const NFTA_SET_ELEM_LIST_SET: u16 = 2;
-const NFTA_SET_ELEM_LIST_ELEMENTS: u16 = 3;
-const NFTA_LIST_ELEM: u16 = 1;
-const NFTA_SET_ELEM_KEY: u16 = 1;
-const NFTA_DATA_VALUE: u16 = 1;
 /// How long a batch may wait for its acks before it is an error (the kernel answers in microseconds;
 /// this only turns a lost answer into an error instead of a hang).
 const ACK_TIMEOUT: Duration = Duration::from_secs(5);
@@ -44,7 +46,7 @@ pub struct NsSet {
     ns: String,
     table: String,
     set: String,
-    fd: OwnedFd,
+    socket: Socket,
     seq: u32,
 }
 
@@ -54,14 +56,14 @@ impl NsSet {
     /// it ends, so the caller's own namespace never changes.
     pub fn open(ns: &str, table: &str, set: &str) -> Result<Self> {
         let path = format!("/run/netns/{ns}");
-        let fd = std::thread::scope(|s| s.spawn(|| socket_in(&path)).join())
+        let socket = std::thread::scope(|s| s.spawn(|| socket_in(&path)).join())
             .map_err(|_| anyhow::anyhow!("the thread opening a netlink socket in {ns} panicked"))?
             .with_context(|| format!("a netlink socket to nftables in namespace {ns}"))?;
         Ok(NsSet {
             ns: ns.into(),
             table: table.into(),
             set: set.into(),
-            fd,
+            socket,
             seq: 1,
         })
     }
@@ -72,11 +74,14 @@ impl NsSet {
         let first = self.seq;
         let msg = batch(first, &self.table, &self.set, changes);
         self.seq = self.seq.wrapping_add(changes.len() as u32 + 2);
-        // SAFETY: `msg` is a live buffer of `msg.len()` bytes; the socket is ours and open.
-        let n = unsafe { libc::send(self.fd.as_raw_fd(), msg.as_ptr().cast(), msg.len(), 0) };
-        if n < 0 || n as usize != msg.len() {
-            let e = std::io::Error::last_os_error();
-            bail!("sending nftables changes to namespace {}: {e}", self.ns);
+        match self.socket.send(&msg, 0) {
+            Ok(n) if n == msg.len() => {}
+            Ok(n) => bail!(
+                "sending nftables changes to namespace {}: {n} of {} bytes sent",
+                self.ns,
+                msg.len()
+            ),
+            Err(e) => bail!("sending nftables changes to namespace {}: {e}", self.ns),
         }
         Ok(Sent {
             first: first.wrapping_add(1),
@@ -88,20 +93,17 @@ impl NsSet {
     /// names the namespace and the rule (`add element inet swarm_radio cut { 10.201.0.12 }`).
     pub fn acks(&mut self, sent: &Sent) -> Result<()> {
         let mut pending = vec![true; sent.changes.len()];
-        let mut buf = vec![0u8; 65536];
+        let mut buf = Vec::with_capacity(65536);
         while pending.iter().any(|&p| p) {
-            // SAFETY: `buf` is a live buffer of `buf.len()` bytes; the socket is ours and open.
-            let n =
-                unsafe { libc::recv(self.fd.as_raw_fd(), buf.as_mut_ptr().cast(), buf.len(), 0) };
-            if n < 0 {
-                let e = std::io::Error::last_os_error();
+            buf.clear();
+            if let Err(e) = self.socket.recv(&mut buf, 0) {
                 bail!(
                     "waiting for nftables in namespace {} to apply {} change(s): {e}",
                     self.ns,
                     pending.len()
                 );
             }
-            for (seq, err) in errors(&buf[..n as usize]) {
+            for (seq, err) in errors(&buf) {
                 let Some(k) = seq.checked_sub(sent.first).map(|k| k as usize) else {
                     continue;
                 };
@@ -133,148 +135,112 @@ pub struct Sent {
 }
 
 /// Enters the namespace at `path` (this thread only) and opens a netfilter netlink socket there.
-fn socket_in(path: &str) -> std::io::Result<OwnedFd> {
+fn socket_in(path: &str) -> std::io::Result<Socket> {
     let ns = std::fs::File::open(path)?;
-    // SAFETY: plain syscalls on a descriptor we own; setns changes only this (short-lived) thread.
-    unsafe {
-        if libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        let fd = libc::socket(
-            libc::AF_NETLINK,
-            libc::SOCK_RAW | libc::SOCK_CLOEXEC,
-            libc::NETLINK_NETFILTER,
-        );
-        if fd < 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        let fd = OwnedFd::from_raw_fd(fd);
-        let tv = libc::timeval {
-            tv_sec: ACK_TIMEOUT.as_secs() as libc::time_t,
-            tv_usec: 0,
-        };
-        let r = libc::setsockopt(
-            fd.as_raw_fd(),
+    // SAFETY: a plain syscall on a descriptor we own; setns changes only this (short-lived) thread.
+    if unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    let socket = Socket::new(NETLINK_NETFILTER)?;
+    let tv = libc::timeval {
+        tv_sec: ACK_TIMEOUT.as_secs() as libc::time_t,
+        tv_usec: 0,
+    };
+    // SAFETY: `tv` is a live timeval of the size given; the socket is ours and open. (netlink-sys has
+    // no receive timeout of its own.)
+    let r = unsafe {
+        libc::setsockopt(
+            socket.as_raw_fd(),
             libc::SOL_SOCKET,
             libc::SO_RCVTIMEO,
             (&tv as *const libc::timeval).cast(),
             std::mem::size_of::<libc::timeval>() as libc::socklen_t,
-        );
-        if r != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        Ok(fd)
+        )
+    };
+    if r != 0 {
+        return Err(std::io::Error::last_os_error());
     }
+    Ok(socket)
 }
 
 /// The bytes of one nf_tables batch: `BATCH_BEGIN` (sequence `seq`), one set element message per
 /// change (`seq + 1`...), each asking for an ack, and `BATCH_END`.
 pub fn batch(seq: u32, table: &str, set: &str, changes: &[Change]) -> Vec<u8> {
+    // The batch messages carry the subsystem they are for in the nfgenmsg's res_id.
+    let nftables = u8::from(NetfilterSubsystem::NfTables).into();
+    let control = |m| {
+        let header = NetfilterHeader::new(NetfilterProtoFamily::Unspec, 0, nftables);
+        NetfilterMessage::new(header, NetfilterMessageInner::None(m))
+    };
     let mut out = Vec::new();
-    // The batch messages carry the subsystem in the nfgenmsg's res_id, big-endian.
-    message(
+    push(
         &mut out,
-        NFNL_MSG_BATCH_BEGIN,
-        NLM_F_REQUEST,
         seq,
-        0,
-        NFNL_SUBSYS_NFTABLES,
-        &[],
+        NLM_F_REQUEST,
+        control(ControlMessage::BatchBegin),
     );
     for (k, &(add, addr)) in changes.iter().enumerate() {
-        let (kind, flags) = if add {
-            (NFT_MSG_NEWSETELEM, NLM_F_REQUEST | NLM_F_CREATE | NLM_F_ACK)
-        } else {
-            (NFT_MSG_DELSETELEM, NLM_F_REQUEST | NLM_F_ACK)
+        let element = SetElementMessage {
+            attributes: vec![
+                SetElementList::Table(table.into()),
+                SetElementList::Set(set.into()),
+                SetElementList::Elements(vec![ListAttribute::Element(vec![
+                    SetElementAttribute::Key(DataAttribute::Value(addr.octets().to_vec())),
+                ])]),
+            ],
         };
-        let mut attrs = Vec::new();
-        attr(&mut attrs, NFTA_SET_ELEM_LIST_TABLE, &c_string(table));
-        attr(&mut attrs, NFTA_SET_ELEM_LIST_SET, &c_string(set));
-        let mut value = Vec::new();
-        attr(&mut value, NFTA_DATA_VALUE, &addr.octets());
-        let mut key = Vec::new();
-        attr(&mut key, NFTA_SET_ELEM_KEY | NLA_F_NESTED, &value);
-        let mut elem = Vec::new();
-        attr(&mut elem, NFTA_LIST_ELEM | NLA_F_NESTED, &key);
-        attr(
-            &mut attrs,
-            NFTA_SET_ELEM_LIST_ELEMENTS | NLA_F_NESTED,
-            &elem,
-        );
-        let kind = (NFNL_SUBSYS_NFTABLES << 8) | kind;
+        let (m, flags) = if add {
+            (
+                NfTablesMessage::NewSetElement(element),
+                NLM_F_REQUEST | NLM_F_CREATE | NLM_F_ACK,
+            )
+        } else {
+            (
+                NfTablesMessage::DeleteSetElement(element),
+                NLM_F_REQUEST | NLM_F_ACK,
+            )
+        };
+        let header = NetfilterHeader::new(NetfilterProtoFamily::Inet, 0, 0);
         let s = seq.wrapping_add(k as u32 + 1);
-        message(&mut out, kind, flags, s, NFPROTO_INET, 0, &attrs);
+        push(&mut out, s, flags, NetfilterMessage::new(header, m));
     }
     let end = seq.wrapping_add(changes.len() as u32 + 1);
-    message(
+    push(
         &mut out,
-        NFNL_MSG_BATCH_END,
-        NLM_F_REQUEST,
         end,
-        0,
-        NFNL_SUBSYS_NFTABLES,
-        &[],
+        NLM_F_REQUEST,
+        control(ControlMessage::BatchEnd),
     );
     out
 }
 
-fn c_string(s: &str) -> Vec<u8> {
-    let mut b = s.as_bytes().to_vec();
-    b.push(0);
-    b
-}
-
-/// One netlink message: `nlmsghdr` (length, type, flags, sequence, port 0), `nfgenmsg` (family,
-/// version 0, res_id), then the attributes.
-fn message(
-    out: &mut Vec<u8>,
-    kind: u16,
-    flags: u16,
-    seq: u32,
-    family: u8,
-    res_id: u16,
-    attrs: &[u8],
-) {
-    let len = 16 + 4 + attrs.len();
-    out.extend_from_slice(&(len as u32).to_ne_bytes());
-    out.extend_from_slice(&kind.to_ne_bytes());
-    out.extend_from_slice(&flags.to_ne_bytes());
-    out.extend_from_slice(&seq.to_ne_bytes());
-    out.extend_from_slice(&0u32.to_ne_bytes());
-    out.push(family);
-    out.push(0);
-    out.extend_from_slice(&res_id.to_be_bytes());
-    out.extend_from_slice(attrs);
-}
-
-/// One attribute (length, type, payload), padded to 4 bytes.
-fn attr(out: &mut Vec<u8>, kind: u16, payload: &[u8]) {
-    out.extend_from_slice(&((4 + payload.len()) as u16).to_ne_bytes());
-    out.extend_from_slice(&kind.to_ne_bytes());
-    out.extend_from_slice(payload);
+/// Appends `m` as one netlink message (port 0: the kernel) with `seq` and `flags`, padded to 4 bytes.
+fn push(out: &mut Vec<u8>, seq: u32, flags: u16, m: NetfilterMessage) {
+    let mut header = NetlinkHeader::default();
+    header.flags = flags;
+    header.sequence_number = seq;
+    let mut m = NetlinkMessage::new(header, NetlinkPayload::InnerMessage(m));
+    // Sets the header's length and type (subsystem << 8 | message) from the payload.
+    m.finalize();
+    let at = out.len();
+    out.resize(at + m.buffer_len(), 0);
+    m.serialize(&mut out[at..]);
     out.resize(out.len().next_multiple_of(4), 0);
 }
 
 /// The (sequence, error) of every `NLMSG_ERROR` message in `buf` (error 0 is an ack, else -errno).
-/// A truncated message ends the parse.
+/// A truncated message ends the parse; a message that does not parse is skipped.
 fn errors(buf: &[u8]) -> Vec<(u32, i32)> {
-    let u32_at = |i: usize| {
-        buf.get(i..i + 4)
-            .map(|b| u32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
-    };
     let mut out = Vec::new();
     let mut at = 0;
-    while let (Some(len), Some(kind), Some(seq)) =
-        (u32_at(at), buf.get(at + 4..at + 6), u32_at(at + 8))
-    {
-        let len = len as usize;
-        if len < 16 || at + len > buf.len() {
+    while let Some(rest) = buf.get(at..) {
+        let Ok(len) = NetlinkBuffer::new_checked(rest).map(|b| b.length() as usize) else {
             break;
-        }
-        if u16::from_ne_bytes([kind[0], kind[1]]) == NLMSG_ERROR
-            && let Some(err) = u32_at(at + 16)
+        };
+        if let Ok(m) = NetlinkMessage::<NetfilterMessage>::deserialize(&rest[..len])
+            && let NetlinkPayload::Error(e) = m.payload
         {
-            out.push((seq, err as i32));
+            out.push((m.header.sequence_number, e.raw_code()));
         }
         at += len.next_multiple_of(4);
     }
@@ -284,6 +250,7 @@ fn errors(buf: &[u8]) -> Vec<(u32, i32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use netlink_packet_core::NLMSG_ERROR;
 
     /// The element message as `nft --debug=mnl 'add element inet swarm_radio cut { 10.201.0.13 }'`
     /// (nftables 1.0.6) prints it, less its `SET_ID` attribute (nft adds it for sets made in the same
