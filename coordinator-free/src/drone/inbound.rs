@@ -50,7 +50,11 @@ impl DroneCore {
 
     /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.
     pub fn handle(&mut self, env: Envelope, now: u64) -> Result<(), DropReason> {
+        let snapshot = matches!(env.body, Body::Snapshot(_)).then_some(env.header);
         let r = self.try_handle(env, now);
+        if let Some(h) = snapshot {
+            self.note_snapshot_taken(h, r.is_ok(), now);
+        }
         if let Err(e) = &r {
             self.dropped.count(e);
         }

@@ -100,6 +100,10 @@ pub struct DroneCore {
     /// Per drone, local time (ms) at which another drone's snapshot last brought this one a landing of
     /// it that it lacked: its map was still spreading here, whoever carried it (see `may_stop`).
     relayed: BTreeMap<DroneId, u64>,
+    /// Per peer, its incarnation and the local time (ms) of the first of its snapshots this drone
+    /// refused since it last took one: such a peer cannot confirm this map, so it holds the node's cap
+    /// for a bounded time only (see `hears_unconfirmed`).
+    refused: BTreeMap<DroneId, (u64, u64)>,
     /// Rounds the mission can have played, by this drone's ticks (see `growth`).
     clock: MissionClock,
     /// Each peer's newest reported position (see `path`).
@@ -164,6 +168,7 @@ impl DroneCore {
             flying_since: None,
             expected: 0,
             relayed: BTreeMap::new(),
+            refused: BTreeMap::new(),
             clock: MissionClock::new(),
             paths: Paths::new(spawn),
             rates: RateLimits::new(agents),

@@ -132,17 +132,46 @@ impl DroneCore {
         })
     }
 
-    /// Whether some peer this drone still hears (its token held, a message from it within the last
-    /// lease) has not confirmed exactly this drone's map. The caller's cap must not end the wait for
+    /// Whether some peer this drone still hears (its token not withdrawn, a message from it within the
+    /// last lease) has not confirmed exactly this drone's map. The caller's cap must not end the wait for
     /// such a peer: it talks, so the two maps are still converging, however slowly (issue 16: at 256
     /// drones on 2 cores, messages ran 23 s late and drones left by the cap with maps that differed).
     /// The cap is for peers that hold this drone back in silence (a token held by a stuck process).
+    ///
+    /// A peer can confirm only through a snapshot this drone takes. One whose snapshots this drone has
+    /// refused for longer than the grace ([`STOP_GRACE_LEASES`] leases from the first refusal, none
+    /// taken since) is not converging, however much it talks: this drone joined under way and never
+    /// saw its token (`Unvouched`), or its maps fail the growth bound. It no longer holds the cap, or
+    /// it would hold this drone until `--max-seconds` (issue 16, the late-joiner hole). A refusal can
+    /// be passing (a token seen late, a rate limit), hence the grace, as for a silent peer.
     pub fn hears_unconfirmed(&self, now: u64) -> bool {
         let mine = self.map_mark();
+        let grace = self.cfg.lease_ms.saturating_mul(STOP_GRACE_LEASES);
         self.members.all().any(|(id, p)| {
             let heard = now.saturating_sub(p.last_heard) <= self.cfg.lease_ms;
-            !p.gone && heard && !self.synced(id, p, mine)
+            let refusing = self.refused.get(&id).is_some_and(|&(inc, since)| {
+                inc == p.incarnation && now.saturating_sub(since) > grace
+            });
+            !p.gone && heard && !refusing && !self.synced(id, p, mine)
         })
+    }
+
+    /// A snapshot under header `h` was taken (`taken`) or refused at `now`: a refusal of the sender's
+    /// current incarnation starts its wait (see [`DroneCore::hears_unconfirmed`]) unless one already
+    /// runs; a snapshot taken ends it.
+    pub(super) fn note_snapshot_taken(&mut self, h: swarm_proto::Header, taken: bool, now: u64) {
+        let current = self
+            .members
+            .peer(h.sender)
+            .is_some_and(|p| p.incarnation == h.incarnation);
+        if taken {
+            self.refused.remove(&h.sender);
+        } else if current {
+            let since = self.refused.entry(h.sender).or_insert((h.incarnation, now));
+            if since.0 != h.incarnation {
+                *since = (h.incarnation, now);
+            }
+        }
     }
 
     /// Some drone the mission expects was never heard of at all (see [`DroneCore::expecting`]).

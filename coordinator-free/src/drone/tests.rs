@@ -870,3 +870,35 @@ fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
         );
     }
 }
+
+/// Issue 16, the late-joiner hole: a peer heard all along whose snapshots this drone always refuses
+/// (here this drone joined under way and the peer's token never reached it, so its whole map is
+/// unvouched) can never confirm this drone's map. It holds the node's cap only for the grace after
+/// the first refusal, not until `--max-seconds`; a snapshot of it taken since restarts the wait.
+#[test]
+fn a_peer_whose_snapshots_are_always_refused_holds_the_cap_only_for_the_grace() {
+    let mut d = done_at_once(0, 2);
+    d.joined_under_way();
+    let mut peer = done_at_once(1, 2);
+    for t in [0, 100] {
+        d.tick(t);
+        peer.tick(t);
+    }
+    assert!(d.is_done() && peer.is_done());
+    let grace = 1000 * STOP_GRACE_LEASES;
+    for t in (200..=3 * grace).step_by(500) {
+        d.tick(t);
+        peer.tick(t);
+        d.handle(peer.state(), t).expect("its state is taken");
+        let snap = peer.snapshot(t);
+        assert_eq!(d.handle(snap, t), Err(DropReason::Unvouched), "at {t}");
+        // Refused since t = 200: heard and unconfirmed, it holds the cap for the grace only.
+        assert_eq!(d.hears_unconfirmed(t), t - 200 <= grace, "at {t}");
+    }
+    // Its token arrives and its next snapshot is taken (it lacks this drone's landings): it holds again.
+    let t = 3 * grace + 500;
+    d.peer_alive(1, 101, t).expect("token");
+    d.handle(peer.state(), t).expect("state");
+    assert_eq!(d.handle(peer.snapshot(t), t), Ok(()));
+    assert!(d.hears_unconfirmed(t + 500));
+}
