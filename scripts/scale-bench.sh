@@ -5,8 +5,9 @@
 # Runs one mission at a time; LOCK=FILE runs each under `flock FILE` (a machine shared with other
 # measurements); the load average once the lock is held is printed and kept in OUT/N.TOPOLOGY.log.
 # Usage: [TICK_MS=500] [ROUTERS=2] [TILE_CELLS=T] scripts/scale-bench.sh [SIZES] (default "16 32 64");
-# FLAT=0 skips the flat-mesh runs; TIMEOUT_S (default 900) bounds each launch; CHAOS='kill:13@20' adds
-# a fault spec to the routed runs. A second table splits the bytes by message kind (`traffic_per_drone_per_tick`).
+# FLAT=0 skips the flat-mesh runs, ROUTED=0 the routed ones; TIMEOUT_S (default 900) bounds each
+# launch; CHAOS='kill:13@20' adds a fault spec to the routed runs. A second table splits the bytes
+# by message kind (`traffic_per_drone_per_tick`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=${1:-16 32 64}
@@ -18,7 +19,8 @@ map=${MAP:-benchmarks/heldout/ring-128.csv}
 lock=${LOCK:-}
 mkdir -p "$out"
 for n in $sizes; do
-  topologies="routers-$routers"
+  topologies=""
+  [ "${ROUTED:-1}" = 1 ] && topologies="routers-$routers"
   [ "${FLAT:-1}" = 1 ] && topologies="flat $topologies"
   for t in $topologies; do
     extra=()
