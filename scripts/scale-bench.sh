@@ -64,15 +64,15 @@ for f in $(results); do
 done
 # Where the bytes go: per message kind, payload bytes per drone per tick, sent / received.
 echo
-echo "| drones | topology | state | searched | claim | release | reached | digest | snapshot | snapshot_reply | undecoded |"
-echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+echo "| drones | topology | state | searched | claim | release | reached | digest | summary | snapshot | snapshot_reply | undecoded |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 for f in $(results); do
   jq -r '
     def r: . * 10 | round / 10 | tostring;
     .traffic_per_drone_per_tick as $k
     | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end)]
-      + (["state", "searched", "claim", "release", "reached", "digest", "snapshot", "snapshot_reply",
-          "undecoded"] | map(. as $n | $k[$n] | if . then "\(.sent_bytes | r) / \(.received_bytes | r)"
+      + (["state", "searched", "claim", "release", "reached", "digest", "summary", "snapshot",
+          "snapshot_reply", "undecoded"] | map(. as $n | $k[$n] | if . then "\(.sent_bytes | r) / \(.received_bytes | r)"
           else "-" end))
     | "| " + join(" | ") + " |"' "$f"
 done

@@ -228,6 +228,18 @@ impl MergedMap {
             .collect()
     }
 
+    /// One drone's non-zero counters (none if it has no landing here), for a summary.
+    pub fn counts_of(&self, drone: DroneId) -> DroneCounts {
+        DroneCounts {
+            drone,
+            visits: self.counts.get(&drone).map_or_else(Vec::new, |c| {
+                c.iter()
+                    .map(|(&cell, &count)| Visit { cell, count })
+                    .collect()
+            }),
+        }
+    }
+
     /// Landings on every cell, summed over the drones' counters (see [`crate::round::map_values`]).
     pub fn landings(&self) -> &[u32] {
         &self.sums

@@ -846,6 +846,18 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
             };
             let waits = rule == StopRule::Core && c.hears_unconfirmed(now);
             let capped = c.done_for(now).is_some_and(|x| x >= cap_ms) && !waits;
+            if c.stop_check(now) == Some(StopReason::Synced) {
+                // "Synced" says every peer confirmed holding exactly this map (by snapshot or by
+                // summary): maps only grow, so every drone still flying or waiting holds all of it.
+                for j in (0..drones).filter(|&j| j != d && left[j].is_none()) {
+                    let mut both = cores[j].map().clone();
+                    both.merge(c.map());
+                    assert!(
+                        both == *cores[j].map(),
+                        "seed {seed}: drone {d} is synced at tick {t} but drone {j} lacks some of its map"
+                    );
+                }
+            }
             if stop || capped {
                 stats.capped += usize::from(!stop);
                 stats.graced += usize::from(stop && c.stop_check(now) == Some(StopReason::Grace));

@@ -21,7 +21,17 @@ PROTOCOL_VERSION = 3
 MAX_MESSAGE_BYTES = 4 << 20
 
 MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
-BODIES: list[str] = ["State", "Searched", "Claim", "Release", "Reached", "Digest", "Snapshot", "MapUpdate"]
+BODIES: list[str] = [
+    "State",
+    "Searched",
+    "Claim",
+    "Release",
+    "Reached",
+    "Digest",
+    "Snapshot",
+    "MapUpdate",
+    "Summary",
+]
 LAYERS: list[str] = ["Heatmap", "Clues"]
 # The sender id of every operator map update (`swarm_proto::OPERATOR_ID`).
 OPERATOR_ID = 0xFFFF
@@ -137,6 +147,32 @@ def _update(r: _Reader) -> dict[str, Any]:
     return {"version": version, "layer": {kind: layer}, "signature": r.vec(r.u8)}
 
 
+def _counts(r: _Reader, drones: int | None) -> list[dict[str, Any]]:
+    return r.vec(lambda: {"drone": r.u16(), "visits": r.vec(lambda: _visit(r))}, drones)
+
+
+def _summary(r: _Reader, drones: int | None) -> dict[str, Any]:
+    """A done drone's summary of its map: searched count, the layer's (version, content hash), each
+    drone's landings total (and whether the sender vouches for it), the counters it carries, and the
+    searched cells no counter names (`swarm_proto::Summary`)."""
+    return {
+        "round": r.u32(),
+        "searched": r.u32(),
+        "layer": r.option(lambda: [r.u64(), r.u64()]),
+        "landings": r.vec(lambda: {"drone": r.u16(), "total": r.u64(), "vouched": _bool(r)}, drones),
+        "counts": _counts(r, drones),
+        "unlanded": r.vec(r.u32),
+    }
+
+
+def _bool(r: _Reader) -> bool:
+    at = r.pos
+    b = r.byte()
+    if b > 1:
+        raise DecodeError(f"bool byte {b} at byte {at} (expected 0 or 1)")
+    return b == 1
+
+
 def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
     kind = r.variant(BODIES, "body")
     if kind == "State":
@@ -157,11 +193,13 @@ def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
         v = {"round": r.u32(), "searched": r.u32(), "bits": r.vec(r.u8)}
     elif kind == "MapUpdate":
         v = _update(r)
+    elif kind == "Summary":
+        v = _summary(r, drones)
     else:
         v = {
             "round": r.u32(),
             "bits": r.vec(r.u8),
-            "counts": r.vec(lambda: {"drone": r.u16(), "visits": r.vec(lambda: _visit(r))}, drones),
+            "counts": _counts(r, drones),
             "claims": r.vec(lambda: [r.u16(), r.u64(), r.u32(), r.u32()], drones),
             "update": r.option(lambda: _update(r)),
         }
@@ -234,6 +272,25 @@ def _enc_update(u: dict[str, Any]) -> bytes:
     return out + _vec(u.get("signature", []), lambda b: bytes([b]))
 
 
+def _enc_counts(counts: list[dict[str, Any]]) -> bytes:
+    return _vec(counts, lambda c: _varint(c["drone"], 16) + _vec(c["visits"], _enc_visit))
+
+
+def _enc_summary(v: dict[str, Any]) -> bytes:
+    layer = v.get("layer")
+    return (
+        _varint(v["round"], 32)
+        + _varint(v["searched"], 32)
+        + (b"\x00" if layer is None else b"\x01" + _varint(layer[0], 64) + _varint(layer[1], 64))
+        + _vec(
+            v["landings"],
+            lambda l: _varint(l["drone"], 16) + _varint(l["total"], 64) + bytes([1 if l["vouched"] else 0]),
+        )
+        + _enc_counts(v["counts"])
+        + _vec(v["unlanded"], lambda c: _varint(c, 32))
+    )
+
+
 def encode(msg: Message) -> bytes:
     """Encodes a message of the shape `decode` returns (the inverse of `decode`)."""
     h = msg["header"]
@@ -263,11 +320,13 @@ def encode(msg: Message) -> bytes:
         out += _varint(v["round"], 32) + _varint(v["searched"], 32) + _vec(v["bits"], lambda b: bytes([b]))
     elif kind == "MapUpdate":
         out += _enc_update(v)
+    elif kind == "Summary":
+        out += _enc_summary(v)
     else:
         out += (
             _varint(v["round"], 32)
             + _vec(v["bits"], lambda b: bytes([b]))
-            + _vec(v["counts"], lambda c: _varint(c["drone"], 16) + _vec(c["visits"], _enc_visit))
+            + _enc_counts(v["counts"])
             + _vec(
                 v["claims"],
                 lambda c: _varint(c[0], 16) + _varint(c[1], 64) + _varint(c[2], 32) + _varint(c[3], 32),

@@ -93,6 +93,8 @@ class MissionState:
         self.by_kind: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
         self.snapshots = 0
+        # Summaries merged (done drones confirm maps with them instead of snapshots since session 9).
+        self.summaries = 0
         self.ever_alive = False
         self._recent: deque[float] = deque()
         self._found_weight = 0.0
@@ -326,6 +328,24 @@ class MissionState:
     def _on_digest(self, d: Drone, v: dict[str, Any]) -> str | None:
         return None if self._bits(v["bits"]) else "off_grid"
 
+    def _on_summary(self, d: Drone, v: dict[str, Any]) -> str | None:
+        """A done drone's summary: the totals only confirm maps between drones; what it carries (whole
+        counters of some drones, searched cells no counter names) merges into the view."""
+        named = [c["drone"] for c in v["counts"]] + [entry["drone"] for entry in v["landings"]]
+        if not all(self._known(i) for i in named):
+            return "unknown_drone"
+        cells = [vis["cell"] for c in v["counts"] for vis in c["visits"]] + list(v["unlanded"])
+        if not all(self._cell_ok(c) for c in cells):
+            return "off_grid"
+        self.summaries += 1
+        for c in v["counts"]:
+            for vis in c["visits"]:
+                self._mark(vis["cell"])
+                self.passes.on_visit(c["drone"], vis["cell"], vis["count"])
+        for c in v["unlanded"]:
+            self._mark(c)
+        return None
+
     def _on_snapshot(self, d: Drone, v: dict[str, Any]) -> str | None:
         named = [c["drone"] for c in v["counts"]] + [c[0] for c in v["claims"]]
         if not all(self._known(i) for i in named):
@@ -410,7 +430,8 @@ class MissionState:
         return True
 
 
-TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim", "MapUpdate": "update"}
+# A summary travels with the digests, under the `digest` key (`swarm_proto::Body::kind`).
+TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim", "MapUpdate": "update", "Summary": "digest"}
 
 
 SPATIAL_KINDS = ("state", "claim")

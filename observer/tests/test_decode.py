@@ -14,7 +14,7 @@ from swarm_observer.state import MissionState
 
 REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "swarm-proto" / "tests" / "golden"
-NAMES = ["state", "searched", "claim", "release", "reached", "digest", "snapshot", "update"]
+NAMES = ["state", "searched", "claim", "release", "reached", "digest", "snapshot", "summary", "update"]
 
 
 def golden(name: str) -> tuple[bytes, dict]:

@@ -63,6 +63,9 @@ pub enum Body {
     Snapshot(Snapshot),
     /// An operator's re-weighting of the map (sender [`OPERATOR_ID`], see [`MapUpdate`]).
     MapUpdate(MapUpdate),
+    /// A done drone's summary of its merged map, so that a peer holding the same map can confirm it
+    /// without a whole snapshot (published under the `digest` key: see [`Summary`]).
+    Summary(Summary),
 }
 
 impl Body {
@@ -72,7 +75,9 @@ impl Body {
             Body::State(_) => "state",
             Body::Searched(_) => "searched",
             Body::Claim(_) | Body::Release(_) | Body::Reached(_) => "claim",
-            Body::Digest(_) => "digest",
+            // A summary is a digest of the whole map: it travels with the digests, under the same key
+            // (no publisher, subscriber or access rule of its own).
+            Body::Digest(_) | Body::Summary(_) => "digest",
             Body::Snapshot(_) => "snapshot",
             Body::MapUpdate(_) => "update",
         }
@@ -170,6 +175,42 @@ pub struct Snapshot {
     pub claims: Vec<(DroneId, u64, u32, CellIndex)>,
     /// The operator's map update the sender plans on, so a late joiner plans on it too.
     pub update: Option<MapUpdate>,
+}
+
+/// A done drone's summary of its merged map (docs/protocol.md, "summary"): enough for a peer to tell
+/// whether it holds exactly that map, counters included, without the counters themselves, and the
+/// counters it cannot tell that way. The argument that equal summaries mean equal maps is in
+/// `coordinator-free/src/drone/summary.rs`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The sender's round (it is done: the round it stopped at).
+    pub round: u32,
+    /// Number of searched cells in its map.
+    pub searched: u32,
+    /// The rank (version, content hash) of the operator's update its map holds, if any.
+    pub layer: Option<(u64, u64)>,
+    /// Per drone with a landing in its map, in increasing id order: how many.
+    pub landings: Vec<Landings>,
+    /// The whole counters of the drones whose landings the sender cannot vouch for (see
+    /// [`Landings::vouched`]) and that will not vouch for themselves (gone, or restarted), and of those
+    /// a peer's summary showed fewer of: the receiver merges them.
+    pub counts: Vec<DroneCounts>,
+    /// The searched cells of its map on which no drone's counter names a landing (a cell known from a
+    /// digest before the landing's delta, and the spawn), in increasing order.
+    pub unlanded: Vec<CellIndex>,
+}
+
+/// One drone's landings in a [`Summary`]'s map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Landings {
+    /// The drone.
+    pub drone: DroneId,
+    /// The sum of its counters in the sender's map.
+    pub total: u64,
+    /// The sender heard that drone's own summary (its current incarnation's) say that these are all
+    /// its landings: the drone is done, flew from the mission's start and never took a count of its
+    /// own from a peer. For the sender's own entry: the sender is such a drone.
+    pub vouched: bool,
 }
 
 /// The sender id of every operator message: no drone has it (a mission has at most 65535 drones).

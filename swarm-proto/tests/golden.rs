@@ -89,6 +89,31 @@ fn vectors() -> Vec<(&'static str, Body)> {
             }),
         ),
         (
+            "summary",
+            Body::Summary(Summary {
+                round: 20,
+                searched: 3,
+                layer: Some((2, 0x0123_4567_89ab_cdef)),
+                landings: vec![
+                    Landings {
+                        drone: 1,
+                        total: 4,
+                        vouched: false,
+                    },
+                    Landings {
+                        drone: 3,
+                        total: 3,
+                        vouched: true,
+                    },
+                ],
+                counts: vec![DroneCounts {
+                    drone: 1,
+                    visits: vec![Visit { cell: 0, count: 3 }, Visit { cell: 9, count: 1 }],
+                }],
+                unlanded: vec![5],
+            }),
+        ),
+        (
             "update",
             Body::MapUpdate(MapUpdate {
                 version: 1_765_000_123_456,

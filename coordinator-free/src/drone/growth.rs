@@ -106,6 +106,11 @@ impl MissionClock {
         self.late = true;
     }
 
+    /// Whether this drone was told it joined a mission under way.
+    pub(super) fn is_late(&self) -> bool {
+        self.late
+    }
+
     /// While learning, an accepted message showed `rounds` played (and came from a flying peer if
     /// `flying`): the clock moves forward to it.
     pub(super) fn learn(&mut self, rounds: u64, flying: bool, now: u64) {
@@ -186,6 +191,22 @@ impl DroneCore {
         u64::from(self.map.searched_count()) + new as u64 + extra.len() as u64
     }
 
+    /// The searched count once the cells `cells` and those of `counts` are merged (a summary's).
+    fn searched_after_cells(&self, cells: &[u32], counts: &[DroneCounts]) -> u64 {
+        let counted = counts
+            .iter()
+            .flat_map(|d| d.visits.iter())
+            .filter(|v| v.count > 0)
+            .map(|v| v.cell);
+        let new: BTreeSet<u32> = cells
+            .iter()
+            .copied()
+            .chain(counted)
+            .filter(|&i| !self.map.is_searched(i as usize))
+            .collect();
+        u64::from(self.map.searched_count()) + new.len() as u64
+    }
+
     /// Checks a validated message against what its sender, and every drone whose counters it relays,
     /// could have flown by `now`. Changes nothing.
     pub(super) fn check_growth(&self, h: &Header, body: &Body, now: u64) -> Result<(), DropReason> {
@@ -230,6 +251,11 @@ impl DroneCore {
             Body::Snapshot(s) => {
                 within(u64::from(s.round))
                     && set_within(self.searched_after(&s.bits, &s.counts))
+                    && snapshot_landings(self, &s.counts).all(within)
+            }
+            Body::Summary(s) => {
+                within(u64::from(s.round))
+                    && set_within(self.searched_after_cells(&s.unlanded, &s.counts))
                     && snapshot_landings(self, &s.counts).all(within)
             }
         };
@@ -318,6 +344,11 @@ impl GrowthNote {
                 ..GrowthNote::default()
             },
             Body::Snapshot(s) => GrowthNote {
+                round: s.round,
+                drones: s.counts.iter().map(|d| d.drone).collect(),
+                ..GrowthNote::default()
+            },
+            Body::Summary(s) => GrowthNote {
                 round: s.round,
                 drones: s.counts.iter().map(|d| d.drone).collect(),
                 ..GrowthNote::default()

@@ -92,7 +92,12 @@ impl DroneCore {
         // Validate everything before touching any state, so a bad message changes nothing.
         self.validate(&env.body)?;
         self.check_ids(h.sender, &env.body)?;
-        if matches!(env.body, Body::Snapshot(_))
+        let carries_map = match &env.body {
+            Body::Snapshot(_) => true,
+            Body::Summary(s) => !s.counts.is_empty() || !s.unlanded.is_empty(),
+            _ => false,
+        };
+        if carries_map
             && self.clock.bound(now).is_none()
             && !self.vouched(h.sender, h.incarnation)
             && !self.members.went(h.sender, h.incarnation)
@@ -135,6 +140,7 @@ impl DroneCore {
                     }
                     // Its final map (a done drone's last answer may arrive after its token went).
                     Body::Snapshot(s) => self.merge_snapshot_map(h, &s, now),
+                    Body::Summary(s) => self.merge_summary_map(h, &s, now),
                     _ => return Err(DropReason::Stale),
                 }
                 self.note_growth(&h, &note, now);
@@ -206,6 +212,24 @@ impl DroneCore {
                     map_layer::check(&self.grid, u).map_err(Self::layer_refusal)?;
                 }
             }
+            Body::Summary(s) => {
+                // As for a snapshot: one entry per drone, one visit per cell, one mention per cell.
+                let agents = self.cfg.agents;
+                if s.landings.len() > agents
+                    || s.counts.len() > agents
+                    || s.unlanded.len() > n
+                    || s.counts.iter().any(|d| d.visits.len() > n)
+                {
+                    return Err(DropReason::Oversized);
+                }
+                let cells_ok = s
+                    .counts
+                    .iter()
+                    .all(|d| d.visits.iter().all(|v| on_grid(v.cell)));
+                if !cells_ok || !s.unlanded.iter().all(|&c| on_grid(c)) {
+                    return Err(DropReason::OffGrid);
+                }
+            }
             // Handled before validation (`take_update`).
             Body::MapUpdate(_) => {}
         }
@@ -218,6 +242,9 @@ impl DroneCore {
         let named_ok = match body {
             Body::Snapshot(s) => {
                 s.counts.iter().all(|d| known(d.drone)) && s.claims.iter().all(|c| known(c.0))
+            }
+            Body::Summary(s) => {
+                s.counts.iter().all(|d| known(d.drone)) && s.landings.iter().all(|l| known(l.drone))
             }
             _ => true,
         };
@@ -284,6 +311,7 @@ impl DroneCore {
                 }
             }
             Body::MapUpdate(u) => self.take_update(h.sender, u)?,
+            Body::Summary(s) => self.take_summary(h, s, now),
         }
         Ok(())
     }
@@ -348,6 +376,11 @@ impl DroneCore {
         };
         if differs {
             self.answer = true;
+        }
+        // A digest that lacks some of this map's cells is answered with this drone's digest too: a
+        // summary carries no searched set, and a flying peer plans on it (see `owe_digest`).
+        if same.is_none() && lacks_some(&bits, self.map.bits_ref()) {
+            self.owe_digest = true;
         }
         // A snapshot that differs from this map never matches it later (the map holds all of it
         // already and only grows), so it is kept like a digest: confirming nothing.
@@ -462,7 +495,9 @@ impl DroneCore {
             // Back from a partition or a hang: it may hold cells this drone never saw, so only a digest
             // sent from now on says whether the two maps agree.
             self.digests.remove(&id);
+            self.forget_summary(id);
             self.answer = true;
+            self.owe_digest = true;
         }
         Ok(())
     }
@@ -478,4 +513,11 @@ impl DroneCore {
     pub fn peer_gone_at(&mut self, id: DroneId, incarnation: u64, now: u64) {
         self.members.gone_at(id, incarnation, now);
     }
+}
+
+/// Whether bitset `theirs` lacks a cell that `mine` has.
+fn lacks_some(theirs: &[u8], mine: &[u8]) -> bool {
+    mine.iter()
+        .enumerate()
+        .any(|(i, &m)| m & !theirs.get(i).copied().unwrap_or(0) != 0)
 }

@@ -8,10 +8,11 @@
 //! changes the merged map.
 //!
 //! By concept: `config` (mission parameters), `inbound` (messages in), `outbound` (messages out), `tick`
-//! (one round), `stop` (when a done drone may stop), `drops` (what was refused), `growth` (how much a
+//! (one round), `stop` (when a done drone may stop), `summary` (confirming a peer's map from its
+//! summary), `confirm` (from its snapshot), `drops` (what was refused), `growth` (how much a
 //! message may grow the map), `path` (where a peer can be), `rate` (how many messages a peer may send).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -37,6 +38,7 @@ mod outbound;
 mod path;
 mod rate;
 mod stop;
+mod summary;
 mod tick;
 
 pub use config::{DroneConfig, mission_fingerprint};
@@ -51,6 +53,7 @@ use growth::MissionClock;
 use path::Paths;
 use rate::RateLimits;
 use stop::PeerDigest;
+use summary::{OwnWord, PeerSummary};
 
 /// One drone's decision logic and merged knowledge.
 #[derive(Clone, Debug)]
@@ -79,7 +82,24 @@ pub struct DroneCore {
     rejoins: u32,
     /// Per peer, its latest digest or snapshot (see [`DroneCore::may_stop`]).
     digests: BTreeMap<DroneId, PeerDigest>,
-    /// A done drone owes its peers a snapshot: its map grew, or a peer's digest differed from it.
+    /// Per peer, its latest summary (see `summary`).
+    summaries: BTreeMap<DroneId, PeerSummary>,
+    /// Per drone, its own word on its landings, from its own summary (see `summary`).
+    words: BTreeMap<DroneId, OwnWord>,
+    /// Drones a peer's summary showed fewer landings of: their counters go in the next summary.
+    carry: BTreeSet<DroneId>,
+    /// A peer's summary showed a lower layer: the next answer is a whole snapshot (it carries the update).
+    owe_snapshot: bool,
+    /// A peer's digest lacked some of this map's searched cells, or a peer came back: the next answer
+    /// includes this drone's digest. Until session 9 a done drone's answer was its snapshot, which
+    /// carried the searched set; a summary does not, and a flying peer (and the repair bound of
+    /// `tests/sim.rs`) needs the cells, not only the counters that summaries settle at the end.
+    owe_digest: bool,
+    /// A peer's message raised one of this drone's own counters: counts under its id came from
+    /// elsewhere too, so it cannot vouch for its landings (see `summary`).
+    own_learned: bool,
+    /// A done drone owes its peers a summary: its map grew, or a peer's digest, snapshot or summary
+    /// differed from it.
     answer: bool,
     /// The [`confirm::MapMark`] of the map as of this drone's last snapshot (or its last done tick).
     sent_mark: Option<confirm::MapMark>,
@@ -156,6 +176,12 @@ impl DroneCore {
             idle_ticks: 0,
             rejoins: 0,
             digests: BTreeMap::new(),
+            summaries: BTreeMap::new(),
+            words: BTreeMap::new(),
+            carry: BTreeSet::new(),
+            owe_snapshot: false,
+            owe_digest: false,
+            own_learned: false,
             answer: false,
             sent_mark: None,
             snapshot_tick: 0,

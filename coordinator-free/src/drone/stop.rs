@@ -121,14 +121,15 @@ impl DroneCore {
         Some(reason)
     }
 
-    /// Whether peer `id` is done and its latest snapshot, sent after its last move, carried exactly
-    /// this drone's map, whose mark is `mine` (see [`DroneCore::may_stop`]).
+    /// Whether peer `id` is done and its latest snapshot or summary, sent after its last move, showed
+    /// exactly this drone's map, whose mark is `mine` (see [`DroneCore::may_stop`], and `summary.rs`
+    /// for why a summary proves it).
     fn synced(&self, id: DroneId, p: &Peer, mine: MapMark) -> bool {
         p.state.is_some_and(|s| {
             s.mode == Mode::Done
-                && self.digests.get(&id).is_some_and(|d| {
+                && (self.digests.get(&id).is_some_and(|d| {
                     d.incarnation == p.incarnation && d.round >= s.round && d.map_mark == Some(mine)
-                })
+                }) || self.summary_confirms(id, p.incarnation, s.round))
         })
     }
 

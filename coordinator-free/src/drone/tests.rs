@@ -509,7 +509,7 @@ fn a_silent_peer_whose_token_is_held_holds_a_done_drone_back() {
     assert_eq!(drones[0].stop_check(later), Some(StopReason::Grace));
 }
 
-/// A done drone at which the stopping rule holds sends its snapshot at every tick, so peers that lost one
+/// A done drone at which the stopping rule holds sends its summary at every tick, so peers that lost one
 /// copy (or whose copy was still queued when its session closed) still confirm its final map.
 #[test]
 fn a_drone_about_to_leave_sends_its_map_at_every_tick() {
@@ -520,14 +520,27 @@ fn a_drone_about_to_leave_sends_its_map_at_every_tick() {
     for t in 1..=3 {
         let out = drones[0].tick(now + 100 * t).out;
         assert!(
-            out.iter().any(|e| matches!(e.body, Body::Snapshot(_))),
-            "tick {t}: no snapshot"
+            out.iter().any(|e| matches!(e.body, Body::Summary(_))),
+            "tick {t}: no summary"
         );
     }
 }
 
+/// Every drone's summary handed to every other drone at `now`.
+fn exchange_summaries(drones: &mut [DroneCore], now: u64) {
+    let all: Vec<Envelope> = drones.iter().map(|d| d.summary(now)).collect();
+    for (i, d) in drones.iter_mut().enumerate() {
+        for (j, s) in all.iter().enumerate() {
+            if i != j {
+                d.handle(s.clone(), now).expect("summary");
+            }
+        }
+    }
+}
+
 /// Issue 15: a done peer whose searched set equals this drone's but whose counter is short is not synced,
-/// neither on a digest nor on a snapshot; its snapshot is answered, and once it holds the whole map it is.
+/// neither on a digest, nor on a snapshot, nor on a summary; its summary is answered with the counters it
+/// lacks, and once it holds the whole map it is.
 #[test]
 fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
     let mut drones = swarm(4);
@@ -552,33 +565,40 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
     assert_eq!(drones[0].map().bits(), drones[1].map().bits());
     assert_ne!(drones[0].map(), drones[1].map());
     assert!(!drones[0].may_stop(now), "drone 1's counter is short");
-    // Drone 1's digest of the same bits does not sync it, nor does its snapshot with the short counter.
+    // Drone 1's digest of the same bits does not sync it, nor its snapshot or summary with the short
+    // counter (the summary's total of drone 1's landings is one short).
     let digest = drones[1].digest();
     drones[0].handle(digest, now).expect("digest");
     assert!(!drones[0].may_stop(now));
     let short = drones[1].snapshot(now);
     drones[0].handle(short, now).expect("snapshot");
     assert!(!drones[0].may_stop(now));
-    // Drone 0 answers with its snapshot; drone 1 merges it and its snapshot now holds the whole map.
+    exchange_summaries(&mut drones, now);
+    assert!(!drones[0].may_stop(now));
+    // Drone 0 answers with its summary, which carries drone 1's counters (the peers' totals were short).
     let out = drones[0].tick(now + 100).out;
-    let snap = out
+    let answer = out
         .into_iter()
-        .find(|e| matches!(e.body, Body::Snapshot(_)))
-        .expect("drone 0 answers with its snapshot");
-    drones[1].handle(snap.clone(), now + 100).expect("snapshot");
-    assert_eq!(drones[0].map(), drones[1].map());
-    let whole = drones[1].snapshot(now + 100);
-    drones[0].handle(whole, now + 100).expect("snapshot");
-    // Drones 2 and 3 never had the counter either: they still hold drone 0 back until they have it.
-    assert!(!drones[0].may_stop(now + 100));
-    for peer in 2..4 {
+        .find(|e| matches!(&e.body, Body::Summary(s) if s.counts.iter().any(|c| c.drone == 1)))
+        .expect("drone 0 answers with drone 1's counters");
+    for peer in 1..4 {
         drones[peer]
-            .handle(snap.clone(), now + 100)
-            .expect("snapshot");
-        let whole = drones[peer].snapshot(now + 100);
-        drones[0].handle(whole, now + 100).expect("snapshot");
+            .handle(answer.clone(), now + 100)
+            .expect("summary");
+        assert_eq!(drones[0].map(), drones[peer].map());
     }
-    assert_eq!(drones[0].stop_check(now + 100), Some(StopReason::Synced));
+    // A count of its own came from a peer: drone 1 no longer vouches for its landings, and carries them.
+    let Body::Summary(s) = drones[1].summary(now + 100).body else {
+        unreachable!("a summary")
+    };
+    assert!(s.landings.iter().any(|l| l.drone == 1 && !l.vouched));
+    assert!(s.counts.iter().any(|c| c.drone == 1));
+    exchange_summaries(&mut drones, now + 100);
+    // Drones 2 and 3 summarised before drone 1's new word reached them: their entries for drone 1 are
+    // neither vouched nor carried, so they do not confirm drone 0's map yet. Their next ones carry it.
+    assert_eq!(drones[0].stop_check(now + 100), None);
+    exchange_summaries(&mut drones, now + 200);
+    assert_eq!(drones[0].stop_check(now + 200), Some(StopReason::Synced));
 }
 
 proptest! {
@@ -835,7 +855,8 @@ fn a_peer_whose_link_timed_out_holds_a_done_drone_back() {
 
 /// Issue 16 at 128 drones: a done drone answered every differing snapshot or digest at once, so in a
 /// large swarm each sent its whole snapshot at nearly every tick. Below 32 drones it still answers at
-/// once; at 128 at most once every 5 ticks (besides its periodic snapshot).
+/// once; at 128 at most once every 5 ticks (besides its periodic one). Answers are summaries since
+/// session 9, and no answer is a snapshot.
 #[test]
 fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
     for (agents, fewest, most) in [(8usize, 20, 20), (128, 1, 9)] {
@@ -844,7 +865,7 @@ fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
         c.target_found = 0.0;
         let mut d = DroneCore::new(c, grid(), Arc::new(Policy::default()));
         d.peer_alive(1, 101, 0).expect("token");
-        let mut snapshots = 0;
+        let (mut answers, mut snapshots) = (0, 0);
         for t in 1..=20u64 {
             // A peer that never holds this map: every tick owes it an answer.
             let digest = Digest {
@@ -858,6 +879,10 @@ fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
             };
             let _ = d.handle(env, t * 100);
             let out = d.tick(t * 100).out;
+            answers += out
+                .iter()
+                .filter(|e| matches!(e.body, Body::Summary(_)))
+                .count();
             snapshots += out
                 .iter()
                 .filter(|e| matches!(e.body, Body::Snapshot(_)))
@@ -865,8 +890,9 @@ fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
         }
         assert!(d.is_done());
         assert!(
-            (fewest..=most).contains(&snapshots),
-            "{agents} drones: {snapshots} snapshots in 20 done ticks"
+            (fewest..=most).contains(&answers),
+            "{agents} drones: {answers} summaries in 20 done ticks"
         );
+        assert_eq!(snapshots, 0, "{agents} drones");
     }
 }

@@ -12,10 +12,12 @@ use crate::plan::{self, ClaimOrder};
 use crate::round::{self, Claimant};
 
 /// A done drone answers a change of its map or a differing peer at most once every 1 + N / this many
-/// ticks in an N-drone swarm (every tick below 32 drones). Each answer is a whole snapshot (every
-/// drone's counters) that every peer receives; at 128 drones, with messages up to 2 s late, some
-/// peer's snapshot nearly always differed, so every done drone sent one at nearly every tick and the
-/// routers' backlog kept the confirmation from completing (docs/benchmarks.md, session 8).
+/// ticks in an N-drone swarm (every tick below 32 drones). Until session 9 each answer was a whole
+/// snapshot (every drone's counters) that every peer received; at 128 drones, with messages up to 2 s
+/// late, some peer's snapshot nearly always differed, so every done drone sent one at nearly every
+/// tick and the routers' backlog kept the confirmation from completing (docs/benchmarks.md, session
+/// 8). Answers are summaries now (`summary.rs`), ~4 bytes a drone, and stay spaced: each drone's
+/// summary still reaches all N.
 pub const ANSWER_SPACING_DRONES: usize = 32;
 
 /// What one tick decided.
@@ -98,24 +100,27 @@ impl DroneCore {
         let mut out = Vec::new();
         self.done_at.get_or_insert(now);
         if !self.finished {
-            // Once, on stopping: give the claim up and send the whole map, which repairs any delta
-            // (and visit counter) a peer missed, so the final maps agree.
+            // Once, on stopping: give the claim up and send the summary of the map. Peers whose
+            // summaries show a gap get what they lack in the answers (`summary.rs`), so the final
+            // maps agree.
             self.finished = true;
             if let Some(t) = self.target.take() {
                 out.push(self.release(t));
             }
-            out.push(self.snapshot(now));
+            out.push(self.summary(now));
         } else {
-            // A stopped drone keeps repairing its peers: a peer cut off when this drone stopped
-            // (or that missed the final snapshot) still gets every cell and counter it searched.
-            // It also answers at once when its map grew since its last snapshot (a counter too),
-            // when a peer's digest or snapshot differed from its map, or when a peer came back: that
-            // is what lets two done drones confirm they hold the same map (see `may_stop`).
-            // And it sends its map on every tick at which it may leave: the caller leaves only after
-            // a few such ticks, so its peers get the final map more than once (one copy can be lost,
-            // and what is queued when the session closes often is), and can confirm it in turn.
+            // A stopped drone keeps its peers' maps whole through summaries (`summary.rs`): a peer
+            // whose summary shows fewer landings of some drone gets that drone's counters in the next
+            // one, a peer with a lower layer a whole snapshot. It sends one periodically (a peer cut
+            // off when it stopped, or that missed its summary, still hears it), and at once when its
+            // map grew since its last one (a counter too), when a peer's digest, snapshot or summary
+            // differed from its map or brought a drone's word it lacked, or when a peer came back:
+            // that is what lets two done drones confirm they hold the same map (see `may_stop`).
+            // And it sends one on every tick at which it may leave: the caller leaves only after
+            // a few such ticks, so its peers get the final summary more than once (one copy can be
+            // lost, and what is queued when the session closes often is), and can confirm it in turn.
             // In a large swarm those answers are spaced (see `ANSWER_SPACING_DRONES`): what is owed
-            // stays owed, and one snapshot then answers every change and peer since the last.
+            // stays owed, and one summary then answers every change and peer since the last.
             self.idle_ticks += 1;
             let periodic = self.periodic_due(self.idle_ticks, now);
             let leaving = self.stop_check(now).is_some();
@@ -129,10 +134,18 @@ impl DroneCore {
                     ..Tick::default()
                 };
             }
-            out.push(self.snapshot(now));
+            if self.owe_snapshot {
+                out.push(self.snapshot(now));
+            } else if self.owe_digest {
+                out.push(self.digest());
+            }
+            out.push(self.summary(now));
         }
         self.snapshot_tick = self.idle_ticks;
         self.answer = false;
+        self.owe_snapshot = false;
+        self.owe_digest = false;
+        self.carry.clear();
         self.sent_mark = Some(self.map_mark());
         out.push(self.state());
         Tick {

@@ -229,7 +229,7 @@ impl Partition {
         }
     }
 
-    /// A digest or snapshot from `sender` merged.
+    /// A digest, snapshot or summary from `sender` merged.
     pub fn merged_repair(&mut self, sender: u16) {
         if let Some(t) = self.healed_at
             && self.repair_ms.is_none()
@@ -307,7 +307,10 @@ impl Faults for LabFaults {
         if p.cuts_at(Partition::round(core), sender) {
             return false;
         }
-        if matches!(msg.body, Body::Digest(_) | Body::Snapshot(_)) {
+        if matches!(
+            msg.body,
+            Body::Digest(_) | Body::Snapshot(_) | Body::Summary(_)
+        ) {
             p.merged_repair(sender);
         }
         true

@@ -18,6 +18,7 @@ pub fn kind_name(body: &Body) -> &'static str {
         Body::Digest(_) => "digest",
         Body::Snapshot(_) => "snapshot",
         Body::MapUpdate(_) => "update",
+        Body::Summary(_) => "summary",
     }
 }
 

@@ -1,0 +1,412 @@
+//! Confirming a done peer's map from its summary (`Body::Summary`), without its whole snapshot.
+//!
+//! Until session 9 a done drone confirmed a peer only by merging the peer's snapshot (every drone's
+//! counters: ~29 KB at 128 drones) and finding its map unchanged (`confirm.rs`), so every done drone
+//! sent its snapshot to the whole swarm, several times: O(N^2) bytes received per drone (issue 16).
+//! A summary carries the searched count, the layer's rank and each drone's landings total, about
+//! 4 bytes a drone, and only the counters a total alone cannot settle.
+//!
+//! **Why equal summaries mean equal maps.** Let `A` send a summary and `B` judge it. Every counter a
+//! map holds for drone `d` is a count `d` itself published: `d` is the only drone that raises its
+//! counters (`MergedMap::land`), each counter only grows, and merging takes the pointwise maximum. So
+//! every map's counters of `d` are pointwise at most `d`'s own counters `C_d`, provided the counts
+//! under `d`'s id all come from the process that holds `C_d`. That is what `d` vouches for in its own
+//! summary's entry ([`Landings::vouched`]): it flew from the mission's start (it did not join under
+//! way) and no peer's message ever raised one of its own counters (no earlier incarnation's count
+//! reached it). A done drone never lands again, so `C_d` is final and so is its total `K_d`. Then:
+//!
+//! 1. For a drone `d` whose own word `K_d` someone holds (`A`, which marks the entry vouched, or `B`
+//!    itself): if `A`'s and `B`'s totals of `d` both equal `K_d`, each map's counters of `d` are at
+//!    most `C_d` and sum to `C_d`'s sum, so both are exactly `C_d`.
+//! 2. For any other drone `d` (killed before it was done, restarted, or not vouching for itself), `A`
+//!    puts its whole counters of `d` in the summary ([`Summary::counts`]) and `B` merges them first:
+//!    `B`'s counters of `d` are then at least `A`'s, pointwise, and with equal totals they are equal
+//!    (the argument `confirm.rs` makes for a whole snapshot).
+//! 3. Every searched cell of a map either carries some drone's landing or is in the summary's
+//!    `unlanded` list, which `B` merges first. Once every counter agrees (1, 2), `B`'s searched set
+//!    holds all of `A`'s, and with equal searched counts the two sets are equal.
+//! 4. The layer is a register ordered by its rank (version, content hash): equal ranks, equal layers,
+//!    as `confirm.rs` compares them for snapshots.
+//!
+//! A drone whose entry is neither vouched (by `A` or `B`) nor carried is a drone still flying, or a
+//! done one whose own summary has not reached either: `B` does not confirm `A` yet, and judges again
+//! (lazily, at each stop check) as summaries arrive. What it needs still comes: a done drone sends its
+//! summary when it stops, when its map grows, when a peer's summary differs from its map or brings a
+//! drone's word it lacked, and at each tick at which it may leave.
+//!
+//! **Where it can fail.** A restarted drone that neither found its peers flying (the shell's
+//! `joined_under_way`) nor got a count of its own from any peer, while some count of its earlier
+//! incarnation is still held by a peer, vouches wrongly. Its predecessor's counts must then have
+//! reached some drone that never passed them on; the simulation's restarts (`tests/sim.rs`) query the
+//! peers' snapshots first, as the node does, and take those counts back. A lying drone can claim any
+//! summary, as it could claim any snapshot (docs/security.md).
+//!
+//! **What is sent to close a gap.** A summary whose total for some drone is lower than the receiver's
+//! makes the receiver carry that drone's counters in its next summary; one whose layer ranks lower
+//! makes it send a whole snapshot (which carries the update). Late joiners still get whole snapshots
+//! by query (the node), and a snapshot still confirms as before (`confirm.rs`).
+
+use std::collections::BTreeSet;
+
+use swarm_proto::{DroneId, Envelope, Header, Landings, Summary};
+
+use super::DroneCore;
+use crate::merged_map::MergedMap;
+
+/// A peer's latest summary, kept to judge lazily (the receiver's map and the drones' words change
+/// after it arrives).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(super) struct PeerSummary {
+    incarnation: u64,
+    round: u32,
+    searched: u32,
+    layer: Option<(u64, u64)>,
+    landings: Vec<Landings>,
+    /// The drones whose whole counters it carried (merged here on arrival), in increasing order.
+    carried: Vec<DroneId>,
+}
+
+/// A drone's own word on its landings, from its own summary: `total` is `None` when it does not vouch
+/// for its counters (see [`Landings::vouched`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct OwnWord {
+    incarnation: u64,
+    total: Option<u64>,
+}
+
+impl DroneCore {
+    /// Whether every count under this drone's id comes from this process: it flew from the mission's
+    /// start and no peer's message raised one of its own counters (see the module doc).
+    pub(super) fn sole_source(&self) -> bool {
+        !self.clock.is_late() && !self.own_learned
+    }
+
+    /// Whether this drone holds drone `d`'s own final word on its landings (from `d`'s current
+    /// incarnation) and its map's landings of `d` match it: then its counters of `d` are `d`'s own.
+    fn vouches(&self, d: DroneId) -> bool {
+        if d == self.cfg.id {
+            return self.done && self.sole_source();
+        }
+        let current = self.members.peer(d).map(|p| p.incarnation);
+        self.words.get(&d).is_some_and(|w| {
+            Some(w.incarnation) == current && w.total == Some(self.map.landings_of(d))
+        })
+    }
+
+    /// Whether drone `d` will not vouch for its own landings: gone, or its word says it cannot.
+    fn never_vouches(&self, d: DroneId, now: u64) -> bool {
+        if d == self.cfg.id {
+            return !self.sole_source();
+        }
+        let current = self.members.peer(d).map(|p| p.incarnation);
+        !self.members.is_live(d, now)
+            || self
+                .words
+                .get(&d)
+                .is_some_and(|w| Some(w.incarnation) == current && w.total.is_none())
+    }
+
+    /// This done drone's summary: its map's searched count, layer and landings per drone, with the
+    /// whole counters of the drones no summary's word will settle and of those a peer lacked.
+    pub fn summary(&self, now: u64) -> Envelope {
+        let s = summarise(
+            &self.map,
+            self.round,
+            |d| self.vouches(d),
+            |d, vouched| self.carry.contains(&d) || (!vouched && self.never_vouches(d, now)),
+        );
+        self.envelope(swarm_proto::Body::Summary(s))
+    }
+
+    /// Merges what a summary carries into the map: its unlanded cells and the counters it carried.
+    pub(super) fn merge_summary_map(&mut self, h: Header, s: &Summary, now: u64) {
+        for &c in &s.unlanded {
+            self.map.mark(c as usize);
+        }
+        for d in &s.counts {
+            let before = self.map.landings_of(d.drone);
+            for &v in &d.visits {
+                self.map.merge_visit(d.drone, v);
+            }
+            let grew = self.map.landings_of(d.drone) > before;
+            if grew && d.drone == self.cfg.id {
+                self.own_learned = true;
+            } else if grew && d.drone != h.sender {
+                // As for a snapshot: this drone's map still reaches here through others.
+                self.relayed.insert(d.drone, now);
+            }
+        }
+    }
+
+    /// A live peer's summary: merged, its word kept, its gaps noted, and the summary kept to judge.
+    pub(super) fn take_summary(&mut self, h: Header, s: Summary, now: u64) {
+        self.merge_summary_map(h, &s, now);
+        if self.members.peer(h.sender).map(|p| p.incarnation) != Some(h.incarnation) {
+            return;
+        }
+        let own = s.landings.iter().find(|l| l.drone == h.sender);
+        let word = OwnWord {
+            incarnation: h.incarnation,
+            total: match own {
+                Some(l) => l.vouched.then_some(l.total),
+                None => Some(0),
+            },
+        };
+        if self.words.insert(h.sender, word) != Some(word) {
+            // A word this drone lacked: its next summary can vouch for that drone.
+            self.answer = true;
+        }
+        self.note_gaps(&s);
+        let newer = self.summaries.get(&h.sender).is_none_or(|p| {
+            p.incarnation != h.incarnation || (s.round, s.searched) >= (p.round, p.searched)
+        });
+        if newer {
+            let carried = s.counts.iter().map(|d| d.drone).collect::<BTreeSet<_>>();
+            self.summaries.insert(
+                h.sender,
+                PeerSummary {
+                    incarnation: h.incarnation,
+                    round: s.round,
+                    searched: s.searched,
+                    layer: s.layer,
+                    landings: s.landings,
+                    carried: carried.into_iter().collect(),
+                },
+            );
+        }
+    }
+
+    /// Compares a peer's summary (already merged) with this map: a drone of which it holds fewer
+    /// landings is carried in this drone's next summary, a lower layer is answered with a snapshot, and
+    /// any difference is answered (the peer must see this map's totals to send what it has more of).
+    fn note_gaps(&mut self, s: &Summary) {
+        let mine: Vec<(DroneId, u64)> = self.map.landings_by_drone().collect();
+        let theirs = |d: DroneId| {
+            s.landings
+                .iter()
+                .find(|l| l.drone == d)
+                .map_or(0, |l| l.total)
+        };
+        let mut differs = false;
+        for &(d, n) in &mine {
+            let t = theirs(d);
+            if t < n {
+                self.carry.insert(d);
+            }
+            differs |= t != n;
+        }
+        differs |= s
+            .landings
+            .iter()
+            .any(|l| l.total > 0 && self.map.landings_of(l.drone) == 0);
+        let layer = self.map.layer().map(|l| l.rank());
+        if s.layer < layer {
+            self.owe_snapshot = true;
+        }
+        differs |= s.layer != layer || s.searched != self.map.searched_count();
+        if differs {
+            self.answer = true;
+        }
+    }
+
+    /// Whether peer `id`'s latest summary, from `incarnation` and of round `round` or later, shows
+    /// exactly this drone's map now (see the module doc).
+    pub(super) fn summary_confirms(&self, id: DroneId, incarnation: u64, round: u32) -> bool {
+        self.summaries.get(&id).is_some_and(|s| {
+            s.incarnation == incarnation
+                && s.round >= round
+                && shows_exactly(&self.map, s, |d| self.vouches(d))
+        })
+    }
+
+    /// Forgets what peer `id` summarised (it came back: only what it sends from now on counts).
+    pub(super) fn forget_summary(&mut self, id: DroneId) {
+        self.summaries.remove(&id);
+    }
+}
+
+/// The summary of `map` at `round`: `vouched(d)` says whether the sender vouches for drone `d`'s
+/// landings, `carried(d, vouched)` whether its whole counters go along.
+fn summarise(
+    map: &MergedMap,
+    round: u32,
+    vouched: impl Fn(DroneId) -> bool,
+    carried: impl Fn(DroneId, bool) -> bool,
+) -> Summary {
+    let mut landings = Vec::new();
+    let mut counts = Vec::new();
+    for (drone, total) in map.landings_by_drone() {
+        let vouched = vouched(drone);
+        landings.push(Landings {
+            drone,
+            total,
+            vouched,
+        });
+        if carried(drone, vouched) {
+            counts.push(map.counts_of(drone));
+        }
+    }
+    let sums = map.landings();
+    let unlanded = (0..map.len())
+        .filter(|&i| sums[i] == 0 && map.is_searched(i))
+        .map(|i| i as u32)
+        .collect();
+    Summary {
+        round,
+        searched: map.searched_count(),
+        layer: map.layer().map(|l| l.rank()),
+        landings,
+        counts,
+        unlanded,
+    }
+}
+
+/// Whether summary `s`, whose carried counters and unlanded cells `map` has merged, shows exactly
+/// `map`: the same searched count and layer, the same landings per drone, and each drone's entry
+/// settled (vouched by the sender, by this drone: `vouches`, or carried). See the module doc.
+fn shows_exactly(map: &MergedMap, s: &PeerSummary, vouches: impl Fn(DroneId) -> bool) -> bool {
+    if s.searched != map.searched_count() || s.layer != map.layer().map(|l| l.rank()) {
+        return false;
+    }
+    let mut mine = map.landings_by_drone();
+    for l in &s.landings {
+        if mine.next() != Some((l.drone, l.total)) {
+            return false;
+        }
+        let settled = l.vouched || s.carried.binary_search(&l.drone).is_ok() || vouches(l.drone);
+        if !settled {
+            return false;
+        }
+    }
+    mine.next().is_none()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use swarm_proto::Visit;
+
+    const CELLS: usize = 16;
+    const DRONES: usize = 3;
+
+    /// Every landing of the drones' histories as the delta it was published in: (drone, cell, count).
+    fn deltas(histories: &[Vec<u32>]) -> Vec<(DroneId, Visit)> {
+        let mut out = Vec::new();
+        for (d, cells) in histories.iter().enumerate() {
+            let mut own = MergedMap::new(CELLS);
+            for &c in cells {
+                let count = own.land(d as DroneId, c as usize);
+                out.push((d as DroneId, Visit { cell: c, count }));
+            }
+        }
+        out
+    }
+
+    /// A drone's view: the deltas it got (`got[i]`), and cells it knows searched from digests only
+    /// (`marks`, taken among the cells somebody landed on, and the spawn, cell 0).
+    fn view(deltas: &[(DroneId, Visit)], got: &[bool], marks: &[usize]) -> MergedMap {
+        let mut m = MergedMap::new(CELLS);
+        m.mark(0);
+        for (i, &(d, v)) in deltas.iter().enumerate() {
+            if got.get(i).copied().unwrap_or(false) {
+                m.merge_visit(d, v);
+            }
+        }
+        for &k in marks {
+            if let Some((_, v)) = deltas.get(k % deltas.len().max(1)) {
+                m.mark(v.cell as usize);
+            }
+        }
+        m
+    }
+
+    /// `s` as its receiver merges and keeps it.
+    fn receive(map: &mut MergedMap, s: Summary) -> PeerSummary {
+        for &c in &s.unlanded {
+            map.mark(c as usize);
+        }
+        for d in &s.counts {
+            for &v in &d.visits {
+                map.merge_visit(d.drone, v);
+            }
+        }
+        PeerSummary {
+            incarnation: 0,
+            round: s.round,
+            searched: s.searched,
+            layer: s.layer,
+            carried: s.counts.iter().map(|d| d.drone).collect(),
+            landings: s.landings,
+        }
+    }
+
+    fn history() -> impl Strategy<Value = Vec<Vec<u32>>> {
+        prop::collection::vec(prop::collection::vec(0u32..CELLS as u32, 0..8), DRONES)
+    }
+
+    fn flags() -> impl Strategy<Value = Vec<bool>> {
+        prop::collection::vec(any::<bool>(), 24)
+    }
+
+    proptest! {
+        /// Two views of the same drones' histories, each missing some deltas: the receiver finds the
+        /// sender's summary shows exactly its map only when the two maps are equal, counters included;
+        /// and it does find so whenever they are equal and every drone's entry is settled (vouched
+        /// by a drone holding that drone's word, or carried).
+        #[test]
+        fn a_summary_shows_a_map_exactly_just_when_it_is_that_map(
+            histories in history(),
+            got_a in flags(), got_b in flags(),
+            marks_a in prop::collection::vec(0usize..24, 0..3),
+            marks_b in prop::collection::vec(0usize..24, 0..3),
+            heard in flags(),
+            carry in flags(),
+        ) {
+            let deltas = deltas(&histories);
+            let own_total = |d: DroneId| histories[d as usize].len() as u64;
+            let a = view(&deltas, &got_a, &marks_a);
+            let mut b = view(&deltas, &got_b, &marks_b);
+            // A drone vouches for `d` when it heard `d`'s own word and its total matches it.
+            let vouch_a = |d: DroneId| heard[d as usize] && a.landings_of(d) == own_total(d);
+            let carried = |d: DroneId, vouched: bool| !vouched && carry[d as usize];
+            let s = summarise(&a, 7, vouch_a, carried);
+            let settled: Vec<bool> = (0..DRONES as DroneId)
+                .map(|d| vouch_a(d) || carried(d, vouch_a(d)))
+                .collect();
+            let kept = receive(&mut b, s);
+            let vouch_b = |d: DroneId| heard[DRONES + d as usize] && b.landings_of(d) == own_total(d);
+            let shown = shows_exactly(&b, &kept, vouch_b);
+            if shown {
+                prop_assert_eq!(&a, &b);
+            }
+            let all_settled = a
+                .landings_by_drone()
+                .all(|(d, _)| settled[d as usize] || vouch_b(d));
+            if a == b && all_settled {
+                prop_assert!(shown);
+            }
+        }
+    }
+
+    /// Why a total alone settles nothing: drone 0 landed on cells 1 then 2; one view got the first
+    /// delta, the other the second (both cells known searched from digests). Same totals, same
+    /// searched sets, different counters: unvouched and uncarried, the summary shows nothing.
+    #[test]
+    fn equal_totals_alone_do_not_make_equal_maps() {
+        let histories = vec![vec![1, 2], vec![], vec![]];
+        let deltas = deltas(&histories);
+        let a = view(&deltas, &[true, false], &[0, 1]);
+        let mut b = view(&deltas, &[false, true], &[0, 1]);
+        assert_ne!(a, b);
+        assert_eq!(a.landings_of(0), b.landings_of(0));
+        assert_eq!(a.searched_count(), b.searched_count());
+        let kept = receive(&mut b, summarise(&a, 1, |_| false, |_, _| false));
+        assert!(!shows_exactly(&b, &kept, |_| false), "a total is no proof");
+        // Carried, the sender's counters merge first: the maps now differ in their totals.
+        let mut b2 = view(&deltas, &[false, true], &[0, 1]);
+        let kept = receive(&mut b2, summarise(&a, 1, |_| false, |_, _| true));
+        assert!(!shows_exactly(&b2, &kept, |_| false));
+        assert_eq!(b2.landings_of(0), 2);
+    }
+}
