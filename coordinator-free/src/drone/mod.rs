@@ -103,6 +103,8 @@ pub struct DroneCore {
     answer: bool,
     /// The [`confirm::MapMark`] of the map as of this drone's last snapshot (or its last done tick).
     sent_mark: Option<confirm::MapMark>,
+    /// The mark of the map when `check_done` last computed the found share (see there).
+    done_checked: Option<confirm::MapMark>,
     /// `idle_ticks` at this drone's latest snapshot (see `tick::ANSWER_SPACING_DRONES`).
     snapshot_tick: u32,
     /// Local time (ms) at which this drone first ticked as done.
@@ -184,6 +186,7 @@ impl DroneCore {
             own_learned: false,
             answer: false,
             sent_mark: None,
+            done_checked: None,
             snapshot_tick: 0,
             done_at: None,
             awake_since: 0,
@@ -236,8 +239,21 @@ impl DroneCore {
         self.grid.contains(s).then(|| self.grid.index(s))
     }
 
+    /// Marks the drone done once its merged map shows the target. It runs after every message
+    /// handled, and the found share is a pass over every cell (16,384 on 128 x 128): at 128 drones,
+    /// ~520 messages a tick, that was 29% of a flying drone's CPU (perf, session 9). The share depends
+    /// on the map only, and one growing map with the same [`confirm::MapMark`] is the same map, so it
+    /// is computed again only when the mark moved.
     fn check_done(&mut self) {
-        if !self.done && self.found() >= self.cfg.target_found {
+        if self.done {
+            return;
+        }
+        let mark = self.map_mark();
+        if self.done_checked == Some(mark) {
+            return;
+        }
+        self.done_checked = Some(mark);
+        if self.found() >= self.cfg.target_found {
             self.done = true;
             self.reached_round = Some(self.round);
         }
