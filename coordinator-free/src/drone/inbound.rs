@@ -50,10 +50,12 @@ impl DroneCore {
 
     /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.
     pub fn handle(&mut self, env: Envelope, now: u64) -> Result<(), DropReason> {
-        let snapshot = matches!(env.body, Body::Snapshot(_)).then_some(env.header);
+        // A summary with counters is refused as a snapshot is (unvouched), so both start or end the
+        // wait of `hears_unconfirmed`; a bare summary can be taken from a peer whose maps are refused.
+        let map = carries_map(&env.body).then_some(env.header);
         let r = self.try_handle(env, now);
-        if let Some(h) = snapshot {
-            self.note_snapshot_taken(h, r.is_ok(), now);
+        if let Some(h) = map {
+            self.note_map_taken(h, r.is_ok(), now);
         }
         if let Err(e) = &r {
             self.dropped.count(e);
@@ -96,12 +98,7 @@ impl DroneCore {
         // Validate everything before touching any state, so a bad message changes nothing.
         self.validate(&env.body)?;
         self.check_ids(h.sender, &env.body)?;
-        let carries_map = match &env.body {
-            Body::Snapshot(_) => true,
-            Body::Summary(s) => !s.counts.is_empty() || !s.unlanded.is_empty(),
-            _ => false,
-        };
-        if carries_map
+        if carries_map(&env.body)
             && self.clock.bound(now).is_none()
             && !self.vouched(h.sender, h.incarnation)
             && !self.members.went(h.sender, h.incarnation)
@@ -524,4 +521,14 @@ fn lacks_some(theirs: &[u8], mine: &[u8]) -> bool {
     mine.iter()
         .enumerate()
         .any(|(i, &m)| m & !theirs.get(i).copied().unwrap_or(0) != 0)
+}
+
+/// Whether `body` hands over (part of) a peer's map: a snapshot, or a summary carrying counters or
+/// unlanded cells. Only these are refused from a peer whose token is not vouched for.
+fn carries_map(body: &Body) -> bool {
+    match body {
+        Body::Snapshot(_) => true,
+        Body::Summary(s) => !s.counts.is_empty() || !s.unlanded.is_empty(),
+        _ => false,
+    }
 }

@@ -139,10 +139,10 @@ impl DroneCore {
     /// drones on 2 cores, messages ran 23 s late and drones left by the cap with maps that differed).
     /// The cap is for peers that hold this drone back in silence (a token held by a stuck process).
     ///
-    /// A peer can confirm only through a snapshot this drone takes. One whose snapshots this drone has
-    /// refused for longer than the grace ([`STOP_GRACE_LEASES`] leases from the first refusal, none
-    /// taken since) is not converging, however much it talks: this drone joined under way and never
-    /// saw its token (`Unvouched`), or its maps fail the growth bound. It no longer holds the cap, or
+    /// A peer hands this drone its map only in a snapshot or a summary with counters. One whose such
+    /// messages this drone has refused for longer than the grace ([`STOP_GRACE_LEASES`] leases from
+    /// the first refusal, none taken since) is not converging, however much it talks: this drone joined
+    /// under way and never saw its token (`Unvouched`), or its maps fail the growth bound. It no longer holds the cap, or
     /// it would hold this drone until `--max-seconds` (issue 16, the late-joiner hole). A refusal can
     /// be passing (a token seen late, a rate limit), hence the grace, as for a silent peer.
     pub fn hears_unconfirmed(&self, now: u64) -> bool {
@@ -157,10 +157,10 @@ impl DroneCore {
         })
     }
 
-    /// A snapshot under header `h` was taken (`taken`) or refused at `now`: a refusal of the sender's
+    /// A snapshot or a summary with counters under header `h` was taken (`taken`) or refused at `now`: a refusal of the sender's
     /// current incarnation starts its wait (see [`DroneCore::hears_unconfirmed`]) unless one already
-    /// runs; a snapshot taken ends it.
-    pub(super) fn note_snapshot_taken(&mut self, h: swarm_proto::Header, taken: bool, now: u64) {
+    /// runs; one taken ends it.
+    pub(super) fn note_map_taken(&mut self, h: swarm_proto::Header, taken: bool, now: u64) {
         let current = self
             .members
             .peer(h.sender)

@@ -903,6 +903,18 @@ fn a_done_drone_in_a_large_swarm_spaces_its_answers() {
 /// the first refusal, not until `--max-seconds`; a snapshot of it taken since restarts the wait.
 #[test]
 fn a_peer_whose_snapshots_are_always_refused_holds_the_cap_only_for_the_grace() {
+    refused_maps_hold_the_cap_only_for_the_grace(|peer, t| peer.snapshot(t));
+}
+
+#[test]
+fn a_peer_whose_summaries_are_always_refused_holds_the_cap_only_for_the_grace() {
+    // A done drone confirms by summary now; one carrying unlanded cells (the spawn) hands over a map.
+    refused_maps_hold_the_cap_only_for_the_grace(|peer, t| peer.summary(t));
+}
+
+/// A drone that joined under way refuses `map_of(peer)` (unvouched) while taking the peer's states:
+/// the peer holds the cap for the grace only, and again once its token arrives and a map is taken.
+fn refused_maps_hold_the_cap_only_for_the_grace(map_of: impl Fn(&DroneCore, u64) -> Envelope) {
     let mut d = done_at_once(0, 2);
     d.joined_under_way();
     let mut peer = done_at_once(1, 2);
@@ -916,15 +928,18 @@ fn a_peer_whose_snapshots_are_always_refused_holds_the_cap_only_for_the_grace() 
         d.tick(t);
         peer.tick(t);
         d.handle(peer.state(), t).expect("its state is taken");
-        let snap = peer.snapshot(t);
-        assert_eq!(d.handle(snap, t), Err(DropReason::Unvouched), "at {t}");
+        assert_eq!(
+            d.handle(map_of(&peer, t), t),
+            Err(DropReason::Unvouched),
+            "at {t}"
+        );
         // Refused since t = 200: heard and unconfirmed, it holds the cap for the grace only.
         assert_eq!(d.hears_unconfirmed(t), t - 200 <= grace, "at {t}");
     }
-    // Its token arrives and its next snapshot is taken (it lacks this drone's landings): it holds again.
+    // Its token arrives and its next map is taken (it lacks this drone's landings): it holds again.
     let t = 3 * grace + 500;
     d.peer_alive(1, 101, t).expect("token");
     d.handle(peer.state(), t).expect("state");
-    assert_eq!(d.handle(peer.snapshot(t), t), Ok(()));
+    assert_eq!(d.handle(map_of(&peer, t), t), Ok(()));
     assert!(d.hears_unconfirmed(t + 500));
 }
