@@ -72,6 +72,8 @@ pub fn claim_exponent(detection: crate::detection::Detection) -> f32 {
 #[derive(Clone, Debug)]
 pub struct TargetScorer {
     falloff: Vec<f32>,
+    /// The falloff's exponent, for arrival times past the table ([`TargetScorer::score_on_arrival`]).
+    exponent: f32,
 }
 
 impl TargetScorer {
@@ -87,6 +89,16 @@ impl TargetScorer {
             falloff: (0..=span)
                 .map(|d| (d as f32 + 1.0).powf(-exponent))
                 .collect(),
+            exponent,
+        }
+    }
+
+    /// Score of a cell of weight `w` reached after `t` moves: `w / (t + 1)^exponent`, computed past the
+    /// table's span (a sequence of targets can arrive later than any one distance).
+    pub fn score_on_arrival(&self, w: f32, t: usize) -> f32 {
+        match self.falloff.get(t) {
+            Some(&f) => w * f,
+            None => w * (t as f32 + 1.0).powf(-self.exponent),
         }
     }
 

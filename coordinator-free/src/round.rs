@@ -1,7 +1,7 @@
 //! The rules of one round, written once for the trainer's simulator and for the drone (`DroneCore`).
 //!
-//! A round is: every drone claims its target in the order `plan::DEFAULT_RULE` gives (best-first: the
-//! best-scoring proposal of all claims first), observes, lets the policy propose a move (steered along
+//! A round is: every drone claims its target in the order `plan::DEFAULT_RULE` gives (sequenced: each
+//! drone plans three targets best first and claims the first of its own), observes, lets the policy propose a move (steered along
 //! the look-ahead's shortest way to the target), lets its battery override it, and lands. Both sides call these functions with what they know at the
 //! start of the round (a drone knows only its merged map, the positions it heard and its own move), so a
 //! swarm over a perfect network flies exactly the simulator's episode (`trainer/tests/lockstep.rs`).
@@ -145,6 +145,36 @@ pub fn claim_targets_with(
     plan::claim_bundles(
         rule, scorer, grid, remaining, candidates, true, claimants, targets,
     );
+}
+
+/// Claimant `mine`'s target under [`claim_targets_with`]: the same cell, computed only as far as a drone
+/// needs it ([`plan::bundle::claim_bundle_of`]), which is what a drone runs every round.
+#[allow(clippy::too_many_arguments)]
+pub fn claim_target_of(
+    detection: Detection,
+    scorer: &TargetScorer,
+    grid: &Grid,
+    remaining: &[f32],
+    candidates: &[u32],
+    claimants: impl IntoIterator<Item = Claimant>,
+    mine: usize,
+) -> Option<Cell> {
+    let rule = plan::DEFAULT_RULE;
+    let (mass, skip_own_cell) = if detection.is_certain() {
+        (grid.weights(), false)
+    } else {
+        (remaining, true)
+    };
+    plan::bundle::claim_bundle_of(
+        rule,
+        scorer,
+        grid,
+        mass,
+        candidates,
+        skip_own_cell,
+        claimants,
+        mine,
+    )
 }
 
 /// The policy's move for a drone at `pos`: observe `values`, the guide (steered by the look-ahead,

@@ -296,7 +296,8 @@ fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
 
 /// Mean ns for one drone of a 16-drone swarm on a generated 128x128 map, half searched, to plan: its
 /// claim candidates, then the claim order it replays (the mean over the 16 ids): every drone under the
-/// best-first order, the drones up to it under the id order (`DroneCore::claim_order`).
+/// sequenced and best-first orders, the drones up to it under the id order (`DroneCore::claim_order`),
+/// as far as its own target (`round::claim_target_of`).
 fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
     const DRONES: usize = 16;
     let Ok(grid) = crate::generate::generate(crate::generate::MapKind::Mixed, 128, 1) else {
@@ -311,18 +312,19 @@ fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
                 .collect()
         })
         .collect();
-    let mut targets = Vec::new();
     let started = Instant::now();
     for swarm in &swarms {
         for id in 0..DRONES {
             let candidates = round::claim_candidates(&grid, |i| searched[i]);
             let heard = match plan::DEFAULT_RULE.order {
-                ClaimOrder::BestFirst => swarm.len(),
+                ClaimOrder::BestFirst | ClaimOrder::Sequenced => swarm.len(),
                 ClaimOrder::Ids => id + 1,
             };
             let order = swarm[..heard].iter().map(|&p| round::Claimant::At(p));
-            round::claim_targets(&scorer, &grid, &candidates, order, &mut targets);
-            black_box(&targets);
+            let det = Detection::CERTAIN;
+            let mine = id.min(heard - 1);
+            let t = round::claim_target_of(det, &scorer, &grid, &[], &candidates, order, mine);
+            black_box(t);
         }
     }
     started.elapsed().as_secs_f64() * 1e9 / (swarms.len() * DRONES) as f64

@@ -156,19 +156,10 @@ impl DroneCore {
             round::map_remaining(det, grid, map, self.cfg.spawn)
         };
         let candidates = round::claim_candidates_with(det, grid, |i| map.is_searched(i));
-        let mut targets = Vec::new();
         let (order, mine) = self.claim_order(now);
         let scorer = &self.scorer;
-        round::claim_targets_with(
-            det,
-            scorer,
-            grid,
-            &remaining,
-            &candidates,
-            order,
-            &mut targets,
-        );
-        let target = targets.get(mine).copied().flatten();
+        let target =
+            round::claim_target_of(det, scorer, grid, &remaining, &candidates, order, mine);
         if self.update_round.is_some() && self.replanned.is_none() {
             self.replanned = Some((self.round, target));
         }
@@ -197,7 +188,7 @@ impl DroneCore {
     /// lower ids can change this drone's pick, so the higher ones are left out.
     fn claim_order(&self, now: u64) -> (Vec<Claimant>, usize) {
         let me = self.cfg.id;
-        let all = plan::DEFAULT_RULE.order == ClaimOrder::BestFirst;
+        let all = plan::DEFAULT_RULE.order != ClaimOrder::Ids;
         let mut order: Vec<Claimant> = Vec::new();
         let mut mine = None;
         for (id, peer) in self.members.live(now).filter(|&(id, _)| id != me) {

@@ -42,6 +42,9 @@ pub enum ClaimOrder {
     /// The drone with the best score of all picks next ([`crate::plan::best_first`]); needs every
     /// drone of the swarm in the order, not only the lower ids.
     BestFirst,
+    /// Best-first over sequences of `length` targets per drone ([`crate::plan::sequence`]): each
+    /// target goes to the drone that arrives best; needs every drone of the swarm in the order.
+    Sequenced,
 }
 
 impl BundleRule {
@@ -67,7 +70,7 @@ pub(super) enum Slot {
 /// The cells each drone may claim, and what `mass` each is worth, shared by the whole claim order.
 pub(super) struct Board<'a> {
     pub(super) grid: &'a Grid,
-    scorer: &'a TargetScorer,
+    pub(super) scorer: &'a TargetScorer,
     mass: std::borrow::Cow<'a, [f32]>,
     candidates: &'a [u32],
     pub(super) slots: Vec<Slot>,
@@ -125,6 +128,11 @@ impl<'a> Board<'a> {
             heaviest: block_max.iter().copied().fold(0.0, f32::max),
             block_max,
         }
+    }
+
+    /// What cell `i` is worth (0 past the grid).
+    pub(super) fn mass_of(&self, i: usize) -> f32 {
+        self.mass.get(i).copied().unwrap_or(0.0)
     }
 
     /// The mass of candidate `i` as seen from `from`, if `from` may claim it.
@@ -280,8 +288,14 @@ pub fn claim_bundles(
     targets: &mut Vec<Option<Cell>>,
 ) {
     let mut board = Board::new(grid, scorer, mass, candidates, skip_own_cell);
-    if rule.order == ClaimOrder::BestFirst {
-        return super::best_first::claim(&mut board, rule, claimants, targets);
+    match rule.order {
+        ClaimOrder::BestFirst => {
+            return super::best_first::claim(&mut board, rule, claimants, targets);
+        }
+        ClaimOrder::Sequenced => {
+            return super::sequence::claim(&mut board, rule, claimants, None, targets);
+        }
+        ClaimOrder::Ids => {}
     }
     targets.clear();
     for c in claimants {
@@ -295,6 +309,39 @@ pub fn claim_bundles(
         }
         targets.push(pick.map(|(t, _)| grid.cell(t)));
     }
+}
+
+/// Claimant `mine`'s target under `rule`: the same cell as [`claim_bundles`] gives it, but a sequenced
+/// claim order stops as soon as that cell is known (a drone needs only its own; the rest of the joint
+/// plan cannot change it).
+#[allow(clippy::too_many_arguments)]
+pub fn claim_bundle_of(
+    rule: BundleRule,
+    scorer: &TargetScorer,
+    grid: &Grid,
+    mass: &[f32],
+    candidates: &[u32],
+    skip_own_cell: bool,
+    claimants: impl IntoIterator<Item = Claimant>,
+    mine: usize,
+) -> Option<Cell> {
+    let mut targets = Vec::new();
+    if rule.order == ClaimOrder::Sequenced {
+        let mut board = Board::new(grid, scorer, mass, candidates, skip_own_cell);
+        super::sequence::claim(&mut board, rule, claimants, Some(mine), &mut targets);
+    } else {
+        claim_bundles(
+            rule,
+            scorer,
+            grid,
+            mass,
+            candidates,
+            skip_own_cell,
+            claimants,
+            &mut targets,
+        );
+    }
+    targets.get(mine).copied().flatten()
 }
 
 /// The index of the highest score, the first one seen winning ties (callers scan in index order).

@@ -7,16 +7,18 @@
 mod best_first;
 pub mod bundle;
 pub mod lookahead;
+mod sequence;
 
 pub use bundle::{BundleRule, ClaimOrder, Claimant, claim_bundles};
 
-/// The default policy's planner: a target and one more cell a step from it, claimed best score first
-/// over every drone heard. Measured best of the lengths 1-20, steps 1-2 and both orders tried on the
-/// held-out maps (docs/benchmarks.md, "The decentralised planner").
+/// The default policy's planner: a sequence of three targets per drone, built best first over every
+/// drone heard (`plan/sequence.rs`); each drone claims the first of its own. Three measured within 1%
+/// of 4-32 on the 22 held-out and generated maps at a fraction of their cost (docs/benchmarks.md, "The
+/// decentralised planner (session 9, issue 19)"). `reach` is unused by the sequenced order.
 pub const DEFAULT_RULE: BundleRule = BundleRule {
-    length: 2,
+    length: 3,
     reach: 1,
-    order: ClaimOrder::BestFirst,
+    order: ClaimOrder::Sequenced,
 };
 
 /// Moves of look-ahead the default policy's guidance steers by ([`lookahead::steer`]): 4 measured best

@@ -1,0 +1,236 @@
+//! Sequenced claims: every drone plans several targets ahead, each target going to the drone that
+//! arrives at it best, so a patch is shared out among the drones near it and the rest fly on early.
+//!
+//! Best-first claims give every drone one target, so sixteen drones standing at one patch all take its
+//! nearest cells and then fly on together. Here each drone builds a sequence of up to `length` targets
+//! (its plan for the next rounds), and the joint plan is built best first. Each drone proposes its next
+//! target: the open cell with the best mass / (distance + 1)^e from the end of its sequence so far (the
+//! one-target claim rule, from there). Of all proposals, the one that scores best by its *arrival*,
+//! mass / (moves + 1)^e with the moves counted from the drone along its sequence, is appended. A drone
+//! with a short sequence arrives early, so it wins the cells near it; a drone whose sequence already
+//! fills the near patch is beaten there and leaves the far mass to drones with nothing planned. That is
+//! the greedy sequential bundle construction of auctions such as CBBA, computed by every drone from the
+//! same map and positions. Only the first target of each sequence is claimed this round; the rest are
+//! reserved as path cells (claimed only when nothing is open), and the plan is rebuilt every round from
+//! the map as it then stands.
+
+use super::bundle::{Board, BundleRule, Claimant, Slot, first_best};
+use crate::grid::Cell;
+
+/// The targets of `claimants` (returned in their order) under the sequenced rule: drones that
+/// announced a target hold it, drones out claim nothing, the searching drones build their sequences
+/// of `rule.length` targets best first (ties: the earlier claimant, then the lower cell index), and
+/// drones left with nothing open fall back, in order, to the best cell of another drone's sequence.
+/// With `stop_at`, it returns as soon as that claimant's target is known (later ones stay `None`).
+pub(super) fn claim(
+    board: &mut Board<'_>,
+    rule: BundleRule,
+    claimants: impl IntoIterator<Item = Claimant>,
+    stop_at: Option<usize>,
+    targets: &mut Vec<Option<Cell>>,
+) {
+    targets.clear();
+    let grid = board.grid;
+    let mut plans: Vec<Plan> = Vec::new();
+    for (k, c) in claimants.into_iter().enumerate() {
+        targets.push(None);
+        match c {
+            Claimant::At(pos) => plans.push(Plan {
+                k,
+                pos,
+                end: pos,
+                moves: 0,
+                planned: 0,
+                proposal: None,
+            }),
+            Claimant::Announced(Some(t)) if grid.contains(t) => {
+                board.slots[grid.index(t)] = Slot::Closed;
+                targets[k] = Some(t);
+            }
+            Claimant::Announced(_) | Claimant::Out => {}
+        }
+    }
+    if stop_at.is_some_and(|m| targets.get(m).is_some_and(Option::is_some)) {
+        return;
+    }
+    let length = rule.length.max(1);
+    for p in &mut plans {
+        p.proposal = propose(board, p);
+    }
+    while let Some(j) = best_proposal(&plans) {
+        let mut p = plans[j];
+        let Some((_, cell)) = p.proposal else { break };
+        if board.slots[cell] == Slot::Open {
+            let c = grid.cell(cell);
+            // The first target is this round's claim; later ones are reserved as path cells.
+            if p.planned == 0 {
+                board.slots[cell] = Slot::Closed;
+                targets[p.k] = Some(c);
+                if stop_at == Some(p.k) {
+                    return;
+                }
+            } else {
+                board.slots[cell] = Slot::Path;
+            }
+            p.moves += p.end.chebyshev(c) as usize;
+            p.end = c;
+            p.planned += 1;
+        }
+        p.proposal = if p.planned < length {
+            propose(board, &p)
+        } else {
+            None
+        };
+        plans[j] = p;
+    }
+    // Nothing open was left for these: they share out the other drones' sequences in claim order.
+    for p in plans.iter().filter(|p| p.planned == 0) {
+        if let Some(t) = board.best_path_cell(p.pos) {
+            board.slots[t] = Slot::Closed;
+            targets[p.k] = Some(grid.cell(t));
+        }
+    }
+}
+
+/// A searching drone's sequence as built so far.
+#[derive(Clone, Copy)]
+struct Plan {
+    /// Its place in the claim order.
+    k: usize,
+    /// Where it stands.
+    pos: Cell,
+    /// Its last planned target (where it stands while nothing is planned).
+    end: Cell,
+    /// Moves from `pos` to `end` along the sequence.
+    moves: usize,
+    /// Targets planned.
+    planned: usize,
+    /// Its next target with the target's score on arrival, when last searched.
+    proposal: Option<(f32, usize)>,
+}
+
+/// `p`'s next target: the best open cell from the end of its sequence (the one-target rule, whose
+/// pruned search stays cheap), scored by when `p` would arrive there.
+fn propose(board: &Board<'_>, p: &Plan) -> Option<(f32, usize)> {
+    let (_, i) = board.best_open(p.end)?;
+    let arrival = p.moves + p.end.chebyshev(board.grid.cell(i)) as usize;
+    Some((board.scorer.score_on_arrival(board.mass_of(i), arrival), i))
+}
+
+/// The drone whose next target scores highest (the first one on ties), if any proposes one.
+fn best_proposal(plans: &[Plan]) -> Option<usize> {
+    first_best(
+        plans
+            .iter()
+            .enumerate()
+            .filter_map(|(j, p)| p.proposal.map(|(s, _)| (s, j))),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid;
+    use crate::guidance::TargetScorer;
+    use crate::plan::{ClaimOrder, claim_bundles};
+    use proptest::prelude::*;
+
+    fn rule(order: ClaimOrder, length: usize) -> BundleRule {
+        BundleRule {
+            length,
+            reach: 1,
+            order,
+        }
+    }
+
+    fn scene() -> impl Strategy<Value = (Grid, Vec<u32>, Vec<Cell>)> {
+        (3usize..30, 3usize..30).prop_flat_map(|(w, h)| {
+            let weights =
+                prop::collection::vec(prop_oneof![Just(0.0f32), 0.0f32..10.0, Just(5.0)], w * h);
+            let searched = prop::collection::vec(any::<bool>(), w * h);
+            let drones = prop::collection::vec((0..w as i32, 0..h as i32), 1..12);
+            (weights, searched, drones).prop_filter_map("weight", move |(mut wt, sr, drones)| {
+                wt[0] += 1.0;
+                let g = Grid::new(w, h, wt).ok()?;
+                let cands = (0..g.len() as u32)
+                    .filter(|&i| g.weights()[i as usize] > 0.0 && !sr[i as usize])
+                    .collect();
+                let drones = drones.into_iter().map(|(x, y)| Cell::new(x, y)).collect();
+                Some((g, cands, drones))
+            })
+        })
+    }
+
+    fn targets(r: BundleRule, g: &Grid, cands: &[u32], order: &[Cell]) -> Vec<Option<Cell>> {
+        let scorer = TargetScorer::with_exponent(g, 1.5);
+        let mut t = Vec::new();
+        let claimants = order.iter().map(|&p| Claimant::At(p));
+        claim_bundles(r, &scorer, g, g.weights(), cands, false, claimants, &mut t);
+        t
+    }
+
+    proptest! {
+        /// A one-target sequence is best-first's one-cell claim, ties included.
+        #[test]
+        fn one_target_sequences_are_best_first_claims((g, cands, order) in scene()) {
+            prop_assert_eq!(
+                targets(rule(ClaimOrder::Sequenced, 1), &g, &cands, &order),
+                targets(rule(ClaimOrder::BestFirst, 1), &g, &cands, &order)
+            );
+        }
+
+        /// A drone's own target, computed with the early stop, is the one the whole plan gives it.
+        #[test]
+        fn the_early_stop_gives_each_drone_its_target((g, cands, order) in scene(), len in 1usize..6) {
+            let r = rule(ClaimOrder::Sequenced, len);
+            let all = targets(r, &g, &cands, &order);
+            let scorer = TargetScorer::with_exponent(&g, 1.5);
+            for (mine, want) in all.iter().enumerate() {
+                let claimants = order.iter().map(|&p| Claimant::At(p));
+                let got = crate::plan::bundle::claim_bundle_of(r, &scorer, &g, g.weights(), &cands, false, claimants, mine);
+                prop_assert_eq!(got, *want);
+            }
+        }
+
+        /// No two drones get one target, and every drone gets one while any candidate is left.
+        #[test]
+        fn targets_are_distinct_candidates((g, cands, order) in scene(), len in 1usize..10) {
+            let t = targets(rule(ClaimOrder::Sequenced, len), &g, &cands, &order);
+            let got: Vec<Cell> = t.iter().flatten().copied().collect();
+            prop_assert_eq!(got.len(), order.len().min(cands.len()));
+            prop_assert!(got.iter().all(|&c| cands.contains(&(g.index(c) as u32))));
+            let mut dedup = got.clone();
+            dedup.sort_unstable();
+            dedup.dedup();
+            prop_assert_eq!(dedup.len(), got.len());
+        }
+    }
+
+    #[test]
+    fn drones_standing_together_split_a_line_into_runs() {
+        // Six cells east of two drones, one heavy cell far east.
+        let mut w = vec![0.0; 20];
+        w[1..7].fill(2.0);
+        w[19] = 9.0;
+        let g = Grid::new(20, 1, w).expect("grid");
+        let cands: Vec<u32> = (0..20).filter(|&i| g.weights()[i as usize] > 0.0).collect();
+        let here = [Cell::new(0, 0), Cell::new(0, 0)];
+        // One target each: both drones take the nearest cells and walk east together.
+        let one = targets(rule(ClaimOrder::Sequenced, 1), &g, &cands, &here);
+        assert_eq!(one, vec![Some(Cell::new(1, 0)), Some(Cell::new(2, 0))]);
+        // Three each: the first sweeps cells 1-3, the second goes straight on to 4.
+        let three = targets(rule(ClaimOrder::Sequenced, 3), &g, &cands, &here);
+        assert_eq!(three, vec![Some(Cell::new(1, 0)), Some(Cell::new(4, 0))]);
+        // An announced claim holds its cell; a drone out claims nothing.
+        let order = [
+            Claimant::Out,
+            Claimant::Announced(Some(Cell::new(1, 0))),
+            Claimant::At(Cell::new(0, 0)),
+        ];
+        let scorer = TargetScorer::with_exponent(&g, 1.5);
+        let mut t = Vec::new();
+        let r = rule(ClaimOrder::Sequenced, 3);
+        claim_bundles(r, &scorer, &g, g.weights(), &cands, false, order, &mut t);
+        assert_eq!(t, vec![None, Some(Cell::new(1, 0)), Some(Cell::new(2, 0))]);
+    }
+}
