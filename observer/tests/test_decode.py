@@ -143,3 +143,29 @@ def test_a_bad_heatmap_names_file_and_line(tmp_path: Path) -> None:
     p.write_text("1,2\n3,x\n")
     with pytest.raises(heatmap.HeatmapError, match=r"bad.csv: line 2"):
         heatmap.load(p)
+
+
+def test_a_summary_comes_under_the_digest_key_and_merges_what_it_carries() -> None:
+    st = MissionState(heatmap.load(), mission=7)
+    summary = {
+        "header": _state_msg()["header"],
+        "body": {
+            "Summary": {
+                "round": 9,
+                "searched": 3,
+                "layer": None,
+                "landings": [{"drone": 1, "total": 2, "vouched": True}, {"drone": 2, "total": 1, "vouched": False}],
+                "counts": [{"drone": 2, "visits": [{"cell": 40, "count": 1}]}],
+                "unlanded": [41],
+            }
+        },
+    }
+    data = encode(summary)
+    assert decode(data) == summary
+    assert st.on_payload(data, 1.0, "swarm/v3/0000000000000007/summary/1") is None
+    assert st.dropped == {"impersonation": 1}
+    assert st.on_payload(data, 1.0, "swarm/v3/0000000000000007/digest/1") is not None
+    assert st.summaries == 1 and st.searched[40] == 1 and st.searched[41] == 1
+    off = dict(summary["body"]["Summary"], unlanded=[30 * 30])
+    assert st.on_payload(encode({"header": summary["header"], "body": {"Summary": off}}), 2.0) is None
+    assert st.dropped["off_grid"] == 1
