@@ -90,6 +90,7 @@ mod tests {
     use super::*;
     use crate::grid::Grid;
     use crate::guidance::TargetScorer;
+    use crate::plan::test_scene::scene;
     use crate::plan::{ClaimOrder, claim_bundles};
     use proptest::prelude::*;
 
@@ -127,24 +128,6 @@ mod tests {
             }
         }
         out
-    }
-
-    fn scene() -> impl Strategy<Value = (Grid, Vec<u32>, Vec<Cell>)> {
-        (3usize..30, 3usize..30).prop_flat_map(|(w, h)| {
-            let weights =
-                prop::collection::vec(prop_oneof![Just(0.0f32), 0.0f32..10.0, Just(5.0)], w * h);
-            let searched = prop::collection::vec(any::<bool>(), w * h);
-            let drones = prop::collection::vec((0..w as i32, 0..h as i32), 1..12);
-            (weights, searched, drones).prop_filter_map("weight", move |(mut wt, sr, drones)| {
-                wt[0] += 1.0;
-                let g = Grid::new(w, h, wt).ok()?;
-                let cands = (0..g.len() as u32)
-                    .filter(|&i| g.weights()[i as usize] > 0.0 && !sr[i as usize])
-                    .collect();
-                let drones = drones.into_iter().map(|(x, y)| Cell::new(x, y)).collect();
-                Some((g, cands, drones))
-            })
-        })
     }
 
     fn best_first(len: usize) -> BundleRule {

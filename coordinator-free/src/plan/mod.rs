@@ -8,6 +8,8 @@ mod best_first;
 pub mod bundle;
 pub mod lookahead;
 mod sequence;
+#[cfg(test)]
+mod test_scene;
 
 pub use bundle::{BundleRule, ClaimOrder, Claimant, claim_bundles};
 
