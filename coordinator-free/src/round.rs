@@ -138,13 +138,27 @@ pub fn claim_targets_with(
     claimants: impl IntoIterator<Item = Claimant>,
     targets: &mut Vec<Option<Cell>>,
 ) {
-    if detection.is_certain() {
-        return claim_targets(scorer, grid, candidates, claimants, targets);
-    }
-    let rule = plan::DEFAULT_RULE;
+    let (mass, skip_own_cell) = claim_mass(detection, grid, remaining);
     plan::claim_bundles(
-        rule, scorer, grid, remaining, candidates, true, claimants, targets,
+        plan::DEFAULT_RULE,
+        scorer,
+        grid,
+        mass,
+        candidates,
+        skip_own_cell,
+        claimants,
+        targets,
     );
+}
+
+/// What a claim scores cells by under `detection`, and whether a drone may claim the cell it stands
+/// on: the weights at P = 1, `remaining` below it (see [`claim_targets_with`]).
+fn claim_mass<'a>(detection: Detection, grid: &'a Grid, remaining: &'a [f32]) -> (&'a [f32], bool) {
+    if detection.is_certain() {
+        (grid.weights(), false)
+    } else {
+        (remaining, true)
+    }
 }
 
 /// Claimant `mine`'s target under [`claim_targets_with`]: the same cell, computed only as far as a drone
@@ -159,14 +173,9 @@ pub fn claim_target_of(
     claimants: impl IntoIterator<Item = Claimant>,
     mine: usize,
 ) -> Option<Cell> {
-    let rule = plan::DEFAULT_RULE;
-    let (mass, skip_own_cell) = if detection.is_certain() {
-        (grid.weights(), false)
-    } else {
-        (remaining, true)
-    };
+    let (mass, skip_own_cell) = claim_mass(detection, grid, remaining);
     plan::bundle::claim_bundle_of(
-        rule,
+        plan::DEFAULT_RULE,
         scorer,
         grid,
         mass,

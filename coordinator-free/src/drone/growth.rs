@@ -139,6 +139,15 @@ fn landings_after(core: &DroneCore, drone: DroneId, visits: &[Visit]) -> u64 {
     core.map.landings_of(drone) + grown(core, drone, visits)
 }
 
+/// The cells `counts` name with a landing, which merging marks searched (repeats included).
+fn counted_cells(counts: &[DroneCounts]) -> impl Iterator<Item = u32> + '_ {
+    counts
+        .iter()
+        .flat_map(|d| d.visits.iter())
+        .filter(|v| v.count > 0)
+        .map(|v| v.cell)
+}
+
 /// Every drone's landings once a snapshot's `counts` are merged (entries naming one drone summed).
 fn snapshot_landings(core: &DroneCore, counts: &[DroneCounts]) -> impl Iterator<Item = u64> {
     counts.iter().enumerate().filter_map(move |(i, d)| {
@@ -181,11 +190,8 @@ impl DroneCore {
         let new = (0..self.map.len())
             .filter(|&i| set(i) && !self.map.is_searched(i))
             .count();
-        let extra: BTreeSet<usize> = counts
-            .iter()
-            .flat_map(|d| d.visits.iter())
-            .filter(|v| v.count > 0)
-            .map(|v| v.cell as usize)
+        let extra: BTreeSet<usize> = counted_cells(counts)
+            .map(|c| c as usize)
             .filter(|&i| !set(i) && !self.map.is_searched(i))
             .collect();
         u64::from(self.map.searched_count()) + new as u64 + extra.len() as u64
@@ -193,15 +199,10 @@ impl DroneCore {
 
     /// The searched count once the cells `cells` and those of `counts` are merged (a summary's).
     fn searched_after_cells(&self, cells: &[u32], counts: &[DroneCounts]) -> u64 {
-        let counted = counts
-            .iter()
-            .flat_map(|d| d.visits.iter())
-            .filter(|v| v.count > 0)
-            .map(|v| v.cell);
         let new: BTreeSet<u32> = cells
             .iter()
             .copied()
-            .chain(counted)
+            .chain(counted_cells(counts))
             .filter(|&i| !self.map.is_searched(i as usize))
             .collect();
         u64::from(self.map.searched_count()) + new.len() as u64
