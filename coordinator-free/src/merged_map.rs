@@ -17,7 +17,7 @@ use crate::grid::Grid;
 use crate::map_layer::MapLayer;
 
 /// The merged searched set and per-drone visit counters of one mission's grid.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 pub struct MergedMap {
     searched: Vec<bool>,
     /// The same set as a bitset (see [`swarm_proto::Digest::bits`]), kept as cells are marked: every
@@ -33,9 +33,29 @@ pub struct MergedMap {
     sums: Vec<u32>,
     /// Per drone, the sum of its counters (its landings), kept so a receiver can bound growth cheaply.
     landings: BTreeMap<DroneId, u64>,
+    /// Every drone's landings summed, kept as counters grow: a drone reads it after every message
+    /// (`MapMark`), and summing `landings` there cost O(drones) a message.
+    total_landings: u64,
+    /// The searched cells in the order they were marked, each once (so at most `len` entries): a
+    /// running sum over the searched set adds only the cells marked since it last looked
+    /// ([`MergedMap::marked_since`]). Not part of the map's value (see `PartialEq`).
+    marked: Vec<u32>,
     /// The winning operator update, if any.
     layer: Option<MapLayer>,
 }
+
+/// Two maps are equal when they hold the same cells, counters and layer, whatever order they learned
+/// them in: the order of `marked` is left out.
+impl PartialEq for MergedMap {
+    fn eq(&self, other: &Self) -> bool {
+        self.searched == other.searched
+            && self.counts == other.counts
+            && self.layer == other.layer
+            && self.sums == other.sums
+    }
+}
+
+impl Eq for MergedMap {}
 
 impl MergedMap {
     /// An empty map of `cells` cells.
@@ -47,6 +67,8 @@ impl MergedMap {
             counts: BTreeMap::new(),
             sums: vec![0; cells],
             landings: BTreeMap::new(),
+            total_landings: 0,
+            marked: Vec::new(),
             layer: None,
         }
     }
@@ -78,6 +100,8 @@ impl MergedMap {
                 *s = true;
                 self.bitset[i / 8] |= 1 << (i % 8);
                 self.searched_count += 1;
+                // `i` is below `len`, which a grid keeps far below `u32::MAX` cells.
+                self.marked.push(i as u32);
                 true
             }
             _ => false,
@@ -100,6 +124,7 @@ impl MergedMap {
         if grew {
             let delta = v.count - *c;
             *self.landings.entry(drone).or_insert(0) += u64::from(delta);
+            self.total_landings += u64::from(delta);
             self.sums[i] = self.sums[i].saturating_add(delta);
             *c = v.count;
         }
@@ -130,6 +155,17 @@ impl MergedMap {
     /// `drone`'s landings: the sum of its counters over every cell.
     pub fn landings_of(&self, drone: DroneId) -> u64 {
         self.landings.get(&drone).copied().unwrap_or(0)
+    }
+
+    /// Every drone's landings summed (the sum of [`MergedMap::landings_by_drone`]).
+    pub fn total_landings(&self) -> u64 {
+        self.total_landings
+    }
+
+    /// The cells marked searched after the first `n` (in the order they were marked; empty when `n`
+    /// is the searched count or more).
+    pub fn marked_since(&self, n: usize) -> &[u32] {
+        self.marked.get(n..).unwrap_or(&[])
     }
 
     /// Every drone with a landing, in id order, and its landings.
@@ -359,6 +395,40 @@ mod tests {
             }
         }
         m
+    }
+
+    proptest! {
+        /// The marking log holds every searched cell once, in the order marked; the total landings
+        /// are the drones' landings summed; and two maps built in different orders stay equal, the
+        /// log's order aside.
+        #[test]
+        fn the_marking_log_and_landings_total_follow_the_map(
+            ops in proptest::collection::vec(op(), 0..40),
+        ) {
+            let m = build(&ops);
+            let mut log = m.marked_since(0).to_vec();
+            prop_assert_eq!(log.len(), m.searched_count() as usize);
+            let first_marks: Vec<u32> = ops.iter().filter_map(|o| match *o {
+                Op::Visit(_, c, _) | Op::Mark(c) => Some(c),
+                Op::Layer(..) => None,
+            }).fold(Vec::new(), |mut seen, c| {
+                if !seen.contains(&c) {
+                    seen.push(c);
+                }
+                seen
+            });
+            prop_assert_eq!(&log, &first_marks);
+            log.sort_unstable();
+            let searched: Vec<u32> = (0..20).filter(|&i| m.is_searched(i as usize)).collect();
+            prop_assert_eq!(log, searched);
+            let k = ops.len() / 2;
+            prop_assert_eq!(m.marked_since(k), &m.marked_since(0)[k.min(m.marked_since(0).len())..]);
+            let sum: u64 = m.landings_by_drone().map(|(_, n)| n).sum();
+            prop_assert_eq!(m.total_landings(), sum);
+            let mut reversed = ops.clone();
+            reversed.reverse();
+            prop_assert_eq!(merged(&build(&reversed), &m), merged(&m, &build(&reversed)));
+        }
     }
 
     #[test]

@@ -429,21 +429,49 @@ pub mod topics {
     }
 
     /// Whether `key` is a key drone `id` publishes `kind` under: its own [`of`], or a [`tiled`] key of
-    /// any tile (the tile only routes; it binds no more than the id does).
+    /// any tile (the tile only routes; it binds no more than the id does). Read in place rather than
+    /// formatted and compared: a drone checks every message it gets (~520 a tick at 128 drones), and
+    /// the three strings formatted per message were 2.4% of its CPU (perf, session 10).
     pub fn is_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
-        let prefix = format!("{}/{kind}/", root(mission));
-        let Some(rest) = key.strip_prefix(&prefix) else {
+        let Some(rest) = strip_root(mission, key)
+            .and_then(|r| r.strip_prefix(kind))
+            .and_then(|r| r.strip_prefix('/'))
+        else {
             return false;
         };
         let mut parts = rest.split('/');
         match (parts.next(), parts.next(), parts.next(), parts.next()) {
-            (Some(i), None, _, _) => i == id.to_string(),
+            (Some(i), None, _, _) => number(i) == Some(id),
             (Some(tx), Some(ty), Some(i), None) if is_spatial(kind) => {
-                let number = |s: &str| s.parse::<u16>().is_ok_and(|n| n.to_string() == s);
-                number(tx) && number(ty) && i == id.to_string()
+                number(tx).is_some() && number(ty).is_some() && number(i) == Some(id)
             }
             _ => false,
         }
+    }
+
+    /// `key` after [`root`]`(mission)` and its slash, if it starts with them.
+    fn strip_root(mission: u64, key: &str) -> Option<&str> {
+        let (version, rest) = key.strip_prefix("swarm/v")?.split_once('/')?;
+        if number(version) != Some(super::PROTOCOL_VERSION) {
+            return None;
+        }
+        let (m, rest) = rest.split_at_checked(16)?;
+        let rest = rest.strip_prefix('/')?;
+        // `root` writes the mission as 16 lowercase hex digits; `from_str_radix` alone takes more.
+        let hex = m
+            .bytes()
+            .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+        (hex && u64::from_str_radix(m, 16) == Ok(mission)).then_some(rest)
+    }
+
+    /// `s` as a number written the way `u16`'s `to_string` writes one (digits only, no leading zero),
+    /// if it is one.
+    fn number(s: &str) -> Option<u16> {
+        let digits = !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+        if !digits || (s.len() > 1 && s.starts_with('0')) {
+            return None;
+        }
+        s.parse().ok()
     }
 
     /// The liveliness token of one drone incarnation.
@@ -577,6 +605,72 @@ mod tests {
             assert!(!topics::is_key_of(1, "state", 3, &key), "{key}");
         }
         assert_eq!(topics::tile(1, (4, 7)), "swarm/v3/0000000000000001/*/4/7/*");
+    }
+
+    /// The key check as it was, formatting the keys it compares with (the reference for the one that
+    /// reads keys in place).
+    fn is_key_of_formatted(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
+        let prefix = format!("{}/{kind}/", topics::root(mission));
+        let Some(rest) = key.strip_prefix(&prefix) else {
+            return false;
+        };
+        let mut parts = rest.split('/');
+        match (parts.next(), parts.next(), parts.next(), parts.next()) {
+            (Some(i), None, _, _) => i == id.to_string(),
+            (Some(tx), Some(ty), Some(i), None) if topics::is_spatial(kind) => {
+                let number = |s: &str| s.parse::<u16>().is_ok_and(|n| n.to_string() == s);
+                number(tx) && number(ty) && i == id.to_string()
+            }
+            _ => false,
+        }
+    }
+
+    #[test]
+    fn the_key_check_reads_keys_as_the_formatted_check_did() {
+        let parts = [
+            "", "0", "00", "3", "03", "+3", "-3", "65535", "65536", "99999", "x", "3a", " 3",
+        ];
+        let roots = [
+            "swarm/v3/0000000000000001",
+            "swarm/v3/00000000000000ab",
+            "swarm/v3/00000000000000AB",
+            "swarm/v03/0000000000000001",
+            "swarm/v+3/0000000000000001",
+            "swarm/v4/0000000000000001",
+            "swarm/v3/000000000000001",
+            "swarm/v3/+000000000000001",
+            "swarm/v3/00000000000000001",
+            "swarm/v3",
+            "swarm/v3/0000000000000001/",
+        ];
+        let mut keys = Vec::new();
+        for root in roots {
+            for kind in ["state", "claim", "searched", "stat", "state/4"] {
+                keys.push(format!("{root}/{kind}"));
+                for a in parts {
+                    keys.push(format!("{root}/{kind}/{a}"));
+                    for b in ["4", "04", ""] {
+                        keys.push(format!("{root}/{kind}/{a}/{b}/3"));
+                        keys.push(format!("{root}/{kind}/{b}/{a}/3"));
+                        keys.push(format!("{root}/{kind}/{b}/4/{a}"));
+                        keys.push(format!("{root}/{kind}/{b}/4/{a}/1"));
+                    }
+                }
+            }
+        }
+        let mut matched = 0;
+        for key in &keys {
+            for mission in [1, 0xab] {
+                for kind in ["state", "claim", "searched", "state/4"] {
+                    for id in [0, 3, 65535] {
+                        let want = is_key_of_formatted(mission, kind, id, key);
+                        assert_eq!(topics::is_key_of(mission, kind, id, key), want, "{key}");
+                        matched += usize::from(want);
+                    }
+                }
+            }
+        }
+        assert!(matched > 50, "the cases include keys that match: {matched}");
     }
 
     #[test]

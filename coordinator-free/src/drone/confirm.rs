@@ -31,7 +31,7 @@ impl MapMark {
     pub(super) fn of(map: &MergedMap) -> Self {
         MapMark {
             searched: map.searched_count(),
-            landings: map.landings_by_drone().map(|(_, n)| n).sum(),
+            landings: map.total_landings(),
             layer: map.layer().map(|l| l.rank()),
         }
     }

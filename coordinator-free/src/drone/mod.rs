@@ -55,6 +55,22 @@ use rate::RateLimits;
 use stop::PeerDigest;
 use summary::{OwnWord, PeerSummary};
 
+/// How far below the target the running sum of `check_done` may be and still call for the exact
+/// found share: far above the rounding of either sum (~4e-12 of the total at 16,384 cells), so the
+/// exact share decides whenever it could reach the target.
+const FOUND_SLACK: f64 = 1e-6;
+
+/// The prior's weight summed over the searched cells, in the order they were marked.
+#[derive(Clone, Copy, Debug)]
+struct FoundSum {
+    /// The rank of the layer whose prior it sums (`None`: the mission's grid).
+    layer: Option<(u64, u64)>,
+    /// The searched cells it has added.
+    cells: usize,
+    /// Their weight.
+    weight: f64,
+}
+
 /// One drone's decision logic and merged knowledge.
 #[derive(Clone, Debug)]
 pub struct DroneCore {
@@ -105,6 +121,8 @@ pub struct DroneCore {
     sent_mark: Option<confirm::MapMark>,
     /// The mark of the map when `check_done` last computed the found share (see there).
     done_checked: Option<confirm::MapMark>,
+    /// The running sum `check_done` rules the target out by (see `may_show_target`).
+    found_sum: Option<FoundSum>,
     /// `idle_ticks` at this drone's latest snapshot (see `tick::ANSWER_SPACING_DRONES`).
     snapshot_tick: u32,
     /// Local time (ms) at which this drone first ticked as done.
@@ -191,6 +209,7 @@ impl DroneCore {
             answer: false,
             sent_mark: None,
             done_checked: None,
+            found_sum: None,
             snapshot_tick: 0,
             done_at: None,
             awake_since: 0,
@@ -248,7 +267,9 @@ impl DroneCore {
     /// handled, and the found share is a pass over every cell (16,384 on 128 x 128): at 128 drones,
     /// ~520 messages a tick, that was 29% of a flying drone's CPU (perf, session 9). The share depends
     /// on the map only, and one growing map with the same [`confirm::MapMark`] is the same map, so it
-    /// is computed again only when the mark moved.
+    /// is computed again only when the mark moved. At P = 1 the mark moves with nearly every delta
+    /// (10.5% of a flying drone's CPU at 128, session 10), so a running sum of the searched weight
+    /// ([`FoundSum`]) rules the target out first, and the exact share decides only near it.
     fn check_done(&mut self) {
         if self.done {
             return;
@@ -258,10 +279,43 @@ impl DroneCore {
             return;
         }
         self.done_checked = Some(mark);
+        if self.detection.is_certain() && !self.may_show_target() {
+            return;
+        }
         if self.found() >= self.cfg.target_found {
             self.done = true;
             self.reached_round = Some(self.round);
         }
+    }
+
+    /// Whether the found share may have reached the target, by the running sum of the prior's weight
+    /// over the searched cells (P = 1 only): it adds the cells marked since it last looked, and starts
+    /// again when the layer (so the prior) changed. The sum runs in marking order, the exact share
+    /// ([`MergedMap::found`]) in cell order, so the two may differ by rounding (at most about
+    /// cells x 2^-52 of the total for weights >= 0): below the target by more than [`FOUND_SLACK`]
+    /// the exact share is below it too, and the decision is the exact share's, as before.
+    fn may_show_target(&mut self) -> bool {
+        let layer = self.map.layer().map(|l| l.rank());
+        let prior = self.map.prior(&self.grid);
+        let mut sum = match self.found_sum {
+            Some(s) if s.layer == layer => s,
+            _ => FoundSum {
+                layer,
+                cells: 0,
+                weight: 0.0,
+            },
+        };
+        let w = prior.weights();
+        sum.weight += self
+            .map
+            .marked_since(sum.cells)
+            .iter()
+            .map(|&c| f64::from(w[c as usize]))
+            .sum::<f64>();
+        sum.cells = self.map.searched_count() as usize;
+        let share = sum.weight / prior.total_weight();
+        self.found_sum = Some(sum);
+        share + FOUND_SLACK >= self.cfg.target_found
     }
 
     /// The merged map.

@@ -943,3 +943,48 @@ fn refused_maps_hold_the_cap_only_for_the_grace(map_of: impl Fn(&DroneCore, u64)
     assert_eq!(d.handle(map_of(&peer, t), t), Ok(()));
     assert!(d.hears_unconfirmed(t + 500));
 }
+
+proptest! {
+    /// `check_done` rules the target out by a running sum in marking order, and the exact share (in
+    /// cell order) decides near it: with the target set to exactly the share of the first `k` cells
+    /// of a random order, as the exact pass sums it, the drone is done just when that share reaches
+    /// the target, before an operator's layer changes the prior and after it.
+    #[test]
+    fn done_comes_just_when_the_exact_found_share_reaches_the_target(
+        order in Just((0..100u32).collect::<Vec<_>>()).prop_shuffle(),
+        k in 2usize..100,
+        with_layer in any::<bool>(),
+    ) {
+        let (g, t) = (grid(), Arc::new(Policy::default()));
+        let clue = swarm_proto::Clue { x: 3, y: 6, radius: 2, weight: 9.0 };
+        let update = swarm_proto::MapUpdate {
+            version: 1,
+            layer: swarm_proto::Layer::Clues(vec![clue]),
+            signature: vec![],
+        };
+        let layer = crate::map_layer::MapLayer::new(&g, update).expect("layer");
+        let mut reference = MergedMap::new(g.len());
+        if with_layer {
+            reference.merge_layer(&layer);
+        }
+        for &c in &order[..k] {
+            reference.mark(c as usize);
+        }
+        let mut c = cfg(1);
+        c.target_found = reference.found(&g);
+        let mut d = DroneCore::new(c, Arc::clone(&g), t);
+        // One cell summed under the mission's grid first, so a layer makes the sum start again.
+        d.map.mark(order[0] as usize);
+        d.check_done();
+        prop_assume!(!d.is_done());
+        if with_layer {
+            d.map.merge_layer(&layer);
+        }
+        for &cell in &order[1..] {
+            d.map.mark(cell as usize);
+            d.check_done();
+            prop_assert_eq!(d.is_done(), d.found() >= d.cfg.target_found, "cell {}", cell);
+        }
+        prop_assert!(d.is_done(), "every cell searched reaches any target");
+    }
+}

@@ -54,18 +54,29 @@ impl KindTraffic {
 /// Per kind name, its counters.
 pub type Traffic = BTreeMap<String, KindTraffic>;
 
+/// Updates the counters of `kind` with `f`: found without a new `String` when they exist (every
+/// message is counted, and all but a drone's first of each kind find them).
+fn update(t: &mut Traffic, kind: &str, f: impl FnOnce(&mut KindTraffic)) {
+    match t.get_mut(kind) {
+        Some(k) => f(k),
+        None => f(t.entry(kind.to_string()).or_default()),
+    }
+}
+
 /// Counts one message of `kind` sent, `bytes` long.
 pub fn count_sent(t: &mut Traffic, kind: &str, bytes: usize) {
-    let k = t.entry(kind.to_string()).or_default();
-    k.sent += 1;
-    k.sent_bytes += bytes as u64;
+    update(t, kind, |k| {
+        k.sent += 1;
+        k.sent_bytes += bytes as u64;
+    });
 }
 
 /// Counts one message of `kind` received, `bytes` long.
 pub fn count_received(t: &mut Traffic, kind: &str, bytes: usize) {
-    let k = t.entry(kind.to_string()).or_default();
-    k.received += 1;
-    k.received_bytes += bytes as u64;
+    update(t, kind, |k| {
+        k.received += 1;
+        k.received_bytes += bytes as u64;
+    });
 }
 
 /// Sums the traffic of many drones, kind by kind.
