@@ -175,6 +175,27 @@ mod tests {
             }
         }
 
+        /// Below P = 1 (every positive cell a candidate, searched ones scored by what a pass at P = 0.7
+        /// left, no drone claiming its own cell) the early stop still gives each drone the whole plan's
+        /// target, and no drone is sent to the cell it stands on.
+        #[test]
+        fn the_early_stop_holds_under_imperfect_detection((g, cands, order) in scene(), len in 1usize..6) {
+            let r = rule(ClaimOrder::Sequenced, len);
+            let open: Vec<u32> = (0..g.len() as u32).filter(|&i| g.weights()[i as usize] > 0.0).collect();
+            let mass: Vec<f32> = g.weights().iter().enumerate()
+                .map(|(i, &w)| if cands.contains(&(i as u32)) { w } else { w * 0.3 })
+                .collect();
+            let scorer = TargetScorer::with_exponent(&g, 1.5);
+            let claimants = || order.iter().map(|&p| Claimant::At(p));
+            let mut all = Vec::new();
+            claim_bundles(r, &scorer, &g, &mass, &open, true, claimants(), &mut all);
+            for (mine, want) in all.iter().enumerate() {
+                prop_assert_ne!(*want, Some(order[mine]));
+                let got = crate::plan::bundle::claim_bundle_of(r, &scorer, &g, &mass, &open, true, claimants(), mine);
+                prop_assert_eq!(got, *want);
+            }
+        }
+
         /// No two drones get one target, and every drone gets one while any candidate is left.
         #[test]
         fn targets_are_distinct_candidates((g, cands, order) in scene(), len in 1usize..10) {
