@@ -37,6 +37,12 @@ pub struct BenchReport {
     /// Mean ns for one of 16 drones on a 128x128 map, half searched, to plan its target: the claim
     /// candidates and the claim order of every drone up to it (what `DroneCore` runs each round).
     pub plan_16_on_128_ns: f64,
+    /// The same for one of 64 drones.
+    pub plan_64_on_128_ns: f64,
+    /// The same for one of 128 drones (issue 16's swarm size).
+    pub plan_128_on_128_ns: f64,
+    /// The same for one of 256 drones.
+    pub plan_256_on_128_ns: f64,
     /// Mean ns for the look-ahead to steer one drone toward a target at least `plan::LOOKAHEAD` cells
     /// away on the half-searched map (`plan::lookahead::steer`, what `round::propose` adds).
     pub steer_ns: f64,
@@ -78,6 +84,11 @@ impl std::fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
+            "planning:  {:>12.1} / {:.1} / {:.1} ns (the same, one of 64 / 128 / 256 drones)",
+            self.plan_64_on_128_ns, self.plan_128_on_128_ns, self.plan_256_on_128_ns
+        )?;
+        writeln!(
+            f,
             "steering:  {:>12.1} ns (look-ahead toward a target {} or more cells away)",
             self.steer_ns,
             plan::LOOKAHEAD
@@ -111,7 +122,10 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64, detection: Detection) -> 
         decide_ns: seed_decision_ns(&scene, &maps[0].pois, &loaded, decisions, &mut rng),
         decide_default_ns: default_decision_ns(&scene, decisions, &mut rng),
         claim_target_ns: claim_target_ns(&scene, (decisions / 10).max(1)),
-        plan_16_on_128_ns: plan_ns((decisions / 2000).max(1), &mut rng),
+        plan_16_on_128_ns: plan_ns(16, (decisions / 2000).max(1), &mut rng),
+        plan_64_on_128_ns: plan_ns(64, (decisions / 8000).max(1), &mut rng),
+        plan_128_on_128_ns: plan_ns(128, (decisions / 16000).max(1), &mut rng),
+        plan_256_on_128_ns: plan_ns(256, (decisions / 32000).max(1), &mut rng),
         steer_ns: steer_ns(&scene, decisions),
         table_load_ms,
         table_entries: loaded.len(),
@@ -294,12 +308,12 @@ fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
     started.elapsed().as_secs_f64() * 1e9 / targets as f64
 }
 
-/// Mean ns for one drone of a 16-drone swarm on a generated 128x128 map, half searched, to plan: its
+/// Mean ns for one drone of a `drones`-drone swarm (spread uniformly at random) on a generated 128x128
+/// map, half searched, to plan: its
 /// claim candidates, then the claim order it replays (the mean over the 16 ids): every drone under the
 /// sequenced and best-first orders, the drones up to it under the id order (`DroneCore::claim_order`),
 /// as far as its own target (`round::claim_target_of`).
-fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
-    const DRONES: usize = 16;
+fn plan_ns(drones: usize, swarms: u64, rng: &mut SimRng) -> f64 {
     let Ok(grid) = crate::generate::generate(crate::generate::MapKind::Mixed, 128, 1) else {
         return f64::NAN;
     };
@@ -307,25 +321,28 @@ fn plan_ns(swarms: u64, rng: &mut SimRng) -> f64 {
     let scorer = TargetScorer::with_exponent(&grid, CLAIM_EXPONENT);
     let swarms: Vec<Vec<Cell>> = (0..swarms.min(64))
         .map(|_| {
-            (0..DRONES)
+            (0..drones)
                 .map(|_| grid.cell(rng.random_range(0..grid.len())))
                 .collect()
         })
         .collect();
     let started = Instant::now();
     for swarm in &swarms {
-        for id in 0..DRONES {
+        for id in 0..drones {
             let candidates = round::claim_candidates(&grid, |i| searched[i]);
             let heard = match plan::DEFAULT_RULE.order {
                 ClaimOrder::BestFirst | ClaimOrder::Sequenced => swarm.len(),
                 ClaimOrder::Ids => id + 1,
             };
-            let order = swarm[..heard].iter().map(|&p| round::Claimant::At(p));
+            let order: Vec<_> = swarm[..heard]
+                .iter()
+                .map(|&p| round::Claimant::At(p))
+                .collect();
             let det = Detection::CERTAIN;
             let mine = id.min(heard - 1);
-            let t = round::claim_target_of(det, &scorer, &grid, &[], &candidates, order, mine);
+            let t = round::claim_target_near(det, &scorer, &grid, &[], &candidates, &order, mine);
             black_box(t);
         }
     }
-    started.elapsed().as_secs_f64() * 1e9 / (swarms.len() * DRONES) as f64
+    started.elapsed().as_secs_f64() * 1e9 / (swarms.len() * drones) as f64
 }

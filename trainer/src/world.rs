@@ -318,14 +318,15 @@ impl<'g> World<'g> {
         if self.detection.is_certain() {
             self.candidates.retain(|&i| visits[i as usize] == 0);
         }
-        let order = self.drones.iter().map(|d| Claimant::At(d.pos));
-        round::claim_targets_with(
+        // Each drone's target from its own bounded replay, as `DroneCore` computes it.
+        let order: Vec<Claimant> = self.drones.iter().map(|d| Claimant::At(d.pos)).collect();
+        round::claim_targets_near(
             self.detection,
             scorer,
             self.grid,
             &self.remaining,
             &self.candidates,
-            order,
+            &order,
             &mut self.targets,
         );
     }

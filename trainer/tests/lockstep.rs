@@ -15,10 +15,12 @@ use coordinator_free::battery::{BatteryConfig, Mode, ReturnRule};
 use coordinator_free::detection::Detection;
 use coordinator_free::drone::{DroneConfig, DroneCore};
 use coordinator_free::grid::{Cell, Grid};
+use coordinator_free::guidance::{TargetScorer, claim_exponent};
 use coordinator_free::heatmap::GridSpec;
 use coordinator_free::map_layer::MapLayer;
+use coordinator_free::plan::reach::REPLAY_RADIUS;
 use coordinator_free::policy::Policy;
-use coordinator_free::round;
+use coordinator_free::round::{self, Claimant};
 use rand::SeedableRng;
 use swarm_assets as bundled;
 use swarm_proto::{Body, Clue, Envelope, Header, Layer, MapUpdate, OPERATOR_ID, PROTOCOL_VERSION};
@@ -52,6 +54,9 @@ struct Outcome {
     recharged: bool,
     /// Claims that went to a cell already searched (a revisit).
     revisits: u32,
+    /// Rounds in which some drone's target, from its bounded replay (`plan::reach`), differed from
+    /// the one the unbounded joint plan gives it: the bound was at work.
+    bounded: u32,
 }
 
 /// The round cap: W*H, four times that below P = 1 (a cell may need several passes).
@@ -193,6 +198,7 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
     let mut reached = None;
     let mut recharged = false;
     let mut revisits = 0;
+    let mut bounded = 0;
     while reached.is_none() && world.round < cap {
         let now = (world.round as u64 + 1) * TICK_MS;
         if let Some((_, l, msg)) = layer.as_ref().filter(|(r, ..)| *r == world.round) {
@@ -215,7 +221,13 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
             .flatten()
             .filter(|&&t| world.is_visited(t))
             .count() as u32;
+        let joint = case
+            .update
+            .is_none()
+            .then(|| unbounded_targets(case, &world));
         world.play_round(&mut sim);
+        let by_world: Vec<_> = (0..case.drones).map(|id| world.target(id)).collect();
+        bounded += u32::from(joint.is_some_and(|j| j != by_world));
         deliver(&mut drones, &sent, now);
         check_round(case, &world, &drones, &targets);
         recharged |= world.drones.iter().any(|d| {
@@ -244,7 +256,30 @@ fn fly(case: &Case, policy: &Arc<Policy>) -> Outcome {
         reached,
         recharged,
         revisits,
+        bounded,
     }
+}
+
+/// The targets the unbounded joint plan gives every drone from where they stand at the start of the
+/// world's next round (what the simulator ran before the replay was bounded).
+fn unbounded_targets(case: &Case, world: &World) -> Vec<Option<Cell>> {
+    let grid = world.grid;
+    let scorer = TargetScorer::with_exponent(grid, claim_exponent(case.pod));
+    let candidates =
+        round::claim_candidates_with(case.pod, grid, |i| world.is_visited(grid.cell(i)));
+    let order = world.drones.iter().map(|d| Claimant::At(d.pos));
+    let mut targets = Vec::new();
+    let remaining = world.remaining();
+    round::claim_targets_with(
+        case.pod,
+        &scorer,
+        grid,
+        remaining,
+        &candidates,
+        order,
+        &mut targets,
+    );
+    targets
 }
 
 /// The operator's update as it travels.
@@ -448,5 +483,32 @@ fn lockstep_holds_across_an_operator_update() {
     assert!(
         changed > 0,
         "no update changed an episode's rounds to target"
+    );
+}
+
+#[test]
+fn lockstep_holds_when_drones_fly_beyond_the_replay_radius() {
+    let policy = policy();
+    // Maps three radii wide: the drones spread out past the radius, so their replays leave some
+    // claimants out and the targets differ from the unbounded joint plan's.
+    let side = 3 * REPLAY_RADIUS as usize;
+    let mut bounded = Vec::new();
+    for (kind, drones, seed) in [(MapKind::Mixed, 8, 1u64), (MapKind::Peaks, 6, 2)] {
+        let case = Case {
+            name: format!("{kind:?}-{side}, {drones} drones, seed {seed}"),
+            grid: generate(kind, side, seed).expect("a generated map"),
+            drones,
+            seed,
+            battery: None,
+            pod: Detection::CERTAIN,
+            update: None,
+        };
+        let out = fly(&case, &policy);
+        assert!(out.reached.is_some(), "{}: hit the cap", case.name);
+        bounded.push(out.bounded);
+    }
+    assert!(
+        bounded.iter().all(|&b| b > 0),
+        "the bound never changed a target: {bounded:?} rounds"
     );
 }

@@ -7,6 +7,7 @@
 mod best_first;
 pub mod bundle;
 pub mod lookahead;
+pub mod reach;
 mod sequence;
 #[cfg(test)]
 mod test_scene;
