@@ -2,7 +2,7 @@
 //!
 //! A round is: every drone claims its target in the order `plan::DEFAULT_RULE` gives (sequenced: each
 //! drone plans three targets best first and claims the first of its own), replaying only the claimants
-//! within `plan::reach::REPLAY_RADIUS` of it ([`claim_target_near`]), observes, lets the policy propose a move (steered along
+//! within `plan::reach::REPLAY_RADIUS` of it ([`ClaimView::target_near`]), observes, lets the policy propose a move (steered along
 //! the look-ahead's shortest way to the target), lets its battery override it, and lands. Both sides call these functions with what they know at the
 //! start of the round (a drone knows only its merged map, the positions it heard and its own move), so a
 //! swarm over a perfect network flies exactly the simulator's episode (`trainer/tests/lockstep.rs`).
@@ -187,52 +187,60 @@ pub fn claim_target_of(
     )
 }
 
-/// Claimant `mine`'s target under the bounded replay ([`plan::reach`]): [`claim_target_of`] over only
-/// the claimants that enter its replay, what a drone runs every round.
-#[allow(clippy::too_many_arguments)]
-pub fn claim_target_near(
-    detection: Detection,
-    scorer: &TargetScorer,
-    grid: &Grid,
-    remaining: &[f32],
-    candidates: &[u32],
-    claimants: &[Claimant],
-    mine: usize,
-) -> Option<Cell> {
-    let (kept, place) = plan::reach::near(claimants, mine)?;
-    claim_target_of(detection, scorer, grid, remaining, candidates, kept, place)
+/// What a drone claims from: the detection model, the scorer, the grid (its prior), the cells'
+/// remaining probability (read below P = 1 only) and the claim candidates.
+#[derive(Clone, Copy)]
+pub struct ClaimView<'a> {
+    /// The detection model the claims are scored under.
+    pub detection: Detection,
+    /// The claim scorer.
+    pub scorer: &'a TargetScorer,
+    /// The grid (the map's prior).
+    pub grid: &'a Grid,
+    /// Every cell's remaining probability ([`map_remaining`]); unused at P = 1.
+    pub remaining: &'a [f32],
+    /// The cells that may be claimed ([`claim_candidates_with`]).
+    pub candidates: &'a [u32],
 }
 
-/// Every claimant's target under the bounded replay, each computed from its own replay as a drone
-/// computes it ([`claim_target_near`]); what the simulator runs every round. The joint plan is built
-/// once for the claimants whose replay keeps every claimant (their target is the joint plan's).
-#[allow(clippy::too_many_arguments)]
-pub fn claim_targets_near(
-    detection: Detection,
-    scorer: &TargetScorer,
-    grid: &Grid,
-    remaining: &[f32],
-    candidates: &[u32],
-    claimants: &[Claimant],
-    targets: &mut Vec<Option<Cell>>,
-) {
-    let mut joint: Option<Vec<Option<Cell>>> = None;
-    targets.clear();
-    for k in 0..claimants.len() {
-        let t = if plan::reach::keeps_all(claimants, k) {
-            let joint = joint.get_or_insert_with(|| {
-                let mut all = Vec::new();
-                let order = claimants.iter().copied();
-                claim_targets_with(
-                    detection, scorer, grid, remaining, candidates, order, &mut all,
-                );
-                all
-            });
-            joint.get(k).copied().flatten()
-        } else {
-            claim_target_near(detection, scorer, grid, remaining, candidates, claimants, k)
-        };
-        targets.push(t);
+impl ClaimView<'_> {
+    /// Claimant `mine`'s target under the bounded replay ([`plan::reach`]): [`claim_target_of`] over
+    /// only the claimants that enter its replay, what a drone runs every round.
+    pub fn target_near(&self, claimants: &[Claimant], mine: usize) -> Option<Cell> {
+        let (kept, place) = plan::reach::near(claimants, mine)?;
+        let v = self;
+        claim_target_of(
+            v.detection,
+            v.scorer,
+            v.grid,
+            v.remaining,
+            v.candidates,
+            kept,
+            place,
+        )
+    }
+
+    /// Every claimant's target under the bounded replay, each from its own replay as a drone computes
+    /// it ([`ClaimView::target_near`]); what the simulator runs every round. The joint plan is built
+    /// once for the claimants whose replay keeps every claimant (their target is the joint plan's).
+    pub fn targets_near(&self, claimants: &[Claimant], targets: &mut Vec<Option<Cell>>) {
+        let mut joint: Option<Vec<Option<Cell>>> = None;
+        targets.clear();
+        for k in 0..claimants.len() {
+            let t = if plan::reach::keeps_all(claimants, k) {
+                let joint = joint.get_or_insert_with(|| {
+                    let (v, mut all) = (self, Vec::new());
+                    let order = claimants.iter().copied();
+                    let (det, rem) = (v.detection, v.remaining);
+                    claim_targets_with(det, v.scorer, v.grid, rem, v.candidates, order, &mut all);
+                    all
+                });
+                joint.get(k).copied().flatten()
+            } else {
+                self.target_near(claimants, k)
+            };
+            targets.push(t);
+        }
     }
 }
 

@@ -340,7 +340,14 @@ fn plan_ns(drones: usize, swarms: u64, rng: &mut SimRng) -> f64 {
                 .collect();
             let det = Detection::CERTAIN;
             let mine = id.min(heard - 1);
-            let t = round::claim_target_near(det, &scorer, &grid, &[], &candidates, &order, mine);
+            let view = round::ClaimView {
+                detection: det,
+                scorer: &scorer,
+                grid: &grid,
+                remaining: &[],
+                candidates: &candidates,
+            };
+            let t = view.target_near(&order, mine);
             black_box(t);
         }
     }

@@ -320,15 +320,14 @@ impl<'g> World<'g> {
         }
         // Each drone's target from its own bounded replay, as `DroneCore` computes it.
         let order: Vec<Claimant> = self.drones.iter().map(|d| Claimant::At(d.pos)).collect();
-        round::claim_targets_near(
-            self.detection,
+        let view = round::ClaimView {
+            detection: self.detection,
             scorer,
-            self.grid,
-            &self.remaining,
-            &self.candidates,
-            &order,
-            &mut self.targets,
-        );
+            grid: self.grid,
+            remaining: &self.remaining,
+            candidates: &self.candidates,
+        };
+        view.targets_near(&order, &mut self.targets);
     }
 
     /// Drone `id`'s claimed target this round (claim guidance only).

@@ -296,6 +296,19 @@ fn operator_message(mission: u64, u: &MapUpdate) -> Vec<u8> {
     .encode()
 }
 
+/// An episode at P = 1 with no battery and no update.
+fn certain(name: String, grid: Grid, drones: usize, seed: u64) -> Case {
+    Case {
+        name,
+        grid,
+        drones,
+        seed,
+        battery: None,
+        pod: Detection::CERTAIN,
+        update: None,
+    }
+}
+
 fn battery(capacity: u32, rule: ReturnRule) -> Option<BatteryConfig> {
     Some(BatteryConfig {
         capacity,
@@ -351,15 +364,8 @@ fn lockstep_swarm_flies_the_simulators_episode() {
     for (map, grid) in maps() {
         for drones in [1, 2, 4, 8] {
             for seed in [1u64, 2] {
-                let case = Case {
-                    name: format!("{map}, {drones} drones, seed {seed}, no battery"),
-                    grid: grid.clone(),
-                    drones,
-                    seed,
-                    battery: None,
-                    pod: Detection::CERTAIN,
-                    update: None,
-                };
+                let name = format!("{map}, {drones} drones, seed {seed}, no battery");
+                let case = certain(name, grid.clone(), drones, seed);
                 let out = fly(&case, &policy);
                 // The default policy reaches the target on all of these: rounds to target compared.
                 assert!(out.reached.is_some(), "{}: hit the cap", case.name);
@@ -494,15 +500,13 @@ fn lockstep_holds_when_drones_fly_beyond_the_replay_radius() {
     let side = 3 * REPLAY_RADIUS as usize;
     let mut bounded = Vec::new();
     for (kind, drones, seed) in [(MapKind::Mixed, 8, 1u64), (MapKind::Peaks, 6, 2)] {
-        let case = Case {
-            name: format!("{kind:?}-{side}, {drones} drones, seed {seed}"),
-            grid: generate(kind, side, seed).expect("a generated map"),
+        let name = format!("{kind:?}-{side}, {drones} drones, seed {seed}");
+        let case = certain(
+            name,
+            generate(kind, side, seed).expect("a map"),
             drones,
             seed,
-            battery: None,
-            pod: Detection::CERTAIN,
-            update: None,
-        };
+        );
         let out = fly(&case, &policy);
         assert!(out.reached.is_some(), "{}: hit the cap", case.name);
         bounded.push(out.bounded);

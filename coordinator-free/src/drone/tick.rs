@@ -171,8 +171,14 @@ impl DroneCore {
         let candidates = round::claim_candidates_with(det, grid, |i| map.is_searched(i));
         let (order, mine) = self.claim_order(now);
         let scorer = &self.scorer;
-        let target =
-            round::claim_target_near(det, scorer, grid, &remaining, &candidates, &order, mine);
+        let view = round::ClaimView {
+            detection: det,
+            scorer,
+            grid,
+            remaining: &remaining,
+            candidates: &candidates,
+        };
+        let target = view.target_near(&order, mine);
         if self.update_round.is_some() && self.replanned.is_none() {
             self.replanned = Some((self.round, target));
         }
@@ -199,7 +205,7 @@ impl DroneCore {
     /// merged map (the same deterministic rule, so the same answer wherever maps agree). A drone whose
     /// position is unknown yet is represented by the claim it announced. Under the id order only the
     /// lower ids can change this drone's pick, so the higher ones are left out. Which of these enter the
-    /// replay (the near ones) is the round's rule, applied by `round::claim_target_near`.
+    /// replay (the near ones) is the round's rule, applied by `round::ClaimView::target_near`.
     fn claim_order(&self, now: u64) -> (Vec<Claimant>, usize) {
         let me = self.cfg.id;
         let all = plan::DEFAULT_RULE.order != ClaimOrder::Ids;

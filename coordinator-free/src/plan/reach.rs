@@ -124,10 +124,11 @@ mod tests {
             let scorer = TargetScorer::with_exponent(&g, 1.5);
             let det = Detection::CERTAIN;
             let claimants: Vec<Claimant> = order.iter().map(|&p| Claimant::At(p)).collect();
+            let view = round::ClaimView { detection: det, scorer: &scorer, grid: &g, remaining: &[], candidates: &cands };
             let mut all = Vec::new();
-            round::claim_targets_near(det, &scorer, &g, &[], &cands, &claimants, &mut all);
+            view.targets_near(&claimants, &mut all);
             for (k, want) in all.iter().enumerate() {
-                let got = round::claim_target_near(det, &scorer, &g, &[], &cands, &claimants, k);
+                let got = view.target_near(&claimants, k);
                 prop_assert_eq!(got, *want);
             }
             // With every drone in reach of every other, it is the unbounded joint plan.
