@@ -88,9 +88,9 @@ mod tests {
         let (kept, place) = near(&order, 2).expect("in range");
         assert_eq!(kept, vec![at(0), held, at(REPLAY_RADIUS)]);
         assert_eq!(place, 0);
-        // Seen from the first drone, the drone at 0 is near and the one at -far is not.
+        // Seen from the first drone, the drone at the radius is near and the ones at 0 and -far are not.
         let (kept, place) = near(&order, 0).expect("in range");
-        assert_eq!(kept, vec![at(far), at(0), held, at(REPLAY_RADIUS)]);
+        assert_eq!(kept, vec![at(far), held, at(REPLAY_RADIUS)]);
         assert_eq!(place, 0);
         assert!(!keeps_all(&order, 2));
         assert!(keeps_all(&order[1..5], 1));
