@@ -318,16 +318,16 @@ impl<'g> World<'g> {
         if self.detection.is_certain() {
             self.candidates.retain(|&i| visits[i as usize] == 0);
         }
-        let order = self.drones.iter().map(|d| Claimant::At(d.pos));
-        round::claim_targets_with(
-            self.detection,
+        // Each drone's target from its own bounded replay, as `DroneCore` computes it.
+        let order: Vec<Claimant> = self.drones.iter().map(|d| Claimant::At(d.pos)).collect();
+        let view = round::ClaimView {
+            detection: self.detection,
             scorer,
-            self.grid,
-            &self.remaining,
-            &self.candidates,
-            order,
-            &mut self.targets,
-        );
+            grid: self.grid,
+            remaining: &self.remaining,
+            candidates: &self.candidates,
+        };
+        view.targets_near(&order, &mut self.targets);
     }
 
     /// Drone `id`'s claimed target this round (claim guidance only).
