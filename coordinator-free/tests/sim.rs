@@ -669,6 +669,40 @@ enum Faults {
     /// backlog that grows as the mission goes on, as the messages of 256 drones on 2 cores fell 23-59 s
     /// behind at 2000 ms ticks (issue 16). The drone is heard all along, later and later.
     Backlog { slowdown: u64 },
+    /// A flat mesh that stayed partial, as 128 flat drones on 2 cores did (issue 16: each heard 12 to
+    /// 124 of its 127 peers directly, median 61): `drones` drones, each pair linked with probability
+    /// `link` (redrawn until the links connect the swarm), and an unlinked pair never hears each
+    /// other, neither token nor message, for the whole mission. No loss. What a drone learns of a
+    /// drone it is not linked to comes through the others' digests and summaries.
+    Partial { drones: usize, link: f64 },
+}
+
+/// The links of [`Faults::Partial`]: each pair with probability `link`, drawn again until every drone
+/// reaches every other through them.
+fn partial_links(rng: &mut Xoshiro256PlusPlus, drones: usize, link: f64) -> Vec<Vec<bool>> {
+    loop {
+        let mut linked = vec![vec![false; drones]; drones];
+        for a in 0..drones {
+            for b in a + 1..drones {
+                let l = rng.random_bool(link);
+                (linked[a][b], linked[b][a]) = (l, l);
+            }
+        }
+        let mut reached = vec![false; drones];
+        let mut next = vec![0];
+        reached[0] = true;
+        while let Some(a) = next.pop() {
+            for b in 0..drones {
+                if linked[a][b] && !reached[b] {
+                    reached[b] = true;
+                    next.push(b);
+                }
+            }
+        }
+        if reached.iter().all(|&r| r) {
+            return linked;
+        }
+    }
 }
 
 /// How long the start barrier of [`Faults::Unheard`] lasted before the first tick, ms (the node's
@@ -688,7 +722,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     const MIN_LINGER: u32 = 2;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x57a11);
     let mut drones = rng.random_range(3..=5usize);
-    if let Faults::Loss { drones: n, .. } = faults {
+    if let Faults::Loss { drones: n, .. } | Faults::Partial { drones: n, .. } = faults {
         drones = n;
     }
     let (w, h) = (rng.random_range(8..=12), rng.random_range(8..=12));
@@ -705,6 +739,13 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
     if let Faults::Loss { loss: l, .. } = faults {
         (back, loss) = (from, l);
     }
+    // Under `Partial`: no stall, no loss; who is linked to whom, for the whole mission.
+    let mut linked = vec![vec![true; drones]; drones];
+    if let Faults::Partial { link, .. } = faults {
+        (back, loss) = (from, 0.0);
+        linked = partial_links(&mut rng, drones, link);
+    }
+    let unlinked = |a: usize, b: usize| !linked[a][b];
     // Under `Unheard`: the drone `stalled` hears nobody, or `relay` only, from the barrier on until
     // `back`, and the mission starts after the barrier.
     let (mut relay, mut start) = (None, 0);
@@ -749,7 +790,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
         let split = (a == stalled) != (b == stalled) && relay.is_none_or(|r| a != r && b != r);
         split && t >= from && t < back
     };
-    barrier(&mut cores, faults, |a, b| cut(a, b, 0));
+    barrier(&mut cores, faults, |a, b| cut(a, b, 0), |a, b| linked[a][b]);
     let mut left: Vec<Option<coordinator_free::merged_map::MergedMap>> = vec![None; drones];
     let mut published = BTreeSet::new();
     let mut linger = vec![0u32; drones];
@@ -785,7 +826,7 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
             .map(|m| (m.1, m.2, m.3))
             .collect();
         for (to, from_d, bytes) in due.into_iter().chain(std::mem::take(&mut inflight)) {
-            if left[to].is_some() {
+            if left[to].is_some() || unlinked(from_d, to) {
                 continue;
             }
             if cut(from_d, to, t) {
@@ -813,7 +854,9 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 }
                 stats.snapshots += u64::from(matches!(env.body, Body::Snapshot(_)));
                 let bytes = env.encode();
-                for to in (0..drones).filter(|&to| to != d && left[to].is_none()) {
+                for to in
+                    (0..drones).filter(|&to| to != d && left[to].is_none() && !unlinked(d, to))
+                {
                     stats.sent += 1;
                     stats.bytes += bytes.len() as u64;
                     if let Some(slowdown) = backlog.filter(|_| d == stalled) {
@@ -864,8 +907,8 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
                 left[d] = Some(c.map().clone());
                 // Closing the session loses what it had not sent yet: this tick's messages.
                 inflight.truncate(unsent);
-                // Its session closes: every peer sees its token go.
-                for j in (0..drones).filter(|&j| j != d && left[j].is_none()) {
+                // Its session closes: every peer linked to it sees its token go.
+                for j in (0..drones).filter(|&j| j != d && left[j].is_none() && !unlinked(d, j)) {
                     cores[j].peer_gone(d as u16, inc(d));
                 }
             }
@@ -900,12 +943,21 @@ fn stall_mission(seed: u64, rule: StopRule, faults: Faults) -> StallStats {
 
 /// The start of a [`stall_mission`]: every drone's token reaches every other at time 0. Under
 /// [`Faults::Unheard`] the barrier also carries the waiting states, except between the `split` pairs,
-/// which heard each other only `at_barrier`, and whose links then closed before the first tick.
-fn barrier(cores: &mut [DroneCore], faults: Faults, split: impl Fn(usize, usize) -> bool) {
+/// which heard each other only `at_barrier`, and whose links then closed before the first tick. Only
+/// `linked` pairs hear each other at all ([`Faults::Partial`]).
+fn barrier(
+    cores: &mut [DroneCore],
+    faults: Faults,
+    split: impl Fn(usize, usize) -> bool,
+    linked: impl Fn(usize, usize) -> bool,
+) {
     let inc = |d: usize| 1000 + d as u64;
-    let heard = |a, b| match faults {
-        Faults::Unheard { at_barrier } => at_barrier || !split(a, b),
-        _ => true,
+    let heard = |a, b| {
+        linked(a, b)
+            && match faults {
+                Faults::Unheard { at_barrier } => at_barrier || !split(a, b),
+                _ => true,
+            }
     };
     let waiting: Vec<Envelope> = cores.iter().map(|c| c.waiting_state(true)).collect();
     let n = cores.len();
@@ -1075,6 +1127,35 @@ fn a_peer_heard_late_past_the_cap_holds_a_done_drone_back() {
         failed.len()
     );
     assert!(blind > 0, "the blind cap loses cells here");
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
+/// Issue 16, the flat mesh at 128 drones: it stayed partial (each drone heard 12 to 124 of its 127
+/// peers directly), and until session 9 the maps converged through done drones' snapshots, each
+/// holding every drone's counters. Done drones send summaries now (`drone/summary.rs`): a drone's
+/// counters must still travel, hop by hop, to drones that never hear it. Every drone waits for the
+/// drones the mission expects, so none is ever synced and each leaves by the cap, which waits while a
+/// linked peer has not confirmed its map; none may leave with a cell or a counter missing.
+#[test]
+fn a_partial_mesh_converges_through_summaries() {
+    let n: u64 = env_count("SIM_PARTIAL", 60);
+    let (mut failed, mut capped, mut bytes, mut ended) = (Vec::new(), 0, 0, 0);
+    for seed in 0..n {
+        let mesh = Faults::Partial {
+            drones: 12,
+            link: 0.3,
+        };
+        let s = stall_mission(seed, StopRule::Core, mesh);
+        (capped, bytes, ended) = (capped + s.capped, bytes + s.bytes, ended + s.ended);
+        if (s.lost, s.maps_differ) != (0, 0) {
+            failed.push((seed, s));
+        }
+    }
+    eprintln!(
+        "{n} 12-drone missions on partial meshes (30% of the pairs linked): {} left with differing \
+         maps, {capped} drones left by the cap, {bytes} bytes, last drone left at tick {ended} in sum",
+        failed.len()
+    );
     assert!(failed.is_empty(), "{failed:?}");
 }
 
