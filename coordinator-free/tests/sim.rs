@@ -679,6 +679,7 @@ enum Faults {
 
 /// The links of [`Faults::Partial`]: each pair with probability `link`, drawn again until every drone
 /// reaches every other through them.
+#[allow(clippy::needless_range_loop)]
 fn partial_links(rng: &mut Xoshiro256PlusPlus, drones: usize, link: f64) -> Vec<Vec<bool>> {
     loop {
         let mut linked = vec![vec![false; drones]; drones];
