@@ -162,31 +162,6 @@ fn claim_mass<'a>(detection: Detection, grid: &'a Grid, remaining: &'a [f32]) ->
     }
 }
 
-/// Claimant `mine`'s target under [`claim_targets_with`]: the same cell, computed only as far as a drone
-/// needs it ([`plan::bundle::claim_bundle_of`]), which is what a drone runs every round.
-#[allow(clippy::too_many_arguments)]
-pub fn claim_target_of(
-    detection: Detection,
-    scorer: &TargetScorer,
-    grid: &Grid,
-    remaining: &[f32],
-    candidates: &[u32],
-    claimants: impl IntoIterator<Item = Claimant>,
-    mine: usize,
-) -> Option<Cell> {
-    let (mass, skip_own_cell) = claim_mass(detection, grid, remaining);
-    plan::bundle::claim_bundle_of(
-        plan::DEFAULT_RULE,
-        scorer,
-        grid,
-        mass,
-        candidates,
-        skip_own_cell,
-        claimants,
-        mine,
-    )
-}
-
 /// What a drone claims from: the detection model, the scorer, the grid (its prior), the cells'
 /// remaining probability (read below P = 1 only) and the claim candidates.
 #[derive(Clone, Copy)]
@@ -204,17 +179,19 @@ pub struct ClaimView<'a> {
 }
 
 impl ClaimView<'_> {
-    /// Claimant `mine`'s target under the bounded replay ([`plan::reach`]): [`claim_target_of`] over
-    /// only the claimants that enter its replay, what a drone runs every round.
+    /// Claimant `mine`'s target under the bounded replay ([`plan::reach`]): the cell
+    /// [`claim_targets_with`] gives it over only the claimants that enter its replay, computed only as
+    /// far as it needs ([`plan::bundle::claim_bundle_of`]); what a drone runs every round.
     pub fn target_near(&self, claimants: &[Claimant], mine: usize) -> Option<Cell> {
         let (kept, place) = plan::reach::near(claimants, mine)?;
-        let v = self;
-        claim_target_of(
-            v.detection,
-            v.scorer,
-            v.grid,
-            v.remaining,
-            v.candidates,
+        let (mass, skip_own_cell) = claim_mass(self.detection, self.grid, self.remaining);
+        plan::bundle::claim_bundle_of(
+            plan::DEFAULT_RULE,
+            self.scorer,
+            self.grid,
+            mass,
+            self.candidates,
+            skip_own_cell,
             kept,
             place,
         )

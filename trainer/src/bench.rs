@@ -312,7 +312,7 @@ fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
 /// map, half searched, to plan: its
 /// claim candidates, then the claim order it replays (the mean over the 16 ids): every drone under the
 /// sequenced and best-first orders, the drones up to it under the id order (`DroneCore::claim_order`),
-/// as far as its own target (`round::claim_target_of`).
+/// as far as its own target (`round::ClaimView::target_near`).
 fn plan_ns(drones: usize, swarms: u64, rng: &mut SimRng) -> f64 {
     let Ok(grid) = crate::generate::generate(crate::generate::MapKind::Mixed, 128, 1) else {
         return f64::NAN;

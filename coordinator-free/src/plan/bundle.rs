@@ -288,15 +288,29 @@ pub fn claim_bundles(
     targets: &mut Vec<Option<Cell>>,
 ) {
     let mut board = Board::new(grid, scorer, mass, candidates, skip_own_cell);
+    claim_on(&mut board, rule, claimants, None, targets);
+}
+
+/// The claim order of `rule` on `board`: the targets of `claimants`, in their order. With `stop_at`,
+/// a sequenced order may return as soon as that claimant's target is known (the others' are then
+/// incomplete); the other orders always assign every claimant.
+fn claim_on(
+    board: &mut Board<'_>,
+    rule: BundleRule,
+    claimants: impl IntoIterator<Item = Claimant>,
+    stop_at: Option<usize>,
+    targets: &mut Vec<Option<Cell>>,
+) {
     match rule.order {
         ClaimOrder::BestFirst => {
-            return super::best_first::claim(&mut board, rule, claimants, targets);
+            return super::best_first::claim(board, rule, claimants, targets);
         }
         ClaimOrder::Sequenced => {
-            return super::sequence::claim(&mut board, rule, claimants, None, targets);
+            return super::sequence::claim(board, rule, claimants, stop_at, targets);
         }
         ClaimOrder::Ids => {}
     }
+    let grid = board.grid;
     targets.clear();
     for c in claimants {
         let pick = match c {
@@ -326,21 +340,8 @@ pub fn claim_bundle_of(
     mine: usize,
 ) -> Option<Cell> {
     let mut targets = Vec::new();
-    if rule.order == ClaimOrder::Sequenced {
-        let mut board = Board::new(grid, scorer, mass, candidates, skip_own_cell);
-        super::sequence::claim(&mut board, rule, claimants, Some(mine), &mut targets);
-    } else {
-        claim_bundles(
-            rule,
-            scorer,
-            grid,
-            mass,
-            candidates,
-            skip_own_cell,
-            claimants,
-            &mut targets,
-        );
-    }
+    let mut board = Board::new(grid, scorer, mass, candidates, skip_own_cell);
+    claim_on(&mut board, rule, claimants, Some(mine), &mut targets);
     targets.get(mine).copied().flatten()
 }
 
