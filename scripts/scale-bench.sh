@@ -6,7 +6,8 @@
 # measurements); the load average once the lock is held is printed and kept in OUT/N.TOPOLOGY.log.
 # Usage: [TICK_MS=500] [ROUTERS=2] [TILE_CELLS=T] scripts/scale-bench.sh [SIZES] (default "16 32 64");
 # FLAT=0 skips the flat-mesh runs, ROUTED=0 the routed ones; TIMEOUT_S (default 900) bounds each
-# launch; CHAOS='kill:13@20' adds a fault spec to the routed runs. A second table splits the bytes
+# launch; CHAOS='kill:13@20' adds a fault spec to the routed runs; LINK_LEASE_MS sets zenoh's link lease
+# on drones and routers (`launch --link-lease-ms`). A second table splits the bytes
 # by message kind (`traffic_per_drone_per_tick`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,6 +28,7 @@ for n in $sizes; do
     [ "$t" = flat ] || extra=(--routers "$routers")
     [ -n "${TILE_CELLS:-}" ] && extra+=(--tile-cells "$TILE_CELLS")
     [ "$t" != flat ] && [ -n "${CHAOS:-}" ] && extra+=(--chaos "$CHAOS")
+    [ -n "${LINK_LEASE_MS:-}" ] && extra+=(--link-lease-ms "$LINK_LEASE_MS")
     # The load is read once the lock is held, just before the drones start.
     run=(sh -c 'echo "$(date -u +%H:%M:%S) load $(cut -d" " -f1-3 /proc/loadavg)" >&2; exec "$@"' _
       "$lab" launch --agents "$n" --heatmap "$map" --tick-ms "$tick" --timeout-s "${TIMEOUT_S:-900}" \

@@ -54,6 +54,9 @@ pub struct Summary {
     pub moves: Vec<u32>,
     /// Dropped inputs, all drones.
     pub dropped: DropCounts,
+    /// Messages taken under a key zenoh relabelled on the way, all drones.
+    #[serde(default)]
+    pub relabelled_keys: u64,
     /// Propagation latency (published at one drone -> merged at every other), ms: p50.
     pub latency_p50_ms: Option<f64>,
     /// Same, p99.
@@ -330,6 +333,7 @@ pub fn summarize(agents: usize, reports: Vec<DroneReport>, target: f64, wall_s: 
         traffic,
         moves: reports.iter().map(|r| r.moves).collect(),
         dropped,
+        relabelled_keys: reports.iter().map(|r| r.relabelled_keys).sum(),
         latency_p50_ms: percentile(&lat, 50.0),
         latency_p99_ms: percentile(&lat, 99.0),
         cpu_per_drone: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
@@ -424,11 +428,12 @@ pub fn print_summary(s: &Summary) {
     };
     println!("moves per drone: {moves}");
     println!(
-        "sent {} messages, {} bytes ({:.1} bytes per drone per tick); dropped inputs {}",
+        "sent {} messages, {} bytes ({:.1} bytes per drone per tick); dropped inputs {}; keys relabelled by zenoh {}",
         s.messages,
         s.bytes,
         s.bytes_per_drone_per_tick,
-        s.dropped.total()
+        s.dropped.total(),
+        s.relabelled_keys
     );
     print_traffic(s);
     println!(

@@ -449,6 +449,37 @@ pub mod topics {
         }
     }
 
+    /// Whether `key` is under the mission's root and *ends* as a key drone `id` publishes `kind` under
+    /// ends (`.../<kind>/<id>`, or for a spatial kind `.../<kind>/<tx>/<ty>/<id>`), with more in
+    /// between than [`is_key_of`] allows: a key zenoh relabelled on the way. Zenoh 1.10.2, routing
+    /// through routers at 128-256 drones, delivers some samples under the receiver's own declared
+    /// key expression with the true key's suffix appended (`.../searched/34/state/41` at drone 34 for
+    /// drone 41's `.../state/41`; docs/scale.md). The tail is the suffix zenoh carried as a string,
+    /// so it names the true kind and sender; access control makes every key a drone may write end
+    /// in its own id (or, for its liveliness token, in a hex incarnation after its id, which names
+    /// no kind), so accepting the tail binds the header to the publisher as [`is_key_of`] does.
+    pub fn is_relabelled_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
+        let Some(rest) = strip_root(mission, key) else {
+            return false;
+        };
+        let mut parts = rest.rsplit('/');
+        let (Some(i), Some(before)) = (parts.next(), parts.next()) else {
+            return false;
+        };
+        if number(i) != Some(id) {
+            return false;
+        }
+        if before == kind {
+            return parts.next().is_some();
+        }
+        let (ty, tx, k) = (before, parts.next(), parts.next());
+        is_spatial(kind)
+            && k == Some(kind)
+            && tx.and_then(number).is_some()
+            && number(ty).is_some()
+            && parts.next().is_some()
+    }
+
     /// `key` after [`root`]`(mission)` and its slash, if it starts with them.
     fn strip_root(mission: u64, key: &str) -> Option<&str> {
         let (version, rest) = key.strip_prefix("swarm/v")?.split_once('/')?;
@@ -605,6 +636,33 @@ mod tests {
             assert!(!topics::is_key_of(1, "state", 3, &key), "{key}");
         }
         assert_eq!(topics::tile(1, (4, 7)), "swarm/v3/0000000000000001/*/4/7/*");
+    }
+
+    #[test]
+    fn a_key_relabelled_on_the_way_is_read_by_its_tail() {
+        let root = "swarm/v3/0000000000000001";
+        for (key, kind, id) in [
+            (format!("{root}/searched/34/state/41"), "state", 41),
+            (format!("{root}/alive/searched/174"), "searched", 174),
+            (format!("{root}/digest/3/claim/4/7/41"), "claim", 41),
+        ] {
+            assert!(!topics::is_key_of(1, kind, id, &key), "{key}");
+            assert!(topics::is_relabelled_key_of(1, kind, id, &key), "{key}");
+        }
+        for (key, kind, id) in [
+            (format!("{root}/state/41"), "state", 41),
+            (format!("{root}/state/4/7/41"), "state", 41),
+            (format!("{root}/x/state/41"), "state", 40),
+            (format!("{root}/x/state/41"), "claim", 41),
+            (format!("{root}/x/searched/4/7/41"), "searched", 41),
+            (format!("{root}/x/state/4/07/41"), "state", 41),
+            (format!("{root}/searched/34/41"), "searched", 41),
+            (format!("{root}/alive/41/000000000000abcd"), "state", 41),
+            (format!("swarm/v3/0000000000000002/x/state/41"), "state", 41),
+            ("state/41".to_string(), "state", 41),
+        ] {
+            assert!(!topics::is_relabelled_key_of(1, kind, id, &key), "{key}");
+        }
     }
 
     /// The key check as it was, formatting the keys it compares with (the reference for the one that

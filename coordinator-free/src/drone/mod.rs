@@ -90,6 +90,8 @@ pub struct DroneCore {
     done: bool,
     reached_round: Option<u32>,
     dropped: Dropped,
+    /// Messages taken under a key zenoh relabelled on the way (see [`DroneCore::decode_from`]).
+    relabelled_keys: u64,
     moves: u32,
     dead: bool,
     finished: bool,
@@ -193,6 +195,7 @@ impl DroneCore {
             done: false,
             reached_round: None,
             dropped: Dropped::default(),
+            relabelled_keys: 0,
             moves: 0,
             dead: false,
             finished: false,
@@ -392,6 +395,11 @@ impl DroneCore {
     /// Dropped inputs.
     pub fn dropped(&self) -> Dropped {
         self.dropped
+    }
+
+    /// Messages taken under a key zenoh relabelled on the way, read by the key's tail.
+    pub fn relabelled_keys(&self) -> u64 {
+        self.relabelled_keys
     }
 
     /// Live peers at `now`.

@@ -368,6 +368,18 @@ fn a_message_under_another_drones_key_is_impersonation() {
     assert_eq!(d.map(), &before);
     let key5 = swarm_proto::topics::of(fp, "digest", 5);
     assert!(d.decode_from(&key5, &forged).is_ok());
+    assert_eq!(d.relabelled_keys(), 0);
+    // Under a key zenoh relabelled (the receiver's own key with the true key's suffix), the tail
+    // still names the sender: taken, and counted apart from the drops.
+    let relabelled = format!("{}/digest/5", swarm_proto::topics::of(fp, "searched", 3));
+    assert!(d.decode_from(&relabelled, &forged).is_ok());
+    assert_eq!(d.relabelled_keys(), 1);
+    let relabelled3 = format!("{}/digest/3", swarm_proto::topics::of(fp, "searched", 5));
+    assert_eq!(
+        d.decode_from(&relabelled3, &forged),
+        Err(DropReason::Impersonation)
+    );
+    assert_eq!((d.dropped().impersonation, d.relabelled_keys()), (3, 1));
 }
 
 #[test]

@@ -51,6 +51,11 @@ pub struct LaunchArgs {
     /// Kill every drone after this many seconds.
     #[arg(long, default_value_t = 300, value_parser = timeout_s)]
     pub timeout_s: u64,
+    /// Zenoh's link lease, ms, on both ends of every link (drones and routers; `swarm-node run
+    /// --link-lease-ms`): a link silent this long is closed and dialled again. Default: the tick's
+    /// membership lease (3 ticks, at least 1000), or 4000 under --netns loss.
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1000..=3_600_000))]
+    pub link_lease_ms: Option<u64>,
     /// Write the summary JSON here (missing folders are created; checked before any drone starts, written
     /// after the summary is printed).
     #[arg(long)]
@@ -199,6 +204,9 @@ impl LaunchArgs {
         if let Some(p) = self.observer_port {
             a.extend(["--observer-port".into(), p.to_string()]);
         }
+        if let Some(ms) = self.link_lease_ms {
+            a.extend(["--link-lease-ms".into(), ms.to_string()]);
+        }
         if self.radio_range > 0.0 {
             a.extend(["--radio-range".into(), self.radio_range.to_string()]);
         }
@@ -247,12 +255,16 @@ mod tests {
         r.zenoh_mode = ZenohMode::Peer;
         r.routers = Some(3);
         r.observer_port = Some(7600);
+        r.link_lease_ms = Some(30_000);
         let back = Cli::try_parse_from(
             std::iter::once("swarm-lab").chain(r.to_args()[1..].iter().map(String::as_str)),
         )
         .expect("parses")
         .launch;
-        assert_eq!((back.routers, back.observer_port), (Some(3), Some(7600)));
+        assert_eq!(
+            (back.routers, back.observer_port, back.link_lease_ms),
+            (Some(3), Some(7600), Some(30_000))
+        );
         let args = a.to_args();
         let back = Cli::try_parse_from(
             std::iter::once("swarm-lab").chain(args[1..].iter().map(String::as_str)),

@@ -385,13 +385,15 @@ impl<'a> Launch<'a> {
         std::fs::read_to_string(count).ok()?.trim().parse().ok()
     }
 
-    /// Zenoh's link lease for the drones, when not their membership lease: [`LOSSY_LINK_LEASE_MS`] (or
-    /// the tick's lease, if longer) while the kernel drops packets (`--netns` with `loss:`); the
-    /// handshake deadline follows it.
+    /// Zenoh's link lease for the drones, when not their membership lease: `--link-lease-ms`, else
+    /// [`LOSSY_LINK_LEASE_MS`] (or the tick's lease, if longer) while the kernel drops packets
+    /// (`--netns` with `loss:`); the handshake deadline follows it.
     fn link_lease_ms(&self) -> Option<u64> {
         let lossy = self.args.chaos.as_ref().and_then(Chaos::loss).is_some();
         let lease = node::drone::leases::lease_ms(self.args.tick_ms).max(LOSSY_LINK_LEASE_MS);
-        (self.net.is_some() && lossy).then_some(lease)
+        self.args
+            .link_lease_ms
+            .or((self.net.is_some() && lossy).then_some(lease))
     }
 
     /// The program and arguments of drone `id`'s `k`-th process, and its journal.

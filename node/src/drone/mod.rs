@@ -318,6 +318,7 @@ impl Drone<'_> {
                 self.transport.overflow() + shell.held_overflow,
                 self.transport.oversized(),
             ),
+            relabelled_keys: core.relabelled_keys(),
             late_join: f.late_join,
             snapshot_replies: f.snapshot_replies,
             rejoins: core.rejoins(),

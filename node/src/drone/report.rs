@@ -89,6 +89,9 @@ pub struct DroneReport {
     pub traffic: super::traffic::Traffic,
     /// Dropped inputs.
     pub dropped: DropCounts,
+    /// Messages taken under a key zenoh relabelled on the way (`DroneCore::relabelled_keys`).
+    #[serde(default)]
+    pub relabelled_keys: u64,
     /// It joined a mission already under way (and queried the others' snapshots).
     pub late_join: bool,
     /// Snapshot replies it received as a late joiner.

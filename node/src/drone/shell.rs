@@ -37,10 +37,7 @@ impl WarnLimiter {
             .last
             .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
         {
-            warn!(
-                suppressed = self.suppressed,
-                "dropped network input: {what}"
-            );
+            warn!(suppressed = self.suppressed, "{what}");
             self.last = Some(Instant::now());
             self.suppressed = 0;
         } else {
@@ -82,6 +79,8 @@ impl<T> BoundedLog<T> {
 /// The node's bookkeeping around one core.
 pub struct Shell {
     limiter: WarnLimiter,
+    /// Keys zenoh relabelled (taken, not dropped): logged apart, so drops are not held back by them.
+    relabel_limiter: WarnLimiter,
     /// Distinct peers seen.
     pub seen: BTreeSet<u16>,
     /// Messages published.
@@ -124,6 +123,7 @@ impl Shell {
     pub fn new(tick_ms: u64, faults: Box<dyn Faults>, journal: Option<Journal>) -> Self {
         Shell {
             limiter: WarnLimiter::default(),
+            relabel_limiter: WarnLimiter::default(),
             seen: BTreeSet::new(),
             messages_sent: 0,
             bytes_sent: 0,
@@ -242,11 +242,20 @@ impl Shell {
     pub fn deliver(&mut self, core: &mut DroneCore, key: &str, bytes: &[u8], now: u64) {
         self.messages_received += 1;
         self.bytes_received += bytes.len() as u64;
+        let relabelled = core.relabelled_keys();
         let env = match core.decode_from(key, bytes) {
+            Ok(env) if core.relabelled_keys() > relabelled => {
+                self.relabel_limiter.warn(&format!(
+                    "key {key} relabelled by zenoh on the way: taken by its tail"
+                ));
+                env
+            }
             Ok(env) => env,
             Err(e) => {
                 traffic::count_received(&mut self.traffic, traffic::UNDECODED, bytes.len());
-                return self.limiter.warn(&format!("{e} (key {key})"));
+                return self
+                    .limiter
+                    .warn(&format!("dropped network input: {e} (key {key})"));
             }
         };
         traffic::count_received(
@@ -275,7 +284,7 @@ impl Shell {
                     self.merged_at.push((sender, seq, wall_us()));
                 }
             }
-            Err(e) => self.limiter.warn(&e.to_string()),
+            Err(e) => self.limiter.warn(&format!("dropped network input: {e}")),
         }
     }
 
@@ -289,11 +298,15 @@ impl Shell {
                             info!(peer = id, "peer joined");
                         }
                     }
-                    Err(e) => self.limiter.warn(&format!("liveliness of drone {id}: {e}")),
+                    Err(e) => self.limiter.warn(&format!(
+                        "dropped network input: liveliness of drone {id}: {e}"
+                    )),
                 }
             }
             Some(_) => {}
-            None => self.limiter.warn(&format!("liveliness key {key:?}")),
+            None => self
+                .limiter
+                .warn(&format!("dropped network input: liveliness key {key:?}")),
         }
     }
 }
