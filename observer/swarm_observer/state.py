@@ -92,6 +92,8 @@ class MissionState:
         self.messages = 0
         self.by_kind: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
+        # Messages taken under a key zenoh relabelled on the way (read by its tail, not dropped).
+        self.relabelled_keys = 0
         self.snapshots = 0
         # Summaries merged (done drones confirm maps with them instead of snapshots since session 9).
         self.summaries = 0
@@ -225,8 +227,10 @@ class MissionState:
             self.dropped["undecodable"] += 1
             return None
         if key is not None and not is_senders_key(key, msg):
-            self.dropped["impersonation"] += 1
-            return None
+            if not is_relabelled_key(key, msg):
+                self.dropped["impersonation"] += 1
+                return None
+            self.relabelled_keys += 1
         return msg if self.apply(msg, now) else None
 
     def _poi(self, cell: int) -> str | None:
@@ -451,6 +455,22 @@ def is_senders_key(key: str, msg: Message) -> bool:
     parts = key[len(prefix) + 1:].split("/")
     plain = all(p.isdigit() and str(int(p)) == p and int(p) < 65536 for p in parts[:2])
     return len(parts) == 3 and plain and parts[2] == sender
+
+
+def is_relabelled_key(key: str, msg: Message) -> bool:
+    """Whether `key` is under the mission's root and only *ends* as a key of the message's sender does
+    (`.../searched/34/state/41` for drone 41's state): one zenoh relabelled on the way, read by its tail
+    (`swarm_proto::topics::is_relabelled_key_of`, docs/protocol.md)."""
+    root, kind, sender = expected_key(msg).rsplit("/", 2)
+    if not key.startswith(root + "/"):
+        return False
+    parts = key[len(root) + 1:].split("/")
+    if parts[-1] != sender:
+        return False
+    if len(parts) >= 3 and parts[-2] == kind:
+        return True
+    plain = all(p.isdigit() and str(int(p)) == p and int(p) < 65536 for p in parts[-3:-1])
+    return kind in SPATIAL_KINDS and len(parts) >= 5 and parts[-4] == kind and plain
 
 
 def expected_key(msg: Message) -> str:

@@ -8,7 +8,7 @@ from typing import Any
 
 from swarm_observer import heatmap
 from swarm_observer.decode import PROTOCOL_VERSION, encode
-from swarm_observer.state import MissionState, is_senders_key
+from swarm_observer.state import MissionState, is_relabelled_key, is_senders_key
 
 MISSION = 7
 ROOT = f"swarm/v3/{MISSION:016x}"
@@ -30,3 +30,18 @@ def test_a_tiled_state_is_the_senders_and_a_forged_one_is_not() -> None:
     assert st.drones[3].x == 9 and st.drones[3].y == 17
     assert st.on_payload(encode(msg), 1.0, f"{ROOT}/state/1/2/2") is None
     assert st.dropped["impersonation"] == 1
+
+
+def test_a_key_relabelled_on_the_way_is_read_by_its_tail() -> None:
+    msg = state(41, 9, 17)
+    for key in ["searched/34/state/41", "alive/state/41", "digest/3/state/4/7/41"]:
+        assert not is_senders_key(f"{ROOT}/{key}", msg), key
+        assert is_relabelled_key(f"{ROOT}/{key}", msg), key
+    for key in ["state/41", "state/4/7/41", "x/state/40", "x/claim/41", "x/state/4/07/41", "searched/34/41", "x/4/7/41"]:
+        assert not is_relabelled_key(f"{ROOT}/{key}", msg), key
+    assert not is_relabelled_key(f"swarm/v3/{MISSION + 1:016x}/x/state/41", msg)
+    st = MissionState(heatmap.load(), mission=MISSION, agents=64)
+    assert st.on_payload(encode(msg), 1.0, f"{ROOT}/searched/34/state/41") is not None
+    assert (st.relabelled_keys, st.dropped["impersonation"]) == (1, 0)
+    assert st.on_payload(encode(msg), 1.0, f"{ROOT}/searched/34/state/40") is None
+    assert (st.relabelled_keys, st.dropped["impersonation"]) == (1, 1)
