@@ -658,7 +658,11 @@ mod tests {
             (format!("{root}/x/state/4/07/41"), "state", 41),
             (format!("{root}/searched/34/41"), "searched", 41),
             (format!("{root}/alive/41/000000000000abcd"), "state", 41),
-            (format!("swarm/v3/0000000000000002/x/state/41"), "state", 41),
+            (
+                "swarm/v3/0000000000000002/x/state/41".to_string(),
+                "state",
+                41,
+            ),
             ("state/41".to_string(), "state", 41),
         ] {
             assert!(!topics::is_relabelled_key_of(1, kind, id, &key), "{key}");
