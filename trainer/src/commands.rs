@@ -452,13 +452,13 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 /// A Markdown table of evaluation summaries.
 pub fn markdown_table(summaries: &[EvalSummary]) -> String {
     let mut s = String::from(
-        "| planner | success | median rounds | mean | p90 | oracle | x oracle | reach bound | x reach | found at end | revisits | overlap | battery deaths |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| planner | success | median rounds | mean | p90 | oracle | x oracle | reach bound | x reach | timed bound | found at end | revisits | overlap | battery deaths |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for e in summaries {
         let r = e.rounds_to_target.as_ref();
         s.push_str(&format!(
-            "| {} | {:.0}% | {} | {} | {} | {} | {} | {} | {} | {:.1}% | {:.1} | {:.1} | {} |\n",
+            "| {} | {:.0}% | {} | {} | {} | {} | {} | {} | {} | {} | {:.1}% | {:.1} | {:.1} | {} |\n",
             e.planner,
             e.success_rate * 100.0,
             opt(r.map(|r| r.median), 1),
@@ -468,6 +468,7 @@ pub fn markdown_table(summaries: &[EvalSummary]) -> String {
             opt(e.median_over_oracle, 2),
             e.reach_bound_rounds,
             opt(e.median_over_reach_bound, 2),
+            e.timed_bound_rounds,
             e.found_at_cap_mean * 100.0,
             e.revisits_mean,
             e.overlap_mean,

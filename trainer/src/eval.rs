@@ -94,6 +94,8 @@ pub struct EpisodeResult {
     pub battery_deaths: u32,
     /// Reach bound for this episode's spawns.
     pub reach_bound: u32,
+    /// Timed reach bound for this episode's spawns (`bounds::timed_reach_rounds`).
+    pub timed_bound: u32,
     /// Every drone's path, when recorded.
     pub paths: Option<Vec<Vec<Cell>>>,
     /// Learned planner: decisions on unseen observations and all decisions in this episode.
@@ -313,6 +315,7 @@ fn play_episode(
         overlap: end.overlap,
         battery_deaths: end.battery_deaths,
         reach_bound: bounds::reach_rounds(grid, cfg.target, &spawns),
+        timed_bound: bounds::timed_reach_rounds(grid, cfg.target, &spawns),
         paths,
         lookups: end
             .lookups
@@ -582,6 +585,8 @@ pub struct EvalSummary {
     pub reach_bound_rounds: f64,
     /// Median rounds / median reach bound.
     pub median_over_reach_bound: Option<f64>,
+    /// Median over episodes of the timed reach bound (docs/model.md "Lower bounds").
+    pub timed_bound_rounds: f64,
     /// Mean found share when episodes ended (at the target or at the cap).
     pub found_at_cap_mean: f64,
     /// Mean revisits per episode.
@@ -643,6 +648,7 @@ pub fn summarize(
     let oracle = bounds::oracle_rounds(grid, cfg.target, cfg.agents);
     let reach: Vec<f64> = results.iter().map(|r| r.reach_bound as f64).collect();
     let reach_median = median(&reach).unwrap_or(0.0);
+    let timed: Vec<f64> = results.iter().map(|r| r.timed_bound as f64).collect();
     let ratio = |bound: f64| {
         stats
             .as_ref()
@@ -676,6 +682,7 @@ pub fn summarize(
         rounds_to_target: stats,
         oracle_rounds: oracle,
         reach_bound_rounds: reach_median,
+        timed_bound_rounds: median(&timed).unwrap_or(0.0),
         found_at_cap_mean: results.iter().map(|r| r.found_at_end).sum::<f64>() / n,
         revisits_mean: results.iter().map(|r| r.revisits as f64).sum::<f64>() / n,
         overlap_mean: results.iter().map(|r| r.overlap as f64).sum::<f64>() / n,
@@ -936,7 +943,7 @@ mod tests {
             for r in &results {
                 if let Some(t) = r.rounds_to_target {
                     assert!(
-                        t >= s.oracle_rounds && t >= r.reach_bound,
+                        t >= s.oracle_rounds && t >= r.reach_bound && t >= r.timed_bound,
                         "{name} beat a lower bound"
                     );
                 }

@@ -195,6 +195,7 @@ fn eval_writes_json_and_plot() {
         "median_over_oracle",
         "reach_bound_rounds",
         "median_over_reach_bound",
+        "timed_bound_rounds",
         "found_at_cap_mean",
         "revisits_mean",
         "overlap_mean",
