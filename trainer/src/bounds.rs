@@ -55,8 +55,12 @@ pub fn reach_rounds(grid: &Grid, target: f64, spawns: &[Cell]) -> u32 {
         }
         within[..take].iter().map(|&v| v as f64).sum::<f64>() >= need
     };
-    // The predicate is monotone in r, so binary search.
-    let (mut lo, mut hi) = (0u32, max_r);
+    first_round_holding(0, max_r, holds)
+}
+
+/// The smallest r in `lo..=hi` for which `holds(r)`, by binary search: `holds` must be monotone in r
+/// and true at `hi`.
+fn first_round_holding(mut lo: u32, mut hi: u32, holds: impl Fn(u32) -> bool) -> u32 {
     while lo < hi {
         let mid = (lo + hi) / 2;
         if holds(mid) {
@@ -124,19 +128,11 @@ pub fn timed_reach_rounds(grid: &Grid, target: f64, spawns: &[Cell]) -> u32 {
         sum >= need
     };
     // Every cell is within `span` of a spawn and n drones land on every one within len/n more rounds.
-    let (mut lo, mut hi) = (
+    first_round_holding(
         reach_rounds(grid, target, spawns),
         (span + grid.len().div_ceil(n)) as u32,
-    );
-    while lo < hi {
-        let mid = (lo + hi) / 2;
-        if holds(mid) {
-            hi = mid;
-        } else {
-            lo = mid + 1;
-        }
-    }
-    lo
+        holds,
+    )
 }
 
 #[cfg(test)]
