@@ -226,10 +226,11 @@ class MissionState:
         except DecodeError:
             self.dropped["undecodable"] += 1
             return None
-        if key is not None and not is_senders_key(key, msg):
-            if not is_relabelled_key(key, msg):
-                self.dropped["impersonation"] += 1
-                return None
+        fit = "own" if key is None else key_match(key, msg)
+        if fit == "other":
+            self.dropped["impersonation"] += 1
+            return None
+        if fit == "relabelled":
             self.relabelled_keys += 1
         return msg if self.apply(msg, now) else None
 
@@ -442,35 +443,34 @@ SPATIAL_KINDS = ("state", "claim")
 """The kinds a tiled mission (`--tile-cells`) publishes under the sender's tile (`swarm_proto::topics`)."""
 
 
+def key_match(key: str, msg: Message) -> str:
+    """How `key` stands to the keys the message's sender publishes it under (`swarm_proto::topics::key_match`):
+    "own" (its own key, or for a state or claim a tiled key of any tile), "relabelled" (under the
+    mission's root and only *ending* as one of those, like `.../searched/34/state/41` for drone 41's
+    state: a key zenoh relabelled on the way, read by its tail, docs/protocol.md) or "other"."""
+    root, kind, sender = expected_key(msg).rsplit("/", 2)
+    if not key.startswith(root + "/"):
+        return "other"
+    parts = key[len(root) + 1:].split("/")
+    if parts[-1] != sender:
+        return "other"
+    if len(parts) >= 2 and parts[-2] == kind:
+        return "own" if len(parts) == 2 else "relabelled"
+    plain = all(p.isdigit() and str(int(p)) == p and int(p) < 65536 for p in parts[-3:-1])
+    if kind in SPATIAL_KINDS and len(parts) >= 4 and parts[-4] == kind and plain:
+        return "own" if len(parts) == 4 else "relabelled"
+    return "other"
+
+
 def is_senders_key(key: str, msg: Message) -> bool:
     """Whether `key` is one the message's sender publishes it under (`swarm_proto::topics::is_key_of`):
     its own key, or for a state or claim a tiled key of any tile."""
-    flat = expected_key(msg)
-    if key == flat:
-        return True
-    prefix, _, sender = flat.rpartition("/")
-    kind = prefix.rpartition("/")[2]
-    if kind not in SPATIAL_KINDS or not key.startswith(prefix + "/"):
-        return False
-    parts = key[len(prefix) + 1:].split("/")
-    plain = all(p.isdigit() and str(int(p)) == p and int(p) < 65536 for p in parts[:2])
-    return len(parts) == 3 and plain and parts[2] == sender
+    return key_match(key, msg) == "own"
 
 
 def is_relabelled_key(key: str, msg: Message) -> bool:
-    """Whether `key` is under the mission's root and only *ends* as a key of the message's sender does
-    (`.../searched/34/state/41` for drone 41's state): one zenoh relabelled on the way, read by its tail
-    (`swarm_proto::topics::is_relabelled_key_of`, docs/protocol.md)."""
-    root, kind, sender = expected_key(msg).rsplit("/", 2)
-    if not key.startswith(root + "/"):
-        return False
-    parts = key[len(root) + 1:].split("/")
-    if parts[-1] != sender:
-        return False
-    if len(parts) >= 3 and parts[-2] == kind:
-        return True
-    plain = all(p.isdigit() and str(int(p)) == p and int(p) < 65536 for p in parts[-3:-1])
-    return kind in SPATIAL_KINDS and len(parts) >= 5 and parts[-4] == kind and plain
+    """Whether `key` is one zenoh relabelled on the way from the message's sender (see `key_match`)."""
+    return key_match(key, msg) == "relabelled"
 
 
 def expected_key(msg: Message) -> str:

@@ -428,56 +428,58 @@ pub mod topics {
         format!("{}/{kind}/**", root(mission))
     }
 
-    /// Whether `key` is a key drone `id` publishes `kind` under: its own [`of`], or a [`tiled`] key of
-    /// any tile (the tile only routes; it binds no more than the id does). Read in place rather than
-    /// formatted and compared: a drone checks every message it gets (~520 a tick at 128 drones), and
-    /// the three strings formatted per message were 2.4% of its CPU (perf, session 10).
-    pub fn is_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
-        let Some(rest) = strip_root(mission, key)
-            .and_then(|r| r.strip_prefix(kind))
-            .and_then(|r| r.strip_prefix('/'))
-        else {
-            return false;
+    /// How a key stands to the keys drone `id` publishes `kind` under ([`key_match`]).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum KeyMatch {
+        /// One of them: its own [`of`], or a [`tiled`] key of any tile.
+        Own,
+        /// Under the mission's root and *ending* as one of them, with more in between: a key zenoh
+        /// relabelled on the way. Zenoh 1.10.2, routing through routers at 128-256 drones, delivers
+        /// some samples under the receiver's own declared key expression with the true key's suffix
+        /// appended (`.../searched/34/state/41` at drone 34 for drone 41's `.../state/41`;
+        /// docs/scale.md). The tail is the suffix zenoh carried as a string, so it names the true kind
+        /// and sender; access control makes every key a drone may write end in its own id (or, for its
+        /// liveliness token, in a hex incarnation after its id, which names no kind), so taking the
+        /// tail binds the header to the publisher as [`KeyMatch::Own`] does.
+        Relabelled,
+        /// Neither.
+        Other,
+    }
+
+    /// How `key` stands to the keys drone `id` publishes `kind` under: the tile only routes, it binds
+    /// no more than the id does. Read in place, from the end, rather than formatted and compared: a
+    /// drone checks every message it gets (~520 a tick at 128 drones), and the three strings formatted
+    /// per message were 2.4% of its CPU (perf, session 10).
+    pub fn key_match(mission: u64, kind: &str, id: DroneId, key: &str) -> KeyMatch {
+        let Some((head, i)) = strip_root(mission, key).and_then(|r| r.rsplit_once('/')) else {
+            return KeyMatch::Other;
         };
-        let mut parts = rest.split('/');
-        match (parts.next(), parts.next(), parts.next(), parts.next()) {
-            (Some(i), None, _, _) => number(i) == Some(id),
-            (Some(tx), Some(ty), Some(i), None) if is_spatial(kind) => {
-                number(tx).is_some() && number(ty).is_some() && number(i) == Some(id)
-            }
-            _ => false,
+        if number(i) != Some(id) {
+            return KeyMatch::Other;
+        }
+        // What is left of `head` once `<kind>` (or `<kind>/<tx>/<ty>`) is taken off its end.
+        let spatial = || {
+            let (h, ty) = head.rsplit_once('/')?;
+            let (h, tx) = h.rsplit_once('/')?;
+            (is_spatial(kind) && number(tx).is_some() && number(ty).is_some()).then_some(h)
+        };
+        let before = match head.strip_suffix(kind) {
+            Some(b) if b.is_empty() || b.ends_with('/') => b,
+            _ => match spatial().and_then(|h| h.strip_suffix(kind)) {
+                Some(b) if b.is_empty() || b.ends_with('/') => b,
+                _ => return KeyMatch::Other,
+            },
+        };
+        if before.is_empty() {
+            KeyMatch::Own
+        } else {
+            KeyMatch::Relabelled
         }
     }
 
-    /// Whether `key` is under the mission's root and *ends* as a key drone `id` publishes `kind` under
-    /// ends (`.../<kind>/<id>`, or for a spatial kind `.../<kind>/<tx>/<ty>/<id>`), with more in
-    /// between than [`is_key_of`] allows: a key zenoh relabelled on the way. Zenoh 1.10.2, routing
-    /// through routers at 128-256 drones, delivers some samples under the receiver's own declared
-    /// key expression with the true key's suffix appended (`.../searched/34/state/41` at drone 34 for
-    /// drone 41's `.../state/41`; docs/scale.md). The tail is the suffix zenoh carried as a string,
-    /// so it names the true kind and sender; access control makes every key a drone may write end
-    /// in its own id (or, for its liveliness token, in a hex incarnation after its id, which names
-    /// no kind), so accepting the tail binds the header to the publisher as [`is_key_of`] does.
-    pub fn is_relabelled_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
-        let Some(rest) = strip_root(mission, key) else {
-            return false;
-        };
-        let mut parts = rest.rsplit('/');
-        let (Some(i), Some(before)) = (parts.next(), parts.next()) else {
-            return false;
-        };
-        if number(i) != Some(id) {
-            return false;
-        }
-        if before == kind {
-            return parts.next().is_some();
-        }
-        let (ty, tx, k) = (before, parts.next(), parts.next());
-        is_spatial(kind)
-            && k == Some(kind)
-            && tx.and_then(number).is_some()
-            && number(ty).is_some()
-            && parts.next().is_some()
+    /// Whether `key` is a key drone `id` publishes `kind` under ([`KeyMatch::Own`]).
+    pub fn is_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
+        key_match(mission, kind, id, key) == KeyMatch::Own
     }
 
     /// `key` after [`root`]`(mission)` and its slash, if it starts with them.
@@ -647,7 +649,11 @@ mod tests {
             (format!("{root}/digest/3/claim/4/7/41"), "claim", 41),
         ] {
             assert!(!topics::is_key_of(1, kind, id, &key), "{key}");
-            assert!(topics::is_relabelled_key_of(1, kind, id, &key), "{key}");
+            assert_eq!(
+                topics::key_match(1, kind, id, &key),
+                topics::KeyMatch::Relabelled,
+                "{key}"
+            );
         }
         for (key, kind, id) in [
             (format!("{root}/state/41"), "state", 41),
@@ -665,7 +671,11 @@ mod tests {
             ),
             ("state/41".to_string(), "state", 41),
         ] {
-            assert!(!topics::is_relabelled_key_of(1, kind, id, &key), "{key}");
+            assert_ne!(
+                topics::key_match(1, kind, id, &key),
+                topics::KeyMatch::Relabelled,
+                "{key}"
+            );
         }
     }
 

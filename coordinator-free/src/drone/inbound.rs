@@ -38,18 +38,19 @@ impl DroneCore {
     /// or claim `.../<kind>/<tx>/<ty>/<sender>` under any tile). In secure mode the network lets a drone
     /// publish only under its own id, so this check binds the header to the authenticated publisher; in
     /// open mode it still stops a sender from speaking under two names. A key that only *ends* as the
-    /// sender's does is one zenoh relabelled on the way (`topics::is_relabelled_key_of`): it is taken
+    /// sender's does is one zenoh relabelled on the way (`topics::KeyMatch::Relabelled`): it is taken
     /// and counted in [`DroneCore::relabelled_keys`], not dropped.
     pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
-        use swarm_proto::topics::{is_key_of, is_relabelled_key_of};
+        use swarm_proto::topics::{KeyMatch, key_match};
         let env = self.decode(bytes)?;
-        let (kind, sender, m) = (env.body.kind(), env.header.sender, self.cfg.mission);
-        if !is_key_of(m, kind, sender, key) {
-            if !is_relabelled_key_of(m, kind, sender, key) {
+        let (kind, sender) = (env.body.kind(), env.header.sender);
+        match key_match(self.cfg.mission, kind, sender, key) {
+            KeyMatch::Own => {}
+            KeyMatch::Relabelled => self.relabelled_keys += 1,
+            KeyMatch::Other => {
                 self.dropped.count(&DropReason::Impersonation);
                 return Err(DropReason::Impersonation);
             }
-            self.relabelled_keys += 1;
         }
         Ok(env)
     }
