@@ -31,8 +31,9 @@ pub struct MergedMap {
     /// Per cell, the sum of every drone's counter (the merged landings), kept as counters grow so a
     /// tick reads it in O(cells) whatever the number of drones.
     sums: Vec<u32>,
-    /// Per drone, the sum of its counters (its landings), kept so a receiver can bound growth cheaply.
-    landings: BTreeMap<DroneId, u64>,
+    /// Per drone, the sum of its counters (its landings), kept so a receiver can bound growth cheaply,
+    /// and a hash of those counters, kept so a summary can show them in 8 bytes (see [`Tally`]).
+    landings: BTreeMap<DroneId, Tally>,
     /// Every drone's landings summed, kept as counters grow: a drone reads it after every message
     /// (`MapMark`), and summing `landings` there cost O(drones) a message.
     total_landings: u64,
@@ -42,6 +43,32 @@ pub struct MergedMap {
     marked: Vec<u32>,
     /// The winning operator update, if any.
     layer: Option<MapLayer>,
+}
+
+/// One drone's counters in a map, summed and hashed, kept as they grow.
+///
+/// The hash is the wrapping sum of [`swarm_proto::counter_word`] over the non-zero counters, so raising one
+/// counter updates it in O(1), and it depends on the counters alone, not on the order they arrived in.
+/// It lets a done drone's summary settle a drone whose total alone proves nothing (killed before it was
+/// done, or not heard): two honest maps whose counters of that drone differ have equal hashes with
+/// probability 2^-64 (`drone/summary.rs`). It is no defence against a liar, who can claim any summary.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Tally {
+    total: u64,
+    hash: u64,
+}
+
+impl Tally {
+    /// The counter of `cell` goes from `from` to `to` (greater).
+    fn raise(&mut self, cell: u32, from: u32, to: u32) {
+        self.total += u64::from(to - from);
+        if from > 0 {
+            self.hash = self
+                .hash
+                .wrapping_sub(swarm_proto::counter_word(cell, from));
+        }
+        self.hash = self.hash.wrapping_add(swarm_proto::counter_word(cell, to));
+    }
 }
 
 /// Two maps are equal when they hold the same cells, counters and layer, whatever order they learned
@@ -123,7 +150,10 @@ impl MergedMap {
         let grew = v.count > *c;
         if grew {
             let delta = v.count - *c;
-            *self.landings.entry(drone).or_insert(0) += u64::from(delta);
+            self.landings
+                .entry(drone)
+                .or_default()
+                .raise(v.cell, *c, v.count);
             self.total_landings += u64::from(delta);
             self.sums[i] = self.sums[i].saturating_add(delta);
             *c = v.count;
@@ -154,7 +184,13 @@ impl MergedMap {
 
     /// `drone`'s landings: the sum of its counters over every cell.
     pub fn landings_of(&self, drone: DroneId) -> u64 {
-        self.landings.get(&drone).copied().unwrap_or(0)
+        self.landings.get(&drone).map_or(0, |t| t.total)
+    }
+
+    /// A hash of `drone`'s counters (0 if it has none here): two maps whose hashes of a drone agree
+    /// hold the same counters of it, but for a 2^-64 chance (see [`Tally`]).
+    pub fn counters_hash(&self, drone: DroneId) -> u64 {
+        self.landings.get(&drone).map_or(0, |t| t.hash)
     }
 
     /// Every drone's landings summed (the sum of [`MergedMap::landings_by_drone`]).
@@ -172,8 +208,8 @@ impl MergedMap {
     pub fn landings_by_drone(&self) -> impl Iterator<Item = (DroneId, u64)> + '_ {
         self.landings
             .iter()
-            .filter(|&(_, &n)| n > 0)
-            .map(|(&d, &n)| (d, n))
+            .filter(|&(_, t)| t.total > 0)
+            .map(|(&d, t)| (d, t.total))
     }
 
     /// Merged visits of cell `i`: the sum of counters, at least 1 once searched.
@@ -428,6 +464,24 @@ mod tests {
             let mut reversed = ops.clone();
             reversed.reverse();
             prop_assert_eq!(merged(&build(&reversed), &m), merged(&m, &build(&reversed)));
+        }
+
+        /// A drone's counters hash agrees between two maps just when its counters do, whatever order
+        /// they were learnt in (the small ranges make equal counters common).
+        #[test]
+        fn the_counters_hash_follows_the_counters(
+            a in proptest::collection::vec(op(), 0..12),
+            b in proptest::collection::vec(op(), 0..12),
+        ) {
+            let (x, y) = (build(&a), build(&b));
+            let mut reversed = a.clone();
+            reversed.reverse();
+            let x_reversed = build(&reversed);
+            for d in 0..4 {
+                prop_assert_eq!(x.counters_hash(d), x_reversed.counters_hash(d));
+                let same = x.counts_of(d) == y.counts_of(d);
+                prop_assert_eq!(x.counters_hash(d) == y.counters_hash(d), same);
+            }
         }
     }
 

@@ -181,7 +181,7 @@ pub fn access_control_under(root: &str, agents: DroneId) -> Value {
             "flows": ["ingress"],
             "permission": "allow",
             // Wider than the mission: an observer may listen before it knows the mission's
-            // fingerprint (`swarm/v3/**`); only this mission's keys ever flow out (rule "send").
+            // fingerprint (`swarm/v4/**`); only this mission's keys ever flow out (rule "send").
             "key_exprs": ["swarm/**"],
         }),
         json!({
@@ -390,10 +390,10 @@ mod tests {
         assert_eq!(
             write1["key_exprs"],
             json!([
-                "swarm/v3/00000000000000ab/*/1",
-                "swarm/v3/00000000000000ab/alive/1/*",
-                "swarm/v3/00000000000000ab/state/*/*/1",
-                "swarm/v3/00000000000000ab/claim/*/*/1"
+                "swarm/v4/00000000000000ab/*/1",
+                "swarm/v4/00000000000000ab/alive/1/*",
+                "swarm/v4/00000000000000ab/state/*/*/1",
+                "swarm/v4/00000000000000ab/claim/*/*/1"
             ])
         );
         let observer = acl["policies"]
@@ -409,7 +409,7 @@ mod tests {
             .expect("write-operator");
         assert_eq!(
             operator["key_exprs"],
-            json!(["swarm/v3/00000000000000ab/update/65535"])
+            json!(["swarm/v4/00000000000000ab/update/65535"])
         );
         assert_eq!(acl["default_permission"], "deny");
         // One rule text for one mission and for a router serving any mission.
@@ -424,7 +424,7 @@ mod tests {
         };
         assert_eq!(
             op(&any).expect("operator")["key_exprs"],
-            json!(["swarm/v3/*/update/65535"])
+            json!(["swarm/v4/*/update/65535"])
         );
         assert_eq!(
             format!("{}/update/{}", topics::root(0xab), swarm_proto::OPERATOR_ID),
@@ -457,7 +457,7 @@ mod tests {
             .expect("forward rule");
         assert_eq!(
             forward["key_exprs"],
-            json!(["swarm/v3/00000000000000ab/**"])
+            json!(["swarm/v4/00000000000000ab/**"])
         );
         assert_eq!(forward["flows"], json!(["ingress"]));
     }

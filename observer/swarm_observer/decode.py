@@ -1,10 +1,10 @@
-"""A small postcard decoder (and encoder) for the swarm wire protocol, version 3.
+"""A small postcard decoder (and encoder) for the swarm wire protocol, version 4.
 
 The schema is `swarm-proto/src/lib.rs` (described in `docs/protocol.md`). A decoded message has exactly the
 shape serde_json gives the Rust `Envelope`, so the golden `.json` files written by the Rust tests compare
 equal to what this module decodes from the matching `.bin` files:
 
-    {"header": {"version": 3, "mission": ..., "sender": 3, "incarnation": ...},
+    {"header": {"version": 4, "mission": ..., "sender": 3, "incarnation": ...},
      "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905, "update": 0}}}
 
 Postcard: unsigned integers wider than a byte are LEB128 varints, `u8` is one raw byte, an `Option` is a
@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from typing import Any, Callable
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 MAX_MESSAGE_BYTES = 4 << 20
 
 MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
@@ -40,7 +40,7 @@ Message = dict[str, Any]
 
 
 class DecodeError(ValueError):
-    """Bytes that are not one complete, well-formed message of protocol version 3."""
+    """Bytes that are not one complete, well-formed message of protocol version 4."""
 
 
 class OversizedError(DecodeError):
@@ -153,13 +153,16 @@ def _counts(r: _Reader, drones: int | None) -> list[dict[str, Any]]:
 
 def _summary(r: _Reader, drones: int | None) -> dict[str, Any]:
     """A done drone's summary of its map: searched count, the layer's (version, content hash), each
-    drone's landings total (and whether the sender vouches for it), the counters it carries, and the
+    drone's landings total (and whether the sender vouches for it, or else its counters' hash), the counters it carries, and the
     searched cells no counter names (`swarm_proto::Summary`)."""
     return {
         "round": r.u32(),
         "searched": r.u32(),
         "layer": r.option(lambda: [r.u64(), r.u64()]),
-        "landings": r.vec(lambda: {"drone": r.u16(), "total": r.u64(), "vouched": _bool(r)}, drones),
+        "landings": r.vec(
+            lambda: {"drone": r.u16(), "total": r.u64(), "vouched": _bool(r), "counters_hash": r.option(r.u64)},
+            drones,
+        ),
         "counts": _counts(r, drones),
         "unlanded": r.vec(r.u32),
     }
@@ -284,7 +287,10 @@ def _enc_summary(v: dict[str, Any]) -> bytes:
         + (b"\x00" if layer is None else b"\x01" + _varint(layer[0], 64) + _varint(layer[1], 64))
         + _vec(
             v["landings"],
-            lambda l: _varint(l["drone"], 16) + _varint(l["total"], 64) + bytes([1 if l["vouched"] else 0]),
+            lambda l: _varint(l["drone"], 16)
+            + _varint(l["total"], 64)
+            + bytes([1 if l["vouched"] else 0])
+            + (b"\x00" if l["counters_hash"] is None else b"\x01" + _varint(l["counters_hash"], 64)),
         )
         + _enc_counts(v["counts"])
         + _vec(v["unlanded"], lambda c: _varint(c, 32))

@@ -26,7 +26,7 @@ TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
 # keeps per-drone state only for ids below the mission's size, so made-up ids cost nothing.
 MAX_DRONES = 512
-_ALIVE = re.compile(r"^swarm/v3/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
+_ALIVE = re.compile(r"^swarm/v4/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
 
 
 @dataclass
@@ -211,7 +211,7 @@ class MissionState:
     def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
         """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
         was counted and skipped. As in the drones, a message must come under its own sender's key
-        (`swarm/v3/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
+        (`swarm/v4/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
         `.../<kind>/<tx>/<ty>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
@@ -477,7 +477,7 @@ def expected_key(msg: Message) -> str:
     """The key a message's sender publishes it under (`swarm_proto::topics::of`)."""
     h = msg["header"]
     (kind,) = msg["body"]
-    return f"swarm/v3/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
+    return f"swarm/v4/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
 
 
 def now() -> float:

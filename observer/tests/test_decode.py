@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from swarm_observer import heatmap
-from swarm_observer.decode import DecodeError, VersionError, decode, encode
+from swarm_observer.decode import PROTOCOL_VERSION, DecodeError, VersionError, decode, encode
 from swarm_observer.state import MissionState
 
 REPO = Path(__file__).resolve().parents[2]
@@ -41,7 +41,7 @@ def test_index_hex_matches_the_bin_files() -> None:
 
 def _state_msg(mission: int = 7, sender: int = 1, x: int = 2, y: int = 3, target: int | None = None) -> dict:
     return {
-        "header": {"version": 3, "mission": mission, "sender": sender, "incarnation": 99},
+        "header": {"version": PROTOCOL_VERSION, "mission": mission, "sender": sender, "incarnation": 99},
         "body": {"State": {"round": 4, "x": x, "y": y, "battery": None, "mode": "Searching", "target": target,
                            "update": 0}},
     }
@@ -52,12 +52,12 @@ BAD = {
     "truncated": golden("state")[0][:-1],
     "trailing": golden("claim")[0] + b"\x00",
     "option tag 2": golden("state")[0][:-4] + b"\x02" + golden("state")[0][-3:],
-    "unknown body": bytes.fromhex("03ef9bafcdf8acd191010380e4ca91af33") + b"\x08\x00\x00",
-    "unknown layer": bytes.fromhex("03ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x02\x00",
-    "short f32": bytes.fromhex("03ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x00\x01\x00\x00",
+    "unknown body": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af33") + b"\x08\x00\x00",
+    "unknown layer": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x02\x00",
+    "short f32": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x00\x01\x00\x00",
     "u16 overflow": b"\xff\xff\x7f",
     "endless varint": b"\x01" + b"\xff" * 11,
-    "huge vector": bytes.fromhex("03ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
+    "huge vector": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
 }
 
 
@@ -102,7 +102,7 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
     assert st.on_payload(encode(_state_msg(mission=8)), 1.0) is None
     assert st.on_payload(encode(_state_msg(x=30)), 1.0) is None
     assert st.on_payload(encode(_state_msg(target=900)), 1.0) is None
-    assert not st.on_liveliness("swarm/v3/zz/alive/1/x", True, 1.0)
+    assert not st.on_liveliness("swarm/v4/zz/alive/1/x", True, 1.0)
     claim_zero = {"header": _state_msg()["header"], "body": {"Claim": {"round": 1, "cell": 0}}}
     assert st.heatmap.weights[0] == 0 and st.on_payload(encode(claim_zero), 1.0) is None
     assert st.dropped == {"undecodable": len(BAD), "version": 1, "foreign": 2, "off_grid": 2, "unknown_poi": 1}
@@ -115,12 +115,12 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
 def test_a_message_under_another_drones_key_is_impersonation() -> None:
     st = MissionState(heatmap.load(), mission=7)
     msg = encode(_state_msg(sender=1))
-    assert st.on_payload(msg, 1.0, "swarm/v3/0000000000000007/state/2") is None
-    assert st.on_payload(msg, 1.0, "swarm/v3/0000000000000007/digest/1") is None
+    assert st.on_payload(msg, 1.0, "swarm/v4/0000000000000007/state/2") is None
+    assert st.on_payload(msg, 1.0, "swarm/v4/0000000000000007/digest/1") is None
     assert st.dropped == {"impersonation": 2} and not st.drones
-    assert st.on_payload(msg, 1.0, "swarm/v3/0000000000000007/state/1") is not None
+    assert st.on_payload(msg, 1.0, "swarm/v4/0000000000000007/state/1") is not None
     claim = {"header": _state_msg()["header"], "body": {"Claim": {"round": 5, "cell": 23}}}
-    assert st.on_payload(encode(claim), 1.0, "swarm/v3/0000000000000007/claim/1") is not None
+    assert st.on_payload(encode(claim), 1.0, "swarm/v4/0000000000000007/claim/1") is not None
 
 
 def test_the_first_mission_heard_is_followed_when_none_is_given() -> None:
@@ -154,7 +154,10 @@ def test_a_summary_comes_under_the_digest_key_and_merges_what_it_carries() -> No
                 "round": 9,
                 "searched": 3,
                 "layer": None,
-                "landings": [{"drone": 1, "total": 2, "vouched": True}, {"drone": 2, "total": 1, "vouched": False}],
+                "landings": [
+                    {"drone": 1, "total": 2, "vouched": True, "counters_hash": None},
+                    {"drone": 2, "total": 1, "vouched": False, "counters_hash": 2**64 - 1},
+                ],
                 "counts": [{"drone": 2, "visits": [{"cell": 40, "count": 1}]}],
                 "unlanded": [41],
             }
@@ -162,9 +165,9 @@ def test_a_summary_comes_under_the_digest_key_and_merges_what_it_carries() -> No
     }
     data = encode(summary)
     assert decode(data) == summary
-    assert st.on_payload(data, 1.0, "swarm/v3/0000000000000007/summary/1") is None
+    assert st.on_payload(data, 1.0, "swarm/v4/0000000000000007/summary/1") is None
     assert st.dropped == {"impersonation": 1}
-    assert st.on_payload(data, 1.0, "swarm/v3/0000000000000007/digest/1") is not None
+    assert st.on_payload(data, 1.0, "swarm/v4/0000000000000007/digest/1") is not None
     assert st.summaries == 1 and st.searched[40] == 1 and st.searched[41] == 1
     off = dict(summary["body"]["Summary"], unlanded=[30 * 30])
     assert st.on_payload(encode({"header": summary["header"], "body": {"Summary": off}}), 2.0) is None

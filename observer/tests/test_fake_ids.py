@@ -9,7 +9,7 @@ from typing import Any
 
 from swarm_observer import heatmap
 from swarm_observer.cli import mission_size, watch_parser
-from swarm_observer.decode import OversizedError, decode, encode
+from swarm_observer.decode import PROTOCOL_VERSION, OversizedError, decode, encode
 from swarm_observer.state import MissionState
 
 MISSION = 7
@@ -18,7 +18,7 @@ CELLS = 900
 
 
 def header(sender: int) -> dict[str, int]:
-    return {"version": 3, "mission": MISSION, "sender": sender, "incarnation": 2**64 - 1}
+    return {"version": PROTOCOL_VERSION, "mission": MISSION, "sender": sender, "incarnation": 2**64 - 1}
 
 
 def snapshot(sender: int, ids: list[int]) -> bytes:
@@ -58,7 +58,7 @@ def test_made_up_senders_tokens_and_named_ids_leave_no_trace() -> None:
     st = MissionState(heatmap.load(), mission=MISSION, agents=AGENTS)
     for fake in range(1000, 1064):
         assert st.on_payload(delta(fake), 1.0) is None
-        key = f"swarm/v3/{MISSION:016x}/alive/{fake}/{2**64 - 1:016x}"
+        key = f"swarm/v4/{MISSION:016x}/alive/{fake}/{2**64 - 1:016x}"
         assert not st.on_liveliness(key, True, 1.0)
     # Within the mission's size, but naming ids outside it.
     assert st.on_payload(snapshot(1, [65534, 65535]), 1.0) is None

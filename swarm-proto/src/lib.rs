@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Version of the wire format below; drones of another version drop each other's messages.
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
 pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -191,9 +191,8 @@ pub struct Summary {
     pub layer: Option<(u64, u64)>,
     /// Per drone with a landing in its map, in increasing id order: how many.
     pub landings: Vec<Landings>,
-    /// The whole counters of the drones whose landings the sender cannot vouch for (see
-    /// [`Landings::vouched`]) and that will not vouch for themselves (gone, or restarted), and of those
-    /// a peer's summary showed fewer of: the receiver merges them.
+    /// The whole counters of the drones a peer's summary showed fewer landings of, or other counters
+    /// of ([`Landings::counters_hash`]): the receiver merges them.
     pub counts: Vec<DroneCounts>,
     /// The searched cells of its map on which no drone's counter names a landing (a cell known from a
     /// digest before the landing's delta, and the spawn), in increasing order.
@@ -211,6 +210,19 @@ pub struct Landings {
     /// its landings: the drone is done, flew from the mission's start and never took a count of its
     /// own from a peer. For the sender's own entry: the sender is such a drone.
     pub vouched: bool,
+    /// When not vouched: a hash of the sender's counters of that drone (the wrapping sum of
+    /// [`counter_word`] over its non-zero counters), so a receiver whose counters hash the same holds
+    /// the same counters, and one whose hash differs knows to send its own.
+    pub counters_hash: Option<u64>,
+}
+
+/// One counter's term in [`Landings::counters_hash`]: SplitMix64 of `cell << 32 | count` (add the
+/// golden gamma, then its finaliser). Fixed, so every drone hashes the same counters alike.
+pub fn counter_word(cell: CellIndex, count: u32) -> u64 {
+    let mut z = ((u64::from(cell) << 32) | u64::from(count)).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 /// The sender id of every operator message: no drone has it (a mission has at most 65535 drones).
@@ -384,7 +396,7 @@ impl Fingerprint {
     }
 }
 
-/// Key expressions. Everything of one mission lives under `swarm/v3/<mission as 16 hex digits>/`.
+/// Key expressions. Everything of one mission lives under `swarm/v4/<mission as 16 hex digits>/`.
 pub mod topics {
     use super::DroneId;
 
@@ -581,6 +593,14 @@ mod tests {
         assert!(Envelope::decode(&[], 42).is_err());
     }
 
+    /// The counters hash's term is SplitMix64 as published: its first output from seed 0 is a known
+    /// value, so a drone built elsewhere (another language, another compiler) can match it.
+    #[test]
+    fn the_counter_word_is_splitmix64() {
+        assert_eq!(counter_word(0, 0), 0xe220_a839_7b1d_cdaf);
+        assert_ne!(counter_word(0, 1), counter_word(1, 0));
+    }
+
     #[test]
     fn decode_errors_name_the_part_and_print_their_cause_once() {
         let env = Envelope {
@@ -604,7 +624,7 @@ mod tests {
     fn topics_parse() {
         assert_eq!(
             topics::of(1, "state", 3),
-            "swarm/v3/0000000000000001/state/3"
+            "swarm/v4/0000000000000001/state/3"
         );
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
@@ -614,7 +634,7 @@ mod tests {
     #[test]
     fn tiled_keys_belong_to_their_sender_only() {
         let k = topics::tiled(1, "state", (4, 7), 3);
-        assert_eq!(k, "swarm/v3/0000000000000001/state/4/7/3");
+        assert_eq!(k, "swarm/v4/0000000000000001/state/4/7/3");
         assert!(topics::is_key_of(1, "state", 3, &k));
         assert!(topics::is_key_of(1, "state", 3, &topics::of(1, "state", 3)));
         assert!(!topics::is_key_of(1, "state", 4, &k), "another sender");
@@ -625,7 +645,7 @@ mod tests {
             1,
             "searched",
             3,
-            "swarm/v3/0000000000000001/searched/4/7/3"
+            "swarm/v4/0000000000000001/searched/4/7/3"
         ));
         for bad in [
             "state/4/3",
@@ -634,15 +654,15 @@ mod tests {
             "state/x/7/3",
             "state/4/7/",
         ] {
-            let key = format!("swarm/v3/0000000000000001/{bad}");
+            let key = format!("swarm/v4/0000000000000001/{bad}");
             assert!(!topics::is_key_of(1, "state", 3, &key), "{key}");
         }
-        assert_eq!(topics::tile(1, (4, 7)), "swarm/v3/0000000000000001/*/4/7/*");
+        assert_eq!(topics::tile(1, (4, 7)), "swarm/v4/0000000000000001/*/4/7/*");
     }
 
     #[test]
     fn a_key_relabelled_on_the_way_is_read_by_its_tail() {
-        let root = "swarm/v3/0000000000000001";
+        let root = "swarm/v4/0000000000000001";
         for (key, kind, id) in [
             (format!("{root}/searched/34/state/41"), "state", 41),
             (format!("{root}/alive/searched/174"), "searched", 174),
@@ -665,7 +685,7 @@ mod tests {
             (format!("{root}/searched/34/41"), "searched", 41),
             (format!("{root}/alive/41/000000000000abcd"), "state", 41),
             (
-                "swarm/v3/0000000000000002/x/state/41".to_string(),
+                "swarm/v4/0000000000000002/x/state/41".to_string(),
                 "state",
                 41,
             ),
@@ -703,17 +723,17 @@ mod tests {
             "", "0", "00", "3", "03", "+3", "-3", "65535", "65536", "99999", "x", "3a", " 3",
         ];
         let roots = [
-            "swarm/v3/0000000000000001",
-            "swarm/v3/00000000000000ab",
-            "swarm/v3/00000000000000AB",
+            "swarm/v4/0000000000000001",
+            "swarm/v4/00000000000000ab",
+            "swarm/v4/00000000000000AB",
             "swarm/v03/0000000000000001",
             "swarm/v+3/0000000000000001",
             "swarm/v4/0000000000000001",
-            "swarm/v3/000000000000001",
-            "swarm/v3/+000000000000001",
-            "swarm/v3/00000000000000001",
-            "swarm/v3",
-            "swarm/v3/0000000000000001/",
+            "swarm/v4/000000000000001",
+            "swarm/v4/+000000000000001",
+            "swarm/v4/00000000000000001",
+            "swarm/v4",
+            "swarm/v4/0000000000000001/",
         ];
         let mut keys = Vec::new();
         for root in roots {

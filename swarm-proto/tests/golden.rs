@@ -99,11 +99,13 @@ fn vectors() -> Vec<(&'static str, Body)> {
                         drone: 1,
                         total: 4,
                         vouched: false,
+                        counters_hash: Some(counter_word(0, 3).wrapping_add(counter_word(9, 1))),
                     },
                     Landings {
                         drone: 3,
                         total: 3,
                         vouched: true,
+                        counters_hash: None,
                     },
                 ],
                 counts: vec![DroneCounts {
@@ -181,10 +183,10 @@ fn golden_vectors_are_stable() {
     }
     let listing = index.join("\n") + "\n";
     golden(&dir.join("index.txt"), listing.as_bytes());
-    // The header: version 3, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
+    // The header: version 4, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
     let claim = index
         .iter()
         .find(|l| l.starts_with("claim "))
         .expect("claim");
-    assert_eq!(claim, "claim 03ef9bafcdf8acd191010380e4ca91af33020c8907");
+    assert_eq!(claim, "claim 04ef9bafcdf8acd191010380e4ca91af33020c8907");
 }

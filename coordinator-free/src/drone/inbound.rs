@@ -34,7 +34,7 @@ impl DroneCore {
     }
 
     /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
-    /// header's sender publishes this kind under (`swarm/v3/<mission>/<kind>/<sender>`, or for a state
+    /// header's sender publishes this kind under (`swarm/v4/<mission>/<kind>/<sender>`, or for a state
     /// or claim `.../<kind>/<tx>/<ty>/<sender>` under any tile). In secure mode the network lets a drone
     /// publish only under its own id, so this check binds the header to the authenticated publisher; in
     /// open mode it still stops a sender from speaking under two names. A key that only *ends* as the

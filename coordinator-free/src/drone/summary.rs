@@ -18,18 +18,25 @@
 //! 1. For a drone `d` whose own word `K_d` someone holds (`A`, which marks the entry vouched, or `B`
 //!    itself): if `A`'s and `B`'s totals of `d` both equal `K_d`, each map's counters of `d` are at
 //!    most `C_d` and sum to `C_d`'s sum, so both are exactly `C_d`.
-//! 2. For any other drone `d` (killed before it was done, restarted, or not vouching for itself), `A`
-//!    puts its whole counters of `d` in the summary ([`Summary::counts`]) and `B` merges them first:
-//!    `B`'s counters of `d` are then at least `A`'s, pointwise, and with equal totals they are equal
-//!    (the argument `confirm.rs` makes for a whole snapshot).
+//! 2. For any other drone `d` (killed before it was done, restarted, or not vouching for itself), `A`'s
+//!    entry carries a hash of its counters of `d` ([`Landings::counters_hash`], kept by the map as
+//!    counters grow): if `B`'s counters of `d` hash the same, they are `A`'s, but for a 2^-64 chance
+//!    per comparison of honest maps. Or `A` put its whole counters of `d` in the summary
+//!    ([`Summary::counts`]) and `B` merged them first: `B`'s counters of `d` are then at least `A`'s,
+//!    pointwise, and with equal totals they are equal (the argument `confirm.rs` makes for a whole
+//!    snapshot). Until session 12 a summary carried the whole counters of every drone that will not
+//!    vouch for itself, whether the receiver lacked them or not: at 256 drones on 2 cores, where
+//!    drones hung past their leases and so were not live at their peers, summaries averaged 59 KB
+//!    and were 85-92% of what a drone received (docs/benchmarks.md).
 //! 3. Every searched cell of a map either carries some drone's landing or is in the summary's
 //!    `unlanded` list, which `B` merges first. Once every counter agrees (1, 2), `B`'s searched set
 //!    holds all of `A`'s, and with equal searched counts the two sets are equal.
 //! 4. The layer is a register ordered by its rank (version, content hash): equal ranks, equal layers,
 //!    as `confirm.rs` compares them for snapshots.
 //!
-//! A drone whose entry is neither vouched (by `A` or `B`) nor carried is a drone still flying, or a
-//! done one whose own summary has not reached either: `B` does not confirm `A` yet, and judges again
+//! A drone whose entry is neither vouched (by `A` or `B`) nor carried, and whose counters hash
+//! otherwise at `A` and `B`, is a drone whose landings the two maps do not yet agree on (one still
+//! flying, or one whose deltas reached one map and not the other): `B` does not confirm `A` yet, and judges again
 //! (lazily, at each stop check) as summaries arrive. What it needs still comes: a done drone sends its
 //! summary when it stops, when its map grows, when a peer's summary differs from its map or brings a
 //! drone's word it lacked, and at each tick at which it may leave.
@@ -41,8 +48,10 @@
 //! peers' snapshots first, as the node does, and take those counts back. A lying drone can claim any
 //! summary, as it could claim any snapshot (docs/security.md).
 //!
-//! **What is sent to close a gap.** A summary whose total for some drone is lower than the receiver's
-//! makes the receiver carry that drone's counters in its next summary; one whose layer ranks lower
+//! **What is sent to close a gap.** A summary whose total for some drone is lower than the receiver's,
+//! or equal with counters that hash otherwise, makes the receiver carry that drone's counters in its
+//! next summary (with equal totals both sides do, and each then holds the pointwise maximum), at most
+//! [`MAX_CARRIED_DRONES`] drones a summary and the rest in the next ones; one whose layer ranks lower
 //! makes it send a whole snapshot (which carries the update). Late joiners still get whole snapshots
 //! by query (the node), and a snapshot still confirms as before (`confirm.rs`).
 
@@ -52,6 +61,17 @@ use swarm_proto::{DroneId, Envelope, Header, Landings, Summary};
 
 use super::DroneCore;
 use crate::merged_map::MergedMap;
+
+/// Most drones whose whole counters one summary carries (`carry` beyond them waits for the next).
+///
+/// Every done drone holding more of some drone's landings than a peer's summary shows answers that gap,
+/// so with no bound one short summary drew the same counters from most of the swarm. At 256 drones on
+/// 2 cores, where messages ran 15 s late and most summaries looked short, summaries averaged 20-40 KB
+/// (~100 drones' counters each) and were 90% of what a drone received: the load that made messages late
+/// (docs/benchmarks.md, "Summaries at 256 drones"). Bounded, a summary stays O(N) in its landings
+/// entries, the answers of different drones cover different gaps (`carried_now`), and one that lost its
+/// copy is answered again at the next summary.
+pub const MAX_CARRIED_DRONES: usize = 8;
 
 /// A peer's latest summary, kept to judge lazily (the receiver's map and the drones' words change
 /// after it arrives).
@@ -93,29 +113,31 @@ impl DroneCore {
         })
     }
 
-    /// Whether drone `d` will not vouch for its own landings: gone, or its word says it cannot.
-    fn never_vouches(&self, d: DroneId, now: u64) -> bool {
-        if d == self.cfg.id {
-            return !self.sole_source();
-        }
-        let current = self.members.peer(d).map(|p| p.incarnation);
-        !self.members.is_live(d, now)
-            || self
-                .words
-                .get(&d)
-                .is_some_and(|w| Some(w.incarnation) == current && w.total.is_none())
-    }
-
-    /// This done drone's summary: its map's searched count, layer and landings per drone, with the
-    /// whole counters of the drones no summary's word will settle and of those a peer lacked.
-    pub fn summary(&self, now: u64) -> Envelope {
+    /// This done drone's summary: its map's searched count, layer and landings per drone (with a hash
+    /// of the counters it does not vouch for), and the whole counters of some of the drones a peer
+    /// lacked ([`DroneCore::carried_now`]).
+    pub fn summary(&self) -> Envelope {
+        let carried = self.carried_now();
         let s = summarise(
             &self.map,
             self.round,
             |d| self.vouches(d),
-            |d, vouched| self.carry.contains(&d) || (!vouched && self.never_vouches(d, now)),
+            |d| carried.contains(&d),
         );
         self.envelope(swarm_proto::Body::Summary(s))
+    }
+
+    /// The drones of `carry` whose counters the next summary carries: at most [`MAX_CARRIED_DRONES`],
+    /// in id order from this drone's own (wrapping), so the many drones that answer one short summary
+    /// carry different drones' counters. The rest stay owed for the next summary.
+    pub(super) fn carried_now(&self) -> BTreeSet<DroneId> {
+        let me = self.cfg.id;
+        self.carry
+            .range(me..)
+            .chain(self.carry.range(..me))
+            .take(MAX_CARRIED_DRONES)
+            .copied()
+            .collect()
     }
 
     /// Merges what a summary carries into the map: its unlanded cells and the counters it carried.
@@ -181,19 +203,19 @@ impl DroneCore {
     /// any difference is answered (the peer must see this map's totals to send what it has more of).
     fn note_gaps(&mut self, s: &Summary) {
         let mine: Vec<(DroneId, u64)> = self.map.landings_by_drone().collect();
-        let theirs = |d: DroneId| {
-            s.landings
-                .iter()
-                .find(|l| l.drone == d)
-                .map_or(0, |l| l.total)
-        };
+        let theirs = |d: DroneId| s.landings.iter().find(|l| l.drone == d);
         let mut differs = false;
         for &(d, n) in &mine {
-            let t = theirs(d);
-            if t < n {
+            let entry = theirs(d);
+            let t = entry.map_or(0, |l| l.total);
+            // Equal totals with other counters (each missed a different landing): both carry theirs.
+            let other_counters = entry
+                .and_then(|l| l.counters_hash)
+                .is_some_and(|h| t == n && h != self.map.counters_hash(d));
+            if t < n || other_counters {
                 self.carry.insert(d);
             }
-            differs |= t != n;
+            differs |= t != n || other_counters;
         }
         differs |= s
             .landings
@@ -226,12 +248,13 @@ impl DroneCore {
 }
 
 /// The summary of `map` at `round`: `vouched(d)` says whether the sender vouches for drone `d`'s
-/// landings, `carried(d, vouched)` whether its whole counters go along.
+/// landings (if not, the entry carries the hash of its counters), `carried(d)` whether its whole
+/// counters go along.
 fn summarise(
     map: &MergedMap,
     round: u32,
     vouched: impl Fn(DroneId) -> bool,
-    carried: impl Fn(DroneId, bool) -> bool,
+    carried: impl Fn(DroneId) -> bool,
 ) -> Summary {
     let mut landings = Vec::new();
     let mut counts = Vec::new();
@@ -241,8 +264,9 @@ fn summarise(
             drone,
             total,
             vouched,
+            counters_hash: (!vouched).then(|| map.counters_hash(drone)),
         });
-        if carried(drone, vouched) {
+        if carried(drone) {
             counts.push(map.counts_of(drone));
         }
     }
@@ -263,7 +287,8 @@ fn summarise(
 
 /// Whether summary `s`, whose carried counters and unlanded cells `map` has merged, shows exactly
 /// `map`: the same searched count and layer, the same landings per drone, and each drone's entry
-/// settled (vouched by the sender, by this drone: `vouches`, or carried). See the module doc.
+/// settled (vouched by the sender or by this drone: `vouches`, hashed alike, or carried). See the
+/// module doc.
 fn shows_exactly(map: &MergedMap, s: &PeerSummary, vouches: impl Fn(DroneId) -> bool) -> bool {
     if s.searched != map.searched_count() || s.layer != map.layer().map(|l| l.rank()) {
         return false;
@@ -273,7 +298,10 @@ fn shows_exactly(map: &MergedMap, s: &PeerSummary, vouches: impl Fn(DroneId) -> 
         if mine.next() != Some((l.drone, l.total)) {
             return false;
         }
-        let settled = l.vouched || s.carried.binary_search(&l.drone).is_ok() || vouches(l.drone);
+        let settled = l.vouched
+            || l.counters_hash == Some(map.counters_hash(l.drone))
+            || s.carried.binary_search(&l.drone).is_ok()
+            || vouches(l.drone);
         if !settled {
             return false;
         }
@@ -351,9 +379,8 @@ mod tests {
 
     proptest! {
         /// Two views of the same drones' histories, each missing some deltas: the receiver finds the
-        /// sender's summary shows exactly its map only when the two maps are equal, counters included;
-        /// and it does find so whenever they are equal and every drone's entry is settled (vouched
-        /// by a drone holding that drone's word, or carried).
+        /// sender's summary shows exactly its map just when the two maps are equal, counters included
+        /// (an entry is vouched by a drone holding that drone's word, or shows its counters' hash).
         #[test]
         fn a_summary_shows_a_map_exactly_just_when_it_is_that_map(
             histories in history(),
@@ -369,21 +396,16 @@ mod tests {
             let mut b = view(&deltas, &got_b, &marks_b);
             // A drone vouches for `d` when it heard `d`'s own word and its total matches it.
             let vouch_a = |d: DroneId| heard[d as usize] && a.landings_of(d) == own_total(d);
-            let carried = |d: DroneId, vouched: bool| !vouched && carry[d as usize];
+            let carried = |d: DroneId| !vouch_a(d) && carry[d as usize];
             let s = summarise(&a, 7, vouch_a, carried);
-            let settled: Vec<bool> = (0..DRONES as DroneId)
-                .map(|d| vouch_a(d) || carried(d, vouch_a(d)))
-                .collect();
             let kept = receive(&mut b, s);
             let vouch_b = |d: DroneId| heard[DRONES + d as usize] && b.landings_of(d) == own_total(d);
             let shown = shows_exactly(&b, &kept, vouch_b);
             if shown {
                 prop_assert_eq!(&a, &b);
             }
-            let all_settled = a
-                .landings_by_drone()
-                .all(|(d, _)| settled[d as usize] || vouch_b(d));
-            if a == b && all_settled {
+            // Every entry is settled when the maps are equal: vouched, or hashed alike.
+            if a == b {
                 prop_assert!(shown);
             }
         }
@@ -391,7 +413,8 @@ mod tests {
 
     /// Why a total alone settles nothing: drone 0 landed on cells 1 then 2; one view got the first
     /// delta, the other the second (both cells known searched from digests). Same totals, same
-    /// searched sets, different counters: unvouched and uncarried, the summary shows nothing.
+    /// searched sets, different counters: unvouched, the entry's hash differs, and the summary shows
+    /// nothing.
     #[test]
     fn equal_totals_alone_do_not_make_equal_maps() {
         let histories = vec![vec![1, 2], vec![], vec![]];
@@ -401,11 +424,11 @@ mod tests {
         assert_ne!(a, b);
         assert_eq!(a.landings_of(0), b.landings_of(0));
         assert_eq!(a.searched_count(), b.searched_count());
-        let kept = receive(&mut b, summarise(&a, 1, |_| false, |_, _| false));
+        let kept = receive(&mut b, summarise(&a, 1, |_| false, |_| false));
         assert!(!shows_exactly(&b, &kept, |_| false), "a total is no proof");
         // Carried, the sender's counters merge first: the maps now differ in their totals.
         let mut b2 = view(&deltas, &[false, true], &[0, 1]);
-        let kept = receive(&mut b2, summarise(&a, 1, |_| false, |_, _| true));
+        let kept = receive(&mut b2, summarise(&a, 1, |_| false, |_| true));
         assert!(!shows_exactly(&b2, &kept, |_| false));
         assert_eq!(b2.landings_of(0), 2);
     }

@@ -540,7 +540,7 @@ fn a_drone_about_to_leave_sends_its_map_at_every_tick() {
 
 /// Every drone's summary handed to every other drone at `now`.
 fn exchange_summaries(drones: &mut [DroneCore], now: u64) {
-    let all: Vec<Envelope> = drones.iter().map(|d| d.summary(now)).collect();
+    let all: Vec<Envelope> = drones.iter().map(DroneCore::summary).collect();
     for (i, d) in drones.iter_mut().enumerate() {
         for (j, s) in all.iter().enumerate() {
             if i != j {
@@ -599,18 +599,136 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
             .expect("summary");
         assert_eq!(drones[0].map(), drones[peer].map());
     }
-    // A count of its own came from a peer: drone 1 no longer vouches for its landings, and carries them.
-    let Body::Summary(s) = drones[1].summary(now + 100).body else {
+    // A count of its own came from a peer: drone 1 no longer vouches for its landings. Its entry shows
+    // them by their hash instead, which every drone now holding the same counters matches, so nothing
+    // needs to be carried and one exchange of summaries confirms drone 0's map.
+    let Body::Summary(s) = drones[1].summary().body else {
         unreachable!("a summary")
     };
-    assert!(s.landings.iter().any(|l| l.drone == 1 && !l.vouched));
-    assert!(s.counts.iter().any(|c| c.drone == 1));
+    let own = s
+        .landings
+        .iter()
+        .find(|l| l.drone == 1)
+        .expect("its own entry");
+    assert!(!own.vouched);
+    assert_eq!(own.counters_hash, Some(drones[0].map().counters_hash(1)));
+    assert!(s.counts.is_empty(), "{:?}", s.counts);
     exchange_summaries(&mut drones, now + 100);
-    // Drones 2 and 3 summarised before drone 1's new word reached them: their entries for drone 1 are
-    // neither vouched nor carried, so they do not confirm drone 0's map yet. Their next ones carry it.
-    assert_eq!(drones[0].stop_check(now + 100), None);
-    exchange_summaries(&mut drones, now + 200);
-    assert_eq!(drones[0].stop_check(now + 200), Some(StopReason::Synced));
+    assert_eq!(drones[0].stop_check(now + 100), Some(StopReason::Synced));
+}
+
+/// Session 12: a drone that never vouches (here drone 5, heard once and never done) whose landings two
+/// done drones hold as many of, but on different cells (each got one delta the other missed; the third
+/// drone, which has none of drone 5's, stays out of the exchange so that its gap does not decide). Equal
+/// totals prove nothing; the entries' counters hashes differ, so both carry drone 5's counters in their
+/// next summaries, and one more exchange leaves every map the same. Nothing is carried before a
+/// summary shows the difference.
+#[test]
+fn equal_totals_with_other_counters_are_carried_both_ways() {
+    let mut drones = swarm(3);
+    play(&mut drones, 100);
+    assert!(drones.iter().all(DroneCore::is_done));
+    let now = 100 * 100;
+    let searched: Vec<u32> = (0..100u32)
+        .filter(|&c| drones.iter().all(|d| d.map().is_searched(c as usize)))
+        .collect();
+    let ghost = Header {
+        version: PROTOCOL_VERSION,
+        mission: MISSION,
+        sender: 5,
+        incarnation: 105,
+    };
+    for (d, cell) in [(0, searched[0]), (1, searched[1])] {
+        let delta = Envelope {
+            header: ghost,
+            body: Body::Searched(Searched {
+                seq: 1,
+                // Late enough to reach any cell of the 10 x 10 grid from the spawn.
+                round: 20,
+                visits: vec![Visit { cell, count: 1 }],
+            }),
+        };
+        drones[d].handle(delta, now).expect("a delta");
+    }
+    assert_eq!(
+        drones[0].map().landings_of(5),
+        drones[1].map().landings_of(5)
+    );
+    assert_ne!(
+        drones[0].map().counters_hash(5),
+        drones[1].map().counters_hash(5)
+    );
+    let carries_5 = |d: &DroneCore| {
+        let Body::Summary(s) = d.summary().body else {
+            unreachable!("a summary")
+        };
+        s.counts.iter().any(|c| c.drone == 5)
+    };
+    assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]));
+    exchange_summaries(&mut drones[..2], now);
+    assert!(carries_5(&drones[0]) && carries_5(&drones[1]));
+    exchange_summaries(&mut drones[..2], now + 100);
+    assert_eq!(drones[0].map().landings_of(5), 2);
+    assert_eq!(drones[0].map(), drones[1].map());
+}
+
+/// Session 12: a summary carries the counters of at most `MAX_CARRIED_DRONES` drones; the rest stay
+/// owed and go out in the next summaries (every other tick: answers are spaced at 40 drones) until
+/// every gap shown is answered.
+#[test]
+fn a_summary_carries_a_bounded_number_of_drones_and_owes_the_rest() {
+    // A mission of 40 drones (so ids up to 39 are known), three of which fly.
+    let (g, t) = (grid(), Arc::new(Policy::default()));
+    let mut drones: Vec<DroneCore> = (0..3)
+        .map(|id| {
+            let c = DroneConfig {
+                agents: 40,
+                ..cfg(id)
+            };
+            DroneCore::new(c, Arc::clone(&g), Arc::clone(&t))
+        })
+        .collect();
+    play(&mut drones, 100);
+    assert!(drones.iter().all(DroneCore::is_done));
+    let now = 100 * 100;
+    let ghosts: Vec<DroneId> = (10..30).collect();
+    for &g in &ghosts {
+        let delta = Envelope {
+            header: Header {
+                version: PROTOCOL_VERSION,
+                mission: MISSION,
+                sender: g,
+                incarnation: 1000 + u64::from(g),
+            },
+            body: Body::Searched(Searched {
+                seq: 1,
+                round: 20,
+                visits: vec![Visit {
+                    cell: u32::from(g),
+                    count: 1,
+                }],
+            }),
+        };
+        drones[0].handle(delta, now).expect("a delta");
+    }
+    let short = drones[2].summary();
+    drones[0].handle(short, now).expect("summary");
+    let mut carried = Vec::new();
+    let mut summaries = 0;
+    for k in 1..=12 {
+        for e in drones[0].tick(now + 100 * k).out {
+            if let Body::Summary(s) = e.body {
+                assert!(s.counts.len() <= super::summary::MAX_CARRIED_DRONES);
+                summaries += usize::from(!s.counts.is_empty());
+                carried.extend(s.counts.iter().map(|c| c.drone));
+            }
+        }
+    }
+    assert_eq!(carried, ghosts, "each ghost carried once, in id order");
+    assert_eq!(
+        summaries,
+        ghosts.len().div_ceil(super::summary::MAX_CARRIED_DRONES)
+    );
 }
 
 proptest! {
@@ -921,7 +1039,7 @@ fn a_peer_whose_snapshots_are_always_refused_holds_the_cap_only_for_the_grace() 
 #[test]
 fn a_peer_whose_summaries_are_always_refused_holds_the_cap_only_for_the_grace() {
     // A done drone confirms by summary now; one carrying unlanded cells (the spawn) hands over a map.
-    refused_maps_hold_the_cap_only_for_the_grace(|peer, t| peer.summary(t));
+    refused_maps_hold_the_cap_only_for_the_grace(|peer, _| peer.summary());
 }
 
 /// A drone that joined under way refuses `map_of(peer)` (unvouched) while taking the peer's states:

@@ -107,7 +107,7 @@ impl DroneCore {
             if let Some(t) = self.target.take() {
                 out.push(self.release(t));
             }
-            out.push(self.summary(now));
+            out.push(self.summary());
         } else {
             // A stopped drone keeps its peers' maps whole through summaries (`summary.rs`): a peer
             // whose summary shows fewer landings of some drone gets that drone's counters in the next
@@ -139,13 +139,15 @@ impl DroneCore {
             } else if self.owe_digest {
                 out.push(self.digest());
             }
-            out.push(self.summary(now));
+            out.push(self.summary());
         }
         self.snapshot_tick = self.idle_ticks;
-        self.answer = false;
+        let carried = self.carried_now();
+        self.carry.retain(|d| !carried.contains(d));
+        // Counters still owed keep the next summary owed.
+        self.answer = !self.carry.is_empty();
         self.owe_snapshot = false;
         self.owe_digest = false;
-        self.carry.clear();
         self.sent_mark = Some(self.map_mark());
         out.push(self.state());
         Tick {

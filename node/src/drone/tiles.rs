@@ -1,5 +1,5 @@
 //! Spatial interest on the wire (`--tile-cells T`, docs/scale.md "Spatial interest"): a drone publishes
-//! its states and claims under its current tile (`swarm/v3/<mission>/<kind>/<tx>/<ty>/<id>`) and
+//! its states and claims under its current tile (`swarm/v4/<mission>/<kind>/<tx>/<ty>/<id>`) and
 //! subscribes to its own tile and the ring around it (`coordinator_free::interest`), re-declaring as it
 //! moves; searched deltas, digests, snapshots and map updates keep their global keys and subscribers.
 
