@@ -617,6 +617,24 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
     assert_eq!(drones[0].stop_check(now + 100), Some(StopReason::Synced));
 }
 
+/// A delta from drone `sender`, which no test drone flies: its first landing, on `cell`, at round 20
+/// (late enough to reach any cell of the 10 x 10 grid from the spawn).
+fn ghost_landing(sender: DroneId, cell: u32) -> Envelope {
+    Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            mission: MISSION,
+            sender,
+            incarnation: 100 + u64::from(sender),
+        },
+        body: Body::Searched(Searched {
+            seq: 1,
+            round: 20,
+            visits: vec![Visit { cell, count: 1 }],
+        }),
+    }
+}
+
 /// Session 12: a drone that never vouches (here drone 5, heard once and never done) whose landings two
 /// done drones hold as many of, but on different cells (each got one delta the other missed; the third
 /// drone, which has none of drone 5's, stays out of the exchange so that its gap does not decide). Equal
@@ -632,23 +650,10 @@ fn equal_totals_with_other_counters_are_carried_both_ways() {
     let searched: Vec<u32> = (0..100u32)
         .filter(|&c| drones.iter().all(|d| d.map().is_searched(c as usize)))
         .collect();
-    let ghost = Header {
-        version: PROTOCOL_VERSION,
-        mission: MISSION,
-        sender: 5,
-        incarnation: 105,
-    };
     for (d, cell) in [(0, searched[0]), (1, searched[1])] {
-        let delta = Envelope {
-            header: ghost,
-            body: Body::Searched(Searched {
-                seq: 1,
-                // Late enough to reach any cell of the 10 x 10 grid from the spawn.
-                round: 20,
-                visits: vec![Visit { cell, count: 1 }],
-            }),
-        };
-        drones[d].handle(delta, now).expect("a delta");
+        drones[d]
+            .handle(ghost_landing(5, cell), now)
+            .expect("a delta");
     }
     assert_eq!(
         drones[0].map().landings_of(5),
@@ -693,23 +698,9 @@ fn a_summary_carries_a_bounded_number_of_drones_and_owes_the_rest() {
     let now = 100 * 100;
     let ghosts: Vec<DroneId> = (10..30).collect();
     for &g in &ghosts {
-        let delta = Envelope {
-            header: Header {
-                version: PROTOCOL_VERSION,
-                mission: MISSION,
-                sender: g,
-                incarnation: 1000 + u64::from(g),
-            },
-            body: Body::Searched(Searched {
-                seq: 1,
-                round: 20,
-                visits: vec![Visit {
-                    cell: u32::from(g),
-                    count: 1,
-                }],
-            }),
-        };
-        drones[0].handle(delta, now).expect("a delta");
+        drones[0]
+            .handle(ghost_landing(g, u32::from(g)), now)
+            .expect("a delta");
     }
     let short = drones[2].summary();
     drones[0].handle(short, now).expect("summary");
