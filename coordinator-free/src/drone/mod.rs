@@ -104,7 +104,8 @@ pub struct DroneCore {
     summaries: BTreeMap<DroneId, PeerSummary>,
     /// Per drone, its own word on its landings, from its own summary (see `summary`).
     words: BTreeMap<DroneId, OwnWord>,
-    /// Drones a peer's summary showed fewer landings of: their counters go in the next summary.
+    /// Drones a peer's summary showed fewer landings of (or other counters): their counters go in the
+    /// next summaries, at most `summary::MAX_CARRIED_DRONES` a summary.
     carry: BTreeSet<DroneId>,
     /// A peer's summary showed a lower layer: the next answer is a whole snapshot (it carries the update).
     owe_snapshot: bool,
