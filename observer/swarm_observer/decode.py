@@ -153,8 +153,8 @@ def _counts(r: _Reader, drones: int | None) -> list[dict[str, Any]]:
 
 def _summary(r: _Reader, drones: int | None) -> dict[str, Any]:
     """A done drone's summary of its map: searched count, the layer's (version, content hash), each
-    drone's landings total (and whether the sender vouches for it, or else its counters' hash), the counters it carries, and the
-    searched cells no counter names (`swarm_proto::Summary`)."""
+    drone's landings total (and whether the sender vouches for it, or else its counters' hash), the
+    counters it carries, and the searched cells no counter names (`swarm_proto::Summary`)."""
     return {
         "round": r.u32(),
         "searched": r.u32(),

@@ -37,9 +37,9 @@
 //! A drone whose entry is neither vouched (by `A` or `B`) nor carried, and whose counters hash
 //! otherwise at `A` and `B`, is a drone whose landings the two maps do not yet agree on (one still
 //! flying, or one whose deltas reached one map and not the other): `B` does not confirm `A` yet, and
-//! judges again (lazily, at each stop check) as summaries arrive. What it needs still comes: a done drone sends its
-//! summary when it stops, when its map grows, when a peer's summary differs from its map or brings a
-//! drone's word it lacked, and at each tick at which it may leave.
+//! judges again (lazily, at each stop check) as summaries arrive. What it needs still comes: a done
+//! drone sends its summary when it stops, when its map grows, when a peer's summary differs from its
+//! map or brings a drone's word it lacked, and at each tick at which it may leave.
 //!
 //! **Where it can fail.** A restarted drone that neither found its peers flying (the shell's
 //! `joined_under_way`) nor got a count of its own from any peer, while some count of its earlier
