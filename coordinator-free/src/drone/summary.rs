@@ -67,7 +67,7 @@ use crate::merged_map::MergedMap;
 /// Every done drone holding more of some drone's landings than a peer's summary shows answers that gap,
 /// so with no bound one short summary drew the same counters from most of the swarm. At 256 drones on
 /// 2 cores, where messages ran 15 s late and most summaries looked short, summaries averaged 20-40 KB
-/// (~100 drones' counters each) and were 90% of what a drone received: the load that made messages late
+/// (~100 drones' counters each) and were 81-95% of what a drone received: the load that made messages late
 /// (docs/benchmarks.md, "Summaries at 256 drones"). Bounded, a summary stays O(N) in its landings
 /// entries, the answers of different drones cover different gaps (`carried_now`), and one that lost its
 /// copy is answered again at the next summary.
