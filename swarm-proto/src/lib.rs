@@ -545,11 +545,6 @@ pub mod topics {
     pub fn snapshot(mission: u64, id: DroneId) -> String {
         format!("{}/snapshot/{id}", root(mission))
     }
-
-    /// What a late joiner queries to reach every snapshot queryable.
-    pub fn snapshot_all(mission: u64) -> String {
-        format!("{}/snapshot/*", root(mission))
-    }
 }
 
 #[cfg(test)]

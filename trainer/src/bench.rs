@@ -43,6 +43,8 @@ pub struct BenchReport {
     pub plan_128_on_128_ns: f64,
     /// The same for one of 256 drones.
     pub plan_256_on_128_ns: f64,
+    /// The same for one of 256 drones that all stand on one cell, as at a mission's first round.
+    pub plan_256_together_ns: f64,
     /// Mean ns for the look-ahead to steer one drone toward a target at least `plan::LOOKAHEAD` cells
     /// away on the half-searched map (`plan::lookahead::steer`, what `round::propose` adds).
     pub steer_ns: f64,
@@ -89,6 +91,11 @@ impl std::fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
+            "planning:  {:>12.1} ns (the same, one of 256 drones standing on one cell: the first round)",
+            self.plan_256_together_ns
+        )?;
+        writeln!(
+            f,
             "steering:  {:>12.1} ns (look-ahead toward a target {} or more cells away)",
             self.steer_ns,
             plan::LOOKAHEAD
@@ -126,6 +133,7 @@ pub fn run(grid: &Grid, episodes: u64, decisions: u64, detection: Detection) -> 
         plan_64_on_128_ns: plan_ns(64, (decisions / 8000).max(1), &mut rng),
         plan_128_on_128_ns: plan_ns(128, (decisions / 16000).max(1), &mut rng),
         plan_256_on_128_ns: plan_ns(256, (decisions / 32000).max(1), &mut rng),
+        plan_256_together_ns: plan_ns(256, 0, &mut rng),
         steer_ns: steer_ns(&scene, decisions),
         table_load_ms,
         table_entries: loaded.len(),
@@ -308,24 +316,28 @@ fn claim_target_ns(scene: &Scene<'_>, targets: u64) -> f64 {
     started.elapsed().as_secs_f64() * 1e9 / targets as f64
 }
 
-/// Mean ns for one drone of a `drones`-drone swarm (spread uniformly at random) on a generated 128x128
-/// map, half searched, to plan: its
-/// claim candidates, then the claim order it replays (the mean over the 16 ids): every drone under the
-/// sequenced and best-first orders, the drones up to it under the id order (`DroneCore::claim_order`),
-/// as far as its own target (`round::ClaimView::target_near`).
+/// Mean ns for one drone of a `drones`-drone swarm on a generated 128x128 map, half searched, to
+/// plan: its claim candidates, then the claim order it replays (the mean over every id): every drone
+/// under the sequenced and best-first orders, the drones up to it under the id order
+/// (`DroneCore::claim_order`), as far as its own target (`round::ClaimView::target_near`). The swarm
+/// stands spread uniformly at random (`swarms` of them, at most 64), or with `swarms` 0 all on one cell.
 fn plan_ns(drones: usize, swarms: u64, rng: &mut SimRng) -> f64 {
     let Ok(grid) = crate::generate::generate(crate::generate::MapKind::Mixed, 128, 1) else {
         return f64::NAN;
     };
     let searched: Vec<bool> = (0..grid.len()).map(|_| rng.random_bool(0.5)).collect();
     let scorer = TargetScorer::with_exponent(&grid, CLAIM_EXPONENT);
-    let swarms: Vec<Vec<Cell>> = (0..swarms.min(64))
-        .map(|_| {
-            (0..drones)
-                .map(|_| grid.cell(rng.random_range(0..grid.len())))
-                .collect()
-        })
-        .collect();
+    let swarms: Vec<Vec<Cell>> = match swarms {
+        // One swarm standing on the map's centre: every drone's replay keeps every other.
+        0 => vec![vec![Cell::new(64, 64); drones]],
+        n => (0..n.min(64))
+            .map(|_| {
+                (0..drones)
+                    .map(|_| grid.cell(rng.random_range(0..grid.len())))
+                    .collect()
+            })
+            .collect(),
+    };
     let started = Instant::now();
     for swarm in &swarms {
         for id in 0..drones {

@@ -850,6 +850,32 @@ fn only_the_token_holders_incarnation_is_vouched_for() {
     assert!(!d.vouched(2, 9), "a withdrawn token");
 }
 
+/// A catch-up asks at most `CATCH_UP_PEERS` peers, the next live token holders that spoke after its
+/// own id (wrapping), never a message alone, a withdrawn token or a peer silent past the lease.
+#[test]
+fn a_catch_up_asks_the_next_live_token_holders_after_its_own_id() {
+    let mut drones = swarm(8);
+    let mut d = drones.remove(5);
+    assert!(d.catch_up_sources(0).is_empty(), "no peer heard yet");
+    for peer in drones.iter() {
+        let id = peer.config().id;
+        if id != 7 {
+            d.peer_alive(id, 100 + u64::from(id), 0).expect("token");
+        }
+        if id != 0 {
+            // Drone 0 holds a token but never spoke; drone 7 spoke without a token.
+            d.handle(peer.state(), 0).expect("state");
+        }
+    }
+    assert_eq!(d.catch_up_sources(0), vec![6, 1], "wraps past 7 and 0");
+    assert_eq!(CATCH_UP_PEERS, 2);
+    d.peer_gone(6, 106);
+    assert_eq!(d.catch_up_sources(0), vec![1, 2], "a withdrawn token");
+    // Past the lease only drone 3 was heard again.
+    d.handle(drones[3].state(), 1500).expect("state");
+    assert_eq!(d.catch_up_sources(1500), vec![3], "the others are silent");
+}
+
 /// A drone whose mission ends at its first round (the round cap), so it is done after two ticks.
 fn done_at_once(id: DroneId, expected: usize) -> DroneCore {
     let c = DroneConfig {

@@ -14,7 +14,10 @@
 //! reserved as path cells (claimed only when nothing is open), and the plan is rebuilt every round from
 //! the map as it then stands.
 
-use super::bundle::{Board, BundleRule, Claimant, Slot, first_best};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use super::bundle::{Board, BundleRule, Claimant, Slot};
 use crate::grid::Cell;
 
 /// The targets of `claimants` (returned in their order) under the sequenced rule: drones that
@@ -54,13 +57,20 @@ pub(super) fn claim(
         return;
     }
     let length = rule.length.max(1);
+    let mut open = BestOpen::default();
     for p in &mut plans {
-        p.proposal = propose(board, p);
+        p.proposal = open.propose(board, p);
     }
-    while let Some(j) = best_proposal(&plans) {
+    let mut queue: BinaryHeap<Queued> = plans
+        .iter()
+        .enumerate()
+        .filter_map(|(j, p)| p.proposal.map(|(score, _)| Queued { score, j }))
+        .collect();
+    while let Some(Queued { j, .. }) = queue.pop() {
         let mut p = plans[j];
         let Some((_, cell)) = p.proposal else { break };
         if board.slots[cell] == Slot::Open {
+            open.forget();
             let c = grid.cell(cell);
             // The first target is this round's claim; later ones are reserved as path cells.
             if p.planned == 0 {
@@ -77,10 +87,13 @@ pub(super) fn claim(
             p.planned += 1;
         }
         p.proposal = if p.planned < length {
-            propose(board, &p)
+            open.propose(board, &p)
         } else {
             None
         };
+        if let Some((score, _)) = p.proposal {
+            queue.push(Queued { score, j });
+        }
         plans[j] = p;
     }
     // Nothing open was left for these: they share out the other drones' sequences in claim order.
@@ -109,22 +122,68 @@ struct Plan {
     proposal: Option<(f32, usize)>,
 }
 
-/// `p`'s next target: the best open cell from the end of its sequence (the one-target rule, whose
-/// pruned search stays cheap), scored by when `p` would arrive there.
-fn propose(board: &Board<'_>, p: &Plan) -> Option<(f32, usize)> {
-    let (_, i) = board.best_open(p.end)?;
-    let arrival = p.moves + p.end.chebyshev(board.grid.cell(i)) as usize;
-    Some((board.scorer.score_on_arrival(board.mass_of(i), arrival), i))
+/// A plan's current proposal in the queue of proposals: the best score first, the earlier plan on ties
+/// (as a scan in claim order keeping the first best would pick). Each plan has one entry at most, the
+/// one for its current proposal, so the entry popped is always current; a proposal whose cell was taken
+/// since is popped with the score it had, and then recomputed.
+struct Queued {
+    score: f32,
+    j: usize,
 }
 
-/// The drone whose next target scores highest (the first one on ties), if any proposes one.
-fn best_proposal(plans: &[Plan]) -> Option<usize> {
-    first_best(
-        plans
-            .iter()
-            .enumerate()
-            .filter_map(|(j, p)| p.proposal.map(|(s, _)| (s, j))),
-    )
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Scores are finite and non-negative (mass over a positive power), so the total order is `>`'s.
+        self.score
+            .total_cmp(&other.score)
+            .then_with(|| other.j.cmp(&self.j))
+    }
+}
+
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Queued {}
+
+/// The best open cell from the cell last asked about, until the board changes. Drones that stand
+/// together (every drone at a mission's first round) propose from one cell: when one of them takes
+/// the cell they all proposed, each of the others recomputes its proposal from the same cell and
+/// board, and this answers all but the first at once.
+#[derive(Default)]
+struct BestOpen {
+    last: Option<(Cell, Option<(f32, usize)>)>,
+}
+
+impl BestOpen {
+    /// `p`'s next target: the best open cell from the end of its sequence (the one-target rule, whose
+    /// pruned search stays cheap), scored by when `p` would arrive there.
+    fn propose(&mut self, board: &Board<'_>, p: &Plan) -> Option<(f32, usize)> {
+        let best = match self.last {
+            Some((from, best)) if from == p.end => best,
+            _ => {
+                let best = board.best_open(p.end);
+                self.last = Some((p.end, best));
+                best
+            }
+        };
+        let (_, i) = best?;
+        let arrival = p.moves + p.end.chebyshev(board.grid.cell(i)) as usize;
+        Some((board.scorer.score_on_arrival(board.mass_of(i), arrival), i))
+    }
+
+    /// The board changed: what was best may be taken.
+    fn forget(&mut self) {
+        self.last = None;
+    }
 }
 
 #[cfg(test)]
@@ -132,6 +191,7 @@ mod tests {
     use super::*;
     use crate::grid::Grid;
     use crate::guidance::TargetScorer;
+    use crate::plan::bundle::first_best;
     use crate::plan::test_scene::scene;
     use crate::plan::{ClaimOrder, claim_bundles};
     use proptest::prelude::*;
@@ -152,7 +212,75 @@ mod tests {
         t
     }
 
+    /// The claim loop as it was before the queue: every step scans all plans for the best proposal
+    /// (the first best in claim order) and recomputes a proposal from scratch. What `claim` must equal.
+    fn scanned(r: BundleRule, g: &Grid, cands: &[u32], order: &[Cell]) -> Vec<Option<Cell>> {
+        let scorer = TargetScorer::with_exponent(g, 1.5);
+        let mut board = Board::new(g, &scorer, g.weights(), cands, false);
+        let fresh = |board: &Board<'_>, p: &Plan| BestOpen::default().propose(board, p);
+        let mut plans: Vec<Plan> = (order.iter().enumerate())
+            .map(|(k, &pos)| Plan {
+                k,
+                pos,
+                end: pos,
+                moves: 0,
+                planned: 0,
+                proposal: None,
+            })
+            .collect();
+        for p in &mut plans {
+            p.proposal = fresh(&board, p);
+        }
+        let mut targets = vec![None; order.len()];
+        let scores = |plans: &[Plan]| {
+            let v: Vec<_> = (plans.iter().enumerate())
+                .filter_map(|(j, p)| p.proposal.map(|(s, _)| (s, j)))
+                .collect();
+            v
+        };
+        while let Some(j) = first_best(scores(&plans).into_iter()) {
+            let mut p = plans[j];
+            let Some((_, cell)) = p.proposal else { break };
+            if board.slots[cell] == Slot::Open {
+                let c = g.cell(cell);
+                if p.planned == 0 {
+                    board.slots[cell] = Slot::Closed;
+                    targets[p.k] = Some(c);
+                } else {
+                    board.slots[cell] = Slot::Path;
+                }
+                p.moves += p.end.chebyshev(c) as usize;
+                p.end = c;
+                p.planned += 1;
+            }
+            p.proposal = (p.planned < r.length).then(|| fresh(&board, &p)).flatten();
+            plans[j] = p;
+        }
+        for p in plans.iter().filter(|p| p.planned == 0) {
+            if let Some(t) = board.best_path_cell(p.pos) {
+                board.slots[t] = Slot::Closed;
+                targets[p.k] = Some(g.cell(t));
+            }
+        }
+        targets
+    }
+
     proptest! {
+        /// The queue of proposals and the reuse of the last best open cell change nothing: the plan is
+        /// the one a scan of every proposal at every step builds, for drones spread out or stacked on
+        /// a few cells (as at a mission's start).
+        #[test]
+        fn the_queue_builds_the_scanned_plan(
+            (g, cands, order) in scene(), len in 1usize..5, stack in 1usize..4, extra in 0usize..40,
+        ) {
+            let r = rule(ClaimOrder::Sequenced, len);
+            let mut stacked: Vec<Cell> = (0..order.len() + extra).map(|i| order[i % stack.min(order.len())]).collect();
+            stacked.extend(&order);
+            for o in [&order, &stacked] {
+                prop_assert_eq!(targets(r, &g, &cands, o), scanned(r, &g, &cands, o));
+            }
+        }
+
         /// A one-target sequence is best-first's one-cell claim, ties included.
         #[test]
         fn one_target_sequences_are_best_first_claims((g, cands, order) in scene()) {

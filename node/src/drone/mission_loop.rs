@@ -40,9 +40,11 @@ impl Drone<'_> {
         loop {
             let due = self.shell.next_due();
             tokio::select! {
-                _ = ticker.tick() => {
+                scheduled = ticker.tick() => {
+                    let fired = Instant::now();
                     self.drain(events).await;
-                    replies += self.tick(events).await;
+                    let late = fired.saturating_duration_since(scheduled.into_std());
+                    replies += self.tick(events, (late, fired.elapsed())).await;
                     if let Some(why) = self.stop(&mut done) {
                         return (why, replies);
                     }
@@ -51,7 +53,15 @@ impl Drone<'_> {
                         return ("deadline", replies);
                     }
                 }
-                Some(ev) = events.recv() => self.event(ev).await,
+                Some(ev) = events.recv() => {
+                    let started = Instant::now();
+                    self.event(ev).await;
+                    // Answering a query waits for room in the outbox, which waits on zenoh.
+                    if started.elapsed() > self.slow() {
+                        let ms = started.elapsed().as_millis() as u64;
+                        warn!(ms, "handling one message took over half the lease");
+                    }
+                }
                 _ = until(due), if due.is_some() => self.release_held(),
             }
         }
@@ -70,8 +80,15 @@ impl Drone<'_> {
     }
 
     /// One tick of the core: publish its messages; after a rejoin, catch up. Returns snapshot replies.
-    async fn tick(&mut self, events: &mut mpsc::Receiver<Event>) -> u32 {
+    /// `(late, drained)`: how late the tick fired and how long handing the inbox over took.
+    async fn tick(
+        &mut self,
+        events: &mut mpsc::Receiver<Event>,
+        (late, drained): (Duration, Duration),
+    ) -> u32 {
+        let started = Instant::now();
         let t = self.core.tick(self.clock.ms());
+        let decided = started.elapsed();
         // Under tiles: this tick's states and claims go out under the tile it moved to (no-op without).
         self.transport.follow(self.core.pos()).await;
         for m in &t.out {
@@ -79,6 +96,16 @@ impl Drone<'_> {
         }
         // The seam's hook sees a tick whose messages are out (the lab journals them as published).
         self.transport.flush().await;
+        let took = [late, drained, decided, started.elapsed() - decided];
+        if took.iter().sum::<Duration>() > self.slow() {
+            // What held this drone's loop, before its peers presume it dead: a busy machine (late,
+            // decide) or zenoh (publish waits while a link's queue is full).
+            let [late, drain, decide, publish] = took.map(|d| d.as_millis() as u64);
+            warn!(
+                late,
+                drain, decide, publish, "a tick took over half the lease (ms)"
+            );
+        }
         self.shell.after_tick(&self.core, &t);
         let mut replies = 0;
         if t.rejoined {
@@ -89,6 +116,12 @@ impl Drone<'_> {
         }
         debug!(round = self.core.round(), action = ?t.action, found = self.core.found(), "tick");
         replies
+    }
+
+    /// How long one tick or one message may hold the loop before it is worth a warning: half the lease,
+    /// past which the peers presume this drone dead.
+    fn slow(&self) -> Duration {
+        Duration::from_millis(self.args.lease_ms() / 2)
     }
 
     /// The stopping rule, checked after each tick: why to stop now, if so.

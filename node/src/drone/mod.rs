@@ -123,7 +123,7 @@ pub async fn run(args: RunArgs, faults: Box<dyn Faults>) -> Result<DroneReport> 
     };
     let late_join = drone.barrier(&mut events).await;
     let wait_ms = started.elapsed().as_millis() as u64;
-    // A late joiner (some peer is past waiting) catches up from the others' snapshots before its first
+    // A late joiner (some peer is past waiting) catches up from two peers' snapshots before its first
     // move (the replies take a few ms; the query gives up after 500 ms).
     let mut snapshot_replies = 0;
     if late_join {
@@ -244,13 +244,18 @@ fn start_watchdog(args: &RunArgs) {
 }
 
 impl Drone<'_> {
-    /// Queries every peer's snapshot and merges the replies; returns how many arrived.
+    /// Queries the snapshots of a few live peers (`DroneCore::catch_up_sources`) and merges the
+    /// replies; returns how many arrived.
     ///
     /// Only replies from the incarnations whose tokens this drone holds are merged: a joiner knows
     /// nothing of the mission's age, so a whole map from anyone else (a second process with a stolen
     /// credential answering first) would be taken as the truth. What it skips, the digests repair.
     async fn catch_up(&mut self, events: &mut mpsc::Receiver<Event>) -> u32 {
-        let replies = self.transport.snapshots(self.core.config().mission).await;
+        let sources = self.core.catch_up_sources(self.clock.ms());
+        let replies = self
+            .transport
+            .snapshots(self.core.config().mission, &sources)
+            .await;
         // Tokens and messages that arrived meanwhile first, so the live incarnations are known.
         while let Ok(ev) = events.try_recv() {
             self.event(ev).await;

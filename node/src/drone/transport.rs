@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use anyhow::{Result, anyhow, bail};
-use swarm_proto::{MAX_MESSAGE_BYTES, topics};
+use swarm_proto::{DroneId, MAX_MESSAGE_BYTES, topics};
 use tokio::sync::mpsc;
 use tracing::warn;
 use zenoh::Wait;
@@ -428,29 +428,34 @@ impl Transport {
         }
     }
 
-    /// Queries every peer's snapshot; returns the replies' keys and payloads (gives up after 500 ms).
-    pub async fn snapshots(&self, fp: u64) -> Vec<(String, Vec<u8>)> {
+    /// Queries the snapshots of `peers` (all at once); returns the replies' keys and payloads (gives up
+    /// after 500 ms).
+    pub async fn snapshots(&self, fp: u64, peers: &[DroneId]) -> Vec<(String, Vec<u8>)> {
+        let mut pending = Vec::with_capacity(peers.len());
+        for &id in peers {
+            match self
+                .session
+                .get(topics::snapshot(fp, id))
+                .target(QueryTarget::All)
+                .consolidation(ConsolidationMode::None)
+                .timeout(Duration::from_millis(500))
+                .await
+            {
+                Ok(replies) => pending.push(replies),
+                Err(e) => warn!(
+                    "snapshot query failed: {}",
+                    without_source_paths(&e.to_string())
+                ),
+            }
+        }
         let mut out = Vec::new();
-        match self
-            .session
-            .get(topics::snapshot_all(fp))
-            .target(QueryTarget::All)
-            .consolidation(ConsolidationMode::None)
-            .timeout(Duration::from_millis(500))
-            .await
-        {
-            Ok(replies) => {
-                while let Ok(reply) = replies.recv_async().await {
-                    if let Ok(sample) = reply.result() {
-                        let key = sample.key_expr().as_str().to_string();
-                        out.push((key, sample.payload().to_bytes().into_owned()));
-                    }
+        for replies in pending {
+            while let Ok(reply) = replies.recv_async().await {
+                if let Ok(sample) = reply.result() {
+                    let key = sample.key_expr().as_str().to_string();
+                    out.push((key, sample.payload().to_bytes().into_owned()));
                 }
             }
-            Err(e) => warn!(
-                "snapshot query failed: {}",
-                without_source_paths(&e.to_string())
-            ),
         }
         out
     }
