@@ -19,7 +19,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeSet, BinaryHeap};
 use std::sync::Arc;
 
-use coordinator_free::drone::{DroneConfig, DroneCore, StopReason};
+use coordinator_free::drone::{CATCH_UP_PEERS, DroneConfig, DroneCore, StopReason};
 use coordinator_free::grid::{Cell, Grid};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -293,12 +293,16 @@ fn run(seed: u64) -> Result<Stats, String> {
                 *v = None;
             }
             procs[d].delivered.clear();
-            // Before its first move it queries every reachable peer's snapshot.
-            for j in 0..total {
-                if j != d && procs[j].alive && !hung(j, t) && !split(d, j, t) {
-                    let snap = procs[j].core.snapshot(now).encode();
-                    let _ = procs[d].core.handle_bytes(&snap, now);
-                }
+            // Before its first move it queries the snapshots of two peers: the shell's barrier has
+            // heard the reachable ones, so the first `CATCH_UP_PEERS` of those after its id (wrapping).
+            let mut heard: Vec<usize> = (0..total)
+                .filter(|&j| j != d && procs[j].alive && !hung(j, t) && !split(d, j, t))
+                .collect();
+            heard.sort_by_key(|&j| (j < d, j));
+            heard.truncate(CATCH_UP_PEERS);
+            for j in heard {
+                let snap = procs[j].core.snapshot(now).encode();
+                let _ = procs[d].core.handle_bytes(&snap, now);
             }
         }
         // Liveliness, as zenoh reports it: a killed peer goes at once, a cut-off one after the lease,
@@ -372,9 +376,11 @@ fn run(seed: u64) -> Result<Stats, String> {
             }
             let tick = procs[d].core.tick(now);
             if tick.rejoined {
-                // Told it was presumed dead: it catches up from the peers' snapshots before moving on.
-                for j in 0..total {
-                    if j != d && procs[j].alive && !hung(j, t) && !split(d, j, t) {
+                // Told it was presumed dead: it catches up from two peers' snapshots before moving on
+                // (a source hung or cut off does not answer).
+                for j in procs[d].core.catch_up_sources(now) {
+                    let j = usize::from(j);
+                    if procs[j].alive && !hung(j, t) && !split(d, j, t) {
                         let snap = procs[j].core.snapshot(now).encode();
                         let _ = procs[d].core.handle_bytes(&snap, now);
                     }
