@@ -19,7 +19,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeSet, BinaryHeap};
 use std::sync::Arc;
 
-use coordinator_free::drone::{CATCH_UP_PEERS, DroneConfig, DroneCore, StopReason};
+use coordinator_free::drone::{DroneConfig, DroneCore, StopReason, catch_up_picks};
 use coordinator_free::grid::{Cell, Grid};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -293,15 +293,13 @@ fn run(seed: u64) -> Result<Stats, String> {
                 *v = None;
             }
             procs[d].delivered.clear();
-            // Before its first move it queries the snapshots of two peers: the shell's barrier has
-            // heard the reachable ones, so the first `CATCH_UP_PEERS` of those after its id (wrapping).
-            let mut heard: Vec<usize> = (0..total)
+            // Before its first move it queries the snapshots of two peers, picked as the core picks
+            // them from the ones the shell's barrier heard: the reachable ones.
+            let heard = (0..total)
                 .filter(|&j| j != d && procs[j].alive && !hung(j, t) && !split(d, j, t))
-                .collect();
-            heard.sort_by_key(|&j| (j < d, j));
-            heard.truncate(CATCH_UP_PEERS);
-            for j in heard {
-                let snap = procs[j].core.snapshot(now).encode();
+                .map(|j| j as u16);
+            for j in catch_up_picks(d as u16, heard) {
+                let snap = procs[usize::from(j)].core.snapshot(now).encode();
                 let _ = procs[d].core.handle_bytes(&snap, now);
             }
         }

@@ -58,8 +58,17 @@ use summary::{OwnWord, PeerSummary};
 /// How many peers a catching-up drone asks for their snapshots. Each holds the whole merged map as it
 /// heard it, and the digests repair what that missed. Until session 13 a catch-up asked every peer: at
 /// 256 drones, the ~220 drones that rejoined after the start-up stall drew 255 snapshots each, and
-/// snapshot replies were the most a drone sent (docs/benchmarks.md, "Catch-up from two peers").
+/// snapshot replies were the most a drone sent (docs/benchmarks.md, "The first round at 256 drones").
 pub const CATCH_UP_PEERS: usize = 2;
+
+/// The catch-up sources of drone `me` among `heard`: the first [`CATCH_UP_PEERS`] ids after its own
+/// (wrapping), so that drones catching up together ask different peers.
+pub fn catch_up_picks(me: DroneId, heard: impl IntoIterator<Item = DroneId>) -> Vec<DroneId> {
+    let mut ids: Vec<DroneId> = heard.into_iter().filter(|&id| id != me).collect();
+    ids.sort_unstable_by_key(|&id| (id < me, id));
+    ids.truncate(CATCH_UP_PEERS);
+    ids
+}
 
 /// How far below the target the running sum of `check_done` may be and still call for the exact
 /// found share: far above the rounding of either sum (~4e-12 of the total at 16,384 cells), so the
@@ -351,20 +360,13 @@ impl DroneCore {
             .any(|(i, p)| i == id && p.incarnation == incarnation && p.confirmed && !p.gone)
     }
 
-    /// The peers a catch-up (a late join, a restart, a rejoin) asks for their snapshots: up to
-    /// [`CATCH_UP_PEERS`] live token holders that have spoken, the next ids after this drone's own
-    /// (wrapping), so that drones catching up together ask different peers.
+    /// The peers a catch-up (a late join, a restart, a rejoin) asks for their snapshots: among the
+    /// live token holders that have spoken, [`catch_up_picks`].
     pub fn catch_up_sources(&self, now: u64) -> Vec<DroneId> {
-        let me = self.cfg.id;
-        let mut ids: Vec<DroneId> = self
-            .members
-            .live(now)
-            .filter(|&(id, p)| id != me && p.confirmed && p.spoke)
-            .map(|(id, _)| id)
-            .collect();
-        ids.sort_unstable_by_key(|&id| (id < me, id));
-        ids.truncate(CATCH_UP_PEERS);
-        ids
+        let heard = (self.members.live(now))
+            .filter(|(_, p)| p.confirmed && p.spoke)
+            .map(|(id, _)| id);
+        catch_up_picks(self.cfg.id, heard)
     }
 
     /// Found share of the merged map (under imperfect detection its POS, the same number at P = 1).
