@@ -66,16 +66,18 @@ for f in $(results); do
      ((.ready_ms_max // null) | if . then . / 1000 else . end | r(10)), (.wall_s | r(1))]
     | "| " + join(" | ") + " |"' "$f"
 done
-# Where the bytes go: per message kind, payload bytes per drone per tick, sent / received.
+# Where the bytes go: per message kind, payload bytes per drone per tick, sent / received ("tick": the tick
+# frames, which carry a tick's state, searched delta and claim changes together; the other columns count
+# what went alone).
 echo
-echo "| drones | topology | state | searched | claim | release | reached | digest | summary | snapshot | snapshot_reply | undecoded |"
-echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+echo "| drones | topology | tick | state | searched | claim | release | reached | digest | summary | snapshot | snapshot_reply | undecoded |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 for f in $(results); do
   jq -r '
     def r: . * 10 | round / 10 | tostring;
     .traffic_per_drone_per_tick as $k
     | [(.agents|tostring), (if .routers then "\(.routers) routers" else "flat mesh" end)]
-      + (["state", "searched", "claim", "release", "reached", "digest", "summary", "snapshot",
+      + (["tick", "state", "searched", "claim", "release", "reached", "digest", "summary", "snapshot",
           "snapshot_reply", "undecoded"] | map(. as $n | $k[$n] | if . then "\(.sent_bytes | r) / \(.received_bytes | r)"
           else "-" end))
     | "| " + join(" | ") + " |"' "$f"

@@ -181,7 +181,7 @@ pub fn access_control_under(root: &str, agents: DroneId) -> Value {
             "flows": ["ingress"],
             "permission": "allow",
             // Wider than the mission: an observer may listen before it knows the mission's
-            // fingerprint (`swarm/v4/**`); only this mission's keys ever flow out (rule "send").
+            // fingerprint (`swarm/v5/**`); only this mission's keys ever flow out (rule "send").
             "key_exprs": ["swarm/**"],
         }),
         json!({
@@ -214,18 +214,21 @@ pub fn access_control_under(root: &str, agents: DroneId) -> Value {
     for i in 0..agents {
         let name = drone_name(i);
         let write = format!("write-{i}");
+        // Its own keys, and under tiles (`--tile-cells`) its states, claims and tick frames in any tile.
+        let keys: Vec<String> = [format!("{root}/*/{i}"), format!("{root}/alive/{i}/*")]
+            .into_iter()
+            .chain(
+                swarm_proto::topics::SPATIAL_KINDS
+                    .iter()
+                    .map(|k| format!("{root}/{k}/*/*/{i}")),
+            )
+            .collect();
         rules.push(json!({
             "id": write,
             "messages": ["put", "reply", "declare_queryable", "liveliness_token"],
             "flows": ["ingress"],
             "permission": "allow",
-            // Its own keys, and under tiles (`--tile-cells`) its states and claims in any tile.
-            "key_exprs": [
-                format!("{root}/*/{i}"),
-                format!("{root}/alive/{i}/*"),
-                format!("{root}/state/*/*/{i}"),
-                format!("{root}/claim/*/*/{i}"),
-            ],
+            "key_exprs": keys,
         }));
         subjects.push(json!({ "id": name, "cert_common_names": [name] }));
         policies.push(json!({ "id": name, "rules": ["read", "send", write], "subjects": [name] }));
@@ -390,10 +393,11 @@ mod tests {
         assert_eq!(
             write1["key_exprs"],
             json!([
-                "swarm/v4/00000000000000ab/*/1",
-                "swarm/v4/00000000000000ab/alive/1/*",
-                "swarm/v4/00000000000000ab/state/*/*/1",
-                "swarm/v4/00000000000000ab/claim/*/*/1"
+                "swarm/v5/00000000000000ab/*/1",
+                "swarm/v5/00000000000000ab/alive/1/*",
+                "swarm/v5/00000000000000ab/state/*/*/1",
+                "swarm/v5/00000000000000ab/claim/*/*/1",
+                "swarm/v5/00000000000000ab/tick/*/*/1"
             ])
         );
         let observer = acl["policies"]
@@ -409,7 +413,7 @@ mod tests {
             .expect("write-operator");
         assert_eq!(
             operator["key_exprs"],
-            json!(["swarm/v4/00000000000000ab/update/65535"])
+            json!(["swarm/v5/00000000000000ab/update/65535"])
         );
         assert_eq!(acl["default_permission"], "deny");
         // One rule text for one mission and for a router serving any mission.
@@ -424,7 +428,7 @@ mod tests {
         };
         assert_eq!(
             op(&any).expect("operator")["key_exprs"],
-            json!(["swarm/v4/*/update/65535"])
+            json!(["swarm/v5/*/update/65535"])
         );
         assert_eq!(
             format!("{}/update/{}", topics::root(0xab), swarm_proto::OPERATOR_ID),
@@ -457,7 +461,7 @@ mod tests {
             .expect("forward rule");
         assert_eq!(
             forward["key_exprs"],
-            json!(["swarm/v4/00000000000000ab/**"])
+            json!(["swarm/v5/00000000000000ab/**"])
         );
         assert_eq!(forward["flows"], json!(["ingress"]));
     }

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from . import heatmap as heatmaps
-from .decode import DecodeError, decode
+from .decode import DecodeError, decode, frame_messages
 from .geo import GeoRef, GeoRefError
 from .outputs import OutputError, prepare, write_atomic
 from .record import Recorder, RecordingError, read
@@ -206,7 +206,9 @@ def _feed(st: MissionState, ev: Any, rec: Recorder | None) -> None:
     if rec is None:
         return
     if msg is not None:
-        rec.write({"type": "msg", "t": ev.t, "key": ev.key, "via": ev.kind, "msg": msg})
+        # A tick frame is recorded as its messages, one record each, under the frame's key.
+        for one in frame_messages(msg) if "bodies" in msg else [msg]:
+            rec.write({"type": "msg", "t": ev.t, "key": ev.key, "via": ev.kind, "msg": one})
         return
     causes = [k for k, n in st.dropped.items() if n > before.get(k, 0)]
     reason = ",".join(causes) or "unusable"

@@ -1,10 +1,10 @@
-"""A small postcard decoder (and encoder) for the swarm wire protocol, version 4.
+"""A small postcard decoder (and encoder) for the swarm wire protocol, version 5.
 
 The schema is `swarm-proto/src/lib.rs` (described in `docs/protocol.md`). A decoded message has exactly the
 shape serde_json gives the Rust `Envelope`, so the golden `.json` files written by the Rust tests compare
 equal to what this module decodes from the matching `.bin` files:
 
-    {"header": {"version": 4, "mission": ..., "sender": 3, "incarnation": ...},
+    {"header": {"version": 5, "mission": ..., "sender": 3, "incarnation": ...},
      "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905, "update": 0}}}
 
 Postcard: unsigned integers wider than a byte are LEB128 varints, `u8` is one raw byte, an `Option` is a
@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from typing import Any, Callable
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 MAX_MESSAGE_BYTES = 4 << 20
 
 MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
@@ -40,7 +40,7 @@ Message = dict[str, Any]
 
 
 class DecodeError(ValueError):
-    """Bytes that are not one complete, well-formed message of protocol version 4."""
+    """Bytes that are not one complete, well-formed message of protocol version 5."""
 
 
 class OversizedError(DecodeError):
@@ -209,19 +209,53 @@ def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
     return {kind: v}
 
 
-def decode(data: bytes, drones: int | None = None) -> Message:
-    """Decodes one whole message; raises `DecodeError` (or `VersionError`) naming the cause, and
-    `OversizedError` for a snapshot with more counters or claims than `drones` (the mission's size)."""
+def _start(data: bytes) -> tuple[_Reader, dict[str, int]]:
+    """A reader past the header every payload starts with, once its size and version are checked."""
     if len(data) > MAX_MESSAGE_BYTES:
         raise DecodeError(f"message of {len(data)} bytes exceeds the {MAX_MESSAGE_BYTES}-byte limit")
     r = _Reader(bytes(data))
     header = _header(r)
     if header["version"] != PROTOCOL_VERSION:
         raise VersionError(header["version"])
-    body = _body(r, drones)
+    return r, header
+
+
+def _end(r: _Reader) -> None:
     if r.pos != len(r.data):
         raise DecodeError(f"{len(r.data) - r.pos} trailing bytes after the message")
+
+
+def decode(data: bytes, drones: int | None = None) -> Message:
+    """Decodes one whole message; raises `DecodeError` (or `VersionError`) naming the cause, and
+    `OversizedError` for a snapshot with more counters or claims than `drones` (the mission's size)."""
+    r, header = _start(data)
+    body = _body(r, drones)
+    _end(r)
     return {"header": header, "body": body}
+
+
+FRAME_KIND = "tick"
+"""The key segment tick frames travel under (`swarm_proto::frame::FRAME_KIND`)."""
+FRAMABLE = ("State", "Searched", "Claim", "Release", "Reached")
+"""The kinds a tick frame may carry: those a drone sends every tick (`swarm_proto::frame::framable`)."""
+
+
+def decode_frame(data: bytes, drones: int | None = None) -> dict[str, Any]:
+    """Decodes a tick frame (one drone's messages of one tick under one header, published under its
+    `tick` key): `{"header": ..., "bodies": [body, ...]}`, the shape serde_json gives `TickFrame`."""
+    r, header = _start(data)
+    bodies = r.vec(lambda: _body(r, drones))
+    _end(r)
+    for b in bodies:
+        ((kind, _),) = b.items()
+        if kind not in FRAMABLE:
+            raise DecodeError(f"a tick frame may not carry a {kind} message")
+    return {"header": header, "bodies": bodies}
+
+
+def frame_messages(frame: dict[str, Any]) -> list[Message]:
+    """The messages a decoded tick frame stands for, in order."""
+    return [{"header": frame["header"], "body": b} for b in frame["bodies"]]
 
 
 # --- encoding (tests and tools: bad payloads, synthetic messages) ---------------------------------------
@@ -297,17 +331,28 @@ def _enc_summary(v: dict[str, Any]) -> bytes:
     )
 
 
-def encode(msg: Message) -> bytes:
-    """Encodes a message of the shape `decode` returns (the inverse of `decode`)."""
-    h = msg["header"]
-    out = (
+def _enc_header(h: dict[str, int]) -> bytes:
+    return (
         _varint(h["version"], 16)
         + _varint(h["mission"], 64)
         + _varint(h["sender"], 16)
         + _varint(h["incarnation"], 64)
     )
-    ((kind, v),) = msg["body"].items()
-    out += _varint(BODIES.index(kind), 32)
+
+
+def encode(msg: Message) -> bytes:
+    """Encodes a message of the shape `decode` returns (the inverse of `decode`)."""
+    return _enc_header(msg["header"]) + _enc_body(msg["body"])
+
+
+def encode_frame(frame: dict[str, Any]) -> bytes:
+    """Encodes a tick frame of the shape `decode_frame` returns (its inverse)."""
+    return _enc_header(frame["header"]) + _vec(frame["bodies"], _enc_body)
+
+
+def _enc_body(body: dict[str, Any]) -> bytes:
+    ((kind, v),) = body.items()
+    out = _varint(BODIES.index(kind), 32)
     if kind == "State":
         out += (
             _varint(v["round"], 32)

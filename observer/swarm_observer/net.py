@@ -20,16 +20,16 @@ from typing import Any
 
 from .decode import MAX_MESSAGE_BYTES
 
-KEY_ALL = "swarm/v4/**"
-KEY_ALIVE = "swarm/v4/*/alive/**"
+KEY_ALL = "swarm/v5/**"
+KEY_ALIVE = "swarm/v5/*/alive/**"
 
 
 def mission_keys(mission: int | None) -> tuple[str, str, str]:
     """(data, liveliness, snapshot query) key expressions, for one mission or every one."""
     m = "*" if mission is None else f"{mission:016x}"
     if mission is None:
-        return KEY_ALL, KEY_ALIVE, "swarm/v4/*/snapshot/*"
-    return f"swarm/v4/{m}/**", f"swarm/v4/{m}/alive/**", f"swarm/v4/{m}/snapshot/*"
+        return KEY_ALL, KEY_ALIVE, "swarm/v5/*/snapshot/*"
+    return f"swarm/v5/{m}/**", f"swarm/v5/{m}/alive/**", f"swarm/v5/{m}/snapshot/*"
 
 
 @dataclass

@@ -7,6 +7,7 @@ detection as given to the observer's `--pod`, is absent in older recordings: 1; 
 Earth as given to `--georef`, as in `georef.json`, is there only for a geo-referenced mission, whose replay then
 draws lon/lat axes). Then, stamped with wall-clock seconds `t`:
 - `{"type": "msg", "t", "key", "via": "data"|"reply", "msg": <decoded message, as the golden .json files>}`
+  (a tick frame's messages are recorded one by one, each under the frame's key),
 - `{"type": "bad", "t", "key", "reason", "hex"}` for payloads that were counted and skipped,
 - `{"type": "alive" | "gone", "t", "key"}` for liveliness tokens.
 """

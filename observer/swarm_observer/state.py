@@ -16,7 +16,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import updates
-from .decode import OPERATOR_ID, DecodeError, Message, OversizedError, VersionError, decode
+from .decode import (
+    FRAME_KIND,
+    OPERATOR_ID,
+    DecodeError,
+    Message,
+    OversizedError,
+    VersionError,
+    decode,
+    decode_frame,
+    frame_messages,
+)
 from .geo import GeoRef
 from .heatmap import Heatmap
 from .pos import Passes
@@ -26,7 +36,7 @@ TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
 # keeps per-drone state only for ids below the mission's size, so made-up ids cost nothing.
 MAX_DRONES = 512
-_ALIVE = re.compile(r"^swarm/v4/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
+_ALIVE = re.compile(r"^swarm/v5/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
 
 
 @dataclass
@@ -211,10 +221,12 @@ class MissionState:
     def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
         """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
         was counted and skipped. As in the drones, a message must come under its own sender's key
-        (`swarm/v4/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
+        (`swarm/v5/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
         `.../<kind>/<tx>/<ty>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
+        if key is not None and is_frame_key(key):
+            return self._on_frame(data, now, key)
         try:
             msg = decode(data, self.agents)
         except OversizedError:
@@ -233,6 +245,26 @@ class MissionState:
         if fit == "relabelled":
             self.relabelled_keys += 1
         return msg if self.apply(msg, now) else None
+
+    def _on_frame(self, data: bytes, now: float, key: str) -> Message | None:
+        """A tick frame under `key`: checked as a whole (its key binds its header), then each message in
+        it applied as if it had come alone; returns the frame, or None when it was counted and skipped."""
+        try:
+            frame = decode_frame(data, self.agents)
+        except VersionError:
+            self.dropped["version"] += 1
+            return None
+        except DecodeError:
+            self.dropped["undecodable"] += 1
+            return None
+        fit = key_match(key, {"header": frame["header"], "body": {"Tick": None}})
+        if fit == "other":
+            self.dropped["impersonation"] += 1
+            return None
+        if fit == "relabelled":
+            self.relabelled_keys += 1
+        applied = [self.apply(m, now) for m in frame_messages(frame)]
+        return frame if any(applied) else None
 
     def _poi(self, cell: int) -> str | None:
         """Why a claim/release/reached cell is unusable (off the grid, or of zero weight), or None."""
@@ -439,8 +471,15 @@ class MissionState:
 TOPIC_KIND = {"Claim": "claim", "Release": "claim", "Reached": "claim", "MapUpdate": "update", "Summary": "digest"}
 
 
-SPATIAL_KINDS = ("state", "claim")
+SPATIAL_KINDS = ("state", "claim", FRAME_KIND)
 """The kinds a tiled mission (`--tile-cells`) publishes under the sender's tile (`swarm_proto::topics`)."""
+
+
+def is_frame_key(key: str) -> bool:
+    """Whether `key` is a tick frame's (`.../tick/<id>`, or `.../tick/<tx>/<ty>/<id>` under tiles; also as the
+    tail of a key zenoh relabelled): whose payload is decoded with `decode_frame`."""
+    parts = key.split("/")
+    return (len(parts) >= 2 and parts[-2] == FRAME_KIND) or (len(parts) >= 4 and parts[-4] == FRAME_KIND)
 
 
 def key_match(key: str, msg: Message) -> str:
@@ -477,7 +516,7 @@ def expected_key(msg: Message) -> str:
     """The key a message's sender publishes it under (`swarm_proto::topics::of`)."""
     h = msg["header"]
     (kind,) = msg["body"]
-    return f"swarm/v4/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
+    return f"swarm/v5/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
 
 
 def now() -> float:

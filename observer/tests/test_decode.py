@@ -9,12 +9,21 @@ from pathlib import Path
 import pytest
 
 from swarm_observer import heatmap
-from swarm_observer.decode import PROTOCOL_VERSION, DecodeError, VersionError, decode, encode
+from swarm_observer.decode import (
+    PROTOCOL_VERSION,
+    DecodeError,
+    VersionError,
+    decode,
+    decode_frame,
+    encode,
+    encode_frame,
+    frame_messages,
+)
 from swarm_observer.state import MissionState
 
 REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "swarm-proto" / "tests" / "golden"
-NAMES = ["state", "searched", "claim", "release", "reached", "digest", "snapshot", "summary", "update"]
+NAMES = ["state", "searched", "claim", "release", "reached", "digest", "snapshot", "summary", "update", "tick"]
 
 
 def golden(name: str) -> tuple[bytes, dict]:
@@ -26,11 +35,37 @@ def test_every_golden_vector_is_present() -> None:
     assert index[::2] == NAMES, "a message kind was added or renamed: decode it here too"
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [n for n in NAMES if n != "tick"])
 def test_golden_bin_decodes_to_the_golden_json(name: str) -> None:
     data, expected = golden(name)
     assert decode(data) == expected
     assert encode(expected) == data
+
+
+def test_the_golden_tick_frame_decodes_to_its_json_and_its_messages() -> None:
+    data, expected = golden("tick")
+    assert decode_frame(data) == expected
+    assert encode_frame(expected) == data
+    # Its messages are the golden state, searched delta and claim, in that order.
+    assert frame_messages(expected) == [golden(n)[1] for n in ("state", "searched", "claim")]
+    with pytest.raises(DecodeError):
+        decode(data)
+
+
+def test_a_frame_is_applied_as_its_messages_and_checked_under_its_key() -> None:
+    hm = heatmap.Heatmap(name="t", width=40, height=40, weights=[1.0] * 1600)
+    data, frame = golden("tick")
+    root = f"swarm/v5/{frame['header']['mission']:016x}"
+    st = MissionState(hm)
+    assert st.on_payload(data, 1.0, f"{root}/tick/3") == frame
+    assert st.by_kind["State"] == 1 and st.by_kind["Searched"] == 1 and st.by_kind["Claim"] == 1
+    assert st.on_payload(data, 1.0, f"{root}/tick/4/5/3") == frame, "a tiled frame"
+    assert st.on_payload(data, 1.0, f"{root}/tick/2") is None
+    assert st.dropped["impersonation"] == 1
+    # A digest may not ride in a frame.
+    digest = golden("digest")[1]["body"]
+    assert st.on_payload(encode_frame({**frame, "bodies": [digest]}), 1.0, f"{root}/tick/3") is None
+    assert st.dropped["undecodable"] == 1
 
 
 def test_index_hex_matches_the_bin_files() -> None:
@@ -52,12 +87,12 @@ BAD = {
     "truncated": golden("state")[0][:-1],
     "trailing": golden("claim")[0] + b"\x00",
     "option tag 2": golden("state")[0][:-4] + b"\x02" + golden("state")[0][-3:],
-    "unknown body": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af33") + b"\x08\x00\x00",
-    "unknown layer": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x02\x00",
-    "short f32": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x00\x01\x00\x00",
+    "unknown body": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af33") + b"\x08\x00\x00",
+    "unknown layer": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x02\x00",
+    "short f32": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x00\x01\x00\x00",
     "u16 overflow": b"\xff\xff\x7f",
     "endless varint": b"\x01" + b"\xff" * 11,
-    "huge vector": bytes.fromhex("04ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
+    "huge vector": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
 }
 
 
@@ -102,7 +137,7 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
     assert st.on_payload(encode(_state_msg(mission=8)), 1.0) is None
     assert st.on_payload(encode(_state_msg(x=30)), 1.0) is None
     assert st.on_payload(encode(_state_msg(target=900)), 1.0) is None
-    assert not st.on_liveliness("swarm/v4/zz/alive/1/x", True, 1.0)
+    assert not st.on_liveliness("swarm/v5/zz/alive/1/x", True, 1.0)
     claim_zero = {"header": _state_msg()["header"], "body": {"Claim": {"round": 1, "cell": 0}}}
     assert st.heatmap.weights[0] == 0 and st.on_payload(encode(claim_zero), 1.0) is None
     assert st.dropped == {"undecodable": len(BAD), "version": 1, "foreign": 2, "off_grid": 2, "unknown_poi": 1}
@@ -115,12 +150,12 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
 def test_a_message_under_another_drones_key_is_impersonation() -> None:
     st = MissionState(heatmap.load(), mission=7)
     msg = encode(_state_msg(sender=1))
-    assert st.on_payload(msg, 1.0, "swarm/v4/0000000000000007/state/2") is None
-    assert st.on_payload(msg, 1.0, "swarm/v4/0000000000000007/digest/1") is None
+    assert st.on_payload(msg, 1.0, "swarm/v5/0000000000000007/state/2") is None
+    assert st.on_payload(msg, 1.0, "swarm/v5/0000000000000007/digest/1") is None
     assert st.dropped == {"impersonation": 2} and not st.drones
-    assert st.on_payload(msg, 1.0, "swarm/v4/0000000000000007/state/1") is not None
+    assert st.on_payload(msg, 1.0, "swarm/v5/0000000000000007/state/1") is not None
     claim = {"header": _state_msg()["header"], "body": {"Claim": {"round": 5, "cell": 23}}}
-    assert st.on_payload(encode(claim), 1.0, "swarm/v4/0000000000000007/claim/1") is not None
+    assert st.on_payload(encode(claim), 1.0, "swarm/v5/0000000000000007/claim/1") is not None
 
 
 def test_the_first_mission_heard_is_followed_when_none_is_given() -> None:
@@ -165,9 +200,9 @@ def test_a_summary_comes_under_the_digest_key_and_merges_what_it_carries() -> No
     }
     data = encode(summary)
     assert decode(data) == summary
-    assert st.on_payload(data, 1.0, "swarm/v4/0000000000000007/summary/1") is None
+    assert st.on_payload(data, 1.0, "swarm/v5/0000000000000007/summary/1") is None
     assert st.dropped == {"impersonation": 1}
-    assert st.on_payload(data, 1.0, "swarm/v4/0000000000000007/digest/1") is not None
+    assert st.on_payload(data, 1.0, "swarm/v5/0000000000000007/digest/1") is not None
     assert st.summaries == 1 and st.searched[40] == 1 and st.searched[41] == 1
     off = dict(summary["body"]["Summary"], unlanded=[30 * 30])
     assert st.on_payload(encode({"header": summary["header"], "body": {"Summary": off}}), 2.0) is None

@@ -9,8 +9,10 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod frame;
+
 /// Version of the wire format below; drones of another version drop each other's messages.
-pub const PROTOCOL_VERSION: u16 = 4;
+pub const PROTOCOL_VERSION: u16 = 5;
 
 /// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
 pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -328,6 +330,25 @@ pub enum DecodeError {
     /// Bytes left over after a complete message.
     #[error("{0} trailing bytes after the message")]
     Trailing(usize),
+    /// A tick frame holding a message of a kind that is not sent every tick ([`frame::framable`]).
+    #[error("a tick frame may not carry a {0} message")]
+    NotFramable(&'static str),
+}
+
+/// Decodes the header every payload starts with and checks its version and mission.
+pub fn decode_header(bytes: &[u8], mission: u64) -> Result<Header, DecodeError> {
+    let (header, _) = postcard::take_from_bytes::<Header>(bytes)
+        .map_err(|e| DecodeError::Malformed(format!("header: {e}")))?;
+    if header.version != PROTOCOL_VERSION {
+        return Err(DecodeError::Version(header.version));
+    }
+    if header.mission != mission {
+        return Err(DecodeError::Mission {
+            got: header.mission,
+            expected: mission,
+        });
+    }
+    Ok(header)
 }
 
 impl Envelope {
@@ -343,17 +364,7 @@ impl Envelope {
         if bytes.len() > MAX_MESSAGE_BYTES {
             return Err(DecodeError::TooLarge(bytes.len()));
         }
-        let (header, _) = postcard::take_from_bytes::<Header>(bytes)
-            .map_err(|e| DecodeError::Malformed(format!("header: {e}")))?;
-        if header.version != PROTOCOL_VERSION {
-            return Err(DecodeError::Version(header.version));
-        }
-        if header.mission != mission {
-            return Err(DecodeError::Mission {
-                got: header.mission,
-                expected: mission,
-            });
-        }
+        decode_header(bytes, mission)?;
         let (env, rest) = postcard::take_from_bytes::<Envelope>(bytes)
             .map_err(|e| DecodeError::Malformed(format!("body: {e}")))?;
         if !rest.is_empty() {
@@ -396,7 +407,7 @@ impl Fingerprint {
     }
 }
 
-/// Key expressions. Everything of one mission lives under `swarm/v4/<mission as 16 hex digits>/`.
+/// Key expressions. Everything of one mission lives under `swarm/v5/<mission as 16 hex digits>/`.
 pub mod topics {
     use super::DroneId;
 
@@ -416,9 +427,10 @@ pub mod topics {
     }
 
     /// The kinds a drone publishes under its tile when the mission has tiles (`--tile-cells`): its
-    /// position and its claims matter only to drones near it. Every other kind (searched deltas,
-    /// digests, snapshots, map updates) stays global, so every drone's map still merges everything.
-    pub const SPATIAL_KINDS: [&str; 2] = ["state", "claim"];
+    /// position and its claims matter only to drones near it, and so does its tick frame, which under
+    /// tiles carries only those (`frame::pack`). Every other kind (searched deltas, digests, snapshots,
+    /// map updates) stays global, so every drone's map still merges everything.
+    pub const SPATIAL_KINDS: [&str; 3] = ["state", "claim", super::frame::FRAME_KIND];
 
     /// Whether messages of `kind` go out under a tile when the mission has tiles.
     pub fn is_spatial(kind: &str) -> bool {
@@ -619,7 +631,7 @@ mod tests {
     fn topics_parse() {
         assert_eq!(
             topics::of(1, "state", 3),
-            "swarm/v4/0000000000000001/state/3"
+            "swarm/v5/0000000000000001/state/3"
         );
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
@@ -629,7 +641,7 @@ mod tests {
     #[test]
     fn tiled_keys_belong_to_their_sender_only() {
         let k = topics::tiled(1, "state", (4, 7), 3);
-        assert_eq!(k, "swarm/v4/0000000000000001/state/4/7/3");
+        assert_eq!(k, "swarm/v5/0000000000000001/state/4/7/3");
         assert!(topics::is_key_of(1, "state", 3, &k));
         assert!(topics::is_key_of(1, "state", 3, &topics::of(1, "state", 3)));
         assert!(!topics::is_key_of(1, "state", 4, &k), "another sender");
@@ -640,7 +652,7 @@ mod tests {
             1,
             "searched",
             3,
-            "swarm/v4/0000000000000001/searched/4/7/3"
+            "swarm/v5/0000000000000001/searched/4/7/3"
         ));
         for bad in [
             "state/4/3",
@@ -649,15 +661,15 @@ mod tests {
             "state/x/7/3",
             "state/4/7/",
         ] {
-            let key = format!("swarm/v4/0000000000000001/{bad}");
+            let key = format!("swarm/v5/0000000000000001/{bad}");
             assert!(!topics::is_key_of(1, "state", 3, &key), "{key}");
         }
-        assert_eq!(topics::tile(1, (4, 7)), "swarm/v4/0000000000000001/*/4/7/*");
+        assert_eq!(topics::tile(1, (4, 7)), "swarm/v5/0000000000000001/*/4/7/*");
     }
 
     #[test]
     fn a_key_relabelled_on_the_way_is_read_by_its_tail() {
-        let root = "swarm/v4/0000000000000001";
+        let root = "swarm/v5/0000000000000001";
         for (key, kind, id) in [
             (format!("{root}/searched/34/state/41"), "state", 41),
             (format!("{root}/alive/searched/174"), "searched", 174),
@@ -680,7 +692,7 @@ mod tests {
             (format!("{root}/searched/34/41"), "searched", 41),
             (format!("{root}/alive/41/000000000000abcd"), "state", 41),
             (
-                "swarm/v4/0000000000000002/x/state/41".to_string(),
+                "swarm/v5/0000000000000002/x/state/41".to_string(),
                 "state",
                 41,
             ),
@@ -718,17 +730,17 @@ mod tests {
             "", "0", "00", "3", "03", "+3", "-3", "65535", "65536", "99999", "x", "3a", " 3",
         ];
         let roots = [
-            "swarm/v4/0000000000000001",
-            "swarm/v4/00000000000000ab",
-            "swarm/v4/00000000000000AB",
+            "swarm/v5/0000000000000001",
+            "swarm/v5/00000000000000ab",
+            "swarm/v5/00000000000000AB",
             "swarm/v03/0000000000000001",
             "swarm/v+3/0000000000000001",
-            "swarm/v4/0000000000000001",
-            "swarm/v4/000000000000001",
-            "swarm/v4/+000000000000001",
-            "swarm/v4/00000000000000001",
-            "swarm/v4",
-            "swarm/v4/0000000000000001/",
+            "swarm/v5/0000000000000001",
+            "swarm/v5/000000000000001",
+            "swarm/v5/+000000000000001",
+            "swarm/v5/00000000000000001",
+            "swarm/v5",
+            "swarm/v5/0000000000000001/",
         ];
         let mut keys = Vec::new();
         for root in roots {

@@ -181,12 +181,30 @@ fn golden_vectors_are_stable() {
         golden(&dir.join(format!("{name}.json")), json.as_bytes());
         index.push(format!("{name} {}", hex(&bytes)));
     }
+    // A tick frame: the claim, searched and state above under one header (`frame::pack` of a tick).
+    let frame = frame::TickFrame {
+        header: header(),
+        bodies: vectors()
+            .into_iter()
+            .filter(|(name, _)| ["claim", "searched", "state"].contains(name))
+            .map(|(_, body)| body)
+            .collect(),
+    };
+    let bytes = frame.encode();
+    assert_eq!(
+        frame::TickFrame::decode(&bytes, header().mission),
+        Ok(frame.clone())
+    );
+    golden(&dir.join("tick.bin"), &bytes);
+    let json = serde_json::to_string_pretty(&frame).expect("json") + "\n";
+    golden(&dir.join("tick.json"), json.as_bytes());
+    index.push(format!("tick {}", hex(&bytes)));
     let listing = index.join("\n") + "\n";
     golden(&dir.join("index.txt"), listing.as_bytes());
-    // The header: version 4, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
+    // The header: version 5, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
     let claim = index
         .iter()
         .find(|l| l.starts_with("claim "))
         .expect("claim");
-    assert_eq!(claim, "claim 04ef9bafcdf8acd191010380e4ca91af33020c8907");
+    assert_eq!(claim, "claim 05ef9bafcdf8acd191010380e4ca91af33020c8907");
 }

@@ -1,5 +1,6 @@
 //! Messages in: decoding, validation against the grid, and merging into the map, claims and membership.
 
+use swarm_proto::frame::{FRAME_KIND, TickFrame};
 use swarm_proto::{
     Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, MapUpdate, OPERATOR_ID,
     PROTOCOL_VERSION, Snapshot,
@@ -22,37 +23,73 @@ impl DroneCore {
 
     /// Decodes bytes from the network without handling them; a failure is counted and returned.
     pub fn decode(&mut self, bytes: &[u8]) -> Result<Envelope, DropReason> {
-        Envelope::decode(bytes, self.cfg.mission).map_err(|e| {
-            let r = match e {
-                DecodeError::Version(v) => DropReason::Version(v),
-                DecodeError::Mission { got, .. } => DropReason::Mission(got),
-                e => DropReason::Undecodable(e.to_string()),
-            };
-            self.dropped.count(&r);
-            r
-        })
+        Envelope::decode(bytes, self.cfg.mission).map_err(|e| self.undecoded(e))
+    }
+
+    /// Counts and returns the drop a decoding failure stands for.
+    fn undecoded(&mut self, e: DecodeError) -> DropReason {
+        let r = match e {
+            DecodeError::Version(v) => DropReason::Version(v),
+            DecodeError::Mission { got, .. } => DropReason::Mission(got),
+            e => DropReason::Undecodable(e.to_string()),
+        };
+        self.dropped.count(&r);
+        r
     }
 
     /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
-    /// header's sender publishes this kind under (`swarm/v4/<mission>/<kind>/<sender>`, or for a state
+    /// header's sender publishes this kind under (`swarm/v5/<mission>/<kind>/<sender>`, or for a state
     /// or claim `.../<kind>/<tx>/<ty>/<sender>` under any tile). In secure mode the network lets a drone
     /// publish only under its own id, so this check binds the header to the authenticated publisher; in
     /// open mode it still stops a sender from speaking under two names. A key that only *ends* as the
     /// sender's does is one zenoh relabelled on the way (`topics::KeyMatch::Relabelled`): it is taken
     /// and counted in [`DroneCore::relabelled_keys`], not dropped.
     pub fn decode_from(&mut self, key: &str, bytes: &[u8]) -> Result<Envelope, DropReason> {
-        use swarm_proto::topics::{KeyMatch, key_match};
         let env = self.decode(bytes)?;
-        let (kind, sender) = (env.body.kind(), env.header.sender);
+        self.check_key(env.body.kind(), env.header.sender, key)?;
+        Ok(env)
+    }
+
+    /// Decodes a sample that arrived under `key` into the messages it carries: a tick frame, under its
+    /// sender's `tick` key, into its envelopes in order (`swarm_proto::frame`), anything else as one
+    /// message ([`DroneCore::decode_from`]). A frame is checked as a whole, like one message: its
+    /// key binds its header, which every message in it shares.
+    pub fn decode_packet_from(
+        &mut self,
+        key: &str,
+        bytes: &[u8],
+    ) -> Result<Vec<Envelope>, DropReason> {
+        use swarm_proto::topics::{KeyMatch, key_match};
+        // A `tick` key of whichever drone it names: under another sender's, the frame is an
+        // impersonation, not an undecodable message.
+        let named = key
+            .rsplit('/')
+            .next()
+            .and_then(|i| i.parse::<DroneId>().ok());
+        let framed = named
+            .is_some_and(|i| key_match(self.cfg.mission, FRAME_KIND, i, key) != KeyMatch::Other);
+        if !framed {
+            return self.decode_from(key, bytes).map(|e| vec![e]);
+        }
+        let frame = TickFrame::decode(bytes, self.cfg.mission).map_err(|e| self.undecoded(e))?;
+        self.check_key(FRAME_KIND, frame.header.sender, key)?;
+        Ok(frame.envelopes().collect())
+    }
+
+    /// Whether `key` is one `sender` publishes `kind` under (a relabelled key is counted and taken).
+    fn check_key(&mut self, kind: &str, sender: DroneId, key: &str) -> Result<(), DropReason> {
+        use swarm_proto::topics::{KeyMatch, key_match};
         match key_match(self.cfg.mission, kind, sender, key) {
-            KeyMatch::Own => {}
-            KeyMatch::Relabelled => self.relabelled_keys += 1,
+            KeyMatch::Own => Ok(()),
+            KeyMatch::Relabelled => {
+                self.relabelled_keys += 1;
+                Ok(())
+            }
             KeyMatch::Other => {
                 self.dropped.count(&DropReason::Impersonation);
-                return Err(DropReason::Impersonation);
+                Err(DropReason::Impersonation)
             }
         }
-        Ok(env)
     }
 
     /// Handles a decoded message; a drop is counted and returned, and leaves the map untouched.

@@ -54,6 +54,93 @@ fn play(drones: &mut [DroneCore], rounds: u32) {
     }
 }
 
+/// `play`, but each drone's tick goes out packed into frames (`swarm_proto::frame::pack`) under the keys
+/// the node publishes them under, and comes in through `decode_packet_from`, as on the network.
+fn play_framed(drones: &mut [DroneCore], rounds: u32, tiled: bool) {
+    use swarm_proto::frame::pack;
+    for r in 0..rounds {
+        let now = r as u64 * 100;
+        let mut sent = Vec::new();
+        for d in drones.iter_mut() {
+            let (fp, id) = (d.config().mission, d.config().id);
+            for p in pack(d.tick(now).out, tiled) {
+                let key = match tiled && swarm_proto::topics::is_spatial(p.kind()) {
+                    true => swarm_proto::topics::tiled(fp, p.kind(), (1, 2), id),
+                    false => swarm_proto::topics::of(fp, p.kind(), id),
+                };
+                sent.push((key, p.encode()));
+            }
+        }
+        for d in drones.iter_mut() {
+            for (key, bytes) in &sent {
+                for env in d
+                    .decode_packet_from(key, bytes)
+                    .expect("a packet of the swarm")
+                {
+                    let _ = d.handle(env, now);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_swarm_flies_the_same_mission_with_its_ticks_framed() {
+    let mut alone = swarm(4);
+    play(&mut alone, 100);
+    for tiled in [false, true] {
+        let mut framed = swarm(4);
+        play_framed(&mut framed, 100, tiled);
+        for (a, f) in alone.iter().zip(&framed) {
+            assert_eq!(f.map(), a.map(), "tiled {tiled}");
+            assert_eq!((f.round(), f.pos()), (a.round(), a.pos()));
+            assert_eq!(f.dropped().total(), 0);
+        }
+    }
+}
+
+#[test]
+fn a_frame_is_bound_to_its_senders_tick_key() {
+    use swarm_proto::frame::{TickFrame, pack};
+    use swarm_proto::topics;
+    let mut drones = swarm(2);
+    let out = drones[1].tick(0).out;
+    let fp = drones[1].config().mission;
+    let frame = pack(out, false)
+        .into_iter()
+        .find(|p| p.kind() == "tick")
+        .expect("a first tick frames its state with its move")
+        .encode();
+    let d = &mut drones[0];
+    let got = d
+        .decode_packet_from(&topics::of(fp, "tick", 1), &frame)
+        .expect("its own key");
+    assert!(got.len() >= 2 && got.iter().all(|e| e.header.sender == 1));
+    assert!(
+        d.decode_packet_from(&topics::tiled(fp, "tick", (3, 4), 1), &frame)
+            .is_ok()
+    );
+    for key in [topics::of(fp, "tick", 0), topics::of(fp, "state", 1)] {
+        assert!(d.decode_packet_from(&key, &frame).is_err(), "{key}");
+    }
+    assert_eq!(d.dropped().impersonation, 1, "the other sender's key");
+    assert_eq!(d.dropped().undecodable, 1, "a frame is no single message");
+    // A frame may carry only what is sent every tick.
+    let digest = TickFrame {
+        header: drones[1].digest().header,
+        bodies: vec![drones[1].digest().body, drones[1].state().body],
+    };
+    let d = &mut drones[0];
+    assert!(matches!(
+        d.decode_packet_from(&topics::of(fp, "tick", 1), &digest.encode()),
+        Err(DropReason::Undecodable(_))
+    ));
+    // Single messages still come through the same call.
+    let state = drones[1].state();
+    let got = drones[0].decode_packet_from(&topics::of(fp, "state", 1), &state.encode());
+    assert_eq!(got, Ok(vec![state]));
+}
+
 #[test]
 fn in_process_swarm_completes_with_identical_maps() {
     let mut drones = swarm(4);

@@ -91,9 +91,7 @@ impl Drone<'_> {
         let decided = started.elapsed();
         // Under tiles: this tick's states and claims go out under the tile it moved to (no-op without).
         self.transport.follow(self.core.pos()).await;
-        for m in &t.out {
-            self.shell.publish(&self.transport, m).await;
-        }
+        self.shell.publish_tick(&self.transport, &t.out).await;
         // The seam's hook sees a tick whose messages are out (the lab journals them as published).
         self.transport.flush().await;
         let took = [late, drained, decided, started.elapsed() - decided];

@@ -5,6 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
 use coordinator_free::drone::{DroneCore, Tick};
+use swarm_proto::frame::{self, Packet};
 use swarm_proto::{Body, Envelope, topics};
 use tracing::{info, warn};
 
@@ -175,16 +176,33 @@ impl Shell {
         self.faults.after_tick(core, t);
     }
 
-    /// Publishes `m` (counted, its searched deltas traced).
+    /// Publishes `m` alone (counted, a searched delta traced).
     pub async fn publish(&mut self, transport: &Transport, m: &Envelope) {
-        let bytes = m.encode();
-        self.messages_sent += 1;
-        self.bytes_sent += bytes.len() as u64;
-        traffic::count_sent(&mut self.traffic, traffic::kind_name(&m.body), bytes.len());
+        self.trace(m);
+        self.put(transport, &Packet::One(m.clone())).await;
+    }
+
+    /// Publishes one tick's messages packed into frames (`swarm_proto::frame::pack`; under tiles the
+    /// searched delta goes alone): counted per payload, searched deltas traced.
+    pub async fn publish_tick(&mut self, transport: &Transport, out: &[Envelope]) {
+        out.iter().for_each(|m| self.trace(m));
+        for p in frame::pack(out.to_vec(), transport.is_tiled()) {
+            self.put(transport, &p).await;
+        }
+    }
+
+    fn trace(&mut self, m: &Envelope) {
         if let Body::Searched(s) = &m.body {
             self.sent_at.push((s.seq, wall_us()));
         }
-        transport.put(m.body.kind(), bytes).await;
+    }
+
+    async fn put(&mut self, transport: &Transport, p: &Packet) {
+        let bytes = p.encode();
+        self.messages_sent += 1;
+        self.bytes_sent += bytes.len() as u64;
+        traffic::count_sent(&mut self.traffic, traffic::packet_kind_name(p), bytes.len());
+        transport.put(p.kind(), bytes).await;
     }
 
     /// When the earliest held sample is due.
@@ -238,19 +256,14 @@ impl Shell {
         }
     }
 
-    /// Decodes a sample and merges it, unless the seam discards it.
+    /// Decodes a sample and merges what it carries (one message, or a tick frame's), unless the seam
+    /// discards it.
     pub fn deliver(&mut self, core: &mut DroneCore, key: &str, bytes: &[u8], now: u64) {
         self.messages_received += 1;
         self.bytes_received += bytes.len() as u64;
         let relabelled = core.relabelled_keys();
-        let env = match core.decode_from(key, bytes) {
-            Ok(env) if core.relabelled_keys() > relabelled => {
-                self.relabel_limiter.warn(&format!(
-                    "key {key} relabelled by zenoh on the way: taken by its tail"
-                ));
-                env
-            }
-            Ok(env) => env,
+        let envs = match core.decode_packet_from(key, bytes) {
+            Ok(envs) => envs,
             Err(e) => {
                 traffic::count_received(&mut self.traffic, traffic::UNDECODED, bytes.len());
                 return self
@@ -258,11 +271,23 @@ impl Shell {
                     .warn(&format!("dropped network input: {e} (key {key})"));
             }
         };
-        traffic::count_received(
-            &mut self.traffic,
-            traffic::kind_name(&env.body),
-            bytes.len(),
-        );
+        if core.relabelled_keys() > relabelled {
+            self.relabel_limiter.warn(&format!(
+                "key {key} relabelled by zenoh on the way: taken by its tail"
+            ));
+        }
+        let kind = match envs.as_slice() {
+            [one] => traffic::kind_name(&one.body),
+            _ => frame::FRAME_KIND,
+        };
+        traffic::count_received(&mut self.traffic, kind, bytes.len());
+        for env in envs {
+            self.merge(core, env, now);
+        }
+    }
+
+    /// Hands one decoded message to the core, unless the seam discards it.
+    fn merge(&mut self, core: &mut DroneCore, env: Envelope, now: u64) {
         if !self.faults.admit(core, &env) {
             return;
         }

@@ -1,5 +1,5 @@
 //! Spatial interest on the wire (`--tile-cells T`, docs/scale.md "Spatial interest"): a drone publishes
-//! its states and claims under its current tile (`swarm/v4/<mission>/<kind>/<tx>/<ty>/<id>`) and
+//! its states, claims and tick frames under its current tile (`swarm/v5/<mission>/<kind>/<tx>/<ty>/<id>`) and
 //! subscribes to its own tile and the ring around it (`coordinator_free::interest`), re-declaring as it
 //! moves; searched deltas, digests, snapshots and map updates keep their global keys and subscribers.
 
@@ -115,7 +115,9 @@ mod tests {
 
     #[test]
     fn every_kind_is_either_global_or_spatial() {
-        for kind in ["state", "searched", "claim", "digest", "snapshot", "update"] {
+        for kind in [
+            "state", "searched", "claim", "tick", "digest", "snapshot", "update",
+        ] {
             let global = GLOBAL_KINDS.contains(&kind);
             assert_ne!(global, topics::is_spatial(kind), "{kind}");
         }

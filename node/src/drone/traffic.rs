@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use swarm_proto::Body;
+use swarm_proto::frame::{FRAME_KIND, Packet};
 
 /// The name a kind is counted under: finer than the topic segment ([`Body::kind`]), which files
 /// claims, releases and reached notices under one key.
@@ -19,6 +20,15 @@ pub fn kind_name(body: &Body) -> &'static str {
         Body::Snapshot(_) => "snapshot",
         Body::MapUpdate(_) => "update",
         Body::Summary(_) => "summary",
+    }
+}
+
+/// The name a payload is counted under: its message's kind, or `tick` for a tick frame (whose
+/// messages are not counted apart: its bytes are one payload).
+pub fn packet_kind_name(p: &Packet) -> &'static str {
+    match p {
+        Packet::One(e) => kind_name(&e.body),
+        Packet::Frame(_) => FRAME_KIND,
     }
 }
 

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use anyhow::{Result, anyhow, bail};
-use swarm_proto::{DroneId, MAX_MESSAGE_BYTES, topics};
+use swarm_proto::{DroneId, MAX_MESSAGE_BYTES, frame, topics};
 use tokio::sync::mpsc;
 use tracing::warn;
 use zenoh::Wait;
@@ -390,6 +390,11 @@ impl Transport {
         }
     }
 
+    /// Whether the mission has tiles (states, claims and tick frames go out under the drone's tile).
+    pub fn is_tiled(&self) -> bool {
+        self.tiles.is_some()
+    }
+
     /// Queues `bytes` for this drone's publisher of `kind`; waits (asynchronously) while the outbox is full.
     pub async fn put(&self, kind: &'static str, bytes: Vec<u8>) {
         let tile = self
@@ -484,7 +489,14 @@ async fn declare_publishers(
     id: u16,
 ) -> Result<HashMap<&'static str, zenoh::pubsub::Publisher<'static>>> {
     let mut publishers = HashMap::new();
-    for kind in ["state", "searched", "claim", "digest", "snapshot"] {
+    for kind in [
+        "state",
+        "searched",
+        "claim",
+        frame::FRAME_KIND,
+        "digest",
+        "snapshot",
+    ] {
         let p = session
             .declare_publisher(topics::of(fp, kind, id))
             .congestion_control(congestion(kind))

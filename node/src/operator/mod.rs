@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Result, bail};
 use swarm_proto::{
     Body, DroneId, Envelope, Header, MAX_MESSAGE_BYTES, MapUpdate, OPERATOR_ID, PROTOCOL_VERSION,
-    topics,
+    frame, topics,
 };
 
 use crate::drone::transport::{zenoh_config, zenoh_error};
@@ -150,31 +150,38 @@ fn lock(h: &Mutex<Heard>) -> std::sync::MutexGuard<'_, Heard> {
     h.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Subscribes to the drones' states and liveliness tokens.
+/// Subscribes to the drones' states (alone, or in tick frames) and liveliness tokens.
 async fn listen(
     session: &zenoh::Session,
     fp: u64,
     heard: &Arc<Mutex<Heard>>,
-) -> Result<(zenoh::pubsub::Subscriber<()>, zenoh::pubsub::Subscriber<()>)> {
-    let h = heard.clone();
-    let states = session
-        // `state/**`: a tiled mission's states come under their tile (`state/<tx>/<ty>/<id>`).
-        .declare_subscriber(topics::kind_all(fp, "state"))
-        .callback(move |s| {
-            let bytes = s.payload().to_bytes();
-            if let Ok(env) = Envelope::decode(&bytes, fp)
-                && let Body::State(st) = env.body
-                && topics::is_key_of(fp, "state", env.header.sender, s.key_expr().as_str())
-            {
-                let mut heard = lock(&h);
-                heard
-                    .versions
-                    .insert(env.header.sender, (st.update, Instant::now()));
-                heard.round = heard.round.max(st.round);
-            }
-        })
-        .await
-        .map_err(|e| zenoh_error("subscribing", e))?;
+) -> Result<(
+    Vec<zenoh::pubsub::Subscriber<()>>,
+    zenoh::pubsub::Subscriber<()>,
+)> {
+    let mut states = Vec::new();
+    // `<kind>/**`: a tiled mission's states and frames come under their tile (`<kind>/<tx>/<ty>/<id>`).
+    for kind in ["state", frame::FRAME_KIND] {
+        let h = heard.clone();
+        let sub = session
+            .declare_subscriber(topics::kind_all(fp, kind))
+            .callback(move |s| {
+                let bytes = s.payload().to_bytes();
+                let key = s.key_expr().as_str();
+                for env in frame::messages_under(key, &bytes, fp) {
+                    if let Body::State(st) = env.body {
+                        let mut heard = lock(&h);
+                        heard
+                            .versions
+                            .insert(env.header.sender, (st.update, Instant::now()));
+                        heard.round = heard.round.max(st.round);
+                    }
+                }
+            })
+            .await
+            .map_err(|e| zenoh_error("subscribing", e))?;
+        states.push(sub);
+    }
     let h = heard.clone();
     let alive = session
         .liveliness()
