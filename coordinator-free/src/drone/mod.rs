@@ -122,6 +122,10 @@ pub struct DroneCore {
     /// Drones a peer's summary showed fewer landings of (or other counters): their counters go in the
     /// next summaries, at most `summary::MAX_CARRIED_DRONES` a summary.
     carry: BTreeSet<DroneId>,
+    /// (peer, drone): the peer's latest summary showed fewer landings of that drone (or other
+    /// counters). Its counters are carried only if the peer's next summary still shows the gap (see
+    /// `summary::DroneCore::note_gaps`).
+    gaps: BTreeSet<(DroneId, DroneId)>,
     /// A peer's summary showed a lower layer: the next answer is a whole snapshot (it carries the update).
     owe_snapshot: bool,
     /// A peer's digest lacked some of this map's searched cells, or a peer came back: the next answer
@@ -222,6 +226,7 @@ impl DroneCore {
             summaries: BTreeMap::new(),
             words: BTreeMap::new(),
             carry: BTreeSet::new(),
+            gaps: BTreeSet::new(),
             owe_snapshot: false,
             owe_digest: false,
             own_learned: false,

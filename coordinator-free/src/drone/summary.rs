@@ -178,7 +178,7 @@ impl DroneCore {
             // A word this drone lacked: its next summary can vouch for that drone.
             self.answer = true;
         }
-        self.note_gaps(&s);
+        self.note_gaps(h.sender, &s);
         let newer = self.summaries.get(&h.sender).is_none_or(|p| {
             p.incarnation != h.incarnation || (s.round, s.searched) >= (p.round, p.searched)
         });
@@ -198,10 +198,19 @@ impl DroneCore {
         }
     }
 
-    /// Compares a peer's summary (already merged) with this map: a drone of which it holds fewer
-    /// landings is carried in this drone's next summary, a lower layer is answered with a snapshot, and
-    /// any difference is answered (the peer must see this map's totals to send what it has more of).
-    fn note_gaps(&mut self, s: &Summary) {
+    /// Compares peer `peer`'s summary (already merged) with this map: a drone of which it holds fewer
+    /// landings is carried in this drone's next summary if the peer's previous summary showed that gap
+    /// too, a lower layer is answered with a snapshot, and any difference is answered (the peer must
+    /// see this map's totals to send what it has more of).
+    ///
+    /// Why a gap waits for a second summary: drones reach the target in the same few rounds, so most
+    /// first summaries leave while the swarm's last deltas are still on their way, and show a few
+    /// drones short that the deltas then fill in. Carried at once, those gaps made every done drone
+    /// carry up to [`MAX_CARRIED_DRONES`] drones' counters: summaries of 1.0-1.7 KB at 128 drones,
+    /// 40-55% of what a drone received (docs/benchmarks.md, "Tick frames"). A gap that is real (a
+    /// lost delta) is still there at the peer's next summary, which the answer this one draws makes it
+    /// send (this map's totals differ from its own), and is carried then.
+    fn note_gaps(&mut self, peer: DroneId, s: &Summary) {
         let mine: Vec<(DroneId, u64)> = self.map.landings_by_drone().collect();
         let theirs = |d: DroneId| s.landings.iter().find(|l| l.drone == d);
         let mut differs = false;
@@ -213,7 +222,11 @@ impl DroneCore {
                 .and_then(|l| l.counters_hash)
                 .is_some_and(|h| t == n && h != self.map.counters_hash(d));
             if t < n || other_counters {
-                self.carry.insert(d);
+                if !self.gaps.insert((peer, d)) {
+                    self.carry.insert(d);
+                }
+            } else {
+                self.gaps.remove(&(peer, d));
             }
             differs |= t != n || other_counters;
         }
@@ -244,6 +257,7 @@ impl DroneCore {
     /// Forgets what peer `id` summarised (it came back: only what it sends from now on counts).
     pub(super) fn forget_summary(&mut self, id: DroneId) {
         self.summaries.remove(&id);
+        self.gaps.retain(|&(peer, _)| peer != id);
     }
 }
 

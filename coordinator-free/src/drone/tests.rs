@@ -674,7 +674,10 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
     assert!(!drones[0].may_stop(now));
     exchange_summaries(&mut drones, now);
     assert!(!drones[0].may_stop(now));
-    // Drone 0 answers with its summary, which carries drone 1's counters (the peers' totals were short).
+    // The peers' totals of drone 1 are short in two summaries running (not deltas in flight): drone 0
+    // answers with its summary, which carries drone 1's counters.
+    exchange_summaries(&mut drones, now);
+    assert!(!drones[0].may_stop(now));
     let out = drones[0].tick(now + 100).out;
     let answer = out
         .into_iter()
@@ -727,7 +730,7 @@ fn ghost_landing(sender: DroneId, cell: u32) -> Envelope {
 /// drone, which has none of drone 5's, stays out of the exchange so that its gap does not decide). Equal
 /// totals prove nothing; the entries' counters hashes differ, so both carry drone 5's counters in their
 /// next summaries, and one more exchange leaves every map the same. Nothing is carried before a
-/// summary shows the difference.
+/// summary shows the difference twice (the first may only be deltas still on their way).
 #[test]
 fn equal_totals_with_other_counters_are_carried_both_ways() {
     let mut drones = swarm(3);
@@ -758,10 +761,43 @@ fn equal_totals_with_other_counters_are_carried_both_ways() {
     };
     assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]));
     exchange_summaries(&mut drones[..2], now);
-    assert!(carries_5(&drones[0]) && carries_5(&drones[1]));
+    assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]), "seen once");
     exchange_summaries(&mut drones[..2], now + 100);
+    assert!(carries_5(&drones[0]) && carries_5(&drones[1]));
+    exchange_summaries(&mut drones[..2], now + 200);
     assert_eq!(drones[0].map().landings_of(5), 2);
     assert_eq!(drones[0].map(), drones[1].map());
+}
+
+/// Session 14: a gap that a delta still on its way fills is never answered with counters. Drone 2's
+/// summary leaves before drone 5's last delta reaches it; drone 0, which has that delta, notes the gap
+/// but carries nothing, and drone 2's next summary, once the delta is in, shows none.
+#[test]
+fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
+    let mut drones = swarm(3);
+    play(&mut drones, 100);
+    assert!(drones.iter().all(DroneCore::is_done));
+    let now = 100 * 100;
+    let cell = (0..100u32)
+        .find(|&c| drones[0].map().is_searched(c as usize))
+        .expect("a searched cell");
+    let delta = ghost_landing(5, cell);
+    drones[0].handle(delta.clone(), now).expect("a delta");
+    let carried = |d: &DroneCore| {
+        let Body::Summary(s) = d.summary().body else {
+            unreachable!("a summary")
+        };
+        s.counts.len()
+    };
+    let short = drones[2].summary();
+    drones[0].handle(short, now).expect("summary");
+    assert_eq!(carried(&drones[0]), 0);
+    drones[2].handle(delta, now).expect("the delta arrives");
+    let whole = drones[2].summary();
+    drones[0].handle(whole.clone(), now + 100).expect("summary");
+    drones[0].handle(whole, now + 200).expect("summary");
+    assert_eq!(carried(&drones[0]), 0, "no gap left to carry");
+    assert_eq!(drones[0].map(), drones[2].map());
 }
 
 /// Session 12: a summary carries the counters of at most `MAX_CARRIED_DRONES` drones; the rest stay
@@ -790,7 +826,15 @@ fn a_summary_carries_a_bounded_number_of_drones_and_owes_the_rest() {
             .expect("a delta");
     }
     let short = drones[2].summary();
-    drones[0].handle(short, now).expect("summary");
+    drones[0].handle(short.clone(), now).expect("summary");
+    let owed = |d: &DroneCore| {
+        let Body::Summary(s) = d.summary().body else {
+            unreachable!("a summary")
+        };
+        s.counts.len()
+    };
+    assert_eq!(owed(&drones[0]), 0, "a gap shown once is not carried yet");
+    drones[0].handle(short, now).expect("the same gap again");
     let mut carried = Vec::new();
     let mut summaries = 0;
     for k in 1..=12 {
