@@ -225,10 +225,11 @@ class MissionState:
         `.../<kind>/<tx>/<ty>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
-        if key is not None and is_frame_key(key):
-            return self._on_frame(data, now, key)
+        # A tick frame (under a `tick` key) is checked as a whole, like one message (its key binds its
+        # header), then each message in it is applied as if it had come alone; the frame is returned.
+        framed = key is not None and is_frame_key(key)
         try:
-            msg = decode(data, self.agents)
+            got = decode_frame(data, self.agents) if framed else decode(data, self.agents)
         except OversizedError:
             self.dropped["oversized"] += 1
             return None
@@ -238,33 +239,15 @@ class MissionState:
         except DecodeError:
             self.dropped["undecodable"] += 1
             return None
-        fit = "own" if key is None else key_match(key, msg)
+        shape = {"header": got["header"], "body": {"Tick": None}} if framed else got
+        fit = "own" if key is None else key_match(key, shape)
         if fit == "other":
             self.dropped["impersonation"] += 1
             return None
         if fit == "relabelled":
             self.relabelled_keys += 1
-        return msg if self.apply(msg, now) else None
-
-    def _on_frame(self, data: bytes, now: float, key: str) -> Message | None:
-        """A tick frame under `key`: checked as a whole (its key binds its header), then each message in
-        it applied as if it had come alone; returns the frame, or None when it was counted and skipped."""
-        try:
-            frame = decode_frame(data, self.agents)
-        except VersionError:
-            self.dropped["version"] += 1
-            return None
-        except DecodeError:
-            self.dropped["undecodable"] += 1
-            return None
-        fit = key_match(key, {"header": frame["header"], "body": {"Tick": None}})
-        if fit == "other":
-            self.dropped["impersonation"] += 1
-            return None
-        if fit == "relabelled":
-            self.relabelled_keys += 1
-        applied = [self.apply(m, now) for m in frame_messages(frame)]
-        return frame if any(applied) else None
+        applied = [self.apply(m, now) for m in (frame_messages(got) if framed else [got])]
+        return got if any(applied) else None
 
     def _poi(self, cell: int) -> str | None:
         """Why a claim/release/reached cell is unusable (off the grid, or of zero weight), or None."""

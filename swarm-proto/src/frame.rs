@@ -15,7 +15,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Body, DecodeError, Envelope, Header, MAX_MESSAGE_BYTES, decode_header, topics};
+use crate::{
+    Body, DecodeError, Envelope, Header, decode_header, decode_payload, encode_payload, topics,
+};
 
 /// The key segment frames travel under (`swarm/v5/<mission>/tick/<id>`, or `.../tick/<tx>/<ty>/<id>`
 /// under tiles): a spatial kind ([`crate::topics::SPATIAL_KINDS`]).
@@ -41,22 +43,13 @@ pub struct TickFrame {
 impl TickFrame {
     /// Encodes to postcard bytes: the header, then the bodies as a postcard `Vec`.
     pub fn encode(&self) -> Vec<u8> {
-        // Serialising plain structs into a Vec cannot fail (no maps with non-string keys, no I/O).
-        postcard::to_stdvec(self).unwrap_or_default()
+        encode_payload(self)
     }
 
     /// Decodes and checks version and mission, as [`Envelope::decode`] does, and that every body is
     /// of a framable kind (a frame is no way around a kind's own key and subscribers).
     pub fn decode(bytes: &[u8], mission: u64) -> Result<TickFrame, DecodeError> {
-        if bytes.len() > MAX_MESSAGE_BYTES {
-            return Err(DecodeError::TooLarge(bytes.len()));
-        }
-        decode_header(bytes, mission)?;
-        let (frame, rest) = postcard::take_from_bytes::<TickFrame>(bytes)
-            .map_err(|e| DecodeError::Malformed(format!("frame: {e}")))?;
-        if !rest.is_empty() {
-            return Err(DecodeError::Trailing(rest.len()));
-        }
+        let frame: TickFrame = decode_payload(bytes, mission, "frame")?;
         if let Some(b) = frame.bodies.iter().find(|b| !framable(b)) {
             return Err(DecodeError::NotFramable(b.kind()));
         }

@@ -351,26 +351,41 @@ pub fn decode_header(bytes: &[u8], mission: u64) -> Result<Header, DecodeError> 
     Ok(header)
 }
 
+/// Postcard bytes of a payload. Serialising plain structs into a Vec cannot fail (no maps with
+/// non-string keys, no I/O).
+pub(crate) fn encode_payload<T: Serialize>(payload: &T) -> Vec<u8> {
+    postcard::to_stdvec(payload).unwrap_or_default()
+}
+
+/// Decodes one whole payload that starts with a header: size, version and mission checked first, then
+/// the rest (`part` names it in a decoding error), with nothing left over.
+pub(crate) fn decode_payload<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    mission: u64,
+    part: &str,
+) -> Result<T, DecodeError> {
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(DecodeError::TooLarge(bytes.len()));
+    }
+    decode_header(bytes, mission)?;
+    let (payload, rest) = postcard::take_from_bytes::<T>(bytes)
+        .map_err(|e| DecodeError::Malformed(format!("{part}: {e}")))?;
+    if !rest.is_empty() {
+        return Err(DecodeError::Trailing(rest.len()));
+    }
+    Ok(payload)
+}
+
 impl Envelope {
     /// Encodes to postcard bytes.
     pub fn encode(&self) -> Vec<u8> {
-        // Serialising plain structs into a Vec cannot fail (no maps with non-string keys, no I/O).
-        postcard::to_stdvec(self).unwrap_or_default()
+        encode_payload(self)
     }
 
     /// Decodes and checks version and mission; the body's contents (cells on the grid, ...) are the
     /// receiver's to check.
     pub fn decode(bytes: &[u8], mission: u64) -> Result<Envelope, DecodeError> {
-        if bytes.len() > MAX_MESSAGE_BYTES {
-            return Err(DecodeError::TooLarge(bytes.len()));
-        }
-        decode_header(bytes, mission)?;
-        let (env, rest) = postcard::take_from_bytes::<Envelope>(bytes)
-            .map_err(|e| DecodeError::Malformed(format!("body: {e}")))?;
-        if !rest.is_empty() {
-            return Err(DecodeError::Trailing(rest.len()));
-        }
-        Ok(env)
+        decode_payload(bytes, mission, "body")
     }
 }
 

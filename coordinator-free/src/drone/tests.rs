@@ -707,6 +707,14 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
     assert_eq!(drones[0].stop_check(now + 100), Some(StopReason::Synced));
 }
 
+/// The drones whose counters `d`'s next summary carries.
+fn carried_in_summary(d: &DroneCore) -> Vec<DroneId> {
+    let Body::Summary(s) = d.summary().body else {
+        unreachable!("a summary")
+    };
+    s.counts.iter().map(|c| c.drone).collect()
+}
+
 /// A delta from drone `sender`, which no test drone flies: its first landing, on `cell`, at round 20
 /// (late enough to reach any cell of the 10 x 10 grid from the spawn).
 fn ghost_landing(sender: DroneId, cell: u32) -> Envelope {
@@ -753,15 +761,13 @@ fn equal_totals_with_other_counters_are_carried_both_ways() {
         drones[0].map().counters_hash(5),
         drones[1].map().counters_hash(5)
     );
-    let carries_5 = |d: &DroneCore| {
-        let Body::Summary(s) = d.summary().body else {
-            unreachable!("a summary")
-        };
-        s.counts.iter().any(|c| c.drone == 5)
-    };
+    let carries_5 = |d: &DroneCore| carried_in_summary(d).contains(&5);
     assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]));
     exchange_summaries(&mut drones[..2], now);
-    assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]), "seen once");
+    assert!(
+        !carries_5(&drones[0]) && !carries_5(&drones[1]),
+        "seen once"
+    );
     exchange_summaries(&mut drones[..2], now + 100);
     assert!(carries_5(&drones[0]) && carries_5(&drones[1]));
     exchange_summaries(&mut drones[..2], now + 200);
@@ -783,12 +789,7 @@ fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
         .expect("a searched cell");
     let delta = ghost_landing(5, cell);
     drones[0].handle(delta.clone(), now).expect("a delta");
-    let carried = |d: &DroneCore| {
-        let Body::Summary(s) = d.summary().body else {
-            unreachable!("a summary")
-        };
-        s.counts.len()
-    };
+    let carried = |d: &DroneCore| carried_in_summary(d).len();
     let short = drones[2].summary();
     drones[0].handle(short, now).expect("summary");
     assert_eq!(carried(&drones[0]), 0);
@@ -827,13 +828,10 @@ fn a_summary_carries_a_bounded_number_of_drones_and_owes_the_rest() {
     }
     let short = drones[2].summary();
     drones[0].handle(short.clone(), now).expect("summary");
-    let owed = |d: &DroneCore| {
-        let Body::Summary(s) = d.summary().body else {
-            unreachable!("a summary")
-        };
-        s.counts.len()
-    };
-    assert_eq!(owed(&drones[0]), 0, "a gap shown once is not carried yet");
+    assert!(
+        carried_in_summary(&drones[0]).is_empty(),
+        "a gap shown once is not carried yet"
+    );
     drones[0].handle(short, now).expect("the same gap again");
     let mut carried = Vec::new();
     let mut summaries = 0;
