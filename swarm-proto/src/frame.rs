@@ -10,8 +10,8 @@
 //!
 //! Only the per-tick kinds travel in a frame ([`framable`]); digests, summaries, snapshots and map
 //! updates keep their own keys and subscribers. Under tiles a frame goes out under the sender's tile,
-//! so there it carries only the spatial kinds and the searched delta goes out alone, globally
-//! ([`pack`]).
+//! so there it carries only what goes under a tile, and the searched delta (and a done drone's state)
+//! goes out alone, globally ([`pack`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -103,6 +103,15 @@ impl Packet {
         }
     }
 
+    /// Whether it goes out under its sender's tile when the mission has tiles (a frame always does:
+    /// under tiles it holds only spatial kinds; see [`topics::goes_under_tile`] for one message).
+    pub fn goes_under_tile(&self) -> bool {
+        match self {
+            Packet::One(e) => topics::goes_under_tile(&e.body),
+            Packet::Frame(_) => true,
+        }
+    }
+
     /// Its payload bytes.
     pub fn encode(&self) -> Vec<u8> {
         match self {
@@ -114,11 +123,11 @@ impl Packet {
 
 /// Packs one tick's messages, all of one sender: the framable ones go in one frame, which takes the
 /// place of the first of them, and the others keep their order around it. `tiled`: the frame goes
-/// out under the sender's tile, so a searched delta (which every drone must get) stays out of it and
-/// goes alone. A frame that would hold one message is sent as that message.
+/// out under the sender's tile, so what must reach every drone (a searched delta, a done drone's
+/// state: [`topics::goes_under_tile`]) stays out of it and goes alone. A frame that would hold one
+/// message is sent as that message.
 pub fn pack(out: Vec<Envelope>, tiled: bool) -> Vec<Packet> {
-    let in_frame =
-        |e: &Envelope| framable(&e.body) && !(tiled && matches!(e.body, Body::Searched(_)));
+    let in_frame = |e: &Envelope| framable(&e.body) && (!tiled || topics::goes_under_tile(&e.body));
     let framed = out.iter().filter(|e| in_frame(e)).count();
     if framed < 2 {
         return out.into_iter().map(Packet::One).collect();
@@ -151,16 +160,8 @@ pub fn pack(out: Vec<Envelope>, tiled: bool) -> Vec<Packet> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{ClaimMsg, Digest, Mode, PROTOCOL_VERSION, Searched, State, Visit};
-
-    fn header() -> Header {
-        Header {
-            version: PROTOCOL_VERSION,
-            mission: 42,
-            sender: 3,
-            incarnation: 7,
-        }
-    }
+    use crate::tests::header;
+    use crate::{ClaimMsg, Digest, Mode, Searched, State, Visit};
 
     fn env(body: Body) -> Envelope {
         Envelope {
@@ -256,6 +257,21 @@ mod tests {
             assert!(messages_under(&k, bytes, 42).is_empty(), "{k}");
         }
         assert!(messages_under(&key("tick", 3), &frame, 43).is_empty());
+    }
+
+    #[test]
+    fn under_tiles_a_done_drones_state_goes_alone_and_flat() {
+        let mut done = tick();
+        if let Body::State(s) = &mut done[3].body {
+            s.mode = Mode::Done;
+        }
+        let packets = pack(done.clone(), true);
+        let kinds: Vec<_> = packets.iter().map(Packet::kind).collect();
+        assert_eq!(kinds, ["tick", "searched", "state", "digest"]);
+        let under: Vec<_> = packets.iter().map(Packet::goes_under_tile).collect();
+        assert_eq!(under, [true, false, false, false]);
+        // Flat, it rides in the frame as any state does.
+        assert_eq!(unpacked(&pack(done.clone(), false)), done);
     }
 
     #[test]

@@ -452,6 +452,22 @@ pub mod topics {
         SPATIAL_KINDS.contains(&kind)
     }
 
+    /// Whether this message goes out under its sender's tile when the mission has tiles: one of a
+    /// spatial kind, except a done drone's state, which goes under the flat `state/<id>` that every
+    /// tiled drone also subscribes to ([`flat_all`]). A done drone no longer moves, and the stopping
+    /// rule counts a peer as holding its map only once it has heard that peer's state say `Done`:
+    /// heard only in its tile ring, no farther drone ever counted it, and every drone of a tiled
+    /// mission left by the cap instead of `synced` (docs/benchmarks.md, "Tick frames").
+    pub fn goes_under_tile(body: &super::Body) -> bool {
+        let done = matches!(body, super::Body::State(s) if s.mode == super::Mode::Done);
+        is_spatial(body.kind()) && !done
+    }
+
+    /// Every message of `kind` under its flat key (`<kind>/<id>`), none under a tile.
+    pub fn flat_all(mission: u64, kind: &str) -> String {
+        format!("{}/{kind}/*", root(mission))
+    }
+
     /// Where drone `id` publishes messages of a spatial `kind` while it is in tile `(tx, ty)`.
     pub fn tiled(mission: u64, kind: &str, (tx, ty): (u16, u16), id: DroneId) -> String {
         format!("{}/{kind}/{tx}/{ty}/{id}", root(mission))
@@ -578,7 +594,8 @@ pub mod topics {
 mod tests {
     use super::*;
 
-    fn header() -> Header {
+    /// A header of mission 42 from drone 3 (the frame tests' too).
+    pub(crate) fn header() -> Header {
         Header {
             version: PROTOCOL_VERSION,
             mission: 42,
@@ -651,6 +668,37 @@ mod tests {
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
         assert_eq!(topics::parse_alive(0xac, &k), None);
+    }
+
+    #[test]
+    fn under_tiles_a_done_drones_state_goes_under_its_flat_key() {
+        let state = |mode| {
+            Body::State(State {
+                round: 3,
+                x: 1,
+                y: 1,
+                battery: None,
+                mode,
+                target: None,
+                update: 0,
+            })
+        };
+        assert!(topics::goes_under_tile(&state(Mode::Searching)));
+        assert!(!topics::goes_under_tile(&state(Mode::Done)));
+        assert!(topics::goes_under_tile(&Body::Release(ClaimMsg {
+            round: 3,
+            cell: 4
+        })));
+        let searched = Body::Searched(Searched {
+            seq: 1,
+            round: 3,
+            visits: Vec::new(),
+        });
+        assert!(!topics::goes_under_tile(&searched));
+        assert_eq!(
+            topics::flat_all(1, "state"),
+            "swarm/v5/0000000000000001/state/*"
+        );
     }
 
     #[test]

@@ -42,7 +42,7 @@ struct Sent {
 impl Sent {
     fn of(m: &swarm_proto::Envelope) -> Self {
         Sent {
-            spatial: swarm_proto::topics::is_spatial(m.body.kind()),
+            spatial: swarm_proto::topics::goes_under_tile(&m.body),
             bytes: m.encode(),
         }
     }

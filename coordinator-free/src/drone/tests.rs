@@ -64,7 +64,7 @@ fn play_framed(drones: &mut [DroneCore], rounds: u32, tiled: bool) {
         for d in drones.iter_mut() {
             let (fp, id) = (d.config().mission, d.config().id);
             for p in pack(d.tick(now).out, tiled) {
-                let key = match tiled && swarm_proto::topics::is_spatial(p.kind()) {
+                let key = match tiled && p.goes_under_tile() {
                     true => swarm_proto::topics::tiled(fp, p.kind(), (1, 2), id),
                     false => swarm_proto::topics::of(fp, p.kind(), id),
                 };

@@ -202,7 +202,7 @@ impl Shell {
         self.messages_sent += 1;
         self.bytes_sent += bytes.len() as u64;
         traffic::count_sent(&mut self.traffic, traffic::packet_kind_name(p), bytes.len());
-        transport.put(p.kind(), bytes).await;
+        transport.put(p.kind(), p.goes_under_tile(), bytes).await;
     }
 
     /// When the earliest held sample is due.

@@ -1,7 +1,8 @@
 //! Spatial interest on the wire (`--tile-cells T`, docs/scale.md "Spatial interest"): a drone publishes
 //! its states, claims and tick frames under its current tile (`swarm/v5/<mission>/<kind>/<tx>/<ty>/<id>`) and
 //! subscribes to its own tile and the ring around it (`coordinator_free::interest`), re-declaring as it
-//! moves; searched deltas, digests, snapshots and map updates keep their global keys and subscribers.
+//! moves; searched deltas, digests, snapshots and map updates keep their global keys and subscribers,
+//! and so do done drones' states (`state/<id>`, which every tiled drone also subscribes to).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -70,10 +71,12 @@ impl TileSubscriptions {
         pos: Cell,
         on_sample: OnSample,
     ) -> Result<Self> {
-        let mut global = Vec::with_capacity(GLOBAL_KINDS.len());
+        let mut global = Vec::with_capacity(GLOBAL_KINDS.len() + 1);
         for kind in GLOBAL_KINDS {
             global.push(subscribe(session, topics::kind_all(fp, kind), &on_sample).await?);
         }
+        // Done drones' states, which go out under their flat key (`topics::goes_under_tile`).
+        global.push(subscribe(session, topics::flat_all(fp, "state"), &on_sample).await?);
         let mut subs = TileSubscriptions {
             tiling,
             fp,

@@ -395,13 +395,14 @@ impl Transport {
         self.tiles.is_some()
     }
 
-    /// Queues `bytes` for this drone's publisher of `kind`; waits (asynchronously) while the outbox is full.
-    pub async fn put(&self, kind: &'static str, bytes: Vec<u8>) {
+    /// Queues `bytes` for this drone's publisher of `kind` (under its tile if the mission has tiles and
+    /// `under_tile`: `topics::goes_under_tile`); waits (asynchronously) while the outbox is full.
+    pub async fn put(&self, kind: &'static str, under_tile: bool, bytes: Vec<u8>) {
         let tile = self
             .tiles
             .as_ref()
             .map(|&(_, t)| t)
-            .filter(|_| topics::is_spatial(kind));
+            .filter(|_| under_tile && topics::is_spatial(kind));
         if self
             .outbox
             .send(Outbound::Put(kind, tile, bytes))
