@@ -15,9 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{
-    Body, DecodeError, Envelope, Header, decode_header, decode_payload, encode_payload, topics,
-};
+use crate::{Body, DecodeError, Envelope, Header, decode_payload, encode_payload, topics};
 
 /// The key segment frames travel under (`swarm/v5/<mission>/tick/<id>`, or `.../tick/<tx>/<ty>/<id>`
 /// under tiles): a spatial kind ([`crate::topics::SPATIAL_KINDS`]).
@@ -71,13 +69,11 @@ impl TickFrame {
 /// as the operator's tool; a drone checks and counts more (`DroneCore::decode_packet_from`).
 pub fn messages_under(key: &str, bytes: &[u8], mission: u64) -> Vec<Envelope> {
     let own = |kind: &str, sender| topics::is_key_of(mission, kind, sender, key);
-    let Ok(header) = decode_header(bytes, mission) else {
-        return Vec::new();
-    };
-    if own(FRAME_KIND, header.sender) {
-        return TickFrame::decode(bytes, mission)
-            .map(|f| f.envelopes().collect())
-            .unwrap_or_default();
+    if topics::is_frame_key(mission, key) {
+        return match TickFrame::decode(bytes, mission) {
+            Ok(f) if own(FRAME_KIND, f.header.sender) => f.envelopes().collect(),
+            _ => Vec::new(),
+        };
     }
     match Envelope::decode(bytes, mission) {
         Ok(e) if own(e.body.kind(), e.header.sender) => vec![e],
@@ -109,6 +105,14 @@ impl Packet {
         match self {
             Packet::One(e) => topics::goes_under_tile(&e.body),
             Packet::Frame(_) => true,
+        }
+    }
+
+    /// The messages it carries, in order.
+    pub fn into_envelopes(self) -> Vec<Envelope> {
+        match self {
+            Packet::One(e) => vec![e],
+            Packet::Frame(f) => f.envelopes().collect(),
         }
     }
 

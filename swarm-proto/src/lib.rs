@@ -532,6 +532,16 @@ pub mod topics {
         }
     }
 
+    /// Whether `key` is a tick frame's key, of whichever drone it names (its own, a tiled one, or one
+    /// zenoh relabelled): a payload under it is decoded as a frame (`frame::TickFrame`), and then its
+    /// header's sender must be the drone the key names.
+    pub fn is_frame_key(mission: u64, key: &str) -> bool {
+        let named = key.rsplit('/').next().and_then(number);
+        named.is_some_and(|id| {
+            key_match(mission, super::frame::FRAME_KIND, id, key) != KeyMatch::Other
+        })
+    }
+
     /// Whether `key` is a key drone `id` publishes `kind` under ([`KeyMatch::Own`]).
     pub fn is_key_of(mission: u64, kind: &str, id: DroneId, key: &str) -> bool {
         key_match(mission, kind, id, key) == KeyMatch::Own
@@ -668,6 +678,26 @@ mod tests {
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
         assert_eq!(topics::parse_alive(0xac, &k), None);
+    }
+
+    #[test]
+    fn a_frame_key_is_a_tick_key_of_any_drone() {
+        let root = "swarm/v5/0000000000000001";
+        for key in [
+            format!("{root}/tick/3"),
+            format!("{root}/tick/4/7/3"),
+            format!("{root}/searched/34/tick/41"),
+        ] {
+            assert!(topics::is_frame_key(1, &key), "{key}");
+        }
+        for key in [
+            format!("{root}/state/3"),
+            format!("{root}/tick/03"),
+            format!("{root}/tick/x"),
+            "swarm/v5/0000000000000002/tick/3".to_string(),
+        ] {
+            assert!(!topics::is_frame_key(1, &key), "{key}");
+        }
     }
 
     #[test]

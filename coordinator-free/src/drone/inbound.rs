@@ -1,6 +1,6 @@
 //! Messages in: decoding, validation against the grid, and merging into the map, claims and membership.
 
-use swarm_proto::frame::{FRAME_KIND, TickFrame};
+use swarm_proto::frame::{FRAME_KIND, Packet, TickFrame};
 use swarm_proto::{
     Body, ClaimMsg, DecodeError, DroneId, Envelope, Header, MapUpdate, OPERATOR_ID,
     PROTOCOL_VERSION, Snapshot,
@@ -50,30 +50,17 @@ impl DroneCore {
         Ok(env)
     }
 
-    /// Decodes a sample that arrived under `key` into the messages it carries: a tick frame, under its
-    /// sender's `tick` key, into its envelopes in order (`swarm_proto::frame`), anything else as one
-    /// message ([`DroneCore::decode_from`]). A frame is checked as a whole, like one message: its
-    /// key binds its header, which every message in it shares.
-    pub fn decode_packet_from(
-        &mut self,
-        key: &str,
-        bytes: &[u8],
-    ) -> Result<Vec<Envelope>, DropReason> {
-        use swarm_proto::topics::{KeyMatch, key_match};
-        // A `tick` key of whichever drone it names: under another sender's, the frame is an
-        // impersonation, not an undecodable message.
-        let named = key
-            .rsplit('/')
-            .next()
-            .and_then(|i| i.parse::<DroneId>().ok());
-        let framed = named
-            .is_some_and(|i| key_match(self.cfg.mission, FRAME_KIND, i, key) != KeyMatch::Other);
-        if !framed {
-            return self.decode_from(key, bytes).map(|e| vec![e]);
+    /// Decodes a sample that arrived under `key`: a tick frame under a `tick` key
+    /// (`swarm_proto::frame`), anything else as one message ([`DroneCore::decode_from`]). A frame is
+    /// checked as a whole, like one message: its key binds its header, which every message in it
+    /// shares (under another drone's `tick` key it is an impersonation, not an undecodable message).
+    pub fn decode_packet_from(&mut self, key: &str, bytes: &[u8]) -> Result<Packet, DropReason> {
+        if !swarm_proto::topics::is_frame_key(self.cfg.mission, key) {
+            return self.decode_from(key, bytes).map(Packet::One);
         }
         let frame = TickFrame::decode(bytes, self.cfg.mission).map_err(|e| self.undecoded(e))?;
         self.check_key(FRAME_KIND, frame.header.sender, key)?;
-        Ok(frame.envelopes().collect())
+        Ok(Packet::Frame(frame))
     }
 
     /// Whether `key` is one `sender` publishes `kind` under (a relabelled key is counted and taken).

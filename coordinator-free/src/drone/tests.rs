@@ -76,6 +76,7 @@ fn play_framed(drones: &mut [DroneCore], rounds: u32, tiled: bool) {
                 for env in d
                     .decode_packet_from(key, bytes)
                     .expect("a packet of the swarm")
+                    .into_envelopes()
                 {
                     let _ = d.handle(env, now);
                 }
@@ -114,7 +115,8 @@ fn a_frame_is_bound_to_its_senders_tick_key() {
     let d = &mut drones[0];
     let got = d
         .decode_packet_from(&topics::of(fp, "tick", 1), &frame)
-        .expect("its own key");
+        .expect("its own key")
+        .into_envelopes();
     assert!(got.len() >= 2 && got.iter().all(|e| e.header.sender == 1));
     assert!(
         d.decode_packet_from(&topics::tiled(fp, "tick", (3, 4), 1), &frame)
@@ -138,7 +140,7 @@ fn a_frame_is_bound_to_its_senders_tick_key() {
     // Single messages still come through the same call.
     let state = drones[1].state();
     let got = drones[0].decode_packet_from(&topics::of(fp, "state", 1), &state.encode());
-    assert_eq!(got, Ok(vec![state]));
+    assert_eq!(got, Ok(swarm_proto::frame::Packet::One(state)));
 }
 
 #[test]

@@ -262,8 +262,8 @@ impl Shell {
         self.messages_received += 1;
         self.bytes_received += bytes.len() as u64;
         let relabelled = core.relabelled_keys();
-        let envs = match core.decode_packet_from(key, bytes) {
-            Ok(envs) => envs,
+        let packet = match core.decode_packet_from(key, bytes) {
+            Ok(p) => p,
             Err(e) => {
                 traffic::count_received(&mut self.traffic, traffic::UNDECODED, bytes.len());
                 return self
@@ -276,12 +276,9 @@ impl Shell {
                 "key {key} relabelled by zenoh on the way: taken by its tail"
             ));
         }
-        let kind = match envs.as_slice() {
-            [one] => traffic::kind_name(&one.body),
-            _ => frame::FRAME_KIND,
-        };
+        let kind = traffic::packet_kind_name(&packet);
         traffic::count_received(&mut self.traffic, kind, bytes.len());
-        for env in envs {
+        for env in packet.into_envelopes() {
             self.merge(core, env, now);
         }
     }

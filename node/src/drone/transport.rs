@@ -396,13 +396,10 @@ impl Transport {
     }
 
     /// Queues `bytes` for this drone's publisher of `kind` (under its tile if the mission has tiles and
-    /// `under_tile`: `topics::goes_under_tile`); waits (asynchronously) while the outbox is full.
+    /// `under_tile`: `Packet::goes_under_tile`, true only for a spatial kind); waits (asynchronously)
+    /// while the outbox is full.
     pub async fn put(&self, kind: &'static str, under_tile: bool, bytes: Vec<u8>) {
-        let tile = self
-            .tiles
-            .as_ref()
-            .map(|&(_, t)| t)
-            .filter(|_| under_tile && topics::is_spatial(kind));
+        let tile = self.tiles.as_ref().map(|&(_, t)| t).filter(|_| under_tile);
         if self
             .outbox
             .send(Outbound::Put(kind, tile, bytes))
