@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 
-use swarm_proto::{DroneCounts, DroneId, Visit};
+use swarm_proto::{DroneCounts, DroneId, SUMMARY_BUCKETS, Visit};
 
 use crate::detection::Detection;
 use crate::grid::Grid;
@@ -37,6 +37,9 @@ pub struct MergedMap {
     /// Every drone's landings summed, kept as counters grow: a drone reads it after every message
     /// (`MapMark`), and summing `landings` there cost O(drones) a message.
     total_landings: u64,
+    /// Per summary bucket, the wrapping sum of [`swarm_proto::drone_word`] over its drones' tallies,
+    /// kept as counters grow: every stop check compares it with each done peer's summary.
+    buckets: [u64; SUMMARY_BUCKETS],
     /// The searched cells in the order they were marked, each once (so at most `len` entries): a
     /// running sum over the searched set adds only the cells marked since it last looked
     /// ([`MergedMap::marked_since`]). Not part of the map's value (see `PartialEq`).
@@ -69,6 +72,15 @@ impl Tally {
         }
         self.hash = self.hash.wrapping_add(swarm_proto::counter_word(cell, to));
     }
+
+    /// Its term in its drone's summary bucket: none without a landing.
+    fn word(&self, drone: DroneId) -> u64 {
+        if self.total == 0 {
+            0
+        } else {
+            swarm_proto::drone_word(drone, self.hash)
+        }
+    }
 }
 
 /// Two maps are equal when they hold the same cells, counters and layer, whatever order they learned
@@ -95,6 +107,7 @@ impl MergedMap {
             sums: vec![0; cells],
             landings: BTreeMap::new(),
             total_landings: 0,
+            buckets: [0; SUMMARY_BUCKETS],
             marked: Vec::new(),
             layer: None,
         }
@@ -150,10 +163,13 @@ impl MergedMap {
         let grew = v.count > *c;
         if grew {
             let delta = v.count - *c;
-            self.landings
-                .entry(drone)
-                .or_default()
-                .raise(v.cell, *c, v.count);
+            let tally = self.landings.entry(drone).or_default();
+            let before = tally.word(drone);
+            tally.raise(v.cell, *c, v.count);
+            let k = swarm_proto::summary_bucket(drone);
+            self.buckets[k] = self.buckets[k]
+                .wrapping_sub(before)
+                .wrapping_add(tally.word(drone));
             self.total_landings += u64::from(delta);
             self.sums[i] = self.sums[i].saturating_add(delta);
             *c = v.count;
@@ -191,6 +207,12 @@ impl MergedMap {
     /// hold the same counters of it, but for a 2^-64 chance (see [`Tally`]).
     pub fn counters_hash(&self, drone: DroneId) -> u64 {
         self.landings.get(&drone).map_or(0, |t| t.hash)
+    }
+
+    /// Per summary bucket ([`swarm_proto::summary_bucket`]), a hash of its drones' counters: two maps
+    /// whose hashes of a bucket agree hold the same counters of its drones, but for a 2^-64 chance.
+    pub fn bucket_hashes(&self) -> &[u64; SUMMARY_BUCKETS] {
+        &self.buckets
     }
 
     /// Every drone's landings summed (the sum of [`MergedMap::landings_by_drone`]).
@@ -482,6 +504,15 @@ mod tests {
                 let same = x.counts_of(d) == y.counts_of(d);
                 prop_assert_eq!(x.counters_hash(d) == y.counters_hash(d), same);
             }
+            // The bucket hashes are the sums of their drones' words, kept as counters grew.
+            for (k, &h) in x.bucket_hashes().iter().enumerate() {
+                let sum = x
+                    .landings_by_drone()
+                    .filter(|&(d, _)| swarm_proto::summary_bucket(d) == k)
+                    .fold(0u64, |s, (d, _)| s.wrapping_add(swarm_proto::drone_word(d, x.counters_hash(d))));
+                prop_assert_eq!(h, sum);
+            }
+            prop_assert_eq!(x.bucket_hashes() == y.bucket_hashes(), x.drone_counts() == y.drone_counts());
         }
     }
 

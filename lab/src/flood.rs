@@ -255,7 +255,7 @@ async fn wait_listening(addr: SocketAddr) {
 }
 
 /// Waits (at most 30 s) until some mission has `n` live drones; returns the mission with the most live
-/// drones and how many, from the drones' liveliness tokens (`swarm/v5/<mission>/alive/<id>/<inc>`).
+/// drones and how many, from the drones' liveliness tokens (`swarm/v6/<mission>/alive/<id>/<inc>`).
 async fn find_mission(session: &zenoh::Session, n: usize) -> (Option<u64>, usize) {
     let start = Instant::now();
     loop {

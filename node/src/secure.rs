@@ -181,7 +181,7 @@ pub fn access_control_under(root: &str, agents: DroneId) -> Value {
             "flows": ["ingress"],
             "permission": "allow",
             // Wider than the mission: an observer may listen before it knows the mission's
-            // fingerprint (`swarm/v5/**`); only this mission's keys ever flow out (rule "send").
+            // fingerprint (`swarm/v6/**`); only this mission's keys ever flow out (rule "send").
             "key_exprs": ["swarm/**"],
         }),
         json!({
@@ -393,11 +393,11 @@ mod tests {
         assert_eq!(
             write1["key_exprs"],
             json!([
-                "swarm/v5/00000000000000ab/*/1",
-                "swarm/v5/00000000000000ab/alive/1/*",
-                "swarm/v5/00000000000000ab/state/*/*/1",
-                "swarm/v5/00000000000000ab/claim/*/*/1",
-                "swarm/v5/00000000000000ab/tick/*/*/1"
+                "swarm/v6/00000000000000ab/*/1",
+                "swarm/v6/00000000000000ab/alive/1/*",
+                "swarm/v6/00000000000000ab/state/*/*/1",
+                "swarm/v6/00000000000000ab/claim/*/*/1",
+                "swarm/v6/00000000000000ab/tick/*/*/1"
             ])
         );
         let observer = acl["policies"]
@@ -413,7 +413,7 @@ mod tests {
             .expect("write-operator");
         assert_eq!(
             operator["key_exprs"],
-            json!(["swarm/v5/00000000000000ab/update/65535"])
+            json!(["swarm/v6/00000000000000ab/update/65535"])
         );
         assert_eq!(acl["default_permission"], "deny");
         // One rule text for one mission and for a router serving any mission.
@@ -428,7 +428,7 @@ mod tests {
         };
         assert_eq!(
             op(&any).expect("operator")["key_exprs"],
-            json!(["swarm/v5/*/update/65535"])
+            json!(["swarm/v6/*/update/65535"])
         );
         assert_eq!(
             format!("{}/update/{}", topics::root(0xab), swarm_proto::OPERATOR_ID),
@@ -461,7 +461,7 @@ mod tests {
             .expect("forward rule");
         assert_eq!(
             forward["key_exprs"],
-            json!(["swarm/v5/00000000000000ab/**"])
+            json!(["swarm/v6/00000000000000ab/**"])
         );
         assert_eq!(forward["flows"], json!(["ingress"]));
     }

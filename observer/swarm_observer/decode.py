@@ -1,10 +1,10 @@
-"""A small postcard decoder (and encoder) for the swarm wire protocol, version 5.
+"""A small postcard decoder (and encoder) for the swarm wire protocol, version 6.
 
 The schema is `swarm-proto/src/lib.rs` (described in `docs/protocol.md`). A decoded message has exactly the
 shape serde_json gives the Rust `Envelope`, so the golden `.json` files written by the Rust tests compare
 equal to what this module decodes from the matching `.bin` files:
 
-    {"header": {"version": 5, "mission": ..., "sender": 3, "incarnation": ...},
+    {"header": {"version": 6, "mission": ..., "sender": 3, "incarnation": ...},
      "body": {"State": {"round": 12, "x": 4, "y": 29, "battery": 88, "mode": "Searching", "target": 905, "update": 0}}}
 
 Postcard: unsigned integers wider than a byte are LEB128 varints, `u8` is one raw byte, an `Option` is a
@@ -17,7 +17,9 @@ from __future__ import annotations
 import struct
 from typing import Any, Callable
 
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
+# Bucket hashes in a summary (`swarm_proto::SUMMARY_BUCKETS`).
+SUMMARY_BUCKETS = 8
 MAX_MESSAGE_BYTES = 4 << 20
 
 MODES: list[str] = ["Waiting", "Searching", "Returning", "Charging", "Dead", "Done", "Ready"]
@@ -40,7 +42,7 @@ Message = dict[str, Any]
 
 
 class DecodeError(ValueError):
-    """Bytes that are not one complete, well-formed message of protocol version 5."""
+    """Bytes that are not one complete, well-formed message of protocol version 6."""
 
 
 class OversizedError(DecodeError):
@@ -152,15 +154,18 @@ def _counts(r: _Reader, drones: int | None) -> list[dict[str, Any]]:
 
 
 def _summary(r: _Reader, drones: int | None) -> dict[str, Any]:
-    """A done drone's summary of its map: searched count, the layer's (version, content hash), each
-    drone's landings total (and whether the sender vouches for it, or else its counters' hash), the
-    counters it carries, and the searched cells no counter names (`swarm_proto::Summary`)."""
+    """A done drone's summary of its map: searched count, the layer's (version, content hash), one hash
+    per bucket of drones (`SUMMARY_BUCKETS`), the mask of the buckets it details, the landings total and
+    counters' hash of each drone of those buckets, the counters it carries, and the searched cells no
+    counter names (`swarm_proto::Summary`)."""
     return {
         "round": r.u32(),
         "searched": r.u32(),
         "layer": r.option(lambda: [r.u64(), r.u64()]),
+        "buckets": r.vec(r.u64),
+        "detailed": r.byte(),
         "landings": r.vec(
-            lambda: {"drone": r.u16(), "total": r.u64(), "vouched": _bool(r), "counters_hash": r.option(r.u64)},
+            lambda: {"drone": r.u16(), "total": r.u64(), "counters_hash": r.u64()},
             drones,
         ),
         "counts": _counts(r, drones),
@@ -319,12 +324,11 @@ def _enc_summary(v: dict[str, Any]) -> bytes:
         _varint(v["round"], 32)
         + _varint(v["searched"], 32)
         + (b"\x00" if layer is None else b"\x01" + _varint(layer[0], 64) + _varint(layer[1], 64))
+        + _vec(v["buckets"], lambda h: _varint(h, 64))
+        + bytes([v["detailed"]])
         + _vec(
             v["landings"],
-            lambda l: _varint(l["drone"], 16)
-            + _varint(l["total"], 64)
-            + bytes([1 if l["vouched"] else 0])
-            + (b"\x00" if l["counters_hash"] is None else b"\x01" + _varint(l["counters_hash"], 64)),
+            lambda l: _varint(l["drone"], 16) + _varint(l["total"], 64) + _varint(l["counters_hash"], 64),
         )
         + _enc_counts(v["counts"])
         + _vec(v["unlanded"], lambda c: _varint(c, 32))

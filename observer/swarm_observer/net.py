@@ -20,16 +20,16 @@ from typing import Any
 
 from .decode import MAX_MESSAGE_BYTES
 
-KEY_ALL = "swarm/v5/**"
-KEY_ALIVE = "swarm/v5/*/alive/**"
+KEY_ALL = "swarm/v6/**"
+KEY_ALIVE = "swarm/v6/*/alive/**"
 
 
 def mission_keys(mission: int | None) -> tuple[str, str, str]:
     """(data, liveliness, snapshot query) key expressions, for one mission or every one."""
     m = "*" if mission is None else f"{mission:016x}"
     if mission is None:
-        return KEY_ALL, KEY_ALIVE, "swarm/v5/*/snapshot/*"
-    return f"swarm/v5/{m}/**", f"swarm/v5/{m}/alive/**", f"swarm/v5/{m}/snapshot/*"
+        return KEY_ALL, KEY_ALIVE, "swarm/v6/*/snapshot/*"
+    return f"swarm/v6/{m}/**", f"swarm/v6/{m}/alive/**", f"swarm/v6/{m}/snapshot/*"
 
 
 @dataclass

@@ -19,6 +19,7 @@ from . import updates
 from .decode import (
     FRAME_KIND,
     OPERATOR_ID,
+    SUMMARY_BUCKETS,
     DecodeError,
     Message,
     OversizedError,
@@ -36,7 +37,7 @@ TRAIL = 400
 # The most drones a mission is assumed to have when nobody said (`swarm-lab launch`'s own bound): the view
 # keeps per-drone state only for ids below the mission's size, so made-up ids cost nothing.
 MAX_DRONES = 512
-_ALIVE = re.compile(r"^swarm/v5/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
+_ALIVE = re.compile(r"^swarm/v6/([0-9a-f]{16})/alive/(\d+)/([0-9a-f]{16})$")
 
 
 @dataclass
@@ -221,7 +222,7 @@ class MissionState:
     def on_payload(self, data: bytes, now: float, key: str | None = None) -> Message | None:
         """Decodes and applies one payload that arrived under `key`; returns the message, or None when it
         was counted and skipped. As in the drones, a message must come under its own sender's key
-        (`swarm/v5/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
+        (`swarm/v6/<mission>/<kind>/<sender>`, or for a state or claim of a tiled mission
         `.../<kind>/<tx>/<ty>/<sender>`, docs/protocol.md), else it is an impersonation."""
         self.messages += 1
         self._recent.append(now)
@@ -349,8 +350,10 @@ class MissionState:
         return None if self._bits(v["bits"]) else "off_grid"
 
     def _on_summary(self, d: Drone, v: dict[str, Any]) -> str | None:
-        """A done drone's summary: the totals only confirm maps between drones; what it carries (whole
+        """A done drone's summary: its hashes and totals only confirm maps between drones; what it carries (whole
         counters of some drones, searched cells no counter names) merges into the view."""
+        if len(v["buckets"]) != SUMMARY_BUCKETS:
+            return "oversized"
         named = [c["drone"] for c in v["counts"]] + [entry["drone"] for entry in v["landings"]]
         if not all(self._known(i) for i in named):
             return "unknown_drone"
@@ -499,7 +502,7 @@ def expected_key(msg: Message) -> str:
     """The key a message's sender publishes it under (`swarm_proto::topics::of`)."""
     h = msg["header"]
     (kind,) = msg["body"]
-    return f"swarm/v5/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
+    return f"swarm/v6/{h['mission']:016x}/{TOPIC_KIND.get(kind, kind.lower())}/{h['sender']}"
 
 
 def now() -> float:

@@ -23,7 +23,7 @@ def msg(sender: int, kind: str, **body: Any) -> dict[str, Any]:
 
 
 def alive_key(sender: int) -> str:
-    return f"swarm/v5/{MISSION:016x}/alive/{sender}/{INCARNATION:016x}"
+    return f"swarm/v6/{MISSION:016x}/alive/{sender}/{INCARNATION:016x}"
 
 
 def made_up_events() -> list[dict[str, Any]]:

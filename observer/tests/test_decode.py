@@ -55,7 +55,7 @@ def test_the_golden_tick_frame_decodes_to_its_json_and_its_messages() -> None:
 def test_a_frame_is_applied_as_its_messages_and_checked_under_its_key() -> None:
     hm = heatmap.Heatmap(name="t", width=40, height=40, weights=[1.0] * 1600)
     data, frame = golden("tick")
-    root = f"swarm/v5/{frame['header']['mission']:016x}"
+    root = f"swarm/v6/{frame['header']['mission']:016x}"
     st = MissionState(hm)
     assert st.on_payload(data, 1.0, f"{root}/tick/3") == frame
     assert st.by_kind["State"] == 1 and st.by_kind["Searched"] == 1 and st.by_kind["Claim"] == 1
@@ -87,12 +87,12 @@ BAD = {
     "truncated": golden("state")[0][:-1],
     "trailing": golden("claim")[0] + b"\x00",
     "option tag 2": golden("state")[0][:-4] + b"\x02" + golden("state")[0][-3:],
-    "unknown body": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af33") + b"\x08\x00\x00",
-    "unknown layer": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x02\x00",
-    "short f32": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x00\x01\x00\x00",
+    "unknown body": bytes.fromhex("06ef9bafcdf8acd191010380e4ca91af33") + b"\x08\x00\x00",
+    "unknown layer": bytes.fromhex("06ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x02\x00",
+    "short f32": bytes.fromhex("06ef9bafcdf8acd191010380e4ca91af33") + b"\x07\x01\x00\x01\x00\x00",
     "u16 overflow": b"\xff\xff\x7f",
     "endless varint": b"\x01" + b"\xff" * 11,
-    "huge vector": bytes.fromhex("05ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
+    "huge vector": bytes.fromhex("06ef9bafcdf8acd191010380e4ca91af3305") + b"\x01\x01\xff\xff\xff\xff\x0f",
 }
 
 
@@ -137,7 +137,7 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
     assert st.on_payload(encode(_state_msg(mission=8)), 1.0) is None
     assert st.on_payload(encode(_state_msg(x=30)), 1.0) is None
     assert st.on_payload(encode(_state_msg(target=900)), 1.0) is None
-    assert not st.on_liveliness("swarm/v5/zz/alive/1/x", True, 1.0)
+    assert not st.on_liveliness("swarm/v6/zz/alive/1/x", True, 1.0)
     claim_zero = {"header": _state_msg()["header"], "body": {"Claim": {"round": 1, "cell": 0}}}
     assert st.heatmap.weights[0] == 0 and st.on_payload(encode(claim_zero), 1.0) is None
     assert st.dropped == {"undecodable": len(BAD), "version": 1, "foreign": 2, "off_grid": 2, "unknown_poi": 1}
@@ -150,12 +150,12 @@ def test_the_state_counts_and_skips_what_it_cannot_use() -> None:
 def test_a_message_under_another_drones_key_is_impersonation() -> None:
     st = MissionState(heatmap.load(), mission=7)
     msg = encode(_state_msg(sender=1))
-    assert st.on_payload(msg, 1.0, "swarm/v5/0000000000000007/state/2") is None
-    assert st.on_payload(msg, 1.0, "swarm/v5/0000000000000007/digest/1") is None
+    assert st.on_payload(msg, 1.0, "swarm/v6/0000000000000007/state/2") is None
+    assert st.on_payload(msg, 1.0, "swarm/v6/0000000000000007/digest/1") is None
     assert st.dropped == {"impersonation": 2} and not st.drones
-    assert st.on_payload(msg, 1.0, "swarm/v5/0000000000000007/state/1") is not None
+    assert st.on_payload(msg, 1.0, "swarm/v6/0000000000000007/state/1") is not None
     claim = {"header": _state_msg()["header"], "body": {"Claim": {"round": 5, "cell": 23}}}
-    assert st.on_payload(encode(claim), 1.0, "swarm/v5/0000000000000007/claim/1") is not None
+    assert st.on_payload(encode(claim), 1.0, "swarm/v6/0000000000000007/claim/1") is not None
 
 
 def test_the_first_mission_heard_is_followed_when_none_is_given() -> None:
@@ -189,9 +189,11 @@ def test_a_summary_comes_under_the_digest_key_and_merges_what_it_carries() -> No
                 "round": 9,
                 "searched": 3,
                 "layer": None,
+                "buckets": [0, 5, 2**64 - 1, 0, 0, 0, 0, 0],
+                "detailed": 0b110,
                 "landings": [
-                    {"drone": 1, "total": 2, "vouched": True, "counters_hash": None},
-                    {"drone": 2, "total": 1, "vouched": False, "counters_hash": 2**64 - 1},
+                    {"drone": 1, "total": 2, "counters_hash": 3},
+                    {"drone": 2, "total": 1, "counters_hash": 2**64 - 1},
                 ],
                 "counts": [{"drone": 2, "visits": [{"cell": 40, "count": 1}]}],
                 "unlanded": [41],
@@ -200,10 +202,13 @@ def test_a_summary_comes_under_the_digest_key_and_merges_what_it_carries() -> No
     }
     data = encode(summary)
     assert decode(data) == summary
-    assert st.on_payload(data, 1.0, "swarm/v5/0000000000000007/summary/1") is None
+    assert st.on_payload(data, 1.0, "swarm/v6/0000000000000007/summary/1") is None
     assert st.dropped == {"impersonation": 1}
-    assert st.on_payload(data, 1.0, "swarm/v5/0000000000000007/digest/1") is not None
+    assert st.on_payload(data, 1.0, "swarm/v6/0000000000000007/digest/1") is not None
     assert st.summaries == 1 and st.searched[40] == 1 and st.searched[41] == 1
     off = dict(summary["body"]["Summary"], unlanded=[30 * 30])
     assert st.on_payload(encode({"header": summary["header"], "body": {"Summary": off}}), 2.0) is None
     assert st.dropped["off_grid"] == 1
+    short = dict(summary["body"]["Summary"], buckets=[0] * 7)
+    assert st.on_payload(encode({"header": summary["header"], "body": {"Summary": short}}), 3.0) is None
+    assert st.dropped["oversized"] == 1

@@ -58,7 +58,7 @@ def test_made_up_senders_tokens_and_named_ids_leave_no_trace() -> None:
     st = MissionState(heatmap.load(), mission=MISSION, agents=AGENTS)
     for fake in range(1000, 1064):
         assert st.on_payload(delta(fake), 1.0) is None
-        key = f"swarm/v5/{MISSION:016x}/alive/{fake}/{2**64 - 1:016x}"
+        key = f"swarm/v6/{MISSION:016x}/alive/{fake}/{2**64 - 1:016x}"
         assert not st.on_liveliness(key, True, 1.0)
     # Within the mission's size, but naming ids outside it.
     assert st.on_payload(snapshot(1, [65534, 65535]), 1.0) is None

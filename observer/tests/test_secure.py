@@ -28,7 +28,7 @@ def forge(endpoint: str, keys: Path, fingerprint: int, stop: threading.Event, se
     import zenoh
 
     victims: dict[int, int] = {}
-    root = f"swarm/v5/{fingerprint:016x}"
+    root = f"swarm/v6/{fingerprint:016x}"
 
     def alive(sample: zenoh.Sample) -> None:
         parts = str(sample.key_expr).split("/")

@@ -1,5 +1,5 @@
 """Tiled missions (`--tile-cells`): states and claims come under the sender's tile
-(`swarm/v5/<mission>/<kind>/<tx>/<ty>/<sender>`); the observer, which subscribes to `swarm/v5/<mission>/**`,
+(`swarm/v6/<mission>/<kind>/<tx>/<ty>/<sender>`); the observer, which subscribes to `swarm/v6/<mission>/**`,
 takes them as the drones do, and still counts a key naming another sender as an impersonation."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from swarm_observer.decode import PROTOCOL_VERSION, encode
 from swarm_observer.state import MissionState, is_relabelled_key, is_senders_key
 
 MISSION = 7
-ROOT = f"swarm/v5/{MISSION:016x}"
+ROOT = f"swarm/v6/{MISSION:016x}"
 
 
 def state(sender: int, x: int, y: int) -> dict[str, Any]:
@@ -39,7 +39,7 @@ def test_a_key_relabelled_on_the_way_is_read_by_its_tail() -> None:
         assert is_relabelled_key(f"{ROOT}/{key}", msg), key
     for key in ["state/41", "state/4/7/41", "x/state/40", "x/claim/41", "x/state/4/07/41", "searched/34/41", "x/4/7/41"]:
         assert not is_relabelled_key(f"{ROOT}/{key}", msg), key
-    assert not is_relabelled_key(f"swarm/v5/{MISSION + 1:016x}/x/state/41", msg)
+    assert not is_relabelled_key(f"swarm/v6/{MISSION + 1:016x}/x/state/41", msg)
     st = MissionState(heatmap.load(), mission=MISSION, agents=64)
     assert st.on_payload(encode(msg), 1.0, f"{ROOT}/searched/34/state/41") is not None
     assert (st.relabelled_keys, st.dropped["impersonation"]) == (1, 0)

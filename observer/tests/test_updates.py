@@ -45,7 +45,7 @@ def test_only_the_operator_updates_and_the_view_follows_the_new_prior() -> None:
     assert st.on_payload(encode(update_msg(OPERATOR_ID, 3, {"Heatmap": [1.0, 2.0]})), 1.0) is None
     assert st.dropped["bad_update"] == 1
     msg = update_msg(OPERATOR_ID, 5, CLUE)
-    assert expected_key(msg) == f"swarm/v5/{MISSION:016x}/update/{OPERATOR_ID}"
+    assert expected_key(msg) == f"swarm/v6/{MISSION:016x}/update/{OPERATOR_ID}"
     assert st.on_payload(encode(msg), 2.0, expected_key(msg)) is not None
     assert st.update is not None and st.update["version"] == 5
     assert st.update_log == [(2.0, 0, "v5: clues 25,4 r2 x30")]

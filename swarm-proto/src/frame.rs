@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Body, DecodeError, Envelope, Header, decode_payload, encode_payload, topics};
 
-/// The key segment frames travel under (`swarm/v5/<mission>/tick/<id>`, or `.../tick/<tx>/<ty>/<id>`
+/// The key segment frames travel under (`swarm/v6/<mission>/tick/<id>`, or `.../tick/<tx>/<ty>/<id>`
 /// under tiles): a spatial kind ([`crate::topics::SPATIAL_KINDS`]).
 pub const FRAME_KIND: &str = "tick";
 

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 pub mod frame;
 
 /// Version of the wire format below; drones of another version drop each other's messages.
-pub const PROTOCOL_VERSION: u16 = 5;
+pub const PROTOCOL_VERSION: u16 = 6;
 
 /// Largest message a drone accepts, in bytes (a 4096x4096 digest bitset plus headroom).
 pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -180,9 +180,9 @@ pub struct Snapshot {
 }
 
 /// A done drone's summary of its merged map (docs/protocol.md, "summary"): enough for a peer to tell
-/// whether it holds exactly that map, counters included, without the counters themselves, and the
-/// counters it cannot tell that way. The argument that equal summaries mean equal maps is in
-/// `coordinator-free/src/drone/summary.rs`.
+/// whether it holds exactly that map, counters included, in a size that does not grow with the swarm,
+/// and, where a peer's summary showed a difference, the landings and counters that settle it. The
+/// argument that equal summaries mean equal maps is in `coordinator-free/src/drone/summary.rs`.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Summary {
     /// The sender's round (it is done: the round it stopped at).
@@ -191,14 +191,29 @@ pub struct Summary {
     pub searched: u32,
     /// The rank (version, content hash) of the operator's update its map holds, if any.
     pub layer: Option<(u64, u64)>,
-    /// Per drone with a landing in its map, in increasing id order: how many.
+    /// Per bucket of drones ([`summary_bucket`]), [`SUMMARY_BUCKETS`] of them: the wrapping sum of
+    /// [`drone_word`] over the drones of that bucket with a landing in its map.
+    pub buckets: Vec<u64>,
+    /// Bit `k` set: `landings` lists every drone of bucket `k` with a landing in its map (a peer's
+    /// summary differed from its map there).
+    pub detailed: u8,
+    /// The landings of the drones of the `detailed` buckets, in increasing id order.
     pub landings: Vec<Landings>,
-    /// The whole counters of the drones a peer's summary showed fewer landings of, or other counters
-    /// of ([`Landings::counters_hash`]): the receiver merges them.
+    /// The whole counters of the drones a peer's detailed summary showed fewer landings of, or other
+    /// counters of: the receiver merges them.
     pub counts: Vec<DroneCounts>,
     /// The searched cells of its map on which no drone's counter names a landing (a cell known from a
     /// digest before the landing's delta, and the spawn), in increasing order.
     pub unlanded: Vec<CellIndex>,
+}
+
+/// How many buckets of drones a [`Summary`] hashes its counters in: a summary shows a whole map in
+/// this many hashes, and details only the buckets that differed.
+pub const SUMMARY_BUCKETS: usize = 8;
+
+/// The [`Summary`] bucket of drone `drone`.
+pub fn summary_bucket(drone: DroneId) -> usize {
+    usize::from(drone) % SUMMARY_BUCKETS
 }
 
 /// One drone's landings in a [`Summary`]'s map.
@@ -208,23 +223,27 @@ pub struct Landings {
     pub drone: DroneId,
     /// The sum of its counters in the sender's map.
     pub total: u64,
-    /// The sender heard that drone's own summary (its current incarnation's) say that these are all
-    /// its landings: the drone is done, flew from the mission's start and never took a count of its
-    /// own from a peer. For the sender's own entry: the sender is such a drone.
-    pub vouched: bool,
-    /// When not vouched: a hash of the sender's counters of that drone (the wrapping sum of
-    /// [`counter_word`] over its non-zero counters), so a receiver whose counters hash the same holds
-    /// the same counters, and one whose hash differs knows to send its own.
-    pub counters_hash: Option<u64>,
+    /// The wrapping sum of [`counter_word`] over the sender's non-zero counters of that drone.
+    pub counters_hash: u64,
 }
 
-/// One counter's term in [`Landings::counters_hash`]: SplitMix64 of `cell << 32 | count` (add the
-/// golden gamma, then its finaliser). Fixed, so every drone hashes the same counters alike.
-pub fn counter_word(cell: CellIndex, count: u32) -> u64 {
-    let mut z = ((u64::from(cell) << 32) | u64::from(count)).wrapping_add(0x9E37_79B9_7F4A_7C15);
+/// SplitMix64: add the golden gamma, then its finaliser. Fixed, so every drone hashes alike.
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// One counter's term in [`Landings::counters_hash`]: SplitMix64 of `cell << 32 | count`.
+pub fn counter_word(cell: CellIndex, count: u32) -> u64 {
+    splitmix((u64::from(cell) << 32) | u64::from(count))
+}
+
+/// One drone's term in its [`Summary::buckets`] entry: SplitMix64 of its counters' hash mixed with
+/// SplitMix64 of its id, so two drones with the same counters add different terms.
+pub fn drone_word(drone: DroneId, counters_hash: u64) -> u64 {
+    splitmix(counters_hash ^ splitmix(u64::from(drone)))
 }
 
 /// The sender id of every operator message: no drone has it (a mission has at most 65535 drones).
@@ -422,7 +441,7 @@ impl Fingerprint {
     }
 }
 
-/// Key expressions. Everything of one mission lives under `swarm/v5/<mission as 16 hex digits>/`.
+/// Key expressions. Everything of one mission lives under `swarm/v6/<mission as 16 hex digits>/`.
 pub mod topics {
     use super::DroneId;
 
@@ -673,7 +692,7 @@ mod tests {
     fn topics_parse() {
         assert_eq!(
             topics::of(1, "state", 3),
-            "swarm/v5/0000000000000001/state/3"
+            "swarm/v6/0000000000000001/state/3"
         );
         let k = topics::alive(0xab, 12, 0xdead);
         assert_eq!(topics::parse_alive(0xab, &k), Some((12, 0xdead)));
@@ -682,7 +701,7 @@ mod tests {
 
     #[test]
     fn a_frame_key_is_a_tick_key_of_any_drone() {
-        let root = "swarm/v5/0000000000000001";
+        let root = "swarm/v6/0000000000000001";
         for key in [
             format!("{root}/tick/3"),
             format!("{root}/tick/4/7/3"),
@@ -694,7 +713,7 @@ mod tests {
             format!("{root}/state/3"),
             format!("{root}/tick/03"),
             format!("{root}/tick/x"),
-            "swarm/v5/0000000000000002/tick/3".to_string(),
+            "swarm/v6/0000000000000002/tick/3".to_string(),
         ] {
             assert!(!topics::is_frame_key(1, &key), "{key}");
         }
@@ -727,14 +746,14 @@ mod tests {
         assert!(!topics::goes_under_tile(&searched));
         assert_eq!(
             topics::flat_all(1, "state"),
-            "swarm/v5/0000000000000001/state/*"
+            "swarm/v6/0000000000000001/state/*"
         );
     }
 
     #[test]
     fn tiled_keys_belong_to_their_sender_only() {
         let k = topics::tiled(1, "state", (4, 7), 3);
-        assert_eq!(k, "swarm/v5/0000000000000001/state/4/7/3");
+        assert_eq!(k, "swarm/v6/0000000000000001/state/4/7/3");
         assert!(topics::is_key_of(1, "state", 3, &k));
         assert!(topics::is_key_of(1, "state", 3, &topics::of(1, "state", 3)));
         assert!(!topics::is_key_of(1, "state", 4, &k), "another sender");
@@ -745,7 +764,7 @@ mod tests {
             1,
             "searched",
             3,
-            "swarm/v5/0000000000000001/searched/4/7/3"
+            "swarm/v6/0000000000000001/searched/4/7/3"
         ));
         for bad in [
             "state/4/3",
@@ -754,15 +773,15 @@ mod tests {
             "state/x/7/3",
             "state/4/7/",
         ] {
-            let key = format!("swarm/v5/0000000000000001/{bad}");
+            let key = format!("swarm/v6/0000000000000001/{bad}");
             assert!(!topics::is_key_of(1, "state", 3, &key), "{key}");
         }
-        assert_eq!(topics::tile(1, (4, 7)), "swarm/v5/0000000000000001/*/4/7/*");
+        assert_eq!(topics::tile(1, (4, 7)), "swarm/v6/0000000000000001/*/4/7/*");
     }
 
     #[test]
     fn a_key_relabelled_on_the_way_is_read_by_its_tail() {
-        let root = "swarm/v5/0000000000000001";
+        let root = "swarm/v6/0000000000000001";
         for (key, kind, id) in [
             (format!("{root}/searched/34/state/41"), "state", 41),
             (format!("{root}/alive/searched/174"), "searched", 174),
@@ -785,7 +804,7 @@ mod tests {
             (format!("{root}/searched/34/41"), "searched", 41),
             (format!("{root}/alive/41/000000000000abcd"), "state", 41),
             (
-                "swarm/v5/0000000000000002/x/state/41".to_string(),
+                "swarm/v6/0000000000000002/x/state/41".to_string(),
                 "state",
                 41,
             ),
@@ -823,17 +842,17 @@ mod tests {
             "", "0", "00", "3", "03", "+3", "-3", "65535", "65536", "99999", "x", "3a", " 3",
         ];
         let roots = [
-            "swarm/v5/0000000000000001",
-            "swarm/v5/00000000000000ab",
-            "swarm/v5/00000000000000AB",
+            "swarm/v6/0000000000000001",
+            "swarm/v6/00000000000000ab",
+            "swarm/v6/00000000000000AB",
             "swarm/v03/0000000000000001",
             "swarm/v+3/0000000000000001",
-            "swarm/v5/0000000000000001",
-            "swarm/v5/000000000000001",
-            "swarm/v5/+000000000000001",
-            "swarm/v5/00000000000000001",
-            "swarm/v5",
-            "swarm/v5/0000000000000001/",
+            "swarm/v6/0000000000000001",
+            "swarm/v6/000000000000001",
+            "swarm/v6/+000000000000001",
+            "swarm/v6/00000000000000001",
+            "swarm/v6",
+            "swarm/v6/0000000000000001/",
         ];
         let mut keys = Vec::new();
         for root in roots {

@@ -94,20 +94,21 @@ fn vectors() -> Vec<(&'static str, Body)> {
                 round: 20,
                 searched: 3,
                 layer: Some((2, 0x0123_4567_89ab_cdef)),
-                landings: vec![
-                    Landings {
-                        drone: 1,
-                        total: 4,
-                        vouched: false,
-                        counters_hash: Some(counter_word(0, 3).wrapping_add(counter_word(9, 1))),
-                    },
-                    Landings {
-                        drone: 3,
-                        total: 3,
-                        vouched: true,
-                        counters_hash: None,
-                    },
-                ],
+                buckets: {
+                    // Drones 1 and 3's counters; only bucket 1 (drone 1's) is detailed.
+                    let one = counter_word(0, 3).wrapping_add(counter_word(9, 1));
+                    let three = counter_word(2, 3);
+                    let mut b = vec![0; SUMMARY_BUCKETS];
+                    b[summary_bucket(1)] = drone_word(1, one);
+                    b[summary_bucket(3)] = drone_word(3, three);
+                    b
+                },
+                detailed: 1 << summary_bucket(1),
+                landings: vec![Landings {
+                    drone: 1,
+                    total: 4,
+                    counters_hash: counter_word(0, 3).wrapping_add(counter_word(9, 1)),
+                }],
                 counts: vec![DroneCounts {
                     drone: 1,
                     visits: vec![Visit { cell: 0, count: 3 }, Visit { cell: 9, count: 1 }],
@@ -201,10 +202,10 @@ fn golden_vectors_are_stable() {
     index.push(format!("tick {}", hex(&bytes)));
     let listing = index.join("\n") + "\n";
     golden(&dir.join("index.txt"), listing.as_bytes());
-    // The header: version 5, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
+    // The header: version 6, mission as a varint, sender 3, incarnation as a varint; then the variant tag.
     let claim = index
         .iter()
         .find(|l| l.starts_with("claim "))
         .expect("claim");
-    assert_eq!(claim, "claim 05ef9bafcdf8acd191010380e4ca91af33020c8907");
+    assert_eq!(claim, "claim 06ef9bafcdf8acd191010380e4ca91af33020c8907");
 }

@@ -22,7 +22,8 @@ pub enum DropReason {
     Impersonation,
     /// Names a drone id the mission does not have (sender, counter, or claim holder).
     UnknownDrone,
-    /// A snapshot with more entries than the grid and the mission's drones allow.
+    /// A snapshot or summary with more entries than the grid and the mission's drones allow (or a
+    /// summary without its [`swarm_proto::SUMMARY_BUCKETS`] bucket hashes).
     Oversized,
     /// More than its sender (or a drone it relays) could have flown in the rounds elapsed: too many
     /// landings or searched cells, a round from the future, or a cell out of reach (see `growth`).

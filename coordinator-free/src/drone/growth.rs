@@ -106,11 +106,6 @@ impl MissionClock {
         self.late = true;
     }
 
-    /// Whether this drone was told it joined a mission under way.
-    pub(super) fn is_late(&self) -> bool {
-        self.late
-    }
-
     /// While learning, an accepted message showed `rounds` played (and came from a flying peer if
     /// `flying`): the clock moves forward to it.
     pub(super) fn learn(&mut self, rounds: u64, flying: bool, now: u64) {

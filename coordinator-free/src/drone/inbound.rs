@@ -38,7 +38,7 @@ impl DroneCore {
     }
 
     /// Decodes bytes that arrived under the key expression `key`, and checks that the key is the one the
-    /// header's sender publishes this kind under (`swarm/v5/<mission>/<kind>/<sender>`, or for a state
+    /// header's sender publishes this kind under (`swarm/v6/<mission>/<kind>/<sender>`, or for a state
     /// or claim `.../<kind>/<tx>/<ty>/<sender>` under any tile). In secure mode the network lets a drone
     /// publish only under its own id, so this check binds the header to the authenticated publisher; in
     /// open mode it still stops a sender from speaking under two names. A key that only *ends* as the
@@ -245,9 +245,11 @@ impl DroneCore {
                 }
             }
             Body::Summary(s) => {
-                // As for a snapshot: one entry per drone, one visit per cell, one mention per cell.
+                // As for a snapshot: one entry per drone, one visit per cell, one mention per cell; and its
+                // buckets, all of them.
                 let agents = self.cfg.agents;
-                if s.landings.len() > agents
+                if s.buckets.len() != swarm_proto::SUMMARY_BUCKETS
+                    || s.landings.len() > agents
                     || s.counts.len() > agents
                     || s.unlanded.len() > n
                     || s.counts.iter().any(|d| d.visits.len() > n)

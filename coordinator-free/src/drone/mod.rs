@@ -53,7 +53,7 @@ use growth::MissionClock;
 use path::Paths;
 use rate::RateLimits;
 use stop::PeerDigest;
-use summary::{OwnWord, PeerSummary};
+use summary::PeerSummary;
 
 /// How many peers a catching-up drone asks for their snapshots. Each holds the whole merged map as it
 /// heard it, and the digests repair what that missed. Until session 13 a catch-up asked every peer: at
@@ -117,15 +117,13 @@ pub struct DroneCore {
     digests: BTreeMap<DroneId, PeerDigest>,
     /// Per peer, its latest summary (see `summary`).
     summaries: BTreeMap<DroneId, PeerSummary>,
-    /// Per drone, its own word on its landings, from its own summary (see `summary`).
-    words: BTreeMap<DroneId, OwnWord>,
-    /// Drones a peer's summary showed fewer landings of (or other counters): their counters go in the
-    /// next summaries, at most `summary::MAX_CARRIED_DRONES` a summary.
+    /// Drones a peer's detailed summary showed fewer landings of (or other counters): their counters go
+    /// in the next summaries, at most `summary::MAX_CARRIED_DRONES` a summary.
     carry: BTreeSet<DroneId>,
-    /// (peer, drone): the peer's latest summary showed fewer landings of that drone (or other
-    /// counters). Its counters are carried only if the peer's next summary still shows the gap (see
+    /// (peer, bucket): the peer's latest summary hashed that bucket of drones otherwise than this map.
+    /// A detailed summary's gaps in a bucket are carried only if it was so already (see
     /// `summary::DroneCore::note_gaps`).
-    gaps: BTreeSet<(DroneId, DroneId)>,
+    gaps: BTreeSet<(DroneId, usize)>,
     /// A peer's summary showed a lower layer: the next answer is a whole snapshot (it carries the update).
     owe_snapshot: bool,
     /// A peer's digest lacked some of this map's searched cells, or a peer came back: the next answer
@@ -133,9 +131,6 @@ pub struct DroneCore {
     /// carried the searched set; a summary does not, and a flying peer (and the repair bound of
     /// `tests/sim.rs`) needs the cells, not only the counters that summaries settle at the end.
     owe_digest: bool,
-    /// A peer's message raised one of this drone's own counters: counts under its id came from
-    /// elsewhere too, so it cannot vouch for its landings (see `summary`).
-    own_learned: bool,
     /// A done drone owes its peers a summary: its map grew, or a peer's digest, snapshot or summary
     /// differed from it.
     answer: bool,
@@ -224,12 +219,10 @@ impl DroneCore {
             rejoins: 0,
             digests: BTreeMap::new(),
             summaries: BTreeMap::new(),
-            words: BTreeMap::new(),
             carry: BTreeSet::new(),
             gaps: BTreeSet::new(),
             owe_snapshot: false,
             owe_digest: false,
-            own_learned: false,
             answer: false,
             sent_mark: None,
             done_checked: None,

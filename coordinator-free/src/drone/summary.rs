@@ -3,61 +3,51 @@
 //! Until session 9 a done drone confirmed a peer only by merging the peer's snapshot (every drone's
 //! counters: ~29 KB at 128 drones) and finding its map unchanged (`confirm.rs`), so every done drone
 //! sent its snapshot to the whole swarm, several times: O(N^2) bytes received per drone (issue 16).
-//! A summary carries the searched count, the layer's rank and each drone's landings total, about
-//! 4 bytes a drone, and only the counters a total alone cannot settle.
+//! Until session 15 a summary carried each drone's landings total, about 5 bytes a drone: still
+//! O(N) a summary and O(N^2) over the mission (5.2 KB of the 14.7 KB a drone received per tick at 128
+//! drones, 23 of 40 KB at 256). It now shows the whole map in a fixed size: the searched count, the
+//! layer's rank and [`SUMMARY_BUCKETS`] hashes of its counters, the drones split by id into buckets
+//! (`swarm_proto::summary_bucket`); it lists landings only for the buckets where a peer's summary
+//! differed, and carries only the counters such a listing showed a peer lacks.
 //!
-//! **Why equal summaries mean equal maps.** Let `A` send a summary and `B` judge it. Every counter a
-//! map holds for drone `d` is a count `d` itself published: `d` is the only drone that raises its
-//! counters (`MergedMap::land`), each counter only grows, and merging takes the pointwise maximum. So
-//! every map's counters of `d` are pointwise at most `d`'s own counters `C_d`, provided the counts
-//! under `d`'s id all come from the process that holds `C_d`. That is what `d` vouches for in its own
-//! summary's entry ([`Landings::vouched`]): it flew from the mission's start (it did not join under
-//! way) and no peer's message ever raised one of its own counters (no earlier incarnation's count
-//! reached it). A done drone never lands again, so `C_d` is final and so is its total `K_d`. Then:
+//! **Why equal summaries mean equal maps.** Let `A` send a summary and `B` judge it, after merging
+//! what it carries (counters and unlanded cells: both only grow `B`'s map).
 //!
-//! 1. For a drone `d` whose own word `K_d` someone holds (`A`, which marks the entry vouched, or `B`
-//!    itself): if `A`'s and `B`'s totals of `d` both equal `K_d`, each map's counters of `d` are at
-//!    most `C_d` and sum to `C_d`'s sum, so both are exactly `C_d`.
-//! 2. For any other drone `d` (killed before it was done, restarted, or not vouching for itself), `A`'s
-//!    entry carries a hash of its counters of `d` ([`Landings::counters_hash`], kept by the map as
-//!    counters grow): if `B`'s counters of `d` hash the same, they are `A`'s, but for a 2^-64 chance
-//!    per comparison of honest maps. Or `A` put its whole counters of `d` in the summary
-//!    ([`Summary::counts`]) and `B` merged them first: `B`'s counters of `d` are then at least `A`'s,
-//!    pointwise, and with equal totals they are equal (the argument `confirm.rs` makes for a whole
-//!    snapshot). Until session 12 a summary carried the whole counters of every drone that will not
-//!    vouch for itself, whether the receiver lacked them or not: at 256 drones on 2 cores, where
-//!    drones hung past their leases and so were not live at their peers, summaries averaged 59 KB
-//!    and were 85-92% of what a drone received (docs/benchmarks.md).
-//! 3. Every searched cell of a map either carries some drone's landing or is in the summary's
-//!    `unlanded` list, which `B` merges first. Once every counter agrees (1, 2), `B`'s searched set
-//!    holds all of `A`'s, and with equal searched counts the two sets are equal.
-//! 4. The layer is a register ordered by its rank (version, content hash): equal ranks, equal layers,
+//! 1. A bucket's hash is the wrapping sum over its drones with a landing of
+//!    `drone_word(d, counters_hash(d))`, and `counters_hash(d)` the wrapping sum of `counter_word` over
+//!    `d`'s non-zero counters (`MergedMap` keeps both as counters grow). Two honest maps whose
+//!    counters of some drone of the bucket differ hash the bucket alike with probability 2^-64 per
+//!    comparison: equal hashes in every bucket mean equal counters of every drone. That is the same
+//!    trust that until session 15 settled every drone that could not vouch for its own landings
+//!    (killed before it was done, or restarted); the vouching (a drone's own word on its total) is
+//!    gone with the per-drone entries it needed.
+//! 2. Every searched cell of a map either carries some drone's landing or is in the summary's
+//!    `unlanded` list, which `B` merges first. With every counter equal, `B`'s searched set holds all
+//!    of `A`'s, and with equal searched counts the two sets are equal.
+//! 3. The layer is a register ordered by its rank (version, content hash): equal ranks, equal layers,
 //!    as `confirm.rs` compares them for snapshots.
 //!
-//! A drone whose entry is neither vouched (by `A` or `B`) nor carried, and whose counters hash
-//! otherwise at `A` and `B`, is a drone whose landings the two maps do not yet agree on (one still
-//! flying, or one whose deltas reached one map and not the other): `B` does not confirm `A` yet, and
-//! judges again (lazily, at each stop check) as summaries arrive. What it needs still comes: a done
-//! drone sends its summary when it stops, when its map grows, when a peer's summary differs from its
-//! map or brings a drone's word it lacked, and at each tick at which it may leave.
+//! A summary that differs is judged again (lazily, at each stop check) as the maps grow and summaries
+//! arrive. What settles it still comes: a done drone sends its summary when it stops, when its map
+//! grows, when a peer's summary differs from its map, and at each tick at which it may leave.
 //!
-//! **Where it can fail.** A restarted drone that neither found its peers flying (the shell's
-//! `joined_under_way`) nor got a count of its own from any peer, while some count of its earlier
-//! incarnation is still held by a peer, vouches wrongly. Its predecessor's counts must then have
-//! reached some drone that never passed them on; the simulation's restarts (`tests/sim.rs`) query the
-//! peers' snapshots first, as the node does, and take those counts back. A lying drone can claim any
-//! summary, as it could claim any snapshot (docs/security.md).
-//!
-//! **What is sent to close a gap.** A summary whose total for some drone is lower than the receiver's,
-//! or equal with counters that hash otherwise, makes the receiver carry that drone's counters in its
-//! next summary (with equal totals both sides do, and each then holds the pointwise maximum), at most
-//! [`MAX_CARRIED_DRONES`] drones a summary and the rest in the next ones; one whose layer ranks lower
-//! makes it send a whole snapshot (which carries the update). Late joiners still get whole snapshots
-//! by query (the node), and a snapshot still confirms as before (`confirm.rs`).
+//! **What is sent to settle a difference.** A bucket hashed otherwise than this map's is *detailed*
+//! in this drone's next summary (its landings listed, with each drone's counters hash), unless a drone
+//! of that bucket is still flying as far as this drone knows: its landings are still on their way to
+//! everyone, and detailing then would only list what the next deltas settle (most buckets differ for a
+//! tick or two while the last drones land). A detailed summary that shows a drone with fewer landings
+//! than this map holds, or the same number with other counters, makes this drone carry that drone's
+//! counters in a later summary if the same peer's previous summary already hashed that bucket
+//! otherwise (the first difference may only be deltas in flight), at most [`MAX_CARRIED_DRONES`] drones a summary and the rest
+//! in the next ones. A summary whose layer ranks lower makes it send a whole snapshot (which carries
+//! the update). Late joiners still get whole snapshots by query (the node), and a snapshot still
+//! confirms as before (`confirm.rs`).
 
 use std::collections::BTreeSet;
 
-use swarm_proto::{DroneId, Envelope, Header, Landings, Summary};
+use swarm_proto::{
+    DroneId, Envelope, Header, Landings, Mode, SUMMARY_BUCKETS, Summary, summary_bucket,
+};
 
 use super::DroneCore;
 use crate::merged_map::MergedMap;
@@ -68,63 +58,69 @@ use crate::merged_map::MergedMap;
 /// so with no bound one short summary drew the same counters from most of the swarm. At 256 drones on
 /// 2 cores, where messages ran 15 s late and most summaries looked short, summaries averaged 20-40 KB
 /// (~100 drones' counters each) and were 81-95% of what a drone received: the load that made messages late
-/// (docs/benchmarks.md, "Summaries at 256 drones"). Bounded, a summary stays O(N) in its landings
-/// entries, the answers of different drones cover different gaps (`carried_now`), and one that lost its
-/// copy is answered again at the next summary.
+/// (docs/benchmarks.md, "Summaries at 256 drones"). Bounded, the answers of different drones cover
+/// different gaps (`carried_now`), and one that lost its copy is answered again at the next summary.
 pub const MAX_CARRIED_DRONES: usize = 8;
 
-/// A peer's latest summary, kept to judge lazily (the receiver's map and the drones' words change
-/// after it arrives).
+/// A peer's latest summary, kept to judge lazily (the receiver's map changes after it arrives).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(super) struct PeerSummary {
     incarnation: u64,
     round: u32,
     searched: u32,
     layer: Option<(u64, u64)>,
-    landings: Vec<Landings>,
-    /// The drones whose whole counters it carried (merged here on arrival), in increasing order.
-    carried: Vec<DroneId>,
-}
-
-/// A drone's own word on its landings, from its own summary: `total` is `None` when it does not vouch
-/// for its counters (see [`Landings::vouched`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) struct OwnWord {
-    incarnation: u64,
-    total: Option<u64>,
+    buckets: Vec<u64>,
 }
 
 impl DroneCore {
-    /// Whether every count under this drone's id comes from this process: it flew from the mission's
-    /// start and no peer's message raised one of its own counters (see the module doc).
-    pub(super) fn sole_source(&self) -> bool {
-        !self.clock.is_late() && !self.own_learned
-    }
-
-    /// Whether this drone holds drone `d`'s own final word on its landings (from `d`'s current
-    /// incarnation) and its map's landings of `d` match it: then its counters of `d` are `d`'s own.
-    fn vouches(&self, d: DroneId) -> bool {
-        if d == self.cfg.id {
-            return self.done && self.sole_source();
-        }
-        let current = self.members.peer(d).map(|p| p.incarnation);
-        self.words.get(&d).is_some_and(|w| {
-            Some(w.incarnation) == current && w.total == Some(self.map.landings_of(d))
-        })
-    }
-
-    /// This done drone's summary: its map's searched count, layer and landings per drone (with a hash
-    /// of the counters it does not vouch for), and the whole counters of some of the drones a peer
-    /// lacked ([`DroneCore::carried_now`]).
+    /// This done drone's summary: its map's searched count, layer and bucket hashes, the landings of
+    /// the buckets to detail ([`DroneCore::detailed_buckets`]), and the whole counters of some of the
+    /// drones a peer lacked ([`DroneCore::carried_now`]).
     pub fn summary(&self) -> Envelope {
         let carried = self.carried_now();
-        let s = summarise(
-            &self.map,
-            self.round,
-            |d| self.vouches(d),
-            |d| carried.contains(&d),
-        );
+        let s = summarise(&self.map, self.round, self.detailed_buckets(), |d| {
+            carried.contains(&d)
+        });
         self.envelope(swarm_proto::Body::Summary(s))
+    }
+
+    /// The buckets this drone's next summary details, as a bit mask: those some current peer's latest
+    /// summary hashes otherwise than this map, save the buckets of a drone still flying (see the
+    /// module doc).
+    fn detailed_buckets(&self) -> u8 {
+        let mine = self.map.bucket_hashes();
+        let mut differing = 0u8;
+        for (&id, s) in &self.summaries {
+            if self.members.peer(id).map(|p| p.incarnation) != Some(s.incarnation) {
+                continue;
+            }
+            for (k, (theirs, mine)) in s.buckets.iter().zip(mine).enumerate() {
+                if theirs != mine {
+                    differing |= 1 << k;
+                }
+            }
+        }
+        differing & !self.flying_buckets()
+    }
+
+    /// The buckets of the drones this drone still hears flying (its own, until it is done), as a
+    /// bit mask: their landings are still on their way.
+    fn flying_buckets(&self) -> u8 {
+        let lease = self.cfg.lease_ms;
+        let now = self.last_tick.unwrap_or(0);
+        let mut flying = if self.done {
+            0
+        } else {
+            1 << summary_bucket(self.cfg.id)
+        };
+        for (id, p) in self.members.all() {
+            let heard = now.saturating_sub(p.last_heard) <= lease;
+            let done = p.state.is_some_and(|s| s.mode == Mode::Done);
+            if !p.gone && heard && !done {
+                flying |= 1 << summary_bucket(id);
+            }
+        }
+        flying
     }
 
     /// The drones of `carry` whose counters the next summary carries: at most [`MAX_CARRIED_DRONES`],
@@ -151,39 +147,24 @@ impl DroneCore {
                 self.map.merge_visit(d.drone, v);
             }
             let grew = self.map.landings_of(d.drone) > before;
-            if grew && d.drone == self.cfg.id {
-                self.own_learned = true;
-            } else if grew && d.drone != h.sender {
+            if grew && d.drone != h.sender && d.drone != self.cfg.id {
                 // As for a snapshot: this drone's map still reaches here through others.
                 self.relayed.insert(d.drone, now);
             }
         }
     }
 
-    /// A live peer's summary: merged, its word kept, its gaps noted, and the summary kept to judge.
+    /// A live peer's summary: merged, its gaps noted, and the summary kept to judge.
     pub(super) fn take_summary(&mut self, h: Header, s: Summary, now: u64) {
         self.merge_summary_map(h, &s, now);
         if self.members.peer(h.sender).map(|p| p.incarnation) != Some(h.incarnation) {
             return;
-        }
-        let own = s.landings.iter().find(|l| l.drone == h.sender);
-        let word = OwnWord {
-            incarnation: h.incarnation,
-            total: match own {
-                Some(l) => l.vouched.then_some(l.total),
-                None => Some(0),
-            },
-        };
-        if self.words.insert(h.sender, word) != Some(word) {
-            // A word this drone lacked: its next summary can vouch for that drone.
-            self.answer = true;
         }
         self.note_gaps(h.sender, &s);
         let newer = self.summaries.get(&h.sender).is_none_or(|p| {
             p.incarnation != h.incarnation || (s.round, s.searched) >= (p.round, p.searched)
         });
         if newer {
-            let carried = s.counts.iter().map(|d| d.drone).collect::<BTreeSet<_>>();
             self.summaries.insert(
                 h.sender,
                 PeerSummary {
@@ -191,49 +172,39 @@ impl DroneCore {
                     round: s.round,
                     searched: s.searched,
                     layer: s.layer,
-                    landings: s.landings,
-                    carried: carried.into_iter().collect(),
+                    buckets: s.buckets,
                 },
             );
         }
     }
 
-    /// Compares peer `peer`'s summary (already merged) with this map: a drone of which it holds fewer
-    /// landings is carried in this drone's next summary if the peer's previous summary showed that gap
-    /// too, a lower layer is answered with a snapshot, and any difference is answered (the peer must
-    /// see this map's totals to send what it has more of).
+    /// Compares peer `peer`'s summary (already merged) with this map: in a bucket it hashes otherwise
+    /// and details, a drone of which it holds fewer landings (or other counters) is carried in this
+    /// drone's next summary if the peer's previous summary hashed that bucket otherwise too; a lower
+    /// layer is answered with a snapshot; and any difference is answered (the peer must see this map's
+    /// hashes, or in a detailed bucket its landings, to send what it has more of).
     ///
     /// Why a gap waits for a second summary: drones reach the target in the same few rounds, so most
     /// first summaries leave while the swarm's last deltas are still on their way, and show a few
     /// drones short that the deltas then fill in. Carried at once, those gaps made every done drone
     /// carry up to [`MAX_CARRIED_DRONES`] drones' counters: summaries of 1.0-1.7 KB at 128 drones,
     /// 40-55% of what a drone received (docs/benchmarks.md, "Tick frames"). A gap that is real (a
-    /// lost delta) is still there at the peer's next summary, which the answer this one draws makes it
-    /// send (this map's totals differ from its own), and is carried then.
+    /// lost delta) is still there at the peer's next summary, which the answer this one draws makes
+    /// it send (this map's hashes differ from its own), and is carried then.
     fn note_gaps(&mut self, peer: DroneId, s: &Summary) {
-        let mine: Vec<(DroneId, u64)> = self.map.landings_by_drone().collect();
-        let theirs = |d: DroneId| s.landings.iter().find(|l| l.drone == d);
+        let mine = *self.map.bucket_hashes();
         let mut differs = false;
-        for &(d, n) in &mine {
-            let entry = theirs(d);
-            let t = entry.map_or(0, |l| l.total);
-            // Equal totals with other counters (each missed a different landing): both carry theirs.
-            let other_counters = entry
-                .and_then(|l| l.counters_hash)
-                .is_some_and(|h| t == n && h != self.map.counters_hash(d));
-            if t < n || other_counters {
-                if !self.gaps.insert((peer, d)) {
-                    self.carry.insert(d);
-                }
-            } else {
-                self.gaps.remove(&(peer, d));
+        for (k, &mine_k) in mine.iter().enumerate() {
+            if s.buckets.get(k) == Some(&mine_k) {
+                self.gaps.remove(&(peer, k));
+                continue;
             }
-            differs |= t != n || other_counters;
+            differs = true;
+            let seen = !self.gaps.insert((peer, k));
+            if seen && s.detailed & (1 << k) != 0 {
+                self.carry_bucket_gaps(k, &s.landings);
+            }
         }
-        differs |= s
-            .landings
-            .iter()
-            .any(|l| l.total > 0 && self.map.landings_of(l.drone) == 0);
         let layer = self.map.layer().map(|l| l.rank());
         if s.layer < layer {
             self.owe_snapshot = true;
@@ -244,13 +215,34 @@ impl DroneCore {
         }
     }
 
+    /// Carries the counters of each drone of bucket `k` that a peer's detailed `landings` show fewer
+    /// landings of than this map holds, or as many with other counters.
+    fn carry_bucket_gaps(&mut self, k: usize, landings: &[Landings]) {
+        let mine: Vec<(DroneId, u64)> = self
+            .map
+            .landings_by_drone()
+            .filter(|&(d, _)| summary_bucket(d) == k)
+            .collect();
+        for (d, n) in mine {
+            let entry = landings
+                .binary_search_by_key(&d, |l| l.drone)
+                .ok()
+                .map(|i| landings[i]);
+            let t = entry.map_or(0, |l| l.total);
+            // Equal totals with other counters (each missed a different landing): both carry theirs.
+            let other_counters =
+                entry.is_some_and(|l| t == n && l.counters_hash != self.map.counters_hash(d));
+            if t < n || other_counters {
+                self.carry.insert(d);
+            }
+        }
+    }
+
     /// Whether peer `id`'s latest summary, from `incarnation` and of round `round` or later, shows
     /// exactly this drone's map now (see the module doc).
     pub(super) fn summary_confirms(&self, id: DroneId, incarnation: u64, round: u32) -> bool {
         self.summaries.get(&id).is_some_and(|s| {
-            s.incarnation == incarnation
-                && s.round >= round
-                && shows_exactly(&self.map, s, |d| self.vouches(d))
+            s.incarnation == incarnation && s.round >= round && shows_exactly(&self.map, s)
         })
     }
 
@@ -261,25 +253,24 @@ impl DroneCore {
     }
 }
 
-/// The summary of `map` at `round`: `vouched(d)` says whether the sender vouches for drone `d`'s
-/// landings (if not, the entry carries the hash of its counters), `carried(d)` whether its whole
-/// counters go along.
+/// The summary of `map` at `round`, detailing the buckets of mask `detailed`; `carried(d)` says
+/// whether drone `d`'s whole counters go along.
 fn summarise(
     map: &MergedMap,
     round: u32,
-    vouched: impl Fn(DroneId) -> bool,
+    detailed: u8,
     carried: impl Fn(DroneId) -> bool,
 ) -> Summary {
     let mut landings = Vec::new();
     let mut counts = Vec::new();
     for (drone, total) in map.landings_by_drone() {
-        let vouched = vouched(drone);
-        landings.push(Landings {
-            drone,
-            total,
-            vouched,
-            counters_hash: (!vouched).then(|| map.counters_hash(drone)),
-        });
+        if detailed & (1 << summary_bucket(drone)) != 0 {
+            landings.push(Landings {
+                drone,
+                total,
+                counters_hash: map.counters_hash(drone),
+            });
+        }
         if carried(drone) {
             counts.push(map.counts_of(drone));
         }
@@ -293,6 +284,8 @@ fn summarise(
         round,
         searched: map.searched_count(),
         layer: map.layer().map(|l| l.rank()),
+        buckets: map.bucket_hashes().to_vec(),
+        detailed,
         landings,
         counts,
         unlanded,
@@ -300,27 +293,12 @@ fn summarise(
 }
 
 /// Whether summary `s`, whose carried counters and unlanded cells `map` has merged, shows exactly
-/// `map`: the same searched count and layer, the same landings per drone, and each drone's entry
-/// settled (vouched by the sender or by this drone: `vouches`, hashed alike, or carried). See the
-/// module doc.
-fn shows_exactly(map: &MergedMap, s: &PeerSummary, vouches: impl Fn(DroneId) -> bool) -> bool {
-    if s.searched != map.searched_count() || s.layer != map.layer().map(|l| l.rank()) {
-        return false;
-    }
-    let mut mine = map.landings_by_drone();
-    for l in &s.landings {
-        if mine.next() != Some((l.drone, l.total)) {
-            return false;
-        }
-        let settled = l.vouched
-            || l.counters_hash == Some(map.counters_hash(l.drone))
-            || s.carried.binary_search(&l.drone).is_ok()
-            || vouches(l.drone);
-        if !settled {
-            return false;
-        }
-    }
-    mine.next().is_none()
+/// `map`: the same searched count, layer and bucket hashes (see the module doc).
+fn shows_exactly(map: &MergedMap, s: &PeerSummary) -> bool {
+    s.searched == map.searched_count()
+        && s.layer == map.layer().map(|l| l.rank())
+        && s.buckets.len() == SUMMARY_BUCKETS
+        && s.buckets.iter().eq(map.bucket_hashes())
 }
 
 #[cfg(test)]
@@ -378,8 +356,7 @@ mod tests {
             round: s.round,
             searched: s.searched,
             layer: s.layer,
-            carried: s.counts.iter().map(|d| d.drone).collect(),
-            landings: s.landings,
+            buckets: s.buckets,
         }
     }
 
@@ -393,42 +370,37 @@ mod tests {
 
     proptest! {
         /// Two views of the same drones' histories, each missing some deltas: the receiver finds the
-        /// sender's summary shows exactly its map just when the two maps are equal, counters included
-        /// (an entry is vouched by a drone holding that drone's word, or shows its counters' hash).
+        /// sender's summary shows exactly its map just when the two maps are equal, counters included,
+        /// whatever the summary details or carries.
         #[test]
         fn a_summary_shows_a_map_exactly_just_when_it_is_that_map(
             histories in history(),
             got_a in flags(), got_b in flags(),
             marks_a in prop::collection::vec(0usize..24, 0..3),
             marks_b in prop::collection::vec(0usize..24, 0..3),
-            heard in flags(),
+            detailed: u8,
             carry in flags(),
         ) {
             let deltas = deltas(&histories);
-            let own_total = |d: DroneId| histories[d as usize].len() as u64;
             let a = view(&deltas, &got_a, &marks_a);
             let mut b = view(&deltas, &got_b, &marks_b);
-            // A drone vouches for `d` when it heard `d`'s own word and its total matches it.
-            let vouch_a = |d: DroneId| heard[d as usize] && a.landings_of(d) == own_total(d);
-            let carried = |d: DroneId| !vouch_a(d) && carry[d as usize];
-            let s = summarise(&a, 7, vouch_a, carried);
+            let s = summarise(&a, 7, detailed, |d| carry[d as usize]);
+            // The landings listed are exactly those of the detailed buckets.
+            let listed: Vec<DroneId> = s.landings.iter().map(|l| l.drone).collect();
+            let expected: Vec<DroneId> = a
+                .landings_by_drone()
+                .map(|(d, _)| d)
+                .filter(|&d| detailed & (1 << summary_bucket(d)) != 0)
+                .collect();
+            prop_assert_eq!(listed, expected);
             let kept = receive(&mut b, s);
-            let vouch_b = |d: DroneId| heard[DRONES + d as usize] && b.landings_of(d) == own_total(d);
-            let shown = shows_exactly(&b, &kept, vouch_b);
-            if shown {
-                prop_assert_eq!(&a, &b);
-            }
-            // Every entry is settled when the maps are equal: vouched, or hashed alike.
-            if a == b {
-                prop_assert!(shown);
-            }
+            prop_assert_eq!(shows_exactly(&b, &kept), a == b);
         }
     }
 
     /// Why a total alone settles nothing: drone 0 landed on cells 1 then 2; one view got the first
     /// delta, the other the second (both cells known searched from digests). Same totals, same
-    /// searched sets, different counters: unvouched, the entry's hash differs, and the summary shows
-    /// nothing.
+    /// searched sets, different counters: the bucket hashes differ, and the summary shows nothing.
     #[test]
     fn equal_totals_alone_do_not_make_equal_maps() {
         let histories = vec![vec![1, 2], vec![], vec![]];
@@ -438,12 +410,36 @@ mod tests {
         assert_ne!(a, b);
         assert_eq!(a.landings_of(0), b.landings_of(0));
         assert_eq!(a.searched_count(), b.searched_count());
-        let kept = receive(&mut b, summarise(&a, 1, |_| false, |_| false));
-        assert!(!shows_exactly(&b, &kept, |_| false), "a total is no proof");
+        let kept = receive(&mut b, summarise(&a, 1, 0, |_| false));
+        assert!(!shows_exactly(&b, &kept), "a total is no proof");
         // Carried, the sender's counters merge first: the maps now differ in their totals.
         let mut b2 = view(&deltas, &[false, true], &[0, 1]);
-        let kept = receive(&mut b2, summarise(&a, 1, |_| false, |_| true));
-        assert!(!shows_exactly(&b2, &kept, |_| false));
+        let kept = receive(&mut b2, summarise(&a, 1, 0, |_| true));
+        assert!(!shows_exactly(&b2, &kept));
         assert_eq!(b2.landings_of(0), 2);
+    }
+
+    /// A summary's size does not grow with the swarm: undetailed, 128 drones' landings cost what 8
+    /// drones' do.
+    #[test]
+    fn an_undetailed_summary_does_not_grow_with_the_swarm() {
+        let size = |drones: u16| {
+            let mut m = MergedMap::new(CELLS);
+            for d in 0..drones {
+                m.land(d, usize::from(d) % CELLS);
+            }
+            let header = Header {
+                version: swarm_proto::PROTOCOL_VERSION,
+                mission: 1,
+                sender: 0,
+                incarnation: 1,
+            };
+            let body = swarm_proto::Body::Summary(summarise(&m, 9, 0, |_| false));
+            Envelope { header, body }.encode().len()
+        };
+        // From 8 drones on every bucket has a hash; the varints of the round and counts aside, the
+        // size stays put.
+        assert!(size(128) <= size(8) + 4, "{} vs {}", size(128), size(8));
+        assert!(size(128) < 128, "{} bytes", size(128));
     }
 }

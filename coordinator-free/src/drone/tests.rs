@@ -676,8 +676,10 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
     assert!(!drones[0].may_stop(now));
     exchange_summaries(&mut drones, now);
     assert!(!drones[0].may_stop(now));
-    // The peers' totals of drone 1 are short in two summaries running (not deltas in flight): drone 0
-    // answers with its summary, which carries drone 1's counters.
+    // The first exchange shows every drone drone 1's bucket hashed otherwise; the second details it
+    // (each peer now holds drone 0's differing summary) and shows drone 0 the peers' totals of drone
+    // 1 short, a second difference running (not deltas in flight): drone 0 answers with its summary,
+    // which carries drone 1's counters.
     exchange_summaries(&mut drones, now);
     assert!(!drones[0].may_stop(now));
     let out = drones[0].tick(now + 100).out;
@@ -691,20 +693,7 @@ fn a_peer_with_equal_bits_but_a_smaller_counter_is_not_synced() {
             .expect("summary");
         assert_eq!(drones[0].map(), drones[peer].map());
     }
-    // A count of its own came from a peer: drone 1 no longer vouches for its landings. Its entry shows
-    // them by their hash instead, which every drone now holding the same counters matches, so nothing
-    // needs to be carried and one exchange of summaries confirms drone 0's map.
-    let Body::Summary(s) = drones[1].summary().body else {
-        unreachable!("a summary")
-    };
-    let own = s
-        .landings
-        .iter()
-        .find(|l| l.drone == 1)
-        .expect("its own entry");
-    assert!(!own.vouched);
-    assert_eq!(own.counters_hash, Some(drones[0].map().counters_hash(1)));
-    assert!(s.counts.is_empty(), "{:?}", s.counts);
+    // Every map now hashes alike: one exchange of summaries confirms drone 0's map.
     exchange_summaries(&mut drones, now + 100);
     assert_eq!(drones[0].stop_check(now + 100), Some(StopReason::Synced));
 }
@@ -735,12 +724,20 @@ fn ghost_landing(sender: DroneId, cell: u32) -> Envelope {
     }
 }
 
-/// Session 12: a drone that never vouches (here drone 5, heard once and never done) whose landings two
-/// done drones hold as many of, but on different cells (each got one delta the other missed; the third
-/// drone, which has none of drone 5's, stays out of the exchange so that its gap does not decide). Equal
-/// totals prove nothing; the entries' counters hashes differ, so both carry drone 5's counters in their
-/// next summaries, and one more exchange leaves every map the same. Nothing is carried before a
-/// summary shows the difference twice (the first may only be deltas still on their way).
+/// Ticks every drone at `now` (a done drone only answers and keeps its peers' states fresh).
+fn tick_all(drones: &mut [DroneCore], now: u64) {
+    for d in drones.iter_mut() {
+        d.tick(now);
+    }
+}
+
+/// Session 12: a drone (here drone 5, heard once and never done) whose landings two done drones hold
+/// as many of, but on different cells (each got one delta the other missed; the third drone, which has
+/// none of drone 5's, stays out of the exchange so that its gap does not decide). Equal totals prove
+/// nothing; the detailed entries' counters hashes differ, so both carry drone 5's counters in their
+/// next summaries, and one more exchange leaves every map the same. Nothing is detailed while drone
+/// 5 may still be flying (heard within the lease), and nothing is carried before a summary shows the
+/// bucket differ a second time (the first may only be deltas still on their way).
 #[test]
 fn equal_totals_with_other_counters_are_carried_both_ways() {
     let mut drones = swarm(3);
@@ -763,23 +760,30 @@ fn equal_totals_with_other_counters_are_carried_both_ways() {
         drones[0].map().counters_hash(5),
         drones[1].map().counters_hash(5)
     );
+    let detailed = |d: &DroneCore| match d.summary().body {
+        Body::Summary(s) => s.detailed,
+        _ => unreachable!("a summary"),
+    };
     let carries_5 = |d: &DroneCore| carried_in_summary(d).contains(&5);
-    assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]));
     exchange_summaries(&mut drones[..2], now);
-    assert!(
-        !carries_5(&drones[0]) && !carries_5(&drones[1]),
-        "seen once"
-    );
-    exchange_summaries(&mut drones[..2], now + 100);
+    assert_eq!(detailed(&drones[0]), 0, "drone 5 may still be flying");
+    assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]));
+    // A lease later drone 5 is silent: its landings are no longer on their way.
+    let later = now + 1100;
+    tick_all(&mut drones[..2], later);
+    assert_ne!(detailed(&drones[0]), 0);
+    assert!(!carries_5(&drones[0]) && !carries_5(&drones[1]));
+    exchange_summaries(&mut drones[..2], later);
     assert!(carries_5(&drones[0]) && carries_5(&drones[1]));
-    exchange_summaries(&mut drones[..2], now + 200);
+    exchange_summaries(&mut drones[..2], later + 100);
     assert_eq!(drones[0].map().landings_of(5), 2);
     assert_eq!(drones[0].map(), drones[1].map());
 }
 
-/// Session 14: a gap that a delta still on its way fills is never answered with counters. Drone 2's
-/// summary leaves before drone 5's last delta reaches it; drone 0, which has that delta, notes the gap
-/// but carries nothing, and drone 2's next summary, once the delta is in, shows none.
+/// Session 14: a gap that a delta still on its way fills is never answered with counters. Drone 2
+/// details drone 5's bucket (drone 0's summary hashed it otherwise) before drone 5's last delta
+/// reaches it; drone 0, which has that delta, notes the gap but carries nothing, and drone 2's next
+/// summary, once the delta is in, hashes the bucket alike.
 #[test]
 fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
     let mut drones = swarm(3);
@@ -792,7 +796,10 @@ fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
     let delta = ghost_landing(5, cell);
     drones[0].handle(delta.clone(), now).expect("a delta");
     let carried = |d: &DroneCore| carried_in_summary(d).len();
+    let told = drones[0].summary();
+    drones[2].handle(told, now).expect("summary");
     let short = drones[2].summary();
+    assert!(matches!(&short.body, Body::Summary(s) if s.detailed != 0));
     drones[0].handle(short, now).expect("summary");
     assert_eq!(carried(&drones[0]), 0);
     drones[2].handle(delta, now).expect("the delta arrives");
@@ -828,6 +835,9 @@ fn a_summary_carries_a_bounded_number_of_drones_and_owes_the_rest() {
             .handle(ghost_landing(g, u32::from(g)), now)
             .expect("a delta");
     }
+    // Drone 2 hears drone 0's summary, so its own details the buckets that differ.
+    let told = drones[0].summary();
+    drones[2].handle(told, now).expect("summary");
     let short = drones[2].summary();
     drones[0].handle(short.clone(), now).expect("summary");
     assert!(

@@ -114,7 +114,7 @@ impl DroneCore {
             // one, a peer with a lower layer a whole snapshot. It sends one periodically (a peer cut
             // off when it stopped, or that missed its summary, still hears it), and at once when its
             // map grew since its last one (a counter too), when a peer's digest, snapshot or summary
-            // differed from its map or brought a drone's word it lacked, or when a peer came back:
+            // differed from its map, or when a peer came back:
             // that is what lets two done drones confirm they hold the same map (see `may_stop`).
             // And it sends one on every tick at which it may leave: the caller leaves only after
             // a few such ticks, so its peers get the final summary more than once (one copy can be

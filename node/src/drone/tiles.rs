@@ -1,5 +1,5 @@
 //! Spatial interest on the wire (`--tile-cells T`, docs/scale.md "Spatial interest"): a drone publishes
-//! its states, claims and tick frames under its current tile (`swarm/v5/<mission>/<kind>/<tx>/<ty>/<id>`) and
+//! its states, claims and tick frames under its current tile (`swarm/v6/<mission>/<kind>/<tx>/<ty>/<id>`) and
 //! subscribes to its own tile and the ring around it (`coordinator_free::interest`), re-declaring as it
 //! moves; searched deltas, digests, snapshots and map updates keep their global keys and subscribers,
 //! and so do done drones' states (`state/<id>`, which every tiled drone also subscribes to).
