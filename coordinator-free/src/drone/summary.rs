@@ -137,6 +137,14 @@ impl DroneCore {
     }
 
     /// Merges what a summary carries into the map: its unlanded cells and the counters it carried.
+    ///
+    /// Counters it carried that hold all of this map's counters of that drone are an answer this
+    /// drone owed too: the peers that lacked them get them from this summary, so this drone no longer
+    /// carries them (a peer that missed it still shows the gap, and is answered again). Every done
+    /// drone holding more of a drone answers the same gap, so without this a widespread gap (the
+    /// deltas lost while a router's drones failed over) drew the same counters from most of the swarm:
+    /// summaries of 1.9 KB, 19.5 KB received per drone per tick at 128 (docs/benchmarks.md,
+    /// "Summaries of a fixed size").
     pub(super) fn merge_summary_map(&mut self, h: Header, s: &Summary, now: u64) {
         for &c in &s.unlanded {
             self.map.mark(c as usize);
@@ -146,10 +154,15 @@ impl DroneCore {
             for &v in &d.visits {
                 self.map.merge_visit(d.drone, v);
             }
-            let grew = self.map.landings_of(d.drone) > before;
-            if grew && d.drone != h.sender && d.drone != self.cfg.id {
+            let after = self.map.landings_of(d.drone);
+            if after > before && d.drone != h.sender && d.drone != self.cfg.id {
                 // As for a snapshot: this drone's map still reaches here through others.
                 self.relayed.insert(d.drone, now);
+            }
+            // Merging takes the maximum, so equal sums mean the carried counters are all of these.
+            let carried: u64 = d.visits.iter().map(|v| u64::from(v.count)).sum();
+            if carried == after {
+                self.carry.remove(&d.drone);
             }
         }
     }

@@ -780,19 +780,24 @@ fn equal_totals_with_other_counters_are_carried_both_ways() {
     assert_eq!(drones[0].map(), drones[1].map());
 }
 
+/// Three drones done with the mission, the time after it, and a cell they searched.
+fn finished_swarm() -> (Vec<DroneCore>, u64, u32) {
+    let mut drones = swarm(3);
+    play(&mut drones, 100);
+    assert!(drones.iter().all(DroneCore::is_done));
+    let cell = (0..100u32)
+        .find(|&c| drones[0].map().is_searched(c as usize))
+        .expect("a searched cell");
+    (drones, 100 * 100, cell)
+}
+
 /// Session 14: a gap that a delta still on its way fills is never answered with counters. Drone 2
 /// details drone 5's bucket (drone 0's summary hashed it otherwise) before drone 5's last delta
 /// reaches it; drone 0, which has that delta, notes the gap but carries nothing, and drone 2's next
 /// summary, once the delta is in, hashes the bucket alike.
 #[test]
 fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
-    let mut drones = swarm(3);
-    play(&mut drones, 100);
-    assert!(drones.iter().all(DroneCore::is_done));
-    let now = 100 * 100;
-    let cell = (0..100u32)
-        .find(|&c| drones[0].map().is_searched(c as usize))
-        .expect("a searched cell");
+    let (mut drones, now, cell) = finished_swarm();
     let delta = ghost_landing(5, cell);
     drones[0].handle(delta.clone(), now).expect("a delta");
     let carried = |d: &DroneCore| carried_in_summary(d).len();
@@ -808,6 +813,35 @@ fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
     drones[0].handle(whole, now + 200).expect("summary");
     assert_eq!(carried(&drones[0]), 0, "no gap left to carry");
     assert_eq!(drones[0].map(), drones[2].map());
+}
+
+/// Session 15: a gap another drone already answered is not answered again. Drones 0 and 1 both hold
+/// a landing of drone 5 that drone 2 lacks, and both owe drone 2 its counters; once drone 1's summary
+/// carrying them reaches drone 0, drone 0 no longer carries them, until drone 2 (which missed drone
+/// 1's answer) shows the gap again.
+#[test]
+fn a_gap_another_drone_answered_is_not_answered_again() {
+    let (mut drones, now, cell) = finished_swarm();
+    for d in 0..2 {
+        drones[d]
+            .handle(ghost_landing(5, cell), now)
+            .expect("a delta");
+    }
+    let told = drones[0].summary();
+    drones[2].handle(told, now).expect("summary");
+    let short = drones[2].summary();
+    for d in 0..2 {
+        for t in [now, now + 100] {
+            drones[d].handle(short.clone(), t).expect("summary");
+        }
+    }
+    let carries_5 = |d: &DroneCore| carried_in_summary(d).contains(&5);
+    assert!(carries_5(&drones[0]) && carries_5(&drones[1]));
+    let answer = drones[1].summary();
+    drones[0].handle(answer, now + 200).expect("summary");
+    assert!(!carries_5(&drones[0]), "drone 1 answered it");
+    drones[0].handle(short, now + 300).expect("the gap again");
+    assert!(carries_5(&drones[0]));
 }
 
 /// Session 12: a summary carries the counters of at most `MAX_CARRIED_DRONES` drones; the rest stay
