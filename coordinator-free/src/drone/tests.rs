@@ -822,17 +822,15 @@ fn a_gap_the_deltas_in_flight_fill_is_not_carried() {
 #[test]
 fn a_gap_another_drone_answered_is_not_answered_again() {
     let (mut drones, now, cell) = finished_swarm();
-    for d in 0..2 {
-        drones[d]
-            .handle(ghost_landing(5, cell), now)
-            .expect("a delta");
+    for d in &mut drones[..2] {
+        d.handle(ghost_landing(5, cell), now).expect("a delta");
     }
     let told = drones[0].summary();
     drones[2].handle(told, now).expect("summary");
     let short = drones[2].summary();
-    for d in 0..2 {
+    for d in &mut drones[..2] {
         for t in [now, now + 100] {
-            drones[d].handle(short.clone(), t).expect("summary");
+            d.handle(short.clone(), t).expect("summary");
         }
     }
     let carries_5 = |d: &DroneCore| carried_in_summary(d).contains(&5);
