@@ -38,9 +38,10 @@
 //! tick or two while the last drones land). A detailed summary that shows a drone with fewer landings
 //! than this map holds, or the same number with other counters, makes this drone carry that drone's
 //! counters in a later summary if the same peer's previous summary already hashed that bucket
-//! otherwise (the first difference may only be deltas in flight), at most [`MAX_CARRIED_DRONES`] drones a summary and the rest
-//! in the next ones. A summary whose layer ranks lower makes it send a whole snapshot (which carries
-//! the update). Late joiners still get whole snapshots by query (the node), and a snapshot still
+//! otherwise (the first difference may only be deltas in flight), at most [`MAX_CARRIED_DRONES`]
+//! drones a summary and the rest in the next ones, unless another drone's summary carries them first
+//! (`merge_summary_map`). A summary whose layer ranks lower makes it send a whole snapshot (which
+//! carries the update). Late joiners still get whole snapshots by query (the node), and a snapshot still
 //! confirms as before (`confirm.rs`).
 
 use std::collections::BTreeSet;
