@@ -221,7 +221,7 @@ impl Membership {
     pub fn is_live(&self, id: DroneId, now: u64) -> bool {
         self.peers
             .get(&id)
-            .is_some_and(|p| !p.gone && now.saturating_sub(p.last_heard) <= self.lease_ms)
+            .is_some_and(|p| p.live(now, self.lease_ms))
     }
 
     /// The live peers and what is known of them.

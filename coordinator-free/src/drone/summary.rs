@@ -6,9 +6,9 @@
 //! Until session 15 a summary carried each drone's landings total, about 5 bytes a drone: still
 //! O(N) a summary and O(N^2) over the mission (5.2 KB of the 14.7 KB a drone received per tick at 128
 //! drones, 23 of 40 KB at 256). It now shows the whole map in a fixed size: the searched count, the
-//! layer's rank and [`SUMMARY_BUCKETS`] hashes of its counters, the drones split by id into buckets
-//! (`swarm_proto::summary_bucket`); it lists landings only for the buckets where a peer's summary
-//! differed, and carries only the counters such a listing showed a peer lacks.
+//! layer's rank and [`swarm_proto::SUMMARY_BUCKETS`] hashes of its counters, the drones split by id
+//! into buckets (`swarm_proto::summary_bucket`); it lists landings only for the buckets where a
+//! peer's summary differed, and carries only the counters such a listing showed a peer lacks.
 //!
 //! **Why equal summaries mean equal maps.** Let `A` send a summary and `B` judge it, after merging
 //! what it carries (counters and unlanded cells: both only grow `B`'s map).
@@ -46,9 +46,7 @@
 
 use std::collections::BTreeSet;
 
-use swarm_proto::{
-    DroneId, Envelope, Header, Landings, Mode, SUMMARY_BUCKETS, Summary, summary_bucket,
-};
+use swarm_proto::{DroneId, Envelope, Header, Landings, Mode, Summary, summary_bucket};
 
 use super::DroneCore;
 use crate::merged_map::MergedMap;
@@ -107,17 +105,14 @@ impl DroneCore {
     /// The buckets of the drones this drone still hears flying (its own, until it is done), as a
     /// bit mask: their landings are still on their way.
     fn flying_buckets(&self) -> u8 {
-        let lease = self.cfg.lease_ms;
         let now = self.last_tick.unwrap_or(0);
         let mut flying = if self.done {
             0
         } else {
             1 << summary_bucket(self.cfg.id)
         };
-        for (id, p) in self.members.all() {
-            let heard = now.saturating_sub(p.last_heard) <= lease;
-            let done = p.state.is_some_and(|s| s.mode == Mode::Done);
-            if !p.gone && heard && !done {
+        for (id, p) in self.members.live(now) {
+            if !p.state.is_some_and(|s| s.mode == Mode::Done) {
                 flying |= 1 << summary_bucket(id);
             }
         }
@@ -232,12 +227,11 @@ impl DroneCore {
     /// Carries the counters of each drone of bucket `k` that a peer's detailed `landings` show fewer
     /// landings of than this map holds, or as many with other counters.
     fn carry_bucket_gaps(&mut self, k: usize, landings: &[Landings]) {
-        let mine: Vec<(DroneId, u64)> = self
-            .map
+        let (map, carry) = (&self.map, &mut self.carry);
+        for (d, n) in map
             .landings_by_drone()
             .filter(|&(d, _)| summary_bucket(d) == k)
-            .collect();
-        for (d, n) in mine {
+        {
             let entry = landings
                 .binary_search_by_key(&d, |l| l.drone)
                 .ok()
@@ -245,9 +239,9 @@ impl DroneCore {
             let t = entry.map_or(0, |l| l.total);
             // Equal totals with other counters (each missed a different landing): both carry theirs.
             let other_counters =
-                entry.is_some_and(|l| t == n && l.counters_hash != self.map.counters_hash(d));
+                entry.is_some_and(|l| t == n && l.counters_hash != map.counters_hash(d));
             if t < n || other_counters {
-                self.carry.insert(d);
+                carry.insert(d);
             }
         }
     }
@@ -311,7 +305,6 @@ fn summarise(
 fn shows_exactly(map: &MergedMap, s: &PeerSummary) -> bool {
     s.searched == map.searched_count()
         && s.layer == map.layer().map(|l| l.rank())
-        && s.buckets.len() == SUMMARY_BUCKETS
         && s.buckets.iter().eq(map.bucket_hashes())
 }
 
