@@ -173,14 +173,6 @@ def _summary(r: _Reader, drones: int | None) -> dict[str, Any]:
     }
 
 
-def _bool(r: _Reader) -> bool:
-    at = r.pos
-    b = r.byte()
-    if b > 1:
-        raise DecodeError(f"bool byte {b} at byte {at} (expected 0 or 1)")
-    return b == 1
-
-
 def _body(r: _Reader, drones: int | None) -> dict[str, Any]:
     kind = r.variant(BODIES, "body")
     if kind == "State":

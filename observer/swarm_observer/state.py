@@ -350,8 +350,8 @@ class MissionState:
         return None if self._bits(v["bits"]) else "off_grid"
 
     def _on_summary(self, d: Drone, v: dict[str, Any]) -> str | None:
-        """A done drone's summary: its hashes and totals only confirm maps between drones; what it carries (whole
-        counters of some drones, searched cells no counter names) merges into the view."""
+        """A done drone's summary: its hashes and totals only confirm maps between drones; what it
+        carries (whole counters of some drones, searched cells no counter names) merges into the view."""
         if len(v["buckets"]) != SUMMARY_BUCKETS:
             return "oversized"
         named = [c["drone"] for c in v["counts"]] + [entry["drone"] for entry in v["landings"]]
